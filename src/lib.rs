@@ -1,0 +1,16 @@
+//! scanplan: plans camera flights for 3D reconstruction and speaks MAVLink.
+//!
+//! The library is a chain of stages, each a module with plain values in and out
+//! (see `ARCHITECTURE.md`):
+//!
+//! ```text
+//! Mission (toml) ─► Scene {cloud, ground, clusters, keep_outs} ─► ...
+//! ```
+//!
+//! Frames: the planning frame is local ENU in metres (x east, y north, z up) at the
+//! mission's geodetic origin.
+#![warn(missing_docs)]
+
+pub mod mission;
+pub mod output;
+pub mod scene;

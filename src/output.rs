@@ -1,0 +1,66 @@
+//! Writing output files atomically: a file is written to a temporary sibling and
+//! renamed into place only when complete, so a failed run never leaves a partial
+//! output file behind.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A failure while writing an output file.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The file (or its temporary sibling, or its folder) could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The output file that was being written.
+        path: PathBuf,
+        /// The underlying I/O error.
+        source: std::io::Error,
+    },
+    /// The value could not be serialised.
+    #[error("cannot serialise {path}: {message}")]
+    Serialise {
+        /// The output file that was being written.
+        path: PathBuf,
+        /// What the serialiser said.
+        message: String,
+    },
+}
+
+/// Writes `path` atomically: `write` fills a temporary file in the same folder,
+/// which is flushed, synced and renamed onto `path` only if `write` succeeds.
+/// The folder is created if needed.
+pub fn write_atomic<F>(path: &Path, write: F) -> Result<(), OutputError>
+where
+    F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
+{
+    let io = |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(io)?;
+    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
+    {
+        let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
+        write(&mut buf).map_err(io)?;
+        buf.flush().map_err(io)?;
+    }
+    tmp.as_file().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), OutputError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| OutputError::Serialise {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    write_atomic(path, |w| {
+        w.write_all(text.as_bytes())?;
+        w.write_all(b"\n")
+    })
+}

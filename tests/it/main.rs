@@ -1,0 +1,2 @@
+//! The one integration-test binary of scanplan (one binary: each relinks the stack).
+//! Each stage has its own module here.
