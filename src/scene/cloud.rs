@@ -64,8 +64,10 @@ impl PointCloud {
     /// Axis-aligned bounding box `(min, max)` in metres, or `None` when empty.
     pub fn bounds_m(&self) -> Option<(Point3<f64>, Point3<f64>)> {
         let first = *self.positions_m.first()?;
-        Some(self.positions_m.iter().fold((first, first), |(lo, hi), p| {
-            (lo.inf(p), hi.sup(p))
-        }))
+        Some(
+            self.positions_m
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))),
+        )
     }
 }
