@@ -14,3 +14,4 @@
 pub mod mission;
 pub mod output;
 pub mod scene;
+pub mod spatial;

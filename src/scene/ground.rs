@@ -1,0 +1,580 @@
+//! Ground removal with the Progressive Morphological Filter (Zhang, Chen,
+//! Whitman, Shyu, Yan, Zhang 2003, IEEE TGRS 41(4)), in two variants.
+//!
+//! **Windows and thresholds** (both variants, PCL's parameter names). With cell
+//! size c, base b and iteration k = 0, 1, …, the window is
+//! wₖ = c (2 bᵏ + 1) (exponential) or wₖ = c (2 (k + 1) b + 1) (linear), grown
+//! while w_{k−1} < w_max, and the height threshold is
+//! dh₀ = dh_init, dhₖ = min(s (wₖ − w_{k−1}) c + dh_init, dh_max)  (Zhang eq. 6),
+//! with s the terrain slope.
+//!
+//! **`pcl` variant** — exactly PCL's `ProgressiveMorphologicalFilter`: the
+//! morphological opening is applied to the points themselves. For window w,
+//! erosion gives each point the minimum z of all (still-ground) points in the
+//! axis-aligned square of side w centred on it, dilation then the maximum of
+//! the eroded values over the same square; a point stays ground while
+//! z − z_opened < dhₖ. Range minima and maxima come from a 2-D k-d tree with
+//! per-node aggregates, O(√n) per query instead of PCL's octree box search.
+//!
+//! **`grid` variant** (the default) — Zhang's raster formulation plus a final
+//! surface test. The lowest return of each cell of size c forms a surface
+//! (empty cells filled from their nearest filled neighbour); it is opened with
+//! square windows of wₖ / c cells (van Herk / Gil–Werman running min/max, O(1)
+//! per cell per pass); a cell whose surface drops by more than dhₖ in one
+//! opening is an object cell. Object cells are then removed and re-filled from
+//! the remaining ground cells, giving a bare-earth model that is bilinearly
+//! interpolated at every point; a point is ground when it lies within
+//! dh_init + s · c · |∇z| of that model (the slope-scaled elevation test of
+//! SMRF, Pingel et al. 2013). Classifying every point against the final model,
+//! instead of against the opened surface of its own cell, is what lowers the
+//! type I error on steep terrain: ground points on a slope stay ground.
+
+use nalgebra::Point3;
+
+use crate::mission::GroundSection;
+
+/// The series of (window size m, height threshold m) of the filter.
+pub fn windows_and_thresholds(p: &GroundSection) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    let mut window = 0.0;
+    let mut k = 0i32;
+    while window < p.max_window_m {
+        window = if p.exponential {
+            p.cell_m * (2.0 * p.base.powi(k) + 1.0)
+        } else {
+            p.cell_m * (2.0 * (k + 1) as f64 * p.base + 1.0)
+        };
+        let thr = match out.last() {
+            None => p.initial_distance_m,
+            Some(&(prev, _)) => p.slope * (window - prev) * p.cell_m + p.initial_distance_m,
+        };
+        out.push((window, thr.min(p.max_distance_m)));
+        k += 1;
+    }
+    out
+}
+
+/// Indices of ground points (ascending) by the chosen variant.
+pub fn ground_indices(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
+    if points_m.is_empty() {
+        return Vec::new();
+    }
+    if p.variant == "pcl" {
+        pmf_pcl(points_m, p)
+    } else {
+        pmf_grid(points_m, p)
+    }
+}
+
+// ---------------------------------------------------------------- pcl variant
+
+/// A static 2-D k-d tree over (x, y) with per-node min and max of a value.
+struct RangeTree {
+    /// Point indices, permuted into tree order.
+    order: Vec<u32>,
+    xy: Vec<[f64; 2]>,
+    nodes: Vec<Node>,
+}
+
+#[derive(Clone, Copy)]
+struct Node {
+    lo: [f64; 2],
+    hi: [f64; 2],
+    start: u32,
+    end: u32,
+    left: u32, // 0 = leaf
+    right: u32,
+}
+
+const LEAF: usize = 12;
+
+impl RangeTree {
+    fn new(xy: Vec<[f64; 2]>) -> Self {
+        let mut order: Vec<u32> = (0..xy.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * xy.len() / LEAF + 2);
+        Self::build(&xy, &mut order, 0, xy.len(), 0, &mut nodes);
+        Self { order, xy, nodes }
+    }
+
+    fn build(
+        xy: &[[f64; 2]],
+        order: &mut [u32],
+        start: usize,
+        end: usize,
+        depth: usize,
+        nodes: &mut Vec<Node>,
+    ) -> u32 {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for &i in &order[start..end] {
+            let p = xy[i as usize];
+            for a in 0..2 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let id = nodes.len() as u32;
+        nodes.push(Node {
+            lo,
+            hi,
+            start: start as u32,
+            end: end as u32,
+            left: 0,
+            right: 0,
+        });
+        if end - start > LEAF {
+            let axis = if hi[0] - lo[0] >= hi[1] - lo[1] {
+                0
+            } else {
+                depth % 2
+            };
+            let mid = (start + end) / 2;
+            order[start..end].select_nth_unstable_by(mid - start, |&a, &b| {
+                xy[a as usize][axis].total_cmp(&xy[b as usize][axis])
+            });
+            let l = Self::build(xy, order, start, mid, depth + 1, nodes);
+            let r = Self::build(xy, order, mid, end, depth + 1, nodes);
+            nodes[id as usize].left = l;
+            nodes[id as usize].right = r;
+        }
+        id
+    }
+
+    /// Per-node aggregate of `values` (indexed by original point index).
+    fn aggregate(&self, values: &[f64], take_min: bool) -> Vec<f64> {
+        let mut agg = vec![0.0; self.nodes.len()];
+        // Children always have larger ids than their parent: go backwards.
+        for id in (0..self.nodes.len()).rev() {
+            let n = self.nodes[id];
+            agg[id] = if n.left == 0 {
+                let it = self.order[n.start as usize..n.end as usize]
+                    .iter()
+                    .map(|&i| values[i as usize]);
+                if take_min {
+                    it.fold(f64::INFINITY, f64::min)
+                } else {
+                    it.fold(f64::NEG_INFINITY, f64::max)
+                }
+            } else if take_min {
+                agg[n.left as usize].min(agg[n.right as usize])
+            } else {
+                agg[n.left as usize].max(agg[n.right as usize])
+            };
+        }
+        agg
+    }
+
+    /// Min (or max) of `values` over points with |x − qx| ≤ h and |y − qy| ≤ h.
+    fn query(
+        &self,
+        q: [f64; 2],
+        h: f64,
+        values: &[f64],
+        agg: &[f64],
+        take_min: bool,
+        stack: &mut Vec<u32>,
+    ) -> f64 {
+        let (blo, bhi) = ([q[0] - h, q[1] - h], [q[0] + h, q[1] + h]);
+        let better = |a: f64, b: f64| if take_min { a < b } else { a > b };
+        let mut best = if take_min {
+            f64::INFINITY
+        } else {
+            f64::NEG_INFINITY
+        };
+        stack.clear();
+        stack.push(0);
+        while let Some(id) = stack.pop() {
+            let n = &self.nodes[id as usize];
+            if n.hi[0] < blo[0] || n.lo[0] > bhi[0] || n.hi[1] < blo[1] || n.lo[1] > bhi[1] {
+                continue;
+            }
+            if !better(agg[id as usize], best) {
+                continue; // cannot improve
+            }
+            let inside =
+                n.lo[0] >= blo[0] && n.hi[0] <= bhi[0] && n.lo[1] >= blo[1] && n.hi[1] <= bhi[1];
+            if inside {
+                best = agg[id as usize];
+            } else if n.left == 0 {
+                for &i in &self.order[n.start as usize..n.end as usize] {
+                    let p = self.xy[i as usize];
+                    if p[0] >= blo[0]
+                        && p[0] <= bhi[0]
+                        && p[1] >= blo[1]
+                        && p[1] <= bhi[1]
+                        && better(values[i as usize], best)
+                    {
+                        best = values[i as usize];
+                    }
+                }
+            } else {
+                stack.push(n.left);
+                stack.push(n.right);
+            }
+        }
+        best
+    }
+}
+
+fn pmf_pcl(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
+    use rayon::prelude::*;
+    let mut ground: Vec<usize> = (0..points_m.len()).collect();
+    for (window, thr) in windows_and_thresholds(p) {
+        let h = window / 2.0;
+        let xy: Vec<[f64; 2]> = ground
+            .iter()
+            .map(|&i| [points_m[i].x, points_m[i].y])
+            .collect();
+        let z: Vec<f64> = ground.iter().map(|&i| points_m[i].z).collect();
+        let tree = RangeTree::new(xy);
+        let zmin_agg = tree.aggregate(&z, true);
+        let eroded: Vec<f64> = (0..ground.len())
+            .into_par_iter()
+            .map_init(Vec::new, |stack, k| {
+                tree.query(tree.xy[k], h, &z, &zmin_agg, true, stack)
+            })
+            .collect();
+        let emax_agg = tree.aggregate(&eroded, false);
+        let opened: Vec<f64> = (0..ground.len())
+            .into_par_iter()
+            .map_init(Vec::new, |stack, k| {
+                tree.query(tree.xy[k], h, &eroded, &emax_agg, false, stack)
+            })
+            .collect();
+        ground = ground
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| z[k] - opened[k] < thr)
+            .map(|(_, &i)| i)
+            .collect();
+    }
+    ground
+}
+
+// --------------------------------------------------------------- grid variant
+
+/// A raster of cells of `cell_m` covering the points' (x, y) extent.
+struct Raster {
+    x0: f64,
+    y0: f64,
+    cell_m: f64,
+    nx: usize,
+    ny: usize,
+}
+
+impl Raster {
+    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let i = (((x - self.x0) / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
+        let j = (((y - self.y0) / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
+        (i, j)
+    }
+}
+
+/// Running minimum (or maximum) over windows of `2r + 1` samples, van Herk /
+/// Gil–Werman: three passes, O(1) per sample whatever the window. `out[i]` is
+/// the extremum of `v[i − r ..= i + r]` clipped to the ends.
+fn running_extremum(
+    v: &[f64],
+    r: usize,
+    take_min: bool,
+    g: &mut Vec<f64>,
+    h: &mut Vec<f64>,
+    out: &mut [f64],
+) {
+    let n = v.len();
+    let w = 2 * r + 1;
+    let f = |a: f64, b: f64| if take_min { a.min(b) } else { a.max(b) };
+    let pad = if take_min {
+        f64::INFINITY
+    } else {
+        f64::NEG_INFINITY
+    };
+    // Padded sequence p of length n + 2r: pad^r, v, pad^r; blocks of length w.
+    let m = n + 2 * r;
+    let m_pad = m.div_ceil(w) * w;
+    let at = |i: usize| if i < r || i >= r + n { pad } else { v[i - r] };
+    g.clear();
+    g.resize(m_pad, pad);
+    h.clear();
+    h.resize(m_pad, pad);
+    for b in (0..m_pad).step_by(w) {
+        g[b] = at(b);
+        for i in b + 1..b + w {
+            g[i] = f(g[i - 1], at(i));
+        }
+        h[b + w - 1] = at(b + w - 1);
+        for i in (b..b + w - 1).rev() {
+            h[i] = f(h[i + 1], at(i));
+        }
+    }
+    // Window over padded indices [i, i + w − 1] corresponds to output i.
+    for (i, o) in out.iter_mut().enumerate().take(n) {
+        *o = f(h[i], g[i + w - 1]);
+    }
+}
+
+/// Separable square-window erosion or dilation of a raster, `r` cells each side.
+fn morph(src: &[f64], nx: usize, ny: usize, r: usize, take_min: bool) -> Vec<f64> {
+    let mut tmp = vec![0.0; nx * ny];
+    let (mut g, mut h) = (Vec::new(), Vec::new());
+    let mut row_out = vec![0.0; nx];
+    for j in 0..ny {
+        running_extremum(
+            &src[j * nx..(j + 1) * nx],
+            r,
+            take_min,
+            &mut g,
+            &mut h,
+            &mut row_out,
+        );
+        tmp[j * nx..(j + 1) * nx].copy_from_slice(&row_out);
+    }
+    let mut out = vec![0.0; nx * ny];
+    let mut col = vec![0.0; ny];
+    let mut col_out = vec![0.0; ny];
+    for i in 0..nx {
+        for j in 0..ny {
+            col[j] = tmp[j * nx + i];
+        }
+        running_extremum(&col, r, take_min, &mut g, &mut h, &mut col_out);
+        for j in 0..ny {
+            out[j * nx + i] = col_out[j];
+        }
+    }
+    out
+}
+
+/// Fills NaN cells with the value of the nearest filled cell (two-pass
+/// chamfer propagation of the nearest source). All-NaN stays NaN.
+fn fill_nearest(z: &mut [f64], nx: usize, ny: usize) {
+    let mut src: Vec<i64> = z
+        .iter()
+        .enumerate()
+        .map(|(i, v)| if v.is_nan() { -1 } else { i as i64 })
+        .collect();
+    let d2 = |c: usize, s: i64| -> f64 {
+        if s < 0 {
+            return f64::INFINITY;
+        }
+        let (ci, cj) = ((c % nx) as f64, (c / nx) as f64);
+        let (si, sj) = ((s as usize % nx) as f64, (s as usize / nx) as f64);
+        (ci - si).powi(2) + (cj - sj).powi(2)
+    };
+    let relax = |c: usize, nb: usize, src: &mut Vec<i64>| {
+        let s = src[nb];
+        if s >= 0 && d2(c, s) < d2(c, src[c]) {
+            src[c] = s;
+        }
+    };
+    for j in 0..ny {
+        for i in 0..nx {
+            let c = j * nx + i;
+            if i > 0 {
+                relax(c, c - 1, &mut src);
+            }
+            if j > 0 {
+                relax(c, c - nx, &mut src);
+                if i > 0 {
+                    relax(c, c - nx - 1, &mut src);
+                }
+                if i + 1 < nx {
+                    relax(c, c - nx + 1, &mut src);
+                }
+            }
+        }
+    }
+    for j in (0..ny).rev() {
+        for i in (0..nx).rev() {
+            let c = j * nx + i;
+            if i + 1 < nx {
+                relax(c, c + 1, &mut src);
+            }
+            if j + 1 < ny {
+                relax(c, c + nx, &mut src);
+                if i + 1 < nx {
+                    relax(c, c + nx + 1, &mut src);
+                }
+                if i > 0 {
+                    relax(c, c + nx - 1, &mut src);
+                }
+            }
+        }
+    }
+    for c in 0..z.len() {
+        if z[c].is_nan() && src[c] >= 0 {
+            z[c] = z[src[c] as usize];
+        }
+    }
+}
+
+fn pmf_grid(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
+    let c = p.cell_m;
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for q in points_m {
+        x0 = x0.min(q.x);
+        y0 = y0.min(q.y);
+        x1 = x1.max(q.x);
+        y1 = y1.max(q.y);
+    }
+    let nx = (((x1 - x0) / c).floor() as usize + 1).max(1);
+    let ny = (((y1 - y0) / c).floor() as usize + 1).max(1);
+    let raster = Raster {
+        x0,
+        y0,
+        cell_m: c,
+        nx,
+        ny,
+    };
+    // Lowest return per cell.
+    let mut zmin = vec![f64::NAN; nx * ny];
+    let cells: Vec<usize> = points_m
+        .iter()
+        .map(|q| {
+            let (i, j) = raster.cell_of(q.x, q.y);
+            let k = j * nx + i;
+            if zmin[k].is_nan() || q.z < zmin[k] {
+                zmin[k] = q.z;
+            }
+            k
+        })
+        .collect();
+    let occupied: Vec<bool> = zmin.iter().map(|v| !v.is_nan()).collect();
+    let mut surface = zmin.clone();
+    fill_nearest(&mut surface, nx, ny);
+    // Progressive opening; flag cells whose surface drops by more than dh_k.
+    let mut object = vec![false; nx * ny];
+    for (window, thr) in windows_and_thresholds(p) {
+        let r = ((window / c - 1.0) / 2.0).round().max(1.0) as usize;
+        let eroded = morph(&surface, nx, ny, r, true);
+        let opened = morph(&eroded, nx, ny, r, false);
+        for k in 0..nx * ny {
+            if surface[k] - opened[k] > thr {
+                object[k] = true;
+            }
+        }
+        surface = opened;
+    }
+    // Bare-earth model from the ground cells' lowest returns.
+    let mut dem: Vec<f64> = (0..nx * ny)
+        .map(|k| {
+            if occupied[k] && !object[k] {
+                zmin[k]
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    if dem.iter().all(|v| v.is_nan()) {
+        dem = surface.clone();
+    }
+    fill_nearest(&mut dem, nx, ny);
+    // Slope of the model (central differences, rise over run).
+    let at = |i: isize, j: isize| -> f64 {
+        let i = i.clamp(0, nx as isize - 1) as usize;
+        let j = j.clamp(0, ny as isize - 1) as usize;
+        dem[j * nx + i]
+    };
+    let slope: Vec<f64> = (0..nx * ny)
+        .map(|k| {
+            let (i, j) = ((k % nx) as isize, (k / nx) as isize);
+            let gx = (at(i + 1, j) - at(i - 1, j)) / (2.0 * c);
+            let gy = (at(i, j + 1) - at(i, j - 1)) / (2.0 * c);
+            (gx * gx + gy * gy).sqrt()
+        })
+        .collect();
+    // Bilinear interpolation of the model at cell centres.
+    let model_at = |x: f64, y: f64| -> f64 {
+        let u = ((x - x0) / c - 0.5).clamp(0.0, (nx - 1) as f64);
+        let v = ((y - y0) / c - 0.5).clamp(0.0, (ny - 1) as f64);
+        let (i, j) = (u.floor() as isize, v.floor() as isize);
+        let (fu, fv) = (u - i as f64, v - j as f64);
+        let z00 = at(i, j);
+        let z10 = at(i + 1, j);
+        let z01 = at(i, j + 1);
+        let z11 = at(i + 1, j + 1);
+        z00 * (1.0 - fu) * (1.0 - fv)
+            + z10 * fu * (1.0 - fv)
+            + z01 * (1.0 - fu) * fv
+            + z11 * fu * fv
+    };
+    points_m
+        .iter()
+        .zip(&cells)
+        .enumerate()
+        .filter(|&(_, (q, &k))| {
+            let thr = p.initial_distance_m + p.slope * c * slope[k];
+            (q.z - model_at(q.x, q.y)).abs() <= thr
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pcl_window_series_matches_pcl_for_tutorial_settings() {
+        let p = GroundSection {
+            max_window_m: 20.0,
+            slope: 1.0,
+            initial_distance_m: 0.5,
+            max_distance_m: 3.0,
+            cell_m: 1.0,
+            ..GroundSection::default()
+        };
+        let w = windows_and_thresholds(&p);
+        assert_eq!(
+            w,
+            vec![(3.0, 0.5), (5.0, 2.5), (9.0, 3.0), (17.0, 3.0), (33.0, 3.0)]
+        );
+    }
+
+    #[test]
+    fn running_extremum_matches_naive() {
+        let v: Vec<f64> = (0..37).map(|i| ((i * 7919) % 23) as f64 - 5.0).collect();
+        for r in 0..6 {
+            let mut out = vec![0.0; v.len()];
+            let (mut g, mut h) = (Vec::new(), Vec::new());
+            for take_min in [true, false] {
+                running_extremum(&v, r, take_min, &mut g, &mut h, &mut out);
+                for i in 0..v.len() {
+                    let lo = i.saturating_sub(r);
+                    let hi = (i + r).min(v.len() - 1);
+                    let w = v[lo..=hi].iter().copied();
+                    let e = if take_min {
+                        w.fold(f64::INFINITY, f64::min)
+                    } else {
+                        w.fold(f64::NEG_INFINITY, f64::max)
+                    };
+                    assert_eq!(out[i], e, "r={r} i={i} min={take_min}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn range_tree_matches_brute_force() {
+        let pts: Vec<[f64; 2]> = (0..500)
+            .map(|i| [((i * 37) % 101) as f64 * 0.3, ((i * 53) % 97) as f64 * 0.3])
+            .collect();
+        let z: Vec<f64> = (0..500).map(|i| ((i * 7) % 31) as f64).collect();
+        let t = RangeTree::new(pts.clone());
+        let agg = t.aggregate(&z, true);
+        let mut st = Vec::new();
+        for k in (0..500).step_by(7) {
+            let q = pts[k];
+            let got = t.query(q, 2.0, &z, &agg, true, &mut st);
+            let want = (0..500)
+                .filter(|&i| (pts[i][0] - q[0]).abs() <= 2.0 && (pts[i][1] - q[1]).abs() <= 2.0)
+                .map(|i| z[i])
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(got, want);
+        }
+    }
+}

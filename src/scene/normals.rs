@@ -1,0 +1,235 @@
+//! Surface normals by principal component analysis over the k nearest
+//! neighbours, with consistent orientation.
+//!
+//! For point pᵢ with neighbours N(i) (k nearest, itself included) the
+//! covariance C = 1/k Σ (pⱼ − p̄)(pⱼ − p̄)ᵀ has eigenvalues λ₀ ≤ λ₁ ≤ λ₂; the
+//! normal is the eigenvector of λ₀ and the surface variation ("curvature",
+//! Pauly et al. 2002) is λ₀ / (λ₀ + λ₁ + λ₂), as in PCL's `NormalEstimation`.
+//!
+//! PCA gives a normal's line, not its sign. Two orientations are offered:
+//! - [`Orientation::TowardViewpoint`]: flip so that n · (v − p) ≥ 0 (PCL's
+//!   rule for a scan taken from a known sensor position);
+//! - [`Orientation::Outward`]: Hoppe et al. (1992) propagation. A minimum
+//!   spanning tree over the k-NN graph with edge weight 1 − |nᵢ · nⱼ| is grown
+//!   from the highest point of each connected component, whose normal is set
+//!   to point up (+z: the top of anything standing on the ground faces the
+//!   sky), and every normal is flipped to agree with its parent. This keeps
+//!   normals outward across the concave corners of an L-shaped building, where
+//!   "away from the centroid" fails.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+use rayon::prelude::*;
+
+use crate::spatial::KdIndex;
+
+/// How normal signs are chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Orientation {
+    /// Leave PCA's arbitrary sign.
+    None,
+    /// Toward a sensor position (local ENU, metres).
+    TowardViewpoint(Point3<f64>),
+    /// Outward, by MST propagation from the top of each component.
+    Outward,
+}
+
+/// Normals and surface variation of a cloud.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Normals {
+    /// Unit normal per point, ENU.
+    pub normals: Vec<Vector3<f64>>,
+    /// Surface variation λ₀ / (λ₀ + λ₁ + λ₂) per point, in [0, 1/3].
+    pub curvature: Vec<f64>,
+}
+
+/// The unit eigenvector of the smallest eigenvalue of a symmetric 3 × 3
+/// matrix, and the surface variation.
+fn smallest_eigen(c: Matrix3<f64>) -> (Vector3<f64>, f64) {
+    let eig = SymmetricEigen::new(c);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| {
+        eig.eigenvalues[a]
+            .partial_cmp(&eig.eigenvalues[b])
+            .unwrap_or(Ordering::Equal)
+    });
+    let l0 = eig.eigenvalues[order[0]].max(0.0);
+    let sum = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum::<f64>();
+    let n = eig.eigenvectors.column(order[0]).into_owned();
+    let n = n.try_normalize(1e-12).unwrap_or_else(Vector3::z);
+    (n, if sum > 0.0 { l0 / sum } else { 0.0 })
+}
+
+/// Estimates normals with `k` neighbours and orients them.
+pub fn estimate_normals(points_m: &[Point3<f64>], k: usize, orientation: Orientation) -> Normals {
+    let index = KdIndex::new(points_m);
+    estimate_normals_with_index(points_m, &index, k, orientation)
+}
+
+/// As [`estimate_normals`], reusing a k-d tree built over `points_m`.
+pub fn estimate_normals_with_index(
+    points_m: &[Point3<f64>],
+    index: &KdIndex,
+    k: usize,
+    orientation: Orientation,
+) -> Normals {
+    let k = k.max(3);
+    // Neighbour lists are kept only when the orientation step needs them.
+    let keep = matches!(orientation, Orientation::Outward);
+    let keep_k = k.min(10);
+    let per_point: Vec<(Vector3<f64>, f64, Vec<u32>)> = points_m
+        .par_iter()
+        .map(|p| {
+            let nn = index.nearest_k(p, k);
+            let (n, curv) = if nn.len() < 3 {
+                (Vector3::z(), 0.0)
+            } else {
+                let mean = nn
+                    .iter()
+                    .fold(Vector3::zeros(), |acc, &(j, _)| acc + points_m[j].coords)
+                    / nn.len() as f64;
+                let mut c = Matrix3::zeros();
+                for &(j, _) in &nn {
+                    let d = points_m[j].coords - mean;
+                    c += d * d.transpose();
+                }
+                smallest_eigen(c / nn.len() as f64)
+            };
+            let nbrs = if keep {
+                nn.iter().take(keep_k).map(|&(j, _)| j as u32).collect()
+            } else {
+                Vec::new()
+            };
+            (n, curv, nbrs)
+        })
+        .collect();
+    let mut normals: Vec<Vector3<f64>> = per_point.iter().map(|t| t.0).collect();
+    let curvature: Vec<f64> = per_point.iter().map(|t| t.1).collect();
+    match orientation {
+        Orientation::None => {}
+        Orientation::TowardViewpoint(v) => {
+            normals
+                .par_iter_mut()
+                .zip(points_m.par_iter())
+                .for_each(|(n, p)| {
+                    if n.dot(&(v - p)) < 0.0 {
+                        *n = -*n;
+                    }
+                });
+        }
+        Orientation::Outward => {
+            let nbrs: Vec<Vec<u32>> = per_point.into_iter().map(|t| t.2).collect();
+            propagate_orientation(points_m, &mut normals, &nbrs);
+        }
+    }
+    Normals { normals, curvature }
+}
+
+#[derive(PartialEq)]
+struct Edge {
+    cost: f64,
+    from: u32,
+    to: u32,
+}
+impl Eq for Edge {}
+impl Ord for Edge {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on cost, ties by index for determinism.
+        other
+            .cost
+            .partial_cmp(&self.cost)
+            .unwrap_or(Ordering::Equal)
+            .then_with(|| other.to.cmp(&self.to))
+            .then_with(|| other.from.cmp(&self.from))
+    }
+}
+impl PartialOrd for Edge {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Hoppe-style sign propagation along a minimum spanning tree of the k-NN
+/// graph (made symmetric), one tree per connected component, each rooted at
+/// its highest point with the root normal pointing up.
+fn propagate_orientation(
+    points_m: &[Point3<f64>],
+    normals: &mut [Vector3<f64>],
+    nbrs: &[Vec<u32>],
+) {
+    let n = points_m.len();
+    // Symmetric adjacency in CSR form.
+    let mut deg = vec![0u32; n + 1];
+    for (i, list) in nbrs.iter().enumerate() {
+        for &j in list {
+            if j as usize != i {
+                deg[i] += 1;
+                deg[j as usize] += 1;
+            }
+        }
+    }
+    let mut start = vec![0usize; n + 1];
+    for i in 0..n {
+        start[i + 1] = start[i] + deg[i] as usize;
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![0u32; start[n]];
+    for (i, list) in nbrs.iter().enumerate() {
+        for &j in list {
+            if j as usize != i {
+                adj[fill[i]] = j;
+                fill[i] += 1;
+                adj[fill[j as usize]] = i as u32;
+                fill[j as usize] += 1;
+            }
+        }
+    }
+    // Roots in order of decreasing height, so each component starts at its top.
+    let mut by_height: Vec<u32> = (0..n as u32).collect();
+    by_height.sort_by(|&a, &b| {
+        points_m[b as usize]
+            .z
+            .partial_cmp(&points_m[a as usize].z)
+            .unwrap_or(Ordering::Equal)
+            .then(a.cmp(&b))
+    });
+    let mut done = vec![false; n];
+    let mut heap = BinaryHeap::new();
+    for &root in &by_height {
+        let r = root as usize;
+        if done[r] {
+            continue;
+        }
+        if normals[r].z < 0.0 {
+            normals[r] = -normals[r];
+        }
+        done[r] = true;
+        let push_from =
+            |i: usize, heap: &mut BinaryHeap<Edge>, normals: &[Vector3<f64>], done: &[bool]| {
+                for &j in &adj[start[i]..start[i + 1]] {
+                    if !done[j as usize] {
+                        let cost = 1.0 - normals[i].dot(&normals[j as usize]).abs();
+                        heap.push(Edge {
+                            cost,
+                            from: i as u32,
+                            to: j,
+                        });
+                    }
+                }
+            };
+        push_from(r, &mut heap, normals, &done);
+        while let Some(e) = heap.pop() {
+            let j = e.to as usize;
+            if done[j] {
+                continue;
+            }
+            done[j] = true;
+            if normals[e.from as usize].dot(&normals[j]) < 0.0 {
+                normals[j] = -normals[j];
+            }
+            push_from(j, &mut heap, normals, &done);
+        }
+    }
+}
