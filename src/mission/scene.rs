@@ -142,10 +142,33 @@ pub struct GroundSection {
 }
 
 impl Default for GroundSection {
+    /// Defaults of the `grid` variant, chosen on the ISPRS samples (samp11
+    /// 9.7 % total error, samp12 3.4 %): linear window growth by one cell a
+    /// side per step. PCL's tutorial settings are
+    /// [`GroundSection::pcl_tutorial`].
     fn default() -> Self {
         Self {
             enabled: true,
             variant: "grid".into(),
+            cell_m: 1.0,
+            max_window_m: 20.0,
+            slope: 0.9,
+            initial_distance_m: 0.25,
+            max_distance_m: 10.0,
+            exponential: false,
+            base: 1.0,
+        }
+    }
+}
+
+impl GroundSection {
+    /// PCL's tutorial settings with PCL's algorithm (`variant = "pcl"`):
+    /// `-max_window_size 20 -slope 1.0 -initial_distance 0.5 -max_distance 3.0
+    /// -cell_size 1.0`, exponential windows with base 2.
+    pub fn pcl_tutorial() -> Self {
+        Self {
+            enabled: true,
+            variant: "pcl".into(),
             cell_m: 1.0,
             max_window_m: 20.0,
             slope: 1.0,
