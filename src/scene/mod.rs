@@ -9,3 +9,6 @@ pub mod normals;
 pub mod synthetic;
 
 pub use cloud::{PointCloud, Rgb8};
+pub mod export;
+pub mod io;
+pub mod pipeline;

@@ -1,2 +1,11 @@
 //! The one integration-test binary of scanplan (one binary: each relinks the stack).
 //! Each stage has its own module here.
+
+use std::path::PathBuf;
+
+mod scene;
+
+/// A file under `../shared/data` (read-only test data).
+pub fn data(rel: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data")).join(rel)
+}

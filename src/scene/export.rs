@@ -1,0 +1,193 @@
+//! Writing the scene stage's results: coloured PLY files of the ground, the
+//! clusters and the target (with its normals), a JSON summary and the
+//! keep-out zones as JSON. Every file is written atomically.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Point3;
+use serde::Serialize;
+
+use super::io::{write_ply, write_ply_colored};
+use super::keepout::{Cylinder, Ellipsoid, KeepOutKind};
+use super::pipeline::{Cluster, Scene};
+use crate::output::{write_json, OutputError};
+
+/// One line per keep-out zone in the summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct KeepOutSummary {
+    /// Cluster id.
+    pub cluster_id: usize,
+    /// Target or obstacle.
+    pub kind: KeepOutKind,
+    /// Hull vertices.
+    pub hull_vertices: usize,
+    /// Half-spaces.
+    pub half_spaces: usize,
+    /// Bounding ellipsoid.
+    pub ellipsoid: Ellipsoid,
+    /// Bounding cylinder.
+    pub cylinder: Cylinder,
+}
+
+/// The scene stage in numbers (what `scanplan scene` prints and writes to
+/// `scene.json`). Local ENU metres.
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneSummary {
+    /// Source of the points.
+    pub source: String,
+    /// Offset subtracted from the source coordinates, metres.
+    pub offset_m: [f64; 3],
+    /// Points read.
+    pub points_read: usize,
+    /// Points after downsampling and outlier removal.
+    pub points_kept: usize,
+    /// Ground points.
+    pub ground_points: usize,
+    /// Clusters, largest first.
+    pub clusters: Vec<Cluster>,
+    /// Cluster ids making up the target.
+    pub target_cluster_ids: Vec<usize>,
+    /// Target points.
+    pub target_points: usize,
+    /// Target bounding box lower corner.
+    pub target_min_m: [f64; 3],
+    /// Target bounding box upper corner.
+    pub target_max_m: [f64; 3],
+    /// Ground elevation under the target.
+    pub target_ground_z_m: f64,
+    /// Keep-out zones.
+    pub keep_outs: Vec<KeepOutSummary>,
+}
+
+impl SceneSummary {
+    /// Summarises a scene.
+    pub fn of(scene: &Scene) -> Self {
+        let (lo, hi) = scene
+            .target
+            .cloud
+            .bounds_m()
+            .unwrap_or((Point3::origin(), Point3::origin()));
+        Self {
+            source: scene.source_name.clone(),
+            offset_m: scene.cloud.offset_m.into(),
+            points_read: scene.points_read,
+            points_kept: scene.cloud.len(),
+            ground_points: scene.ground.len(),
+            clusters: scene.clusters.clone(),
+            target_cluster_ids: scene.target.cluster_ids.clone(),
+            target_points: scene.target.indices.len(),
+            target_min_m: lo.coords.into(),
+            target_max_m: hi.coords.into(),
+            target_ground_z_m: scene.target_ground_z_m,
+            keep_outs: scene
+                .keep_outs
+                .iter()
+                .map(|k| KeepOutSummary {
+                    cluster_id: k.cluster_id,
+                    kind: k.kind,
+                    hull_vertices: k.hull_vertices_m.len(),
+                    half_spaces: k.half_spaces.len(),
+                    ellipsoid: k.ellipsoid,
+                    cylinder: k.cylinder,
+                })
+                .collect(),
+        }
+    }
+}
+
+impl std::fmt::Display for SceneSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "scene: {}", self.source)?;
+        writeln!(
+            f,
+            "  points read {}, kept {} (downsampled, outliers removed), ground {}",
+            self.points_read, self.points_kept, self.ground_points
+        )?;
+        writeln!(f, "  clusters: {}", self.clusters.len())?;
+        for c in self.clusters.iter().take(12) {
+            writeln!(
+                f,
+                "    #{:<3} {:>8} pts  box [{:.1}, {:.1}, {:.1}] .. [{:.1}, {:.1}, {:.1}] m",
+                c.id, c.points, c.min_m[0], c.min_m[1], c.min_m[2], c.max_m[0], c.max_m[1], c.max_m[2]
+            )?;
+        }
+        if self.clusters.len() > 12 {
+            writeln!(f, "    ... {} more", self.clusters.len() - 12)?;
+        }
+        writeln!(
+            f,
+            "  target: clusters {:?}, {} pts, box [{:.1}, {:.1}, {:.1}] .. [{:.1}, {:.1}, {:.1}] m, ground z {:.2} m",
+            self.target_cluster_ids,
+            self.target_points,
+            self.target_min_m[0],
+            self.target_min_m[1],
+            self.target_min_m[2],
+            self.target_max_m[0],
+            self.target_max_m[1],
+            self.target_max_m[2],
+            self.target_ground_z_m
+        )?;
+        let obstacles = self.keep_outs.iter().filter(|k| k.kind == KeepOutKind::Obstacle).count();
+        write!(f, "  keep-outs: {} (target 1, obstacles {obstacles})", self.keep_outs.len())
+    }
+}
+
+/// The files written by [`write_scene`].
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneFiles {
+    /// Ground points PLY.
+    pub ground_ply: PathBuf,
+    /// Clusters PLY, one colour per cluster.
+    pub clusters_ply: PathBuf,
+    /// Target PLY with normals.
+    pub target_ply: PathBuf,
+    /// Summary JSON.
+    pub summary_json: PathBuf,
+    /// Keep-out zones JSON (hulls, half-spaces, ellipsoids, cylinders).
+    pub keep_outs_json: PathBuf,
+}
+
+/// A distinct colour per index (golden-angle hue walk).
+pub fn palette(i: usize) -> [u8; 3] {
+    let h = (i as f64 * 137.507_764) % 360.0;
+    let (s, v) = (0.75, 0.95);
+    let c = v * s;
+    let x = c * (1.0 - ((h / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (h / 60.0) as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    [((r + m) * 255.0) as u8, ((g + m) * 255.0) as u8, ((b + m) * 255.0) as u8]
+}
+
+/// Writes the scene's files into `dir`.
+pub fn write_scene(scene: &Scene, dir: &Path) -> Result<SceneFiles, OutputError> {
+    let files = SceneFiles {
+        ground_ply: dir.join("ground.ply"),
+        clusters_ply: dir.join("clusters.ply"),
+        target_ply: dir.join("target.ply"),
+        summary_json: dir.join("scene.json"),
+        keep_outs_json: dir.join("keep_outs.json"),
+    };
+    let gpts: Vec<Point3<f64>> = scene.ground.iter().map(|&i| scene.cloud.positions_m[i]).collect();
+    write_ply_colored(&files.ground_ply, &gpts, &vec![[139, 115, 85]; gpts.len()])?;
+    let mut cpts = Vec::new();
+    let mut ccol = Vec::new();
+    for c in &scene.clusters {
+        let col = if scene.target.cluster_ids.contains(&c.id) { [230, 30, 30] } else { palette(c.id + 1) };
+        for &i in &c.indices {
+            cpts.push(scene.cloud.positions_m[i]);
+            ccol.push(col);
+        }
+    }
+    write_ply_colored(&files.clusters_ply, &cpts, &ccol)?;
+    write_ply(&files.target_ply, &scene.target.cloud)?;
+    write_json(&files.summary_json, &SceneSummary::of(scene))?;
+    write_json(&files.keep_outs_json, &scene.keep_outs)?;
+    Ok(files)
+}
