@@ -2,13 +2,13 @@
 //! build keep-out zones (thesis ch. 2 and §5.3.1).
 pub mod cloud;
 pub mod cluster;
+pub mod export;
 pub mod filter;
 pub mod ground;
+pub mod io;
 pub mod keepout;
 pub mod normals;
+pub mod pipeline;
 pub mod synthetic;
 
 pub use cloud::{PointCloud, Rgb8};
-pub mod export;
-pub mod io;
-pub mod pipeline;

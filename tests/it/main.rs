@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 mod scene;
+mod scene_io;
 
 /// A file under `../shared/data` (read-only test data).
 pub fn data(rel: &str) -> PathBuf {
