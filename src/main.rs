@@ -15,7 +15,11 @@ use scanplan::mission::Mission;
 use scanplan::scene;
 
 #[derive(Parser)]
-#[command(name = "scanplan", version, about = "Plan camera flights for 3D reconstruction and fly them over MAVLink")]
+#[command(
+    name = "scanplan",
+    version,
+    about = "Plan camera flights for 3D reconstruction and fly them over MAVLink"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -54,8 +58,18 @@ fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!("{summary}");
-        println!("  wrote {} ({:.2} s)", out.display(), t0.elapsed().as_secs_f64());
-        for p in [&files.ground_ply, &files.clusters_ply, &files.target_ply, &files.summary_json, &files.keep_outs_json] {
+        println!(
+            "  wrote {} ({:.2} s)",
+            out.display(),
+            t0.elapsed().as_secs_f64()
+        );
+        for p in [
+            &files.ground_ply,
+            &files.clusters_ply,
+            &files.target_ply,
+            &files.summary_json,
+            &files.keep_outs_json,
+        ] {
             println!("    {}", p.display());
         }
     }

@@ -387,10 +387,10 @@ impl SceneSection {
         non_negative("scene.ground.slope", g.slope)?;
         non_negative("scene.ground.initial_distance_m", g.initial_distance_m)?;
         positive("scene.ground.max_distance_m", g.max_distance_m)?;
-        if !(g.base.is_finite() && g.base > 1.0) {
+        if !(g.base.is_finite() && (g.base > 1.0 || (!g.exponential && g.base > 0.0))) {
             return Err((
                 "scene.ground.base".into(),
-                format!("is {}, expected > 1", g.base),
+                format!("is {}, expected > 1 (exponential) or > 0 (linear)", g.base),
             ));
         }
         if g.max_window_m / g.cell_m > 4096.0 {

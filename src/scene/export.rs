@@ -108,7 +108,14 @@ impl std::fmt::Display for SceneSummary {
             writeln!(
                 f,
                 "    #{:<3} {:>8} pts  box [{:.1}, {:.1}, {:.1}] .. [{:.1}, {:.1}, {:.1}] m",
-                c.id, c.points, c.min_m[0], c.min_m[1], c.min_m[2], c.max_m[0], c.max_m[1], c.max_m[2]
+                c.id,
+                c.points,
+                c.min_m[0],
+                c.min_m[1],
+                c.min_m[2],
+                c.max_m[0],
+                c.max_m[1],
+                c.max_m[2]
             )?;
         }
         if self.clusters.len() > 12 {
@@ -127,8 +134,16 @@ impl std::fmt::Display for SceneSummary {
             self.target_max_m[2],
             self.target_ground_z_m
         )?;
-        let obstacles = self.keep_outs.iter().filter(|k| k.kind == KeepOutKind::Obstacle).count();
-        write!(f, "  keep-outs: {} (target 1, obstacles {obstacles})", self.keep_outs.len())
+        let obstacles = self
+            .keep_outs
+            .iter()
+            .filter(|k| k.kind == KeepOutKind::Obstacle)
+            .count();
+        write!(
+            f,
+            "  keep-outs: {} (target 1, obstacles {obstacles})",
+            self.keep_outs.len()
+        )
     }
 }
 
@@ -162,7 +177,11 @@ pub fn palette(i: usize) -> [u8; 3] {
         _ => (c, 0.0, x),
     };
     let m = v - c;
-    [((r + m) * 255.0) as u8, ((g + m) * 255.0) as u8, ((b + m) * 255.0) as u8]
+    [
+        ((r + m) * 255.0) as u8,
+        ((g + m) * 255.0) as u8,
+        ((b + m) * 255.0) as u8,
+    ]
 }
 
 /// Writes the scene's files into `dir`.
@@ -174,12 +193,20 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> Result<SceneFiles, OutputError>
         summary_json: dir.join("scene.json"),
         keep_outs_json: dir.join("keep_outs.json"),
     };
-    let gpts: Vec<Point3<f64>> = scene.ground.iter().map(|&i| scene.cloud.positions_m[i]).collect();
+    let gpts: Vec<Point3<f64>> = scene
+        .ground
+        .iter()
+        .map(|&i| scene.cloud.positions_m[i])
+        .collect();
     write_ply_colored(&files.ground_ply, &gpts, &vec![[139, 115, 85]; gpts.len()])?;
     let mut cpts = Vec::new();
     let mut ccol = Vec::new();
     for c in &scene.clusters {
-        let col = if scene.target.cluster_ids.contains(&c.id) { [230, 30, 30] } else { palette(c.id + 1) };
+        let col = if scene.target.cluster_ids.contains(&c.id) {
+            [230, 30, 30]
+        } else {
+            palette(c.id + 1)
+        };
         for &i in &c.indices {
             cpts.push(scene.cloud.positions_m[i]);
             ccol.push(col);

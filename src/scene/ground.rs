@@ -614,6 +614,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn running_extremum_matches_naive() {
         let v: Vec<f64> = (0..37).map(|i| ((i * 7919) % 23) as f64 - 5.0).collect();
         for r in 0..6 {

@@ -283,6 +283,7 @@ pub fn min_volume_ellipsoid(points_m: &[Point3<f64>], margin_m: f64) -> Ellipsoi
     let mut semi = [0.0; 3];
     for i in 0..3 {
         semi[i] = eig.eigenvalues[i].max(1e-12).sqrt();
+        #[allow(clippy::needless_range_loop)] // row index into a row-major matrix
         for r in 0..3 {
             axes[r][i] = eig.eigenvectors[(r, i)];
         }

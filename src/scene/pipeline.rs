@@ -124,7 +124,10 @@ pub struct Scene {
 fn cluster_of(id: usize, indices: Vec<usize>, cloud: &PointCloud) -> Cluster {
     let pts: Vec<Point3<f64>> = indices.iter().map(|&i| cloud.positions_m[i]).collect();
     let (lo, hi) = pts.iter().fold(
-        (Point3::from([f64::INFINITY; 3]), Point3::from([f64::NEG_INFINITY; 3])),
+        (
+            Point3::from([f64::INFINITY; 3]),
+            Point3::from([f64::NEG_INFINITY; 3]),
+        ),
         |(lo, hi), p| (lo.inf(p), hi.sup(p)),
     );
     let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / pts.len().max(1) as f64;
@@ -167,7 +170,11 @@ pub fn process_mission(mission: &Mission) -> Result<Scene, SceneError> {
 }
 
 /// Runs the scene stage on a cloud already in the local frame.
-pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result<Scene, SceneError> {
+pub fn process(
+    source_name: String,
+    raw: PointCloud,
+    s: &SceneSection,
+) -> Result<Scene, SceneError> {
     let points_read = raw.len();
     let emptied = |step, before, field| SceneError::Emptied {
         source_name: source_name.clone(),
@@ -181,7 +188,8 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
     let mut cloud = filter::voxel_downsample(&raw, s.voxel_m);
     drop(raw);
     if s.outliers.enabled {
-        let keep = filter::statistical_inliers(&cloud.positions_m, s.outliers.k, s.outliers.std_ratio);
+        let keep =
+            filter::statistical_inliers(&cloud.positions_m, s.outliers.k, s.outliers.std_ratio);
         if keep.is_empty() {
             return Err(emptied("outlier removal", cloud.len(), "scene.outliers"));
         }
@@ -202,11 +210,14 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
     }
     let above_pts: Vec<Point3<f64>> = above.iter().map(|&i| cloud.positions_m[i]).collect();
     let c = &s.cluster;
-    let clusters: Vec<Cluster> = cluster::euclidean_clusters(&above_pts, c.tolerance_m, c.min_points, c.max_points)
-        .into_iter()
-        .enumerate()
-        .map(|(id, members)| cluster_of(id, members.into_iter().map(|k| above[k]).collect(), &cloud))
-        .collect();
+    let clusters: Vec<Cluster> =
+        cluster::euclidean_clusters(&above_pts, c.tolerance_m, c.min_points, c.max_points)
+            .into_iter()
+            .enumerate()
+            .map(|(id, members)| {
+                cluster_of(id, members.into_iter().map(|k| above[k]).collect(), &cloud)
+            })
+            .collect();
     if clusters.is_empty() {
         return Err(SceneError::NoClusters {
             source_name,
@@ -222,7 +233,11 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
     })?;
     let mut ids = vec![chosen];
     if s.target.merge_within_m > 0.0 {
-        let tpts: Vec<Point3<f64>> = clusters[chosen].indices.iter().map(|&i| cloud.positions_m[i]).collect();
+        let tpts: Vec<Point3<f64>> = clusters[chosen]
+            .indices
+            .iter()
+            .map(|&i| cloud.positions_m[i])
+            .collect();
         let tindex = KdIndex::new(&tpts);
         for cl in &clusters {
             if cl.id == chosen {
@@ -239,7 +254,10 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
             }
         }
     }
-    let mut tidx: Vec<usize> = ids.iter().flat_map(|&id| clusters[id].indices.iter().copied()).collect();
+    let mut tidx: Vec<usize> = ids
+        .iter()
+        .flat_map(|&id| clusters[id].indices.iter().copied())
+        .collect();
     tidx.sort_unstable();
     let mut tcloud = cloud.select(&tidx);
     let nrm = estimate_normals(&tcloud.positions_m, s.normals.k, Orientation::Outward);
@@ -255,7 +273,13 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
         source_name: source_name.clone(),
         source,
     };
-    let mut keep_outs = vec![keep_out_zone(&target.cloud.positions_m, chosen, KeepOutKind::Target, margin).map_err(keep_err)?];
+    let mut keep_outs = vec![keep_out_zone(
+        &target.cloud.positions_m,
+        chosen,
+        KeepOutKind::Target,
+        margin,
+    )
+    .map_err(keep_err)?];
     for cl in &clusters {
         if ids.contains(&cl.id) || cl.points < s.keep_out.min_points.max(4) {
             continue;
@@ -282,17 +306,29 @@ pub fn process(source_name: String, raw: PointCloud, s: &SceneSection) -> Result
 }
 
 fn ground_under(cloud: &PointCloud, ground: &[usize], target: &Target) -> f64 {
-    let Some((lo, hi)) = target.cloud.bounds_m() else { return 0.0 };
+    let Some((lo, hi)) = target.cloud.bounds_m() else {
+        return 0.0;
+    };
     let near = ground
         .iter()
         .map(|&i| cloud.positions_m[i])
-        .filter(|p| p.x >= lo.x - 5.0 && p.x <= hi.x + 5.0 && p.y >= lo.y - 5.0 && p.y <= hi.y + 5.0)
+        .filter(|p| {
+            p.x >= lo.x - 5.0 && p.x <= hi.x + 5.0 && p.y >= lo.y - 5.0 && p.y <= hi.y + 5.0
+        })
         .map(|p| p.z)
         .fold(f64::INFINITY, f64::min);
-    if near.is_finite() { near } else { lo.z }
+    if near.is_finite() {
+        near
+    } else {
+        lo.z
+    }
 }
 
-fn select_target(clusters: &[Cluster], cloud: &PointCloud, s: &SceneSection) -> Result<usize, String> {
+fn select_target(
+    clusters: &[Cluster],
+    cloud: &PointCloud,
+    s: &SceneSection,
+) -> Result<usize, String> {
     let t = &s.target;
     match t.select {
         TargetSelect::Largest => Ok(0),
@@ -301,7 +337,11 @@ fn select_target(clusters: &[Cluster], cloud: &PointCloud, s: &SceneSection) -> 
             if id < clusters.len() {
                 Ok(id)
             } else {
-                Err(format!("id = {id}, but there are only {} clusters (0..={})", clusters.len(), clusters.len() - 1))
+                Err(format!(
+                    "id = {id}, but there are only {} clusters (0..={})",
+                    clusters.len(),
+                    clusters.len() - 1
+                ))
             }
         }
         TargetSelect::Nearest => {
@@ -325,11 +365,21 @@ fn select_target(clusters: &[Cluster], cloud: &PointCloud, s: &SceneSection) -> 
             let inside = |p: &Point3<f64>| (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]);
             let best = clusters
                 .iter()
-                .map(|c| (c.id, c.indices.iter().filter(|&&i| inside(&cloud.positions_m[i])).count()))
+                .map(|c| {
+                    (
+                        c.id,
+                        c.indices
+                            .iter()
+                            .filter(|&&i| inside(&cloud.positions_m[i]))
+                            .count(),
+                    )
+                })
                 .max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)));
             match best {
                 Some((id, n)) if n > 0 => Ok(id),
-                _ => Err(format!("no cluster has a point inside box_min {lo:?} .. box_max {hi:?}")),
+                _ => Err(format!(
+                    "no cluster has a point inside box_min {lo:?} .. box_max {hi:?}"
+                )),
             }
         }
     }

@@ -99,6 +99,7 @@ impl Builder {
         self.colors.push(c);
     }
 
+    #[allow(clippy::too_many_arguments)] // geometry + spacing + label + colour: all plain values
     /// Samples the parallelogram `o + s·u + t·v`, s, t in [0, 1], on a jittered grid.
     fn rect(
         &mut self,

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+mod cli;
 mod scene;
 mod scene_io;
 
