@@ -18,6 +18,7 @@
 //!   "away from the centroid" fails.
 
 use std::cmp::Ordering;
+
 use std::collections::BinaryHeap;
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
@@ -47,19 +48,50 @@ pub struct Normals {
 
 /// The unit eigenvector of the smallest eigenvalue of a symmetric 3 × 3
 /// matrix, and the surface variation.
+///
+/// Closed form (Smith 1961): with q = tr(C)/3 and p² = ‖C − qI‖²_F / 6, the
+/// eigenvalues are q + 2p cos(φ + 2πj/3), φ = acos(det((C − qI)/p)/2)/3. The
+/// eigenvector of the smallest is the largest cross product of two rows of
+/// C − λ₀I. Falls back to nalgebra's iterative solver when the spectrum is
+/// degenerate (two equal small eigenvalues: a line or a single point).
 fn smallest_eigen(c: Matrix3<f64>) -> (Vector3<f64>, f64) {
+    let q = c.trace() / 3.0;
+    let b = c - Matrix3::identity() * q;
+    let p2 = (b.norm_squared()) / 6.0;
+    if p2 <= 1e-30 {
+        return (Vector3::z(), 1.0 / 3.0);
+    }
+    let p = p2.sqrt();
+    let r = (b / p).determinant() / 2.0;
+    let phi = r.clamp(-1.0, 1.0).acos() / 3.0;
+    let l_max = q + 2.0 * p * phi.cos();
+    let l_min = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let l_mid = 3.0 * q - l_max - l_min;
+    let sum = l_max.max(0.0) + l_mid.max(0.0) + l_min.max(0.0);
+    let curv = if sum > 0.0 { l_min.max(0.0) / sum } else { 0.0 };
+    let m = c - Matrix3::identity() * l_min;
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
+    let cands = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = cands
+        .iter()
+        .max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+        .copied()
+        .unwrap_or_else(Vector3::z);
+    let scale = m.norm_squared();
+    if best.norm_squared() > 1e-20 * scale * scale {
+        return (best.normalize(), curv);
+    }
+    // Degenerate: let the iterative solver decide.
     let eig = SymmetricEigen::new(c);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| {
-        eig.eigenvalues[a]
-            .partial_cmp(&eig.eigenvalues[b])
-            .unwrap_or(Ordering::Equal)
-    });
-    let l0 = eig.eigenvalues[order[0]].max(0.0);
-    let sum = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum::<f64>();
-    let n = eig.eigenvectors.column(order[0]).into_owned();
-    let n = n.try_normalize(1e-12).unwrap_or_else(Vector3::z);
-    (n, if sum > 0.0 { l0 / sum } else { 0.0 })
+    let i = (0..3)
+        .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+        .unwrap_or(0);
+    let n = eig.eigenvectors.column(i).into_owned();
+    (n.try_normalize(1e-12).unwrap_or_else(Vector3::z), curv)
 }
 
 /// Estimates normals with `k` neighbours and orients them.
@@ -230,6 +262,31 @@ fn propagate_orientation(
                 normals[j] = -normals[j];
             }
             push_from(j, &mut heap, normals, &done);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_eigen_matches_nalgebra() {
+        let mats = [
+            Matrix3::new(2.0, 0.3, 0.1, 0.3, 1.0, 0.2, 0.1, 0.2, 0.05),
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1e-6),
+            Matrix3::new(4.0, 1.0, -1.0, 1.0, 3.0, 0.5, -1.0, 0.5, 0.2),
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, 1e-6, 0.0, 0.0, 0.0, 1e-6),
+        ];
+        for c in mats {
+            let (n, _) = smallest_eigen(c);
+            let eig = SymmetricEigen::new(c);
+            let i = (0..3)
+                .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+                .unwrap();
+            let l0 = eig.eigenvalues[i];
+            // n is an eigenvector of the smallest eigenvalue: C n = λ₀ n.
+            assert!((c * n - n * l0).norm() < 1e-6, "{c} -> {n}");
         }
     }
 }
