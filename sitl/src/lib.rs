@@ -1,14 +1,19 @@
 //! Loopback MAVLink autopilot emulator for scanplan dry runs.
 //!
-//! This crate grows into a PX4-like and ArduPilot-like vehicle that accepts the
-//! same MAVLink traffic a real autopilot does (see `../shared/DESIGN.md`).
+//! A [`sim::Sim`] is the whole vehicle — rigid-body quadrotor, personality (PX4-like or
+//! ArduPilot-like), mission stores, mode machine, command handling, telemetry scheduling —
+//! as a pure, steppable value: `step(dt_s)` advances simulated time and `handle(msg, header)`
+//! answers one incoming MAVLink message; both return the messages the vehicle sends. Given a
+//! seed and the same sequence of calls it produces the same output.
+//!
+//! A [`server::Server`] owns the MAVLink connection and drives a `Sim` in (sped-up) real time:
+//! it receives, dispatches, sends, optionally injects faults and writes the flight log.
 #![warn(missing_docs)]
 
-/// Personality of the emulated autopilot: which firmware's conventions it follows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Personality {
-    /// PX4 conventions (custom modes main<<16 | sub<<24, yaw via NAV_WAYPOINT param4).
-    Px4,
-    /// ArduPilot Copter conventions (mode numbers, seq 0 is home, legacy MISSION_REQUEST).
-    ArduPilot,
-}
+pub mod error;
+pub mod geo;
+pub mod personality;
+pub mod vehicle;
+
+pub use error::SitlError;
+pub use personality::{FlightMode, Personality};
