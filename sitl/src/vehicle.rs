@@ -318,7 +318,7 @@ impl Quadrotor {
         s.vel_ned_m_s += acc * dt_s;
         s.pos_ned_m += s.vel_ned_m_s * dt_s;
         s.rate_frd_rad_s += wdot * dt_s;
-        s.att = s.att * UnitQuaternion::from_scaled_axis(s.rate_frd_rad_s * dt_s);
+        s.att *= UnitQuaternion::from_scaled_axis(s.rate_frd_rad_s * dt_s);
         if s.pos_ned_m.z >= 0.0 {
             s.pos_ned_m.z = 0.0;
             if s.vel_ned_m_s.z > 0.0 {
