@@ -12,7 +12,10 @@
 
 pub mod error;
 pub mod geo;
+pub mod log;
+pub mod mission;
 pub mod personality;
+pub mod sim;
 pub mod vehicle;
 
 pub use error::SitlError;

@@ -1,0 +1,361 @@
+//! AUTO / AUTO.MISSION: executes the stored mission item by item.
+//!
+//! Items run strictly in order. A NAV item holds the vehicle until it completes (position
+//! reached within the acceptance radius, then the hold time); DO items between two NAV items
+//! run the moment the preceding NAV item completes, in their order; ArduPilot's CONDITION_YAW
+//! turns on the spot and completes when the heading is within 2°. Supported: NAV_TAKEOFF,
+//! NAV_WAYPOINT (param1 hold s, param2 acceptance radius m, param4 yaw deg — PX4 only; NaN =
+//! face the next waypoint), NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LAND, NAV_RETURN_TO_LAUNCH,
+//! DO_CHANGE_SPEED, DO_GIMBAL_MANAGER_PITCHYAW, DO_MOUNT_CONTROL, IMAGE_START/STOP_CAPTURE,
+//! DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST, CONDITION_YAW (ArduPilot).
+use mavlink::dialects::common::{
+    GimbalManagerFlags, MavCmd, MavSeverity, MissionState, MISSION_ITEM_INT_DATA,
+};
+use nalgebra::Vector3;
+
+use super::{Guidance, RtlPhase, Sim};
+use crate::geo::GeoPoint;
+use crate::mission::{is_global_frame, is_relative_frame};
+use crate::personality::{FlightMode, Personality};
+use crate::vehicle::{wrap_pi, Setpoint};
+
+/// Phase of the current mission item.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AutoPhase {
+    /// The item has not been started.
+    #[default]
+    Start,
+    /// Flying to / performing the item.
+    Active,
+    /// Position reached; waiting out the hold time.
+    Holding,
+    /// The mission has no further items.
+    Done,
+}
+
+#[derive(Debug, Clone, Default)]
+pub(super) struct AutoState {
+    pub phase: AutoPhase,
+    pub target: Vector3<f64>,
+    pub yaw: f64,
+    pub hold_until_s: f64,
+    pub accept_m: f64,
+    pub descending: bool,
+    pub idle_on_ground: bool,
+}
+
+const DEFAULT_ACCEPT_M: f64 = 2.0;
+
+impl Sim {
+    fn first_item(&self) -> u16 {
+        match self.cfg.personality {
+            Personality::Px4 => 0,
+            Personality::ArduPilot => 1,
+        }
+    }
+
+    /// A new mission was stored or cleared: restart from the first item.
+    pub(super) fn mission_reset(&mut self) {
+        let n = self.missions.mission().len();
+        self.mission_state = if n == 0 {
+            MissionState::MISSION_STATE_NO_MISSION
+        } else {
+            MissionState::MISSION_STATE_NOT_STARTED
+        };
+        self.auto.phase = AutoPhase::Start;
+        let first = self.first_item();
+        self.set_mission_seq(first);
+        if self.mode == FlightMode::Mission {
+            self.enter_mode(FlightMode::Hold);
+        }
+    }
+
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT.
+    pub(super) fn set_current_item(&mut self, seq: u16) -> Result<(), ()> {
+        let n = self.missions.mission().len();
+        if usize::from(seq) >= n {
+            return Err(());
+        }
+        let seq = seq.max(self.first_item());
+        self.auto.phase = AutoPhase::Start;
+        if self.mission_state == MissionState::MISSION_STATE_COMPLETE {
+            self.mission_state = MissionState::MISSION_STATE_NOT_STARTED;
+        }
+        self.set_mission_seq(seq);
+        Ok(())
+    }
+
+    pub(super) fn auto_enter(&mut self) {
+        if self.mission_state == MissionState::MISSION_STATE_COMPLETE
+            || usize::from(self.mission_seq) >= self.missions.mission().len()
+        {
+            let first = self.first_item();
+            self.set_mission_seq(first);
+        }
+        self.mission_seq = self.mission_seq.max(self.first_item());
+        self.auto.phase = AutoPhase::Start;
+        self.auto.idle_on_ground = false;
+        self.mission_state = MissionState::MISSION_STATE_ACTIVE;
+        self.hold_pos = self.pos();
+        self.hold_yaw = self.yaw();
+    }
+
+    fn item_position(&self, it: &MISSION_ITEM_INT_DATA) -> Vector3<f64> {
+        let p = self.pos();
+        let has_latlon = is_global_frame(it.frame) && (it.x != 0 || it.y != 0);
+        let alt_amsl = if is_relative_frame(it.frame) {
+            f64::from(it.z) + self.cfg.home.alt_m
+        } else {
+            f64::from(it.z)
+        };
+        let ned = self.origin.to_ned(&GeoPoint {
+            lat_deg: f64::from(it.x) * 1e-7,
+            lon_deg: f64::from(it.y) * 1e-7,
+            alt_m: alt_amsl,
+        });
+        if has_latlon {
+            ned
+        } else {
+            Vector3::new(p.x, p.y, ned.z)
+        }
+    }
+
+    fn advance(&mut self) {
+        let next = self.mission_seq + 1;
+        self.auto.phase = AutoPhase::Start;
+        if usize::from(next) >= self.missions.mission().len() {
+            self.auto.phase = AutoPhase::Done;
+            self.mission_state = MissionState::MISSION_STATE_COMPLETE;
+            self.event("mission_done", self.mission_seq.to_string());
+            let airborne = self.airborne;
+            let text = if self.cfg.personality == Personality::Px4 {
+                "Mission finished, loitering"
+            } else {
+                "Mission complete"
+            };
+            self.statustext(MavSeverity::MAV_SEVERITY_INFO, text);
+            self.hold_pos = self.pos();
+            self.hold_yaw = self.yaw();
+            if self.cfg.personality == Personality::Px4 && airborne {
+                self.enter_mode(FlightMode::Hold);
+            }
+            self.outbox.push(self.mission_current_msg());
+        } else {
+            self.set_mission_seq(next);
+        }
+    }
+
+    /// Runs one DO item; returns `true` if it completed now.
+    fn run_do(&mut self, it: &MISSION_ITEM_INT_DATA) -> bool {
+        use MavCmd::*;
+        let p = [it.param1, it.param2, it.param3, it.param4].map(f64::from);
+        match it.command {
+            MAV_CMD_DO_CHANGE_SPEED if p[1] > 0.0 => {
+                self.cruise_speed_m_s = p[1];
+                self.event("speed", format!("{:.2}", p[1]));
+            }
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
+                let flags = GimbalManagerFlags::from_bits_retain(it.x as u32);
+                let lock = flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
+                    || flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
+                self.set_gimbal(p[0], p[1], lock);
+            }
+            MAV_CMD_DO_MOUNT_CONTROL => self.set_gimbal(p[0], p[2], false),
+            MAV_CMD_IMAGE_START_CAPTURE => self.start_capture(p[1], p[2].max(0.0) as u32),
+            MAV_CMD_IMAGE_STOP_CAPTURE => self.camera.interval_s = 0.0,
+            MAV_CMD_DO_DIGICAM_CONTROL if it.x == 1 => self.capture(),
+            MAV_CMD_DO_SET_CAM_TRIGG_DIST => {
+                self.camera.trigger_dist_m = p[0].max(0.0);
+                self.camera.last_trigger_pos = Some(self.pos());
+                if p[2] >= 1.0 {
+                    self.capture();
+                }
+            }
+            MAV_CMD_CONDITION_YAW => {
+                if self.auto.phase == AutoPhase::Start {
+                    let cur = self.yaw();
+                    let mut target = p[0].to_radians();
+                    if p[3] >= 1.0 {
+                        let dir = if p[2] < 0.0 { -1.0 } else { 1.0 };
+                        target = cur + dir * target;
+                    }
+                    self.auto.yaw = wrap_pi(target);
+                    self.auto.target = self.hold_pos;
+                    self.auto.phase = AutoPhase::Active;
+                }
+                return wrap_pi(self.yaw() - self.auto.yaw).abs() < 2f64.to_radians();
+            }
+            _ => {}
+        }
+        true
+    }
+
+    pub(super) fn auto_guidance(&mut self, _h: f64) -> Guidance {
+        // Process DO items (and finished NAV items) until a NAV item needs flying.
+        for _ in 0..64 {
+            if self.auto.phase == AutoPhase::Done {
+                break;
+            }
+            let Some(it) = self
+                .missions
+                .mission()
+                .get(usize::from(self.mission_seq))
+                .cloned()
+            else {
+                self.auto.phase = AutoPhase::Done;
+                break;
+            };
+            match self.nav_step(&it) {
+                Some(g) => return g,
+                None => self.advance(),
+            }
+        }
+        self.auto.idle_on_ground = !self.airborne;
+        if self.airborne {
+            Guidance::Track(Setpoint::hold(self.hold_pos, self.hold_yaw))
+        } else {
+            Guidance::Idle
+        }
+    }
+
+    /// Flies the item `it`; returns guidance while it runs, `None` when it completed.
+    fn nav_step(&mut self, it: &MISSION_ITEM_INT_DATA) -> Option<Guidance> {
+        use MavCmd::*;
+        let p = self.pos();
+        let yaw_now = self.yaw();
+        let start = self.auto.phase == AutoPhase::Start;
+        match it.command {
+            MAV_CMD_NAV_TAKEOFF => {
+                if start {
+                    let mut t = self.item_position(it);
+                    t.x = p.x;
+                    t.y = p.y;
+                    t.z = t.z.min(-1.0);
+                    self.auto.target = t;
+                    self.auto.yaw = yaw_now;
+                    self.auto.phase = AutoPhase::Active;
+                    if !self.armed {
+                        return Some(Guidance::Idle);
+                    }
+                }
+                if p.z <= self.auto.target.z + 0.5 {
+                    self.hold_pos = Vector3::new(p.x, p.y, self.auto.target.z);
+                    self.hold_yaw = self.auto.yaw;
+                    self.item_reached(it.seq);
+                    return None;
+                }
+                Some(Guidance::Track(
+                    self.climb_setpoint(self.auto.target, self.auto.yaw),
+                ))
+            }
+            MAV_CMD_NAV_WAYPOINT | MAV_CMD_NAV_LOITER_TIME | MAV_CMD_NAV_LOITER_UNLIM => {
+                if start {
+                    let t = self.item_position(it);
+                    self.auto.target = t;
+                    let accept = if it.command == MAV_CMD_NAV_WAYPOINT && it.param2 > 0.0 {
+                        f64::from(it.param2)
+                    } else {
+                        DEFAULT_ACCEPT_M
+                    };
+                    self.auto.accept_m = accept;
+                    let d = t - p;
+                    let toward = if d.x.hypot(d.y) > 1.0 {
+                        d.y.atan2(d.x)
+                    } else {
+                        yaw_now
+                    };
+                    let px4_yaw = it.command == MAV_CMD_NAV_WAYPOINT
+                        && self.cfg.personality == Personality::Px4
+                        && it.param4.is_finite();
+                    let loiter_yaw = it.command == MAV_CMD_NAV_LOITER_TIME
+                        && self.cfg.personality == Personality::Px4
+                        && it.param4.is_finite();
+                    self.auto.yaw = if px4_yaw || loiter_yaw {
+                        wrap_pi(f64::from(it.param4).to_radians())
+                    } else {
+                        toward
+                    };
+                    self.auto.phase = AutoPhase::Active;
+                }
+                let t = self.auto.target;
+                let d = t - p;
+                if self.auto.phase == AutoPhase::Active
+                    && d.x.hypot(d.y) <= self.auto.accept_m
+                    && d.z.abs() <= 1.0
+                {
+                    self.item_reached(it.seq);
+                    self.auto.phase = AutoPhase::Holding;
+                    let hold = match it.command {
+                        MAV_CMD_NAV_LOITER_UNLIM => f64::INFINITY,
+                        _ => f64::from(it.param1).max(0.0),
+                    };
+                    self.auto.hold_until_s = self.time_s + hold;
+                }
+                if self.auto.phase == AutoPhase::Holding && self.time_s >= self.auto.hold_until_s {
+                    self.hold_pos = t;
+                    self.hold_yaw = self.auto.yaw;
+                    return None;
+                }
+                if !self.airborne && !self.armed {
+                    return Some(Guidance::Idle);
+                }
+                let mut sp = Setpoint::hold(t, self.auto.yaw);
+                sp.max_speed_h_m_s = self.cruise_speed_m_s;
+                Some(Guidance::Track(sp))
+            }
+            MAV_CMD_NAV_LAND => {
+                if start {
+                    let t = self.item_position(it);
+                    let has_xy = is_global_frame(it.frame) && (it.x != 0 || it.y != 0);
+                    self.auto.target = if has_xy {
+                        Vector3::new(t.x, t.y, p.z)
+                    } else {
+                        p
+                    };
+                    self.auto.yaw = yaw_now;
+                    self.auto.descending = false;
+                    self.auto.phase = AutoPhase::Active;
+                }
+                if !self.airborne && self.has_flown {
+                    self.item_reached(it.seq);
+                    self.auto.idle_on_ground = true;
+                    return None;
+                }
+                let t = self.auto.target;
+                if !self.auto.descending {
+                    if (t - p).xy().norm() < 1.0 {
+                        self.auto.descending = true;
+                    } else {
+                        let mut sp = Setpoint::hold(t, self.auto.yaw);
+                        sp.max_speed_h_m_s = self.cruise_speed_m_s;
+                        return Some(Guidance::Track(sp));
+                    }
+                }
+                Some(Guidance::Track(
+                    self.land_setpoint((t.x, t.y), self.auto.yaw),
+                ))
+            }
+            MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                if start {
+                    self.rtl_phase = RtlPhase::Climb;
+                    self.auto.phase = AutoPhase::Active;
+                }
+                if !self.airborne && self.has_flown {
+                    self.item_reached(it.seq);
+                    self.auto.idle_on_ground = true;
+                    return None;
+                }
+                Some(self.rtl_guidance())
+            }
+            _ => {
+                // A DO / condition item.
+                if self.run_do(it) {
+                    None
+                } else {
+                    let sp = Setpoint::hold(self.auto.target, self.auto.yaw);
+                    Some(Guidance::Track(sp))
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,290 @@
+//! COMMAND_LONG / COMMAND_INT handling with COMMAND_ACK.
+//!
+//! A repeated COMMAND_LONG within 3 s link time is answered with the cached ACK and not
+//! executed again when it is the same frame delivered twice (same sender, command, parameters,
+//! confirmation and packet sequence number) or a retransmission of it (higher confirmation).
+//! A fresh attempt (new sequence number, same confirmation) is executed again, so a GCS may
+//! retry a refused command once conditions changed. Commands the emulator does not implement get MAV_RESULT_UNSUPPORTED.
+use mavlink::dialects::common::{
+    GimbalManagerFlags, MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, COMMAND_ACK_DATA,
+    COMMAND_INT_DATA,
+};
+use nalgebra::Vector3;
+
+use super::{CachedAck, Sim};
+use crate::personality::{FlightMode, Personality};
+
+/// `param2` value that forces arming/disarming (bypasses checks), as in both firmwares.
+pub const FORCE_MAGIC: f32 = 21196.0;
+
+impl Sim {
+    pub(super) fn on_command(
+        &mut self,
+        command: MavCmd,
+        params: [f32; 7],
+        int: Option<&COMMAND_INT_DATA>,
+        (confirmation, sequence): (u8, u8),
+        peer: super::Peer,
+    ) -> Vec<MavMessage> {
+        let cmd_id = command as u32;
+        let bits = params.map(f32::to_bits);
+        let idempotent = matches!(
+            command,
+            MavCmd::MAV_CMD_REQUEST_MESSAGE | MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+        );
+        if int.is_none() && !idempotent {
+            if let Some(c) = &self.cached_ack {
+                if c.peer == peer
+                    && c.command == cmd_id
+                    && c.params == bits
+                    && (confirmation > c.confirmation
+                        || (confirmation == c.confirmation && sequence == c.sequence))
+                    && self.link_s - c.link_s <= 3.0
+                {
+                    let reply = c.reply.clone();
+                    self.event("command", format!("{command:?} duplicate: cached ack"));
+                    return reply;
+                }
+            }
+        }
+        let mut extra = Vec::new();
+        let result = self.execute(command, params, int, &mut extra);
+        self.event("command", format!("{command:?} -> {result:?}"));
+        let mut reply = vec![MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: peer.0,
+            target_component: peer.1,
+        })];
+        reply.extend(extra);
+        if int.is_none() {
+            self.cached_ack = Some(CachedAck {
+                peer,
+                sequence,
+                command: cmd_id,
+                params: bits,
+                confirmation,
+                link_s: self.link_s,
+                reply: reply.clone(),
+            });
+        }
+        reply
+    }
+
+    fn deny(&mut self, r: MavResult, text: &str) -> MavResult {
+        self.statustext(MavSeverity::MAV_SEVERITY_CRITICAL, text);
+        r
+    }
+
+    fn execute(
+        &mut self,
+        command: MavCmd,
+        p: [f32; 7],
+        int: Option<&COMMAND_INT_DATA>,
+        extra: &mut Vec<MavMessage>,
+    ) -> MavResult {
+        use MavCmd::*;
+        use MavResult::*;
+        let px4 = self.cfg.personality == Personality::Px4;
+        match command {
+            MAV_CMD_COMPONENT_ARM_DISARM => {
+                let force = p[1] == FORCE_MAGIC;
+                if p[0] >= 0.5 {
+                    if self.armed {
+                        return MAV_RESULT_ACCEPTED;
+                    }
+                    if !self.home_set && !force {
+                        return if px4 {
+                            self.deny(
+                                MAV_RESULT_TEMPORARILY_REJECTED,
+                                "Preflight Fail: GPS fix / EKF not ready",
+                            )
+                        } else {
+                            self.deny(MAV_RESULT_DENIED, "PreArm: Need 3D Fix")
+                        };
+                    }
+                    if !px4
+                        && matches!(
+                            self.mode,
+                            FlightMode::Mission | FlightMode::Rtl | FlightMode::Land
+                        )
+                        && !force
+                    {
+                        return self.deny(MAV_RESULT_DENIED, "Arm: Mode not armable");
+                    }
+                    if px4 && self.mode == FlightMode::Guided && !self.external_stream_ok() {
+                        return self.deny(MAV_RESULT_DENIED, "Arming denied: no offboard signal");
+                    }
+                    self.arm();
+                    MAV_RESULT_ACCEPTED
+                } else {
+                    if !self.armed {
+                        return MAV_RESULT_ACCEPTED;
+                    }
+                    if self.airborne && !force {
+                        return self.deny(MAV_RESULT_DENIED, "Disarm denied: vehicle in air");
+                    }
+                    self.disarm("command");
+                    MAV_RESULT_ACCEPTED
+                }
+            }
+            MAV_CMD_NAV_TAKEOFF => {
+                if !self.armed {
+                    return self.deny(MAV_RESULT_DENIED, "Takeoff denied: disarmed");
+                }
+                if !px4 && self.mode != FlightMode::Guided {
+                    return self.deny(MAV_RESULT_FAILED, "Takeoff: mode must be GUIDED");
+                }
+                let home_alt = self.cfg.home.alt_m;
+                // COMMAND_INT says its frame; COMMAND_LONG follows the firmware: PX4 param7 is
+                // AMSL, ArduPilot param7 is relative to home.
+                let rel_alt = match int {
+                    Some(c) if crate::mission::is_relative_frame(c.frame) => f64::from(c.z),
+                    Some(c) => f64::from(c.z) - home_alt,
+                    None if px4 => f64::from(p[6]) - home_alt,
+                    None => f64::from(p[6]),
+                };
+                let rel_alt = if rel_alt.is_finite() { rel_alt } else { 2.5 };
+                let rel_alt = if rel_alt < 1.0 {
+                    self.statustext(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Takeoff altitude too low: 1 m",
+                    );
+                    1.0
+                } else {
+                    rel_alt
+                };
+                let pos = self.pos();
+                self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
+                if px4 {
+                    self.enter_mode(FlightMode::Takeoff);
+                    // enter_mode keeps an existing target; make sure ours is used.
+                    self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
+                }
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_NAV_LAND => self.mode_result(FlightMode::Land),
+            MAV_CMD_NAV_RETURN_TO_LAUNCH => self.mode_result(FlightMode::Rtl),
+            MAV_CMD_DO_SET_MODE => {
+                let base = MavModeFlag::from_bits_retain(p[0] as u8);
+                if !base.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) {
+                    return MAV_RESULT_UNSUPPORTED;
+                }
+                match self.cfg.personality.decode_mode(p[1] as u32, p[2] as u32) {
+                    Some(m) => self.mode_result(m),
+                    None => self.deny(MAV_RESULT_UNSUPPORTED, "Unsupported mode"),
+                }
+            }
+            MAV_CMD_MISSION_START => {
+                if self.missions.mission().is_empty() {
+                    return self.deny(MAV_RESULT_DENIED, "Mission start denied: no mission");
+                }
+                let first = p[0].max(0.0) as u16;
+                if (first > 0 || self.mode != FlightMode::Mission)
+                    && self.set_current_item(first).is_err()
+                {
+                    return MAV_RESULT_DENIED;
+                }
+                self.mode_result(FlightMode::Mission)
+            }
+            MAV_CMD_DO_SET_MISSION_CURRENT => {
+                let seq = p[0];
+                if seq < 0.0 {
+                    return MAV_RESULT_ACCEPTED; // −1: leave the current item.
+                }
+                match self.set_current_item(seq as u16) {
+                    Ok(()) => MAV_RESULT_ACCEPTED,
+                    Err(()) => MAV_RESULT_DENIED,
+                }
+            }
+            MAV_CMD_DO_CHANGE_SPEED => {
+                if p[1] > 0.0 {
+                    self.cruise_speed_m_s = f64::from(p[1]);
+                }
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_CONDITION_YAW => {
+                if px4 {
+                    return MAV_RESULT_UNSUPPORTED;
+                }
+                let cur = self.yaw();
+                let mut target = f64::from(p[0]).to_radians();
+                if p[3] >= 1.0 {
+                    target = cur + if p[2] < 0.0 { -target } else { target };
+                }
+                self.hold_yaw = crate::vehicle::wrap_pi(target);
+                self.external_yaw = self.hold_yaw;
+                if let Some(e) = &mut self.external {
+                    e.yaw = Some(self.hold_yaw);
+                    e.yaw_rate = None;
+                }
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
+                let flags = GimbalManagerFlags::from_bits_retain(p[4] as u32);
+                let lock = flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
+                    || flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
+                self.set_gimbal(p[0].into(), p[1].into(), lock);
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_DO_MOUNT_CONTROL => {
+                self.set_gimbal(p[0].into(), p[2].into(), false);
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_IMAGE_START_CAPTURE => {
+                self.start_capture(p[1].into(), p[2].max(0.0) as u32);
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_IMAGE_STOP_CAPTURE => {
+                self.camera.interval_s = 0.0;
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_DO_DIGICAM_CONTROL => {
+                if p[4] >= 1.0 {
+                    self.capture();
+                }
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_DO_SET_CAM_TRIGG_DIST => {
+                self.camera.trigger_dist_m = f64::from(p[0]).max(0.0);
+                self.camera.last_trigger_pos = Some(self.pos());
+                if p[2] >= 1.0 {
+                    self.capture();
+                }
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_REQUEST_MESSAGE => match self.build_message(p[0] as u32) {
+                Some(m) => {
+                    extra.push(m);
+                    MAV_RESULT_ACCEPTED
+                }
+                None => MAV_RESULT_UNSUPPORTED,
+            },
+            MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                extra.push(self.autopilot_version_msg());
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_GET_HOME_POSITION => {
+                extra.push(self.home_position_msg());
+                MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_SET_MESSAGE_INTERVAL => {
+                if self.set_interval(p[0] as u32, p[1]) {
+                    MAV_RESULT_ACCEPTED
+                } else {
+                    MAV_RESULT_UNSUPPORTED
+                }
+            }
+            _ => MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    fn mode_result(&mut self, m: FlightMode) -> MavResult {
+        match self.request_mode(m) {
+            Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+            Err(_) => MavResult::MAV_RESULT_DENIED,
+        }
+    }
+}

@@ -1,0 +1,601 @@
+use mavlink::dialects::common::*;
+use mavlink::MavHeader;
+
+use super::*;
+
+const GCS: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
+
+fn cmd(sim: &mut Sim, command: MavCmd, p: [f32; 7]) -> (MavResult, Vec<MavMessage>) {
+    cmd_conf(sim, command, p, 0)
+}
+
+static SEQ: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(1);
+
+fn cmd_conf(sim: &mut Sim, command: MavCmd, p: [f32; 7], conf: u8) -> (MavResult, Vec<MavMessage>) {
+    let seq = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    cmd_seq(sim, command, p, conf, seq)
+}
+
+fn cmd_seq(
+    sim: &mut Sim,
+    command: MavCmd,
+    p: [f32; 7],
+    conf: u8,
+    sequence: u8,
+) -> (MavResult, Vec<MavMessage>) {
+    let header = MavHeader { sequence, ..GCS };
+    let out = sim.handle(
+        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: conf,
+        }),
+        &header,
+    );
+    let r = out
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .expect("every command is acknowledged");
+    (r, out)
+}
+
+fn run(sim: &mut Sim, seconds: f64) -> Vec<MavMessage> {
+    let mut out = Vec::new();
+    for _ in 0..(seconds / 0.02).round() as usize {
+        out.extend(sim.step(0.02));
+    }
+    out
+}
+
+fn run_until(sim: &mut Sim, max_s: f64, f: impl Fn(&Sim) -> bool) -> Vec<MavMessage> {
+    let mut out = Vec::new();
+    let mut t = 0.0;
+    while t < max_s {
+        out.extend(sim.step(0.02));
+        t += 0.02;
+        if f(sim) {
+            return out;
+        }
+    }
+    panic!(
+        "condition not met within {max_s} s: mode {:?} armed {} pos {:?} seq {}",
+        sim.mode(),
+        sim.armed(),
+        sim.quad().state.pos_ned_m,
+        sim.mission_seq()
+    );
+}
+
+fn item(
+    seq: u16,
+    command: MavCmd,
+    frame: MavFrame,
+    p: [f32; 4],
+    x: i32,
+    y: i32,
+    z: f32,
+) -> MISSION_ITEM_INT_DATA {
+    MISSION_ITEM_INT_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        x,
+        y,
+        z,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+/// lat/lon degE7 of a point `n`, `e` metres from home.
+fn ll(sim: &Sim, n: f64, e: f64) -> (i32, i32) {
+    let g = sim.origin().to_geo(&nalgebra::Vector3::new(n, e, 0.0));
+    (g.lat_deg_e7(), g.lon_deg_e7())
+}
+
+fn upload(sim: &mut Sim, items: &[MISSION_ITEM_INT_DATA]) {
+    let out = sim.handle(
+        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }),
+        &GCS,
+    );
+    assert!(!out.is_empty());
+    let mut last = vec![];
+    for it in items {
+        last = sim.handle(&MavMessage::MISSION_ITEM_INT(it.clone()), &GCS);
+    }
+    assert!(
+        last.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)),
+        "{last:?}"
+    );
+}
+
+const REL: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
+const MIS: MavFrame = MavFrame::MAV_FRAME_MISSION;
+
+fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
+    use MavCmd::*;
+    let (a_lat, a_lon) = ll(sim, 30.0, 0.0);
+    let (b_lat, b_lon) = ll(sim, 30.0, 20.0);
+    let nan = f32::NAN;
+    let mut v = vec![];
+    if home_item {
+        v.push(item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            MavFrame::MAV_FRAME_GLOBAL,
+            [0.0; 4],
+            0,
+            0,
+            0.0,
+        ));
+    }
+    let body = [
+        item(
+            0,
+            MAV_CMD_NAV_TAKEOFF,
+            REL,
+            [0.0, 0.0, 0.0, nan],
+            0,
+            0,
+            10.0,
+        ),
+        item(
+            0,
+            MAV_CMD_DO_CHANGE_SPEED,
+            MIS,
+            [1.0, 6.0, -1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [1.0, 1.5, 0.0, 90.0],
+            a_lat,
+            a_lon,
+            12.0,
+        ),
+        item(
+            0,
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            MIS,
+            [-30.0, 0.0, nan, nan],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            0,
+            MAV_CMD_IMAGE_START_CAPTURE,
+            MIS,
+            [0.0, 0.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0, 2.0, 0.0, nan],
+            b_lat,
+            b_lon,
+            12.0,
+        ),
+        item(0, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    ];
+    v.extend(body);
+    for (i, it) in v.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+    v
+}
+
+#[test]
+fn px4_prearm_then_flies_the_mission_with_capture_and_lands() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let mission = scan_mission(&sim, false);
+    upload(&mut sim, &mission);
+    // Not armable before the GPS/EKF settle.
+    let (r, out) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
+    assert!(out.iter().any(|m| matches!(m, MavMessage::STATUSTEXT(_))));
+    run(&mut sim, 5.1);
+    assert!(sim.prearm_ok());
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(sim.mode(), FlightMode::Mission);
+    let hb = sim.heartbeat_msg();
+    let MavMessage::HEARTBEAT(hb) = hb else {
+        unreachable!()
+    };
+    assert_eq!(hb.custom_mode, (4 << 16) | (4 << 24));
+    assert!(hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    let out = run_until(&mut sim, 120.0, |s| !s.armed());
+    let reached: Vec<u16> = out
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reached, vec![0, 2, 5, 6]);
+    assert_eq!(sim.mission_state(), MissionState::MISSION_STATE_COMPLETE);
+    // The capture happened at waypoint A, heading east (param4 = 90°), camera 30° down.
+    assert_eq!(sim.captures().len(), 1);
+    let c = &sim.captures()[0];
+    assert!(
+        (c.pos_ned_m - nalgebra::Vector3::new(30.0, 0.0, -12.0)).norm() < 1.6,
+        "{:?}",
+        c.pos_ned_m
+    );
+    assert!(
+        (c.vehicle_yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 0.1,
+        "{}",
+        c.vehicle_yaw_rad
+    );
+    assert!((c.gimbal_pitch_rad + 30f64.to_radians()).abs() < 1e-9);
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(i) if i.image_index == 0)));
+    // Landed at waypoint B.
+    let p = sim.quad().state.pos_ned_m;
+    // NAV_LAND without lat/lon lands where it is: within the acceptance radius (2 m) of B.
+    assert!(
+        (p - nalgebra::Vector3::new(30.0, 20.0, 0.0)).norm() < 2.5,
+        "{p:?}"
+    );
+    assert!((sim.cruise_speed_m_s() - 6.0).abs() < 1e-9);
+}
+
+#[test]
+fn same_seed_same_telemetry() {
+    let fly = || {
+        let mut sim = Sim::new(SimConfig {
+            seed: 7,
+            ..SimConfig::new(Personality::Px4)
+        });
+        run(&mut sim, 6.0);
+        cmd(
+            &mut sim,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        cmd(
+            &mut sim,
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 40.0],
+        );
+        format!("{:?}", run(&mut sim, 8.0))
+    };
+    assert_eq!(fly(), fly());
+}
+
+#[test]
+fn px4_takeoff_command_is_amsl_and_ends_in_hold() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    run(&mut sim, 5.5);
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_NAV_TAKEOFF,
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 38.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(sim.mode(), FlightMode::Takeoff);
+    run_until(&mut sim, 20.0, |s| s.mode() == FlightMode::Hold);
+    run(&mut sim, 3.0);
+    assert!((sim.quad().state.pos_ned_m.z + 8.0).abs() < 0.3);
+    // Disarm in the air is refused; RTL brings it home and it disarms itself.
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]);
+    assert_eq!(r, MavResult::MAV_RESULT_DENIED);
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7]);
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    run_until(&mut sim, 90.0, |s| !s.armed());
+    assert!(sim.quad().state.pos_ned_m.norm() < 1.0);
+}
+
+#[test]
+fn duplicate_and_unsupported_commands() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    run(&mut sim, 5.5);
+    let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let (r1, _) = cmd_seq(&mut sim, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm, 0, 77);
+    let n_events = sim
+        .drain_log()
+        .iter()
+        .filter(|r| matches!(r, LogRecord::Event(e) if e.kind == "arm"))
+        .count();
+    // The same frame delivered twice (same sequence number): cached ack, not re-executed.
+    let (r2, _) = cmd_seq(&mut sim, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm, 0, 77);
+    let again = sim
+        .drain_log()
+        .iter()
+        .filter(|r| matches!(r, LogRecord::Event(e) if e.kind == "arm"))
+        .count();
+    assert_eq!(
+        (r1, r2),
+        (
+            MavResult::MAV_RESULT_ACCEPTED,
+            MavResult::MAV_RESULT_ACCEPTED
+        )
+    );
+    assert_eq!((n_events, again), (1, 0), "duplicate executed twice");
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_SERVO, [1.0; 7]);
+    assert_eq!(r, MavResult::MAV_RESULT_UNSUPPORTED);
+}
+
+#[test]
+fn request_message_and_capabilities() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (r, out) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let caps = out.iter().find_map(|m| match m {
+        MavMessage::AUTOPILOT_VERSION(v) => Some(v.capabilities),
+        _ => None,
+    });
+    let caps = caps.expect("AUTOPILOT_VERSION answered");
+    assert!(caps.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+    assert!(caps.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
+    let (r, out) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::AUTOPILOT_VERSION(_))));
+    // SET_MESSAGE_INTERVAL: ATTITUDE at 2 Hz instead of 20 Hz.
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [30.0, 500_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let out = run(&mut sim, 1.9);
+    let n = out
+        .iter()
+        .filter(|m| matches!(m, MavMessage::ATTITUDE(_)))
+        .count();
+    assert_eq!(n, 4, "ATTITUDE at 2 Hz over 1.9 s");
+    let hb: Vec<_> = out
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(hb.len(), 2);
+    assert_eq!(hb[0].autopilot, MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
+    assert_eq!(hb[0].mavtype, MavType::MAV_TYPE_QUADROTOR);
+    assert_eq!(hb[0].custom_mode, 0);
+    assert!(hb[0]
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED));
+}
+
+#[test]
+fn ardupilot_guided_takeoff_then_auto_with_condition_yaw() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (a_lat, a_lon) = ll(&sim, 20.0, 0.0);
+    let items = vec![
+        item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            MavFrame::MAV_FRAME_GLOBAL,
+            [0.0; 4],
+            0,
+            0,
+            0.0,
+        ),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 8.0),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 8.0),
+        item(
+            3,
+            MAV_CMD_CONDITION_YAW,
+            MIS,
+            [270.0, 30.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(4, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
+        item(5, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    // ArduPilot: arming before the fix is DENIED; arming in AUTO is refused.
+    let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MAV_CMD_COMPONENT_ARM_DISARM, arm).0,
+        MavResult::MAV_RESULT_DENIED
+    );
+    run(&mut sim, 5.5);
+    let guided = [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MAV_CMD_DO_SET_MODE, guided).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        cmd_conf(&mut sim, MAV_CMD_COMPONENT_ARM_DISARM, arm, 1).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(
+        cmd(
+            &mut sim,
+            MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0]
+        )
+        .0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -4.8);
+    assert_eq!(sim.mode(), FlightMode::Guided);
+    let auto = [1.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MAV_CMD_DO_SET_MODE, auto).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert_eq!(sim.mission_seq(), 1, "ArduPilot starts after home");
+    run_until(&mut sim, 120.0, |s| !s.armed());
+    let c = &sim.captures()[0];
+    assert!((crate::vehicle::wrap_pi(c.vehicle_yaw_rad - 270f64.to_radians())).abs() < 0.04);
+    assert!(sim.quad().state.pos_ned_m.norm() < 1.0);
+}
+
+#[test]
+fn px4_offboard_needs_stream_and_fails_safe() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    run(&mut sim, 5.5);
+    let offboard = [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
+        MavResult::MAV_RESULT_DENIED
+    );
+    let sp = |sim: &mut Sim| {
+        sim.handle(
+            &MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: 5.0,
+                y: 3.0,
+                z: -6.0,
+                yaw: 1.0,
+                // 0x09F8: position + yaw (0x0DF8 would ignore yaw too).
+                type_mask: PositionTargetTypemask::from_bits_retain(0x09F8),
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                target_system: 1,
+                target_component: 1,
+                ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+            }),
+            &GCS,
+        )
+    };
+    for _ in 0..5 {
+        sp(&mut sim);
+        run(&mut sim, 0.1);
+    }
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    for _ in 0..100 {
+        sp(&mut sim);
+        run(&mut sim, 0.1);
+    }
+    let p = sim.quad().state.pos_ned_m;
+    assert!(
+        (p - nalgebra::Vector3::new(5.0, 3.0, -6.0)).norm() < 0.3,
+        "{p:?}"
+    );
+    assert!((sim.quad().state.yaw_rad() - 1.0).abs() < 0.05);
+    // Stream stops: after 1 s the vehicle holds.
+    run(&mut sim, 0.8);
+    assert_eq!(sim.mode(), FlightMode::Guided);
+    run(&mut sim, 0.4);
+    assert_eq!(sim.mode(), FlightMode::Hold);
+}
+
+#[test]
+fn mission_set_current_and_clear() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let m = scan_mission(&sim, false);
+    upload(&mut sim, &m);
+    let out = sim.handle(
+        &MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+            seq: 2,
+            target_system: 1,
+            target_component: 1,
+        }),
+        &GCS,
+    );
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::MISSION_CURRENT(c) if c.seq == 2 && c.total == 7)));
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+        [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_DENIED);
+    let out = sim.handle(
+        &MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }),
+        &GCS,
+    );
+    assert!(out.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
+    assert!(sim.missions().mission().is_empty());
+    assert_eq!(sim.mission_state(), MissionState::MISSION_STATE_NO_MISSION);
+}
+
+#[test]
+fn messages_for_other_systems_are_ignored() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let out = sim.handle(
+        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            param1: 148.0,
+            target_system: 42,
+            ..COMMAND_LONG_DATA::DEFAULT
+        }),
+        &GCS,
+    );
+    assert!(out.is_empty());
+}
