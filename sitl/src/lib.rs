@@ -11,10 +11,12 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod fault;
 pub mod geo;
 pub mod log;
 pub mod mission;
 pub mod personality;
+pub mod server;
 pub mod sim;
 pub mod vehicle;
 

@@ -1,7 +1,156 @@
 //! `scanplan-sitl`: the loopback autopilot emulator binary.
-fn main() -> std::process::ExitCode {
+//!
+//! Prints `listening on udpin:HOST:PORT` (the real port when 0 was asked) on stdout, then runs
+//! until killed, until `--duration` simulated seconds, or until a TCP client disconnects.
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, ValueEnum};
+use scanplan_sitl::fault::FaultConfig;
+use scanplan_sitl::geo::GeoPoint;
+use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
+use scanplan_sitl::sim::{Sim, SimConfig};
+use scanplan_sitl::Personality;
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PersonalityArg {
+    Px4,
+    Ardupilot,
+}
+
+/// Loopback MAVLink autopilot emulator (PX4-like or ArduPilot-like quadrotor).
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Firmware personality.
+    #[arg(long, value_enum, default_value = "px4")]
+    personality: PersonalityArg,
+    /// Listen address: udpin:HOST:PORT or tcpin:HOST:PORT (port 0 = any free port).
+    #[arg(long, default_value = "udpin:127.0.0.1:14540")]
+    listen: String,
+    /// MAVLink system id.
+    #[arg(long, default_value_t = 1)]
+    sysid: u8,
+    /// MAVLink component id.
+    #[arg(long, default_value_t = 1)]
+    compid: u8,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speedup: f64,
+    /// Seed of all random choices (sensor noise, injected faults).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Flight log (CSV states); events go to <stem>.events.csv next to it.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Home as LAT,LON,ALT (degrees, degrees, metres AMSL).
+    #[arg(long, value_parser = parse_home)]
+    home: Option<GeoPoint>,
+    /// Simulated seconds until GPS fix / EKF settle allow arming.
+    #[arg(long, default_value_t = 5.0)]
+    prearm_s: f64,
+    /// Stop after this many simulated seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Inbound (GCS → vehicle) loss, percent.
+    #[arg(long, default_value_t = 0.0)]
+    loss_in: f64,
+    /// Outbound (vehicle → GCS) loss, percent.
+    #[arg(long, default_value_t = 0.0)]
+    loss_out: f64,
+    /// Inbound duplication, percent.
+    #[arg(long, default_value_t = 0.0)]
+    dup_in: f64,
+    /// Outbound duplication, percent.
+    #[arg(long, default_value_t = 0.0)]
+    dup_out: f64,
+    /// Inbound delay, milliseconds.
+    #[arg(long, default_value_t = 0.0)]
+    delay_in_ms: f64,
+    /// Outbound delay, milliseconds.
+    #[arg(long, default_value_t = 0.0)]
+    delay_out_ms: f64,
+}
+
+fn parse_home(s: &str) -> Result<GeoPoint, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [lat, lon, alt] if lat.abs() <= 90.0 && lon.abs() <= 180.0 && alt.is_finite() => {
+            Ok(GeoPoint {
+                lat_deg: *lat,
+                lon_deg: *lon,
+                alt_m: *alt,
+            })
+        }
+        _ => Err("expected LAT,LON,ALT with |LAT| <= 90 and |LON| <= 180".into()),
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    if !(args.speedup > 0.0 && args.speedup.is_finite()) {
+        bail!("--speedup must be a positive number, got {}", args.speedup);
+    }
+    if !(args.prearm_s >= 0.0 && args.prearm_s.is_finite()) {
+        bail!(
+            "--prearm-s must be a non-negative number, got {}",
+            args.prearm_s
+        );
+    }
+    let personality = match args.personality {
+        PersonalityArg::Px4 => Personality::Px4,
+        PersonalityArg::Ardupilot => Personality::ArduPilot,
+    };
+    let mut sim_cfg = SimConfig::new(personality);
+    sim_cfg.sysid = args.sysid;
+    sim_cfg.compid = args.compid;
+    sim_cfg.seed = args.seed;
+    sim_cfg.speedup = args.speedup;
+    sim_cfg.prearm_settle_s = args.prearm_s;
+    if let Some(h) = args.home {
+        sim_cfg.home = h;
+    }
+    let listen: ListenAddr = args.listen.parse()?;
+    let mut cfg = ServerConfig::new(listen);
+    cfg.log = args.log.clone();
+    cfg.max_sim_s = args.duration;
+    cfg.fault_in = FaultConfig {
+        loss_pct: args.loss_in,
+        dup_pct: args.dup_in,
+        delay_s: args.delay_in_ms / 1000.0,
+    };
+    cfg.fault_out = FaultConfig {
+        loss_pct: args.loss_out,
+        dup_pct: args.dup_out,
+        delay_s: args.delay_out_ms / 1000.0,
+    };
+    let mut server = Server::bind(cfg, Sim::new(sim_cfg)).context("starting the emulator")?;
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "listening on {}", server.local_url())?;
+        out.flush()?;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let summary = server.run(stop).context("running the emulator")?;
     eprintln!(
-        "scanplan-sitl: the emulator is not built yet (see issue: loopback autopilot emulator)"
+        "scanplan-sitl: stopped after {:.1} s simulated; {} received, {} sent",
+        summary.sim_s, summary.received, summary.sent
     );
-    std::process::ExitCode::from(2)
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("scanplan-sitl: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

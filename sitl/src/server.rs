@@ -1,0 +1,375 @@
+//! The transport loop: owns a MAVLink connection, receives and dispatches to a [`Sim`],
+//! steps it in (sped-up) real time, sends its replies and telemetry, injects faults and
+//! writes the flight log.
+//!
+//! `udpin` answers the last sender (the mavlink crate's behaviour); `tcpin` serves the first
+//! client that connects. MAVLink 2 is sent; MAVLink 1 and 2 are both accepted. Frames that fail
+//! to parse (unknown messages, unknown enum values) are skipped.
+use std::net::{SocketAddr, TcpListener, UdpSocket};
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::MavMessage;
+use mavlink::error::MessageReadError;
+use mavlink::{
+    Connectable, MavConnection, MavHeader, MavlinkVersion, TcpConfig, UdpConfig, UdpMode,
+};
+
+use crate::error::SitlError;
+use crate::fault::{FaultConfig, FaultStats, FaultyPipe};
+use crate::log::FlightLogWriter;
+use crate::sim::{vehicle_header, Sim};
+
+/// Where the emulator listens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ListenAddr {
+    /// `udpin:HOST:PORT`
+    UdpIn(SocketAddr),
+    /// `tcpin:HOST:PORT`
+    TcpIn(SocketAddr),
+}
+
+impl FromStr for ListenAddr {
+    type Err = SitlError;
+    fn from_str(s: &str) -> Result<Self, SitlError> {
+        let bad = |reason| SitlError::InvalidAddress {
+            address: s.to_string(),
+            reason,
+        };
+        let (kind, rest) = s
+            .split_once(':')
+            .ok_or(bad("expected udpin:HOST:PORT or tcpin:HOST:PORT"))?;
+        let addr: SocketAddr = rest
+            .parse()
+            .map_err(|_| bad("HOST:PORT must be a numeric IP address and port"))?;
+        match kind {
+            "udpin" => Ok(ListenAddr::UdpIn(addr)),
+            "tcpin" => Ok(ListenAddr::TcpIn(addr)),
+            _ => Err(bad("only udpin: and tcpin: are supported")),
+        }
+    }
+}
+
+impl std::fmt::Display for ListenAddr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ListenAddr::UdpIn(a) => write!(f, "udpin:{a}"),
+            ListenAddr::TcpIn(a) => write!(f, "tcpin:{a}"),
+        }
+    }
+}
+
+/// Transport-side configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServerConfig {
+    /// Listen address.
+    pub listen: ListenAddr,
+    /// Flight-log path (states; events go next to it), if any.
+    pub log: Option<PathBuf>,
+    /// Faults on messages the vehicle receives.
+    pub fault_in: FaultConfig,
+    /// Faults on messages the vehicle sends.
+    pub fault_out: FaultConfig,
+    /// Loop period, wall seconds.
+    pub tick_s: f64,
+    /// Stop after this much simulated time, if set.
+    pub max_sim_s: Option<f64>,
+}
+
+impl ServerConfig {
+    /// Defaults: no log, no faults, 5 ms loop.
+    pub fn new(listen: ListenAddr) -> Self {
+        Self {
+            listen,
+            log: None,
+            fault_in: FaultConfig::default(),
+            fault_out: FaultConfig::default(),
+            tick_s: 0.005,
+            max_sim_s: None,
+        }
+    }
+}
+
+type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
+
+enum Transport {
+    Udp(Conn),
+    TcpPending(TcpListener),
+}
+
+/// Summary of a finished run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Simulated seconds run.
+    pub sim_s: f64,
+    /// Messages received and handed to the vehicle.
+    pub received: u64,
+    /// Messages sent.
+    pub sent: u64,
+    /// Inbound fault counters.
+    pub fault_in: FaultStats,
+    /// Outbound fault counters.
+    pub fault_out: FaultStats,
+}
+
+/// The emulator's transport loop around a [`Sim`].
+pub struct Server {
+    cfg: ServerConfig,
+    sim: Sim,
+    transport: Option<Transport>,
+    local: SocketAddr,
+}
+
+fn configure(conn: &mut (dyn MavConnection<MavMessage> + Send + Sync)) {
+    conn.set_protocol_version(MavlinkVersion::V2);
+    conn.set_allow_recv_any_version(true);
+}
+
+impl Server {
+    /// Binds the listen address (port 0 picks a free port; see [`Server::local_addr`]).
+    pub fn bind(cfg: ServerConfig, sim: Sim) -> Result<Self, SitlError> {
+        cfg.fault_in.validate("in")?;
+        cfg.fault_out.validate("out")?;
+        let listen_err = |source| SitlError::Listen {
+            address: cfg.listen.to_string(),
+            source,
+        };
+        let (transport, local) = match cfg.listen {
+            ListenAddr::UdpIn(a) => {
+                let sock = UdpSocket::bind(a).map_err(listen_err)?;
+                let local = sock.local_addr().map_err(listen_err)?;
+                let udp = UdpConfig::from_socket(sock, UdpMode::Udpin)
+                    .map_err(listen_err)?
+                    .read_timeout(Duration::from_millis(50));
+                let mut conn = udp.connect::<MavMessage>().map_err(listen_err)?;
+                configure(&mut conn);
+                (Transport::Udp(Arc::new(conn)), local)
+            }
+            ListenAddr::TcpIn(a) => {
+                let l = TcpListener::bind(a).map_err(listen_err)?;
+                let local = l.local_addr().map_err(listen_err)?;
+                (Transport::TcpPending(l), local)
+            }
+        };
+        Ok(Self {
+            cfg,
+            sim,
+            transport: Some(transport),
+            local,
+        })
+    }
+
+    /// The bound address (with the real port).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    /// The bound address in `udpin:`/`tcpin:` form.
+    pub fn local_url(&self) -> String {
+        match self.cfg.listen {
+            ListenAddr::UdpIn(_) => format!("udpin:{}", self.local),
+            ListenAddr::TcpIn(_) => format!("tcpin:{}", self.local),
+        }
+    }
+
+    /// The vehicle.
+    pub fn sim(&self) -> &Sim {
+        &self.sim
+    }
+
+    fn connect(&mut self, stop: &AtomicBool) -> Result<Option<Conn>, SitlError> {
+        let listen_err = |source| SitlError::Listen {
+            address: self.cfg.listen.to_string(),
+            source,
+        };
+        match self.transport.take() {
+            Some(Transport::Udp(c)) => Ok(Some(c)),
+            Some(Transport::TcpPending(l)) => {
+                l.set_nonblocking(true).map_err(listen_err)?;
+                loop {
+                    if stop.load(Ordering::Relaxed) {
+                        return Ok(None);
+                    }
+                    match l.accept() {
+                        Ok((stream, _)) => {
+                            stream.set_nonblocking(false).map_err(listen_err)?;
+                            stream
+                                .set_read_timeout(Some(Duration::from_millis(50)))
+                                .map_err(listen_err)?;
+                            stream.set_nodelay(true).map_err(listen_err)?;
+                            let cfg = TcpConfig::from_stream(stream).map_err(listen_err)?;
+                            let mut conn = cfg.connect::<MavMessage>().map_err(listen_err)?;
+                            configure(&mut conn);
+                            return Ok(Some(Arc::new(conn)));
+                        }
+                        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                            std::thread::sleep(Duration::from_millis(10));
+                        }
+                        Err(e) => return Err(listen_err(e)),
+                    }
+                }
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Runs until `stop` is set, the simulated-time limit is reached or a TCP client leaves.
+    pub fn run(&mut self, stop: Arc<AtomicBool>) -> Result<RunSummary, SitlError> {
+        let mut log = match &self.cfg.log {
+            Some(p) => Some(FlightLogWriter::create(p)?),
+            None => None,
+        };
+        let Some(conn) = self.connect(&stop)? else {
+            return Ok(self.summary(0, 0, FaultStats::default(), FaultStats::default()));
+        };
+        let (tx, rx) = mpsc::channel::<(MavHeader, MavMessage)>();
+        let reader_stop = stop.clone();
+        let reader_conn = conn.clone();
+        let reader = std::thread::spawn(move || -> Result<(), String> {
+            while !reader_stop.load(Ordering::Relaxed) {
+                match reader_conn.recv() {
+                    Ok(m) => {
+                        if tx.send(m).is_err() {
+                            return Ok(());
+                        }
+                    }
+                    Err(MessageReadError::Parse(_)) => continue,
+                    Err(MessageReadError::Io(e))
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) =>
+                    {
+                        continue
+                    }
+                    Err(MessageReadError::Io(e))
+                        if e.kind() == std::io::ErrorKind::UnexpectedEof =>
+                    {
+                        return Ok(()); // TCP client closed.
+                    }
+                    Err(MessageReadError::Io(e))
+                        if e.kind() == std::io::ErrorKind::ConnectionReset =>
+                    {
+                        continue; // UDP: ICMP port unreachable from a vanished client.
+                    }
+                    Err(e) => return Err(e.to_string()),
+                }
+            }
+            Ok(())
+        });
+        let seed = self.sim.config().seed;
+        let mut inbound: FaultyPipe<(MavHeader, MavMessage)> =
+            FaultyPipe::new(self.cfg.fault_in, seed ^ 0x1111_1111);
+        let mut outbound: FaultyPipe<MavMessage> =
+            FaultyPipe::new(self.cfg.fault_out, seed ^ 0x2222_2222);
+        let header = vehicle_header(self.sim.config());
+        let speedup = self.sim.config().speedup;
+        let start = Instant::now();
+        let mut last = start;
+        let mut last_flush = start;
+        let (mut received, mut sent) = (0u64, 0u64);
+        let result = loop {
+            if stop.load(Ordering::Relaxed) {
+                break Ok(());
+            }
+            if reader.is_finished() {
+                break Ok(());
+            }
+            let now = Instant::now();
+            let now_s = (now - start).as_secs_f64();
+            while let Ok(m) = rx.try_recv() {
+                inbound.push(m, now_s);
+            }
+            for (h, m) in inbound.pop_due(now_s) {
+                received += 1;
+                for r in self.sim.handle(&m, &h) {
+                    outbound.push(r, now_s);
+                }
+            }
+            let dt_wall = (now - last).as_secs_f64().min(0.1);
+            last = now;
+            for m in self.sim.step(dt_wall * speedup) {
+                outbound.push(m, now_s);
+            }
+            let mut peer_gone = false;
+            for m in outbound.pop_due(now_s) {
+                // UDP before the first client: nothing to send to (Ok(0)); send errors of a
+                // vanished UDP client are not fatal either. A broken TCP stream ends the run.
+                match conn.send(&header, &m) {
+                    Ok(n) if n > 0 => sent += 1,
+                    Ok(_) => {}
+                    Err(_) => {
+                        if matches!(self.cfg.listen, ListenAddr::TcpIn(_)) {
+                            peer_gone = true;
+                            break;
+                        }
+                    }
+                }
+            }
+            if peer_gone {
+                break Ok(());
+            }
+            if let Some(w) = &mut log {
+                w.write(&self.sim.drain_log())?;
+                if (now - last_flush).as_secs_f64() > 0.5 {
+                    w.flush()?;
+                    last_flush = now;
+                }
+            } else {
+                self.sim.drain_log();
+            }
+            if self.cfg.max_sim_s.is_some_and(|m| self.sim.time_s() >= m) {
+                break Ok(());
+            }
+            let next = now + Duration::from_secs_f64(self.cfg.tick_s);
+            if let Some(d) = next.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+        };
+        stop.store(true, Ordering::Relaxed);
+        let reader_result = reader.join();
+        if let Some(w) = &mut log {
+            w.write(&self.sim.drain_log())?;
+            w.flush()?;
+        }
+        result?;
+        match reader_result {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(SitlError::Recv(e)),
+            Err(_) => return Err(SitlError::Recv("receiver thread panicked".into())),
+        }
+        Ok(self.summary(received, sent, inbound.stats, outbound.stats))
+    }
+
+    fn summary(&self, received: u64, sent: u64, fi: FaultStats, fo: FaultStats) -> RunSummary {
+        RunSummary {
+            sim_s: self.sim.time_s(),
+            received,
+            sent,
+            fault_in: fi,
+            fault_out: fo,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_listen_addresses() {
+        assert_eq!(
+            "udpin:127.0.0.1:0".parse::<ListenAddr>().unwrap(),
+            ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap())
+        );
+        assert!(matches!(
+            "tcpin:127.0.0.1:5760".parse::<ListenAddr>(),
+            Ok(ListenAddr::TcpIn(_))
+        ));
+        assert!("udpout:127.0.0.1:1".parse::<ListenAddr>().is_err());
+        assert!("udpin:localhost".parse::<ListenAddr>().is_err());
+    }
+}
