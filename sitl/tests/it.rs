@@ -1,0 +1,561 @@
+//! Integration tests of the `scanplan-sitl` binary over real sockets on 127.0.0.1 (port 0):
+//! golden-frame checks with the Rust mavlink crate as client, TCP transport, fault injection,
+//! the flight log, and an independent MAVLink implementation (pymavlink, `tests/py/gcs.py`)
+//! that uploads, downloads, arms and flies missions.
+// MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES is deprecated but still sent by GCSs.
+#![allow(deprecated)]
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::*;
+use mavlink::{MavConnection, MavHeader};
+
+/// A running emulator, killed on drop.
+struct Emulator {
+    child: Child,
+    url: String,
+    port: u16,
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn spawn(args: &[&str]) -> Emulator {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start scanplan-sitl");
+    let stdout = child.stdout.take().expect("piped stdout");
+    let mut line = String::new();
+    BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("read the bound address");
+    let url = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+        .to_string();
+    let port = url
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .expect("port");
+    assert_ne!(port, 0, "the real port is printed, not 0");
+    Emulator { child, url, port }
+}
+
+fn client(port: u16) -> Box<dyn MavConnection<MavMessage> + Send + Sync> {
+    let mut c =
+        mavlink::connect::<MavMessage>(&format!("udpout:127.0.0.1:{port}")).expect("udpout");
+    c.set_protocol_version(mavlink::MavlinkVersion::V2);
+    Box::new(c)
+}
+
+const GCS: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
+
+fn gcs_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_GCS,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
+/// Receives until `pred` matches (skipping frames that fail to parse), within `timeout`.
+fn recv_until<T>(
+    c: &(dyn MavConnection<MavMessage> + Send + Sync),
+    timeout: Duration,
+    mut pred: impl FnMut(&MavHeader, &MavMessage) -> Option<T>,
+) -> Option<T> {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if let Ok((h, m)) = c.try_recv() {
+            if let Some(t) = pred(&h, &m) {
+                return Some(t);
+            }
+        } else {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    None
+}
+
+fn command(p: [f32; 7], command: MavCmd) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation: 0,
+    })
+}
+
+#[test]
+fn golden_heartbeat_and_autopilot_version_over_udp() {
+    for (personality, autopilot, custom_mode, base) in [
+        (
+            "px4",
+            MavAutopilot::MAV_AUTOPILOT_PX4,
+            (4u32 << 16) | (3 << 24), // AUTO.LOITER
+            MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED,
+        ),
+        (
+            "ardupilot",
+            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            0, // STABILIZE
+            MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+        ),
+    ] {
+        let emu = spawn(&[
+            "--personality",
+            personality,
+            "--listen",
+            "udpin:127.0.0.1:0",
+            "--sysid",
+            "7",
+            "--compid",
+            "1",
+        ]);
+        assert!(emu.url.starts_with("udpin:127.0.0.1:"));
+        let c = client(emu.port);
+        c.send(&GCS, &gcs_heartbeat()).unwrap();
+        let (h, hb) = recv_until(&*c, Duration::from_secs(5), |h, m| match m {
+            MavMessage::HEARTBEAT(d) => Some((*h, d.clone())),
+            _ => None,
+        })
+        .expect("HEARTBEAT");
+        assert_eq!((h.system_id, h.component_id), (7, 1));
+        assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+        assert_eq!(hb.autopilot, autopilot);
+        assert_eq!(hb.custom_mode, custom_mode, "{personality}");
+        assert_eq!(
+            hb.base_mode, base,
+            "{personality}: disarmed, no SAFETY_ARMED"
+        );
+        assert_eq!(hb.mavlink_version, 3);
+        let mut req = command(
+            [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        );
+        if let MavMessage::COMMAND_LONG(d) = &mut req {
+            d.target_system = 7;
+        }
+        c.send(&GCS, &req).unwrap();
+        let mut ack = None;
+        let caps = recv_until(&*c, Duration::from_secs(3), |_, m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_REQUEST_MESSAGE => {
+                ack = Some(a.clone());
+                None
+            }
+            MavMessage::AUTOPILOT_VERSION(v) => Some(v.capabilities),
+            _ => None,
+        })
+        .expect("AUTOPILOT_VERSION");
+        let ack = ack.expect("COMMAND_ACK before AUTOPILOT_VERSION");
+        assert_eq!(ack.result, MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!((ack.target_system, ack.target_component), (255, 190));
+        for bit in [
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE,
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY,
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+        ] {
+            assert!(caps.contains(bit), "{personality}: {bit:?} missing");
+        }
+        // Telemetry fields a GCS reads first.
+        let gp = recv_until(&*c, Duration::from_secs(3), |_, m| match m {
+            MavMessage::GLOBAL_POSITION_INT(g) => Some(g.clone()),
+            _ => None,
+        })
+        .expect("GLOBAL_POSITION_INT");
+        assert_eq!(
+            (gp.lat, gp.lon, gp.alt, gp.relative_alt),
+            (476_550_000, -1_223_080_000, 30_000, 0)
+        );
+        let es = recv_until(&*c, Duration::from_secs(3), |_, m| match m {
+            MavMessage::EXTENDED_SYS_STATE(e) => Some(e.clone()),
+            _ => None,
+        })
+        .expect("EXTENDED_SYS_STATE");
+        assert_eq!(es.landed_state, MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+        // Messages for another system are ignored: no ACK for target 9.
+        let mut other = req.clone();
+        if let MavMessage::COMMAND_LONG(d) = &mut other {
+            d.target_system = 9;
+            d.command = MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES;
+        }
+        c.send(&GCS, &other).unwrap();
+        let got = recv_until(&*c, Duration::from_millis(600), |_, m| match m {
+            MavMessage::COMMAND_ACK(a)
+                if a.command == MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES =>
+            {
+                Some(())
+            }
+            _ => None,
+        });
+        assert!(
+            got.is_none(),
+            "{personality}: answered a command for system 9"
+        );
+    }
+}
+
+#[test]
+fn tcp_transport_serves_a_client() {
+    let emu = spawn(&["--listen", "tcpin:127.0.0.1:0"]);
+    assert!(emu.url.starts_with("tcpin:127.0.0.1:"));
+    let c =
+        mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{}", emu.port)).expect("tcpout");
+    let c: Box<dyn MavConnection<MavMessage> + Send + Sync> = Box::new(c);
+    c.send(&GCS, &gcs_heartbeat()).unwrap();
+    c.send(&GCS, &command([0.0; 7], MavCmd::MAV_CMD_DO_SET_SERVO))
+        .unwrap();
+    let r = recv_until(&*c, Duration::from_secs(5), |_, m| match m {
+        MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_DO_SET_SERVO => Some(a.result),
+        _ => None,
+    });
+    assert_eq!(r, Some(MavResult::MAV_RESULT_UNSUPPORTED));
+}
+
+fn tmp_path(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("scanplan-sitl-it-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn duplicated_inbound_frames_are_acked_twice_but_executed_once() {
+    let log = tmp_path("dup.csv");
+    let emu = spawn(&[
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--dup-in",
+        "100",
+        "--prearm-s",
+        "0",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let c = client(emu.port);
+    c.send(&GCS, &gcs_heartbeat()).unwrap();
+    recv_until(&*c, Duration::from_secs(5), |_, m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .expect("HEARTBEAT");
+    std::thread::sleep(Duration::from_millis(200));
+    c.send(
+        &GCS,
+        &command(
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        ),
+    )
+    .unwrap();
+    let mut acks = vec![];
+    recv_until(&*c, Duration::from_secs(2), |_, m| {
+        if let MavMessage::COMMAND_ACK(a) = m {
+            acks.push(a.result);
+        }
+        None::<()>
+    });
+    assert_eq!(acks, vec![MavResult::MAV_RESULT_ACCEPTED; 2]);
+    drop(emu); // killed: the log was flushed within 0.5 s of the events.
+    let events = std::fs::read_to_string(log.with_file_name("dup.events.csv")).unwrap();
+    let arms = events
+        .lines()
+        .filter(|l| l.split(',').nth(1) == Some("arm"))
+        .count();
+    assert_eq!(arms, 1, "{events}");
+    assert!(events.contains("duplicate: cached ack"), "{events}");
+}
+
+#[test]
+fn total_outbound_loss_silences_the_vehicle() {
+    let emu = spawn(&["--listen", "udpin:127.0.0.1:0", "--loss-out", "100"]);
+    let c = client(emu.port);
+    c.send(&GCS, &gcs_heartbeat()).unwrap();
+    let got = recv_until(&*c, Duration::from_millis(1500), |_, _| Some(()));
+    assert!(got.is_none());
+}
+
+#[test]
+fn bad_arguments_fail_cleanly() {
+    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(["--listen", "udpout:127.0.0.1:1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("invalid listen address"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(["--listen", "udpin:127.0.0.1:0", "--loss-in", "150"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("0..=100"));
+}
+
+// ----- pymavlink --------------------------------------------------------------------------
+
+/// Whether pymavlink is importable, installing it if needed. Skips (loudly) only when it is
+/// missing and cannot be installed.
+fn pymavlink_available() -> bool {
+    static OK: OnceLock<bool> = OnceLock::new();
+    *OK.get_or_init(|| {
+        let has = || {
+            Command::new("python3")
+                .args(["-c", "import pymavlink"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if has() {
+            return true;
+        }
+        let _ = Command::new("python3")
+            .args(["-m", "pip", "install", "--quiet", "pymavlink>=2.4.41"])
+            .status();
+        if has() {
+            return true;
+        }
+        eprintln!(
+            "\n!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n\
+             !! SKIPPING pymavlink interop tests: python3 cannot import pymavlink and    !!\n\
+             !! `python3 -m pip install pymavlink` failed.                               !!\n\
+             !!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n"
+        );
+        false
+    })
+}
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/py/gcs.py")
+}
+
+/// Runs a gcs.py scenario against `emu`; returns its RESULT json.
+fn run_gcs(scenario: &str, emu: &Emulator, personality: &str) -> serde_json::Value {
+    let mut child = Command::new("python3")
+        .arg(script())
+        .args([scenario, &emu.port.to_string(), personality])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3");
+    let end = Instant::now() + Duration::from_secs(60);
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            panic!("gcs.py {scenario} {personality} timed out");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "gcs.py {scenario} {personality} failed:\n{stdout}\n{stderr}"
+    );
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .unwrap_or_else(|| panic!("no RESULT line:\n{stdout}\n{stderr}"));
+    serde_json::from_str(line).expect("RESULT json")
+}
+
+const ACCEPTED: u64 = 0;
+
+fn flight(personality: &str) {
+    if !pymavlink_available() {
+        return;
+    }
+    let log = tmp_path(&format!("flight-{personality}.csv"));
+    let emu = spawn(&[
+        "--personality",
+        personality,
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--speedup",
+        "20",
+        "--prearm-s",
+        "30",
+        "--seed",
+        "3",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let r = run_gcs("flight", &emu, personality);
+    let px4 = personality == "px4";
+    assert_eq!(r["hb_type"], 2, "{r}");
+    assert_eq!(r["hb_autopilot"], if px4 { 12 } else { 3 }, "{r}");
+    let caps = r["capabilities"].as_u64().unwrap();
+    assert_ne!(caps & 4, 0, "MISSION_INT capability");
+    assert_ne!(caps & 8192, 0, "MAVLINK2 capability");
+    assert_eq!(r["upload_ack"], ACCEPTED, "{r}");
+    let legacy = if px4 {
+        "MISSION_REQUEST_INT"
+    } else {
+        "MISSION_REQUEST"
+    };
+    assert_eq!(r["request_types"], serde_json::json!([legacy]), "{r}");
+    assert_eq!(r["download_identical"], true, "{r}");
+    assert_eq!(r["download_count"], if px4 { 5 } else { 6 }, "{r}");
+    if !px4 {
+        assert_eq!(
+            r["home_item"],
+            serde_json::json!([476_550_000, -1_223_080_000, 30.0])
+        );
+        assert_eq!(r["guided_ack"], ACCEPTED);
+        assert_eq!(r["auto_ack"], ACCEPTED);
+        assert_eq!(r["mission_custom_mode"], 3);
+    } else {
+        assert_eq!(r["start_ack"], ACCEPTED);
+        assert_eq!(r["mission_custom_mode"], (4 << 16) | (4 << 24));
+    }
+    // Pre-arm: first attempt refused with a reason, later accepted.
+    assert_eq!(
+        r["first_arm"],
+        if px4 { 1 } else { 2 },
+        "TEMPORARILY_REJECTED / DENIED: {r}"
+    );
+    assert!(!r["prearm_text"].as_array().unwrap().is_empty(), "{r}");
+    assert_eq!(r["arm"], ACCEPTED);
+    assert_eq!(r["takeoff"], ACCEPTED);
+    // All NAV items reached, one capture, landed at home, mission complete.
+    let off = if px4 { 0 } else { 1 };
+    let reached: Vec<u64> = [0, 1, 3, 4].iter().map(|s| s + off).collect();
+    assert_eq!(r["reached"], serde_json::json!(reached), "{r}");
+    assert_eq!(r["captures"], serde_json::json!([0]), "{r}");
+    assert_eq!(r["final_rel_alt_mm"], 0);
+    let dlat = r["final_lat"].as_i64().unwrap() - 476_550_000;
+    let dlon = r["final_lon"].as_i64().unwrap() + 1_223_080_000;
+    assert!(
+        dlat.abs() < 10 && dlon.abs() < 15,
+        "landed {dlat} {dlon} degE7 from home"
+    );
+    assert_eq!(r["mission_state"], 5, "MISSION_STATE_COMPLETE");
+    drop(emu);
+    // The flight log: ≥ 50 Hz state rows, mode changes, mission progress, capture.
+    let states = std::fs::read_to_string(&log).unwrap();
+    let rows: Vec<&str> = states.lines().skip(1).collect();
+    let t_end: f64 = rows
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        rows.len() as f64 >= 49.0 * t_end,
+        "{} rows over {t_end} s",
+        rows.len()
+    );
+    let events =
+        std::fs::read_to_string(log.with_file_name(format!("flight-{personality}.events.csv")))
+            .unwrap();
+    for kind in [
+        "mode",
+        "arm",
+        "takeoff",
+        "item_reached",
+        "capture",
+        "landed",
+        "disarm",
+        "mission_done",
+    ] {
+        assert!(
+            events.lines().any(|l| l.split(',').nth(1) == Some(kind)),
+            "no {kind} event:\n{events}"
+        );
+    }
+}
+
+#[test]
+fn pymavlink_px4_upload_download_arm_fly_mission() {
+    flight("px4");
+}
+
+#[test]
+fn pymavlink_ardupilot_upload_download_arm_fly_mission() {
+    flight("ardupilot");
+}
+
+#[test]
+fn pymavlink_dropped_first_item_request_is_re_requested() {
+    if !pymavlink_available() {
+        return;
+    }
+    for personality in ["px4", "ardupilot"] {
+        let emu = spawn(&[
+            "--personality",
+            personality,
+            "--listen",
+            "udpin:127.0.0.1:0",
+        ]);
+        let r = run_gcs("drop_first", &emu, personality);
+        assert_eq!(r["ack"], ACCEPTED, "{r}");
+        assert_eq!(r["identical"], true, "{r}");
+        assert_eq!(r["requests"], serde_json::json!([0, 0, 1, 2, 3]), "{r}");
+        let d = r["rerequest_delay_s"].as_f64().unwrap();
+        assert!(
+            (1.3..2.5).contains(&d),
+            "re-request after {d} s (timeout 1.5 s)"
+        );
+    }
+}
+
+#[test]
+fn pymavlink_failed_uploads_keep_the_old_mission() {
+    if !pymavlink_available() {
+        return;
+    }
+    for personality in ["px4", "ardupilot"] {
+        let emu = spawn(&[
+            "--personality",
+            personality,
+            "--listen",
+            "udpin:127.0.0.1:0",
+        ]);
+        let r = run_gcs("cancel", &emu, personality);
+        assert_eq!(r["ack_old"], ACCEPTED, "{r}");
+        assert_eq!(r["gcs_cancel"], "cancelled", "{r}");
+        assert_eq!(r["kept_after_gcs_cancel"], true, "{personality}: {r}");
+        assert_eq!(r["opaque_unchanged"], true, "{r}");
+        assert_eq!(r["vehicle_ack"], 2, "MAV_MISSION_UNSUPPORTED_FRAME: {r}");
+        assert_eq!(r["kept_after_vehicle_reject"], true, "{r}");
+        assert_eq!(r["no_space"], 4, "MAV_MISSION_NO_SPACE: {r}");
+        assert_eq!(r["kept_after_no_space"], true, "{r}");
+    }
+}
