@@ -408,8 +408,10 @@ fn flight(personality: &str) {
         "udpin:127.0.0.1:0",
         "--speedup",
         "20",
+        // 60 s simulated = 3 s wall: the first arm attempt comes well before (after the
+        // upload and download), even on a loaded machine.
         "--prearm-s",
-        "30",
+        "60",
         "--seed",
         "3",
         "--log",

@@ -924,9 +924,7 @@ impl Sim {
             }
         }
         let peer: Peer = (header.system_id.min(255) as u8, header.component_id);
-        if !matches!(msg, MavMessage::HEARTBEAT(_)) || header.system_id != 0 {
-            self.peer = peer;
-        }
+        self.peer = peer;
         let now = self.link_s;
         let mut out = Vec::new();
         match msg {

@@ -599,3 +599,122 @@ fn messages_for_other_systems_are_ignored() {
     );
     assert!(out.is_empty());
 }
+
+#[test]
+fn fence_and_rally_are_separate_stores_and_legacy_float_items_are_accepted() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let mission = scan_mission(&sim, true);
+    upload(&mut sim, &mission);
+    let send_count = |sim: &mut Sim, t: MavMissionType, n: u16| {
+        sim.handle(
+            &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: n,
+                target_system: 1,
+                target_component: 1,
+                mission_type: t,
+                opaque_id: 0,
+            }),
+            &GCS,
+        )
+    };
+    // Fence: a circle, sent as legacy float MISSION_ITEM (degrees), answering MISSION_REQUEST.
+    let out = send_count(&mut sim, MavMissionType::MAV_MISSION_TYPE_FENCE, 1);
+    assert!(
+        matches!(out.as_slice(), [MavMessage::MISSION_REQUEST(r)] if r.seq == 0 && r.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE)
+    );
+    let out = sim.handle(
+        &MavMessage::MISSION_ITEM(MISSION_ITEM_DATA {
+            param1: 80.0,
+            x: 47.655,
+            y: -122.308,
+            z: 0.0,
+            seq: 0,
+            command: MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            target_system: 1,
+            target_component: 1,
+            ..MISSION_ITEM_DATA::DEFAULT
+        }),
+        &GCS,
+    );
+    assert!(out.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED && a.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE)));
+    let fence = &sim
+        .missions()
+        .store(MavMissionType::MAV_MISSION_TYPE_FENCE)
+        .items;
+    assert_eq!(fence.len(), 1);
+    // f32 degrees carry only ~0.5 m of resolution at this longitude (why MISSION_ITEM is
+    // deprecated): compare within half an f32 ulp.
+    assert!((fence[0].x - 476_550_000).abs() <= 20, "{}", fence[0].x);
+    assert!((fence[0].y + 1_223_080_000).abs() <= 40, "{}", fence[0].y);
+    // A waypoint is not a rally point: rejected, and nothing else changed.
+    send_count(&mut sim, MavMissionType::MAV_MISSION_TYPE_RALLY, 1);
+    let mut wp = mission[2].clone();
+    wp.seq = 0;
+    wp.mission_type = MavMissionType::MAV_MISSION_TYPE_RALLY;
+    let out = sim.handle(&MavMessage::MISSION_ITEM_INT(wp), &GCS);
+    assert!(out.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_UNSUPPORTED)));
+    assert!(sim
+        .missions()
+        .store(MavMissionType::MAV_MISSION_TYPE_RALLY)
+        .items
+        .is_empty());
+    assert_eq!(sim.missions().mission().len(), mission.len());
+    // Downloading the fence gives it back.
+    let out = sim.handle(
+        &MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+        }),
+        &GCS,
+    );
+    assert!(matches!(out.as_slice(), [MavMessage::MISSION_COUNT(c)] if c.count == 1));
+}
+
+#[test]
+fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    run(&mut sim, 5.5);
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_NAV_TAKEOFF,
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 6.0],
+    );
+    run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -5.8);
+    run(&mut sim, 1.0);
+    // Velocity only (type_mask 0x0DC7): 2 m/s east.
+    let vel = SET_POSITION_TARGET_LOCAL_NED_DATA {
+        vy: 2.0,
+        type_mask: PositionTargetTypemask::from_bits_retain(0x0DC7),
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        target_system: 1,
+        target_component: 1,
+        ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    };
+    for _ in 0..30 {
+        sim.handle(
+            &MavMessage::SET_POSITION_TARGET_LOCAL_NED(vel.clone()),
+            &GCS,
+        );
+        run(&mut sim, 0.1);
+    }
+    let v = sim.quad().state.vel_ned_m_s;
+    assert!((v.y - 2.0).abs() < 0.15 && v.x.abs() < 0.15, "{v:?}");
+    // No more setpoints: after the 3 s GUIDED timeout the vehicle stops and holds.
+    run(&mut sim, 6.0);
+    assert!(sim.quad().state.vel_ned_m_s.norm() < 0.2);
+    assert_eq!(sim.mode(), FlightMode::Guided);
+}
