@@ -408,10 +408,10 @@ fn flight(personality: &str) {
         "udpin:127.0.0.1:0",
         "--speedup",
         "20",
-        // 60 s simulated = 3 s wall: the first arm attempt comes well before (after the
-        // upload and download), even on a loaded machine.
+        // 80 s simulated = 4 s wall: the first arm attempt (right after the first
+        // HEARTBEAT) comes well before, even on a loaded machine.
         "--prearm-s",
-        "60",
+        "80",
         "--seed",
         "3",
         "--log",
@@ -445,7 +445,8 @@ fn flight(personality: &str) {
         assert_eq!(r["start_ack"], ACCEPTED);
         assert_eq!(r["mission_custom_mode"], (4 << 16) | (4 << 24));
     }
-    // Pre-arm: first attempt refused with a reason, later accepted.
+    // Pre-arm: first attempt refused with a reason (no 3D fix yet), later accepted.
+    assert!(r["fix_before_first_arm"].as_u64().unwrap() < 3, "{r}");
     assert_eq!(
         r["first_arm"],
         if px4 { 1 } else { 2 },

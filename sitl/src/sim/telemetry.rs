@@ -220,12 +220,12 @@ impl Sim {
         let capacity_mah = 5000.0;
         let frac = (1.0 - self.consumed_mah / capacity_mah).clamp(0.0, 1.0);
         let volts = 4.0 * (3.5 + 0.7 * frac);
+        // ≈ 0.9 A per newton of thrust (≈ 13 A at hover) plus 0.5 A for the avionics.
         let amps = if self.armed {
             self.quad.thrust_n * 0.9 + 0.5
         } else {
             0.5
         };
-        let _ = amps;
         (volts, amps, (frac * 100.0).round() as i8)
     }
 

@@ -187,6 +187,10 @@ def scenario_flight(g, personality):
     hb = g.connect()
     result = {"hb_type": hb.type, "hb_autopilot": hb.autopilot, "hb_base_mode": hb.base_mode,
               "hb_custom_mode": hb.custom_mode}
+    # First thing: try to arm while GPS / EKF are still settling (must be refused).
+    gps = g.wait(lambda x: x.get_type() == "GPS_RAW_INT", 3, "GPS_RAW_INT")
+    result["fix_before_first_arm"] = gps.fix_type
+    result["first_arm"] = g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
     # Capabilities: AUTOPILOT_VERSION via REQUEST_MESSAGE(148).
     g.m.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
     av = g.wait(lambda x: x.get_type() == "AUTOPILOT_VERSION", 3, "AUTOPILOT_VERSION")
@@ -205,8 +209,6 @@ def scenario_flight(g, personality):
     if personality == "ardupilot":
         result["home_item"] = [down[0]["x"], down[0]["y"], down[0]["z"]]
     # Arm: refused until the pre-arm checks (GPS fix, EKF) settle, then accepted.
-    first_arm = g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
-    result["first_arm"] = first_arm
     end = time.time() + 20
     if personality == "ardupilot":
         # GUIDED before arming (AUTO is not armable on ArduPilot); needs a position estimate.
@@ -215,7 +217,7 @@ def scenario_flight(g, personality):
             time.sleep(0.2)
             guided = g.command(M.MAV_CMD_DO_SET_MODE, [1, 4, 0, 0, 0, 0, 0])
         result["guided_ack"] = guided
-    arm = first_arm
+    arm = g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
     while arm != M.MAV_RESULT_ACCEPTED and time.time() < end:
         time.sleep(0.2)
         arm = g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
