@@ -562,3 +562,96 @@ fn pymavlink_failed_uploads_keep_the_old_mission() {
         assert_eq!(r["kept_after_no_space"], true, "{r}");
     }
 }
+
+#[test]
+fn px4_offboard_stream_over_udp_at_speedup() {
+    // 10 Hz wall-clock setpoints at 10× speed: the offboard checks run on link time, so the
+    // stream is good enough to enter OFFBOARD, and its loss is noticed after 1 s of wall time.
+    let emu = spawn(&[
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--speedup",
+        "10",
+        "--prearm-s",
+        "1",
+    ]);
+    let c = client(emu.port);
+    c.send(&GCS, &gcs_heartbeat()).unwrap();
+    recv_until(&*c, Duration::from_secs(5), |_, m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .expect("HEARTBEAT");
+    let setpoint = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        x: 8.0,
+        y: -4.0,
+        z: -5.0,
+        yaw: 0.5,
+        type_mask: PositionTargetTypemask::from_bits_retain(0x09F8),
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        target_system: 1,
+        target_component: 1,
+        ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    });
+    let ack_of = |c: &(dyn MavConnection<MavMessage> + Send + Sync), cmd: MavCmd| {
+        recv_until(c, Duration::from_secs(2), |_, m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == cmd => Some(a.result),
+            _ => None,
+        })
+    };
+    // Stream for 0.5 s, then OFFBOARD + arm while streaming.
+    for _ in 0..5 {
+        c.send(&GCS, &setpoint).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    c.send(
+        &GCS,
+        &command(
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            MavCmd::MAV_CMD_DO_SET_MODE,
+        ),
+    )
+    .unwrap();
+    assert_eq!(
+        ack_of(&*c, MavCmd::MAV_CMD_DO_SET_MODE),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
+    c.send(
+        &GCS,
+        &command(
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        ),
+    )
+    .unwrap();
+    assert_eq!(
+        ack_of(&*c, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
+    // 2 s wall = 20 s simulated of streaming: the vehicle gets there.
+    for _ in 0..20 {
+        c.send(&GCS, &setpoint).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // Drain what queued up while streaming; keep the newest position.
+    let mut p = None;
+    while let Ok((_, m)) = c.try_recv() {
+        if let MavMessage::LOCAL_POSITION_NED(l) = m {
+            p = Some((l.x, l.y, l.z));
+        }
+    }
+    let p = p.expect("LOCAL_POSITION_NED");
+    let err = ((p.0 - 8.0).powi(2) + (p.1 + 4.0).powi(2) + (p.2 + 5.0).powi(2)).sqrt();
+    assert!(err < 0.5, "at {p:?}");
+    // Stop streaming: after ~1 s wall the vehicle fails safe to AUTO.LOITER (hold).
+    let hold = (4u32 << 16) | (3 << 24);
+    let t0 = Instant::now();
+    let modes = recv_until(&*c, Duration::from_secs(3), |_, m| match m {
+        MavMessage::HEARTBEAT(h) if h.custom_mode == hold => Some(t0.elapsed()),
+        _ => None,
+    })
+    .expect("fell back to AUTO.LOITER");
+    assert!(
+        modes > Duration::from_millis(800),
+        "fell back after {modes:?}"
+    );
+}

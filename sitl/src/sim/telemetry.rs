@@ -121,6 +121,7 @@ impl Sim {
             148 => self.autopilot_version_msg(),
             242 => self.home_position_msg(),
             245 => self.extended_sys_state_msg(),
+            285 => self.gimbal_status_msg(),
             253 => MavMessage::STATUSTEXT(STATUSTEXT_DATA {
                 severity: MavSeverity::MAV_SEVERITY_INFO,
                 text: "scanplan-sitl ready".into(),
@@ -477,6 +478,36 @@ impl Sim {
         MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
             vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
             landed_state: landed,
+        })
+    }
+
+    /// GIMBAL_DEVICE_ATTITUDE_STATUS: the camera attitude relative to the vehicle heading
+    /// (roll and pitch stabilised in the earth frame), `delta_yaw` = yaw relative to the vehicle.
+    fn gimbal_status_msg(&self) -> MavMessage {
+        let vehicle_yaw = self.yaw();
+        let (_, cam_yaw) = self.camera_attitude();
+        let rel_yaw = crate::vehicle::wrap_pi(cam_yaw - vehicle_yaw);
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, self.gimbal.pitch_rad, rel_yaw);
+        let q = q.quaternion();
+        let mut flags = GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_ROLL_LOCK
+            | GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_PITCH_LOCK
+            | GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME;
+        if self.gimbal.yaw_lock {
+            flags |= GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_YAW_LOCK;
+        }
+        MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(GIMBAL_DEVICE_ATTITUDE_STATUS_DATA {
+            time_boot_ms: self.boot_ms(),
+            q: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+            angular_velocity_x: f32::NAN,
+            angular_velocity_y: f32::NAN,
+            angular_velocity_z: f32::NAN,
+            failure_flags: GimbalDeviceErrorFlags::empty(),
+            flags,
+            target_system: 0,
+            target_component: 0,
+            delta_yaw: rel_yaw as f32,
+            delta_yaw_velocity: f32::NAN,
+            gimbal_device_id: 1,
         })
     }
 

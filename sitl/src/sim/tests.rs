@@ -718,3 +718,56 @@ fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
     assert!(sim.quad().state.vel_ned_m_s.norm() < 0.2);
     assert_eq!(sim.mode(), FlightMode::Guided);
 }
+
+#[test]
+fn gimbal_commands_show_in_status_and_captures() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    // Pitch −45°, yaw 30° right of the nose.
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        [-45.0, 30.0, f32::NAN, f32::NAN, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let Some(MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(g)) = sim.build_message(285) else {
+        panic!("no gimbal status")
+    };
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        f64::from(g.q[0]),
+        f64::from(g.q[1]),
+        f64::from(g.q[2]),
+        f64::from(g.q[3]),
+    ));
+    let (roll, pitch, yaw) = q.euler_angles();
+    assert!(
+        roll.abs() < 1e-6
+            && (pitch.to_degrees() + 45.0).abs() < 1e-3
+            && (yaw.to_degrees() - 30.0).abs() < 1e-3
+    );
+    assert!((f64::from(g.delta_yaw).to_degrees() - 30.0).abs() < 1e-3);
+    // A capture now records that camera orientation; boresight = camera x axis.
+    let (r, out) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let Some(MavMessage::CAMERA_IMAGE_CAPTURED(c)) = out
+        .iter()
+        .find(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(_)))
+    else {
+        panic!("no CAMERA_IMAGE_CAPTURED: {out:?}")
+    };
+    assert_eq!(c.image_index, 0);
+    let bore = sim.captures()[0].cam_att * nalgebra::Vector3::x();
+    // 45° down, 30° east of north.
+    assert!((bore.z - 45f64.to_radians().sin()).abs() < 1e-9, "{bore:?}");
+    assert!((bore.y.atan2(bore.x).to_degrees() - 30.0).abs() < 1e-6);
+    // DO_MOUNT_CONTROL (legacy) also aims it.
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_MOUNT_CONTROL,
+        [-90.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0],
+    );
+    assert!((sim.gimbal().pitch_rad + std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+}
