@@ -13,7 +13,7 @@ use mavlink::dialects::common::{
 };
 use nalgebra::Vector3;
 
-use super::{Guidance, RtlPhase, Sim};
+use super::{Guidance, Sim};
 use crate::geo::GeoPoint;
 use crate::mission::{is_global_frame, is_relative_frame};
 use crate::personality::{FlightMode, Personality};
@@ -337,7 +337,7 @@ impl Sim {
             }
             MAV_CMD_NAV_RETURN_TO_LAUNCH => {
                 if start {
-                    self.rtl_phase = RtlPhase::Climb;
+                    self.rtl_start();
                     self.auto.phase = AutoPhase::Active;
                 }
                 if !self.airborne && self.has_flown {

@@ -196,6 +196,7 @@ pub struct Sim {
     takeoff_target: Option<Vector3<f64>>,
     land_xy: (f64, f64),
     rtl_phase: RtlPhase,
+    rtl_climb: Vector3<f64>,
     external: Option<ExternalSetpoint>,
     external_rx: VecDeque<f64>,
     external_yaw: f64,
@@ -243,6 +244,7 @@ impl Sim {
             takeoff_target: None,
             land_xy: (0.0, 0.0),
             rtl_phase: RtlPhase::Climb,
+            rtl_climb: Vector3::zeros(),
             external: None,
             external_rx: VecDeque::new(),
             external_yaw: 0.0,
@@ -432,7 +434,7 @@ impl Sim {
                 self.hold_yaw = yaw;
             }
             FlightMode::Land => self.land_xy = (p.x, p.y),
-            FlightMode::Rtl => self.rtl_phase = RtlPhase::Climb,
+            FlightMode::Rtl => self.rtl_start(),
             FlightMode::Mission => self.auto_enter(),
             FlightMode::Guided => {
                 self.hold_pos = p;
@@ -740,25 +742,29 @@ impl Sim {
         Guidance::Track(self.climb_setpoint(t, yaw))
     }
 
+    /// RTL entry: climb in place to max(RTL altitude, current altitude), fly home, land.
+    fn rtl_start(&mut self) {
+        let p = self.pos();
+        self.rtl_phase = RtlPhase::Climb;
+        self.rtl_climb = Vector3::new(p.x, p.y, -(self.cfg.rtl_alt_m.max(-p.z)));
+    }
+
     fn rtl_guidance(&mut self) -> Guidance {
         let p = self.pos();
         let yaw = self.yaw();
-        let rtl_z = -(self.cfg.rtl_alt_m.max(-p.z));
         loop {
             match self.rtl_phase {
                 RtlPhase::Climb => {
                     if !self.airborne && self.has_flown {
                         return Guidance::Idle;
                     }
-                    let target_z = rtl_z.min(-self.cfg.rtl_alt_m);
-                    if p.z <= target_z + 0.5 {
+                    let target = self.rtl_climb;
+                    if p.z <= target.z + 0.5 {
                         self.rtl_phase = RtlPhase::Return;
-                        self.hold_pos = Vector3::new(0.0, 0.0, p.z);
+                        self.hold_pos = Vector3::new(0.0, 0.0, target.z);
                         continue;
                     }
-                    let mut sp = Setpoint::hold(Vector3::new(p.x, p.y, target_z), yaw);
-                    sp.pos_ned_m[0] = Some(p.x);
-                    return Guidance::Track(sp);
+                    return Guidance::Track(Setpoint::hold(target, yaw));
                 }
                 RtlPhase::Return => {
                     let d = (p.x * p.x + p.y * p.y).sqrt();
