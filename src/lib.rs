@@ -15,3 +15,4 @@ pub mod mission;
 pub mod output;
 pub mod scene;
 pub mod spatial;
+pub mod traj;
