@@ -80,3 +80,23 @@ fn scene_stage_builtin() -> usize {
 fn main() {
     divan::main();
 }
+
+#[divan::bench(sample_count = 5)]
+fn knn30_lion_170k_kdtree_one_thread() -> usize {
+    let pts = lion_170k();
+    let idx = scanplan::spatial::KdIndex::new(pts);
+    pts.iter().map(|p| idx.nearest_k(p, 30).len()).sum()
+}
+
+#[divan::bench(sample_count = 5)]
+fn knn30_lion_170k_voxel_one_thread() -> usize {
+    let pts = lion_170k();
+    let idx = scanplan::spatial::VoxelKnn::new(pts, 30);
+    let (mut s, mut o) = (Vec::new(), Vec::new());
+    pts.iter()
+        .map(|p| {
+            idx.nearest_k_into(p, 30, &mut s, &mut o);
+            o.len()
+        })
+        .sum()
+}

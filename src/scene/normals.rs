@@ -24,7 +24,7 @@ use std::collections::BinaryHeap;
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 use rayon::prelude::*;
 
-use crate::spatial::KdIndex;
+use crate::spatial::VoxelKnn;
 
 /// How normal signs are chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,46 +96,40 @@ fn smallest_eigen(c: Matrix3<f64>) -> (Vector3<f64>, f64) {
 
 /// Estimates normals with `k` neighbours and orients them.
 pub fn estimate_normals(points_m: &[Point3<f64>], k: usize, orientation: Orientation) -> Normals {
-    let index = KdIndex::new(points_m);
-    estimate_normals_with_index(points_m, &index, k, orientation)
-}
-
-/// As [`estimate_normals`], reusing a k-d tree built over `points_m`.
-pub fn estimate_normals_with_index(
-    points_m: &[Point3<f64>],
-    index: &KdIndex,
-    k: usize,
-    orientation: Orientation,
-) -> Normals {
     let k = k.max(3);
+    let index = VoxelKnn::new(points_m, k);
     // Neighbour lists are kept only when the orientation step needs them.
     let keep = matches!(orientation, Orientation::Outward);
     let keep_k = k.min(10);
     let per_point: Vec<(Vector3<f64>, f64, Vec<u32>)> = points_m
         .par_iter()
-        .map(|p| {
-            let nn = index.nearest_k(p, k);
-            let (n, curv) = if nn.len() < 3 {
-                (Vector3::z(), 0.0)
-            } else {
-                let mean = nn
-                    .iter()
-                    .fold(Vector3::zeros(), |acc, &(j, _)| acc + points_m[j].coords)
-                    / nn.len() as f64;
-                let mut c = Matrix3::zeros();
-                for &(j, _) in &nn {
-                    let d = points_m[j].coords - mean;
-                    c += d * d.transpose();
-                }
-                smallest_eigen(c / nn.len() as f64)
-            };
-            let nbrs = if keep {
-                nn.iter().take(keep_k).map(|&(j, _)| j as u32).collect()
-            } else {
-                Vec::new()
-            };
-            (n, curv, nbrs)
-        })
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(scratch, nn), p| {
+                index.nearest_k_into(p, k, scratch, nn);
+                let nn = &*nn;
+                let (n, curv) = if nn.len() < 3 {
+                    (Vector3::z(), 0.0)
+                } else {
+                    let mean = nn
+                        .iter()
+                        .fold(Vector3::zeros(), |acc, &(j, _)| acc + points_m[j].coords)
+                        / nn.len() as f64;
+                    let mut c = Matrix3::zeros();
+                    for &(j, _) in nn {
+                        let d = points_m[j].coords - mean;
+                        c += d * d.transpose();
+                    }
+                    smallest_eigen(c / nn.len() as f64)
+                };
+                let nbrs = if keep {
+                    nn.iter().take(keep_k).map(|&(j, _)| j as u32).collect()
+                } else {
+                    Vec::new()
+                };
+                (n, curv, nbrs)
+            },
+        )
         .collect();
     let mut normals: Vec<Vector3<f64>> = per_point.iter().map(|t| t.0).collect();
     let curvature: Vec<f64> = per_point.iter().map(|t| t.1).collect();
