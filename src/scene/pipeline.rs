@@ -18,6 +18,9 @@ use super::{cluster, filter, ground, synthetic};
 use crate::mission::{Mission, OffsetSpec, SceneSection, TargetSelect};
 use crate::spatial::KdIndex;
 
+/// Largest ground raster the PMF may allocate (cells).
+const MAX_GROUND_CELLS: f64 = 5e7;
+
 /// A failure of the scene stage.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -35,6 +38,18 @@ pub enum SceneError {
         before: usize,
         /// The mission field that controls the step.
         field: &'static str,
+    },
+    /// The ground raster would be too large for the cloud's extent.
+    #[error("scene {source_name}: scene.ground.cell_m = {cell_m} m over a {:.0} m × {:.0} m cloud needs {cells:.3e} raster cells (limit 5e7); use a larger cell or check scene.units", extent_m[0], extent_m[1])]
+    GroundRaster {
+        /// Where the cloud came from.
+        source_name: String,
+        /// Cells needed.
+        cells: f64,
+        /// The cell size asked for.
+        cell_m: f64,
+        /// Extent of the cloud in x and y, metres.
+        extent_m: [f64; 2],
     },
     /// No cluster passed the size limits.
     #[error("scene {source_name}: no cluster of {min_points}..={max_points} points among {points} non-ground points at tolerance {tolerance_m} m (scene.cluster)")]
@@ -194,6 +209,20 @@ pub fn process(
             return Err(emptied("outlier removal", cloud.len(), "scene.outliers"));
         }
         cloud = cloud.select(&keep);
+    }
+    if s.ground.enabled {
+        if let Some((lo, hi)) = cloud.bounds_m() {
+            let cells =
+                ((hi.x - lo.x) / s.ground.cell_m + 1.0) * ((hi.y - lo.y) / s.ground.cell_m + 1.0);
+            if cells > MAX_GROUND_CELLS {
+                return Err(SceneError::GroundRaster {
+                    source_name,
+                    cells,
+                    cell_m: s.ground.cell_m,
+                    extent_m: [hi.x - lo.x, hi.y - lo.y],
+                });
+            }
+        }
     }
     let ground_idx = if s.ground.enabled {
         ground::ground_indices(&cloud.positions_m, &s.ground)

@@ -89,6 +89,7 @@ fn bad_missions_exit_2_with_a_clear_message_and_no_output() {
         ("[scene.target]\nselect = \"id\"\nid = 999\n", &["scene.target", "999"]),
         ("[scene.target]\nselect = \"box\"\nbox_min = [500.0, 500.0, 0.0]\nbox_max = [501.0, 501.0, 1.0]\n", &["scene.target", "box"]),
         ("this is not toml", &["m.toml", "line 1"]),
+        ("[scene.ground]\ncell_m = 0.002\nmax_window_m = 4.0\n", &["scene.ground.cell_m", "raster"]),
     ];
     for (text, needles) in cases {
         let (code, err, out, _tmp) = run_bad(text, "m.toml");
