@@ -11,6 +11,7 @@
 //! mission's geodetic origin.
 #![warn(missing_docs)]
 
+pub mod cover;
 pub mod mission;
 pub mod output;
 pub mod scene;

@@ -1,0 +1,13 @@
+//! Exact branch and bound (placeholder).
+use std::time::Instant;
+
+use super::{CoverError, RawSolution, SetCoverInstance};
+
+pub(crate) fn solve(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    _seed: u64,
+    _deadline: Instant,
+) -> Result<RawSolution, CoverError> {
+    Ok(super::greedy::solve(inst, req))
+}

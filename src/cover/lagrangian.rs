@@ -1,0 +1,550 @@
+//! Lagrangian relaxation with subgradient optimisation, a Lagrangian primal heuristic,
+//! reduced-cost fixing and the row-weighting local search as polish.
+//!
+//! # Relaxation (Beasley 1990; Caprara, Fischetti, Toth 1999)
+//! Dualising the covering rows `Σ_j A_ij v_j ≥ r_i` with multipliers `u ≥ 0` gives
+//!
+//! ```text
+//! L(u) = Σ_i r_i u_i + Σ_j min(0, c̃_j),     c̃_j = c_j − Σ_{i∈j} u_i   (reduced costs)
+//! ```
+//!
+//! and `L(u) ≤ OPT` for every `u ≥ 0` (the minimiser is `v_j = 1 ⇔ c̃_j < 0`).
+//! Subgradient ascent: `g_i = r_i − Σ_j A_ij v_j(u)` (set to 0 where `u_i = 0` and
+//! `g_i < 0`), step `t = f · (1.05·UB − L(u)) / ‖g‖²`, `u ← max(0, u + t g)`; `f` starts
+//! at 2 and is halved after 30 steps without a better bound; stop when `f < 0.005`, when
+//! the bound meets the best cover (`⌈L⌉ ≥ UB` for integer costs), or at the step budget.
+//!
+//! # Primal heuristic
+//! Every 5 steps (and at the best bound) a cover is built from the current multipliers:
+//! start from `{j : c̃_j < 0}`, complete with the greedy using CFT scores (`γ_j/μ_j`, see
+//! [`super::greedy`]), drop redundant columns. The cheapest cover is the upper bound `UB`.
+//!
+//! # Reduced-cost fixing
+//! At the best multipliers `u*`, any cover containing `j` costs at least `L(u*) + c̃_j`
+//! (for `c̃_j ≥ 0`) and any cover avoiding `j` at least `L(u*) − c̃_j` (for `c̃_j < 0`).
+//! Columns whose bound exceeds `UB − 1` (integer costs) cannot be in a strictly better
+//! cover and are barred from the polish; the "core" offered to the local search is the
+//! remaining columns, further limited to the few smallest reduced costs of each row.
+//!
+//! # Polish
+//! The row-weighting local search of [`super::local_search`] starts from the best cover,
+//! restricted to the core; the bound `L(u*)` is reported as [`super::Selection::lower_bound`].
+
+use std::time::Instant;
+
+use super::greedy::{remove_redundant, PartialCover};
+use super::local_search::{rwls, Budget};
+use super::{RawSolution, SetCoverInstance, Stage};
+
+/// Result of the subgradient phase.
+#[derive(Debug, Clone)]
+pub(crate) struct Dual {
+    /// Best multipliers found.
+    pub u: Vec<f64>,
+    /// `L(u)` at those multipliers (of the residual problem when columns are fixed).
+    pub lower_bound: f64,
+    /// Reduced costs at those multipliers.
+    pub reduced: Vec<f64>,
+    /// Best full cover found by the primal heuristic (fixed columns included).
+    pub best: Vec<u32>,
+    /// Cost of `best`.
+    pub best_cost: f64,
+    /// Subgradient steps taken.
+    pub steps: u64,
+}
+
+/// Step-size control of [`subgradient`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SubgradientParams {
+    pub max_steps: u64,
+    /// Initial step factor `f`.
+    pub f0: f64,
+    /// Halve `f` after this many steps without a better bound.
+    pub halve_after: u32,
+    /// Run the primal heuristic every this many steps.
+    pub heuristic_every: u64,
+}
+
+impl SubgradientParams {
+    /// Root node: full ascent.
+    pub const ROOT: Self = Self {
+        max_steps: 3000,
+        f0: 2.0,
+        halve_after: 30,
+        heuristic_every: 5,
+    };
+    /// Inside a dive: warm start, short.
+    pub const DIVE: Self = Self {
+        max_steps: 150,
+        f0: 0.25,
+        halve_after: 15,
+        heuristic_every: 3,
+    };
+}
+
+/// The residual problem left after fixing columns to 1.
+pub(crate) struct Residual {
+    /// Rows still to cover and how often.
+    pub req: Vec<u32>,
+    /// Columns still free (not fixed, not excluded).
+    pub free: Vec<bool>,
+    /// Fixed columns.
+    pub fixed: Vec<u32>,
+    /// Their cost.
+    pub fixed_cost: f64,
+}
+
+impl Residual {
+    /// Nothing fixed; `excluded` columns are barred.
+    pub fn root(inst: &SetCoverInstance, req: &[u32], excluded: Option<&[bool]>) -> Self {
+        Self {
+            req: req.to_vec(),
+            free: (0..inst.n_cols())
+                .map(|j| excluded.is_none_or(|e| !e[j]))
+                .collect(),
+            fixed: Vec::new(),
+            fixed_cost: 0.0,
+        }
+    }
+
+    /// Fixes column `j` to 1.
+    pub fn fix(&mut self, inst: &SetCoverInstance, j: u32) {
+        if !self.free[j as usize] {
+            return;
+        }
+        self.free[j as usize] = false;
+        self.fixed.push(j);
+        self.fixed_cost += inst.costs()[j as usize];
+        for &i in &inst.cols()[j as usize] {
+            let r = &mut self.req[i as usize];
+            *r = r.saturating_sub(1);
+        }
+    }
+
+    /// Whether every row is covered by the fixed columns.
+    pub fn done(&self) -> bool {
+        self.req.iter().all(|&r| r == 0)
+    }
+}
+
+/// Evaluates `L(u)` over the free columns; fills the reduced costs (of all columns).
+fn lagrangian_value(inst: &SetCoverInstance, res: &Residual, u: &[f64], red: &mut [f64]) -> f64 {
+    let mut l: f64 = res.req.iter().zip(u).map(|(&r, &ui)| r as f64 * ui).sum();
+    for (j, col) in inst.cols().iter().enumerate() {
+        let cj = inst.costs()[j] - col.iter().map(|&i| u[i as usize]).sum::<f64>();
+        red[j] = cj;
+        if cj < 0.0 && res.free[j] {
+            l += cj;
+        }
+    }
+    l
+}
+
+/// Builds a full cover from the fixed columns, multipliers `u` and reduced costs `red`
+/// (CFT-style heuristic), pruned against the original requirements `req`.
+pub(crate) fn primal_from_duals(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    res: &Residual,
+    u: &[f64],
+    red: &[f64],
+) -> Vec<u32> {
+    let mut cover = PartialCover::new(inst, req);
+    for &j in &res.fixed {
+        cover.add(inst, j);
+    }
+    for (j, &cj) in red.iter().enumerate() {
+        if cj < 0.0 && res.free[j] {
+            cover.add(inst, j as u32);
+        }
+    }
+    cover.complete(inst, req, Some(u), Some(&res.free));
+    let mut cols = cover.columns();
+    remove_redundant(inst, req, &mut cols);
+    cols
+}
+
+/// Subgradient optimisation of `L(u)` of the residual problem `res`, starting from `u0`
+/// (or the usual `min c_j/|col j|` start). `ub` is the best known full cover.
+pub(crate) fn subgradient(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    res: &Residual,
+    u0: Option<&[f64]>,
+    ub: (Vec<u32>, f64),
+    params: SubgradientParams,
+    deadline: Instant,
+) -> Dual {
+    let m = inst.n_rows();
+    let n = inst.n_cols();
+    let integral = inst.integral_costs();
+    let (mut best, mut best_cost) = ub;
+    let rreq = &res.req;
+    let mut u: Vec<f64> = match u0 {
+        Some(u0) => u0
+            .iter()
+            .zip(rreq)
+            .map(|(&u, &r)| if r == 0 { 0.0 } else { u })
+            .collect(),
+        None => (0..m)
+            .map(|i| {
+                if rreq[i] == 0 {
+                    0.0
+                } else {
+                    inst.rows()[i]
+                        .iter()
+                        .filter(|&&j| res.free[j as usize])
+                        .map(|&j| inst.costs()[j as usize] / inst.cols()[j as usize].len() as f64)
+                        .fold(f64::INFINITY, f64::min)
+                        .min(1e12)
+                }
+            })
+            .collect(),
+    };
+    let mut red = vec![0.0; n];
+    let mut g = vec![0.0; m];
+    let mut best_lb = f64::NEG_INFINITY;
+    let mut best_u = u.clone();
+    let mut f = params.f0;
+    let mut since_improve = 0;
+    let mut steps = 0;
+    // Residual bound + fixed cost ≥ the cover cost: nothing better down this branch.
+    let pruned = |lb: f64, ub: f64| {
+        let lb = lb + res.fixed_cost;
+        if integral {
+            (lb - 1e-6).ceil() >= ub - 1e-9
+        } else {
+            lb >= ub - 1e-9 * ub.abs().max(1.0)
+        }
+    };
+    while steps < params.max_steps {
+        steps += 1;
+        let l = lagrangian_value(inst, res, &u, &mut red);
+        let improved = l > best_lb + 1e-12;
+        if improved {
+            best_lb = l;
+            best_u.clone_from(&u);
+            since_improve = 0;
+        } else {
+            since_improve += 1;
+            if since_improve >= params.halve_after {
+                f /= 2.0;
+                since_improve = 0;
+            }
+        }
+        if steps % params.heuristic_every == 1 || params.heuristic_every == 1 {
+            let cols = primal_from_duals(inst, req, res, &u, &red);
+            let c = inst.cost_of(&cols);
+            if c < best_cost - 1e-9 {
+                best_cost = c;
+                best = cols;
+            }
+        }
+        if pruned(best_lb, best_cost) || f < 0.005 || Instant::now() >= deadline {
+            break;
+        }
+        g.iter_mut().zip(rreq).for_each(|(gi, &r)| *gi = r as f64);
+        for (j, col) in inst.cols().iter().enumerate() {
+            if red[j] < 0.0 && res.free[j] {
+                for &i in col {
+                    g[i as usize] -= 1.0;
+                }
+            }
+        }
+        let mut norm2 = 0.0;
+        for i in 0..m {
+            if rreq[i] == 0 || (u[i] <= 0.0 && g[i] < 0.0) {
+                g[i] = 0.0;
+            }
+            norm2 += g[i] * g[i];
+        }
+        if norm2 == 0.0 {
+            // v(u) is feasible and complementary: L(u) solves the relaxation.
+            break;
+        }
+        let target = 1.05 * (best_cost - res.fixed_cost);
+        let t = f * (target - l).max(1e-9) / norm2;
+        for i in 0..m {
+            u[i] = (u[i] + t * g[i]).max(0.0);
+        }
+    }
+    let lower_bound = lagrangian_value(inst, res, &best_u, &mut red);
+    let cols = primal_from_duals(inst, req, res, &best_u, &red);
+    let c = inst.cost_of(&cols);
+    if c < best_cost - 1e-9 {
+        best_cost = c;
+        best = cols;
+    }
+    Dual {
+        u: best_u,
+        lower_bound,
+        reduced: red,
+        best,
+        best_cost,
+        steps,
+    }
+}
+
+/// Whether a bound proves a cover of cost `ub` optimal.
+pub(crate) fn proves(inst: &SetCoverInstance, lb: f64, ub: f64) -> bool {
+    if inst.integral_costs() {
+        (lb - 1e-6).ceil() >= ub - 1e-9
+    } else {
+        lb >= ub - 1e-9 * ub.abs().max(1.0)
+    }
+}
+
+/// Reduced-cost fixing at the root: columns that cannot be in a cover cheaper than `ub`
+/// (`L + c̃_j > ub − 1` for integer costs).
+pub(crate) fn excluded_columns(inst: &SetCoverInstance, dual: &Dual, ub: f64) -> Vec<bool> {
+    let gap = if inst.integral_costs() {
+        1.0 - 1e-6
+    } else {
+        1e-9
+    };
+    dual.reduced
+        .iter()
+        .map(|&cj| cj > 0.0 && dual.lower_bound + cj > ub - gap)
+        .collect()
+}
+
+/// Columns worth offering to a local search: free after fixing, limited to the `per_row`
+/// smallest reduced costs of each row, plus the columns of the best cover.
+pub(crate) fn core_columns(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    dual: &Dual,
+    excluded: &[bool],
+    per_row: usize,
+) -> Vec<bool> {
+    let n = inst.n_cols();
+    let mut allowed = vec![false; n];
+    let mut buf: Vec<u32> = Vec::new();
+    for (i, row) in inst.rows().iter().enumerate() {
+        if req[i] == 0 {
+            continue;
+        }
+        buf.clear();
+        buf.extend(row.iter().copied().filter(|&j| !excluded[j as usize]));
+        buf.sort_by(|&a, &b| {
+            dual.reduced[a as usize]
+                .total_cmp(&dual.reduced[b as usize])
+                .then(a.cmp(&b))
+        });
+        for &j in buf.iter().take(per_row.max(req[i] as usize)) {
+            allowed[j as usize] = true;
+        }
+    }
+    for &j in &dual.best {
+        allowed[j as usize] = true;
+    }
+    allowed
+}
+
+/// Column-fixing dives (Caprara–Fischetti–Toth's refinement): repeatedly fix the columns
+/// with the most negative reduced costs, re-optimise the multipliers of the residual
+/// problem (warm start), and build a cover from them; stop a dive when its bound shows it
+/// cannot beat the best cover. Dive `d` fixes a fraction `π_d` of the current heuristic
+/// cover at each level, `π` growing from 0.1. Returns the best cover and the steps taken.
+pub(crate) fn dives(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    root: &Dual,
+    excluded: &[bool],
+    n_dives: usize,
+    deadline: Instant,
+) -> (Vec<u32>, f64, u64) {
+    let mut best = root.best.clone();
+    let mut best_cost = root.best_cost;
+    let mut steps = 0;
+    for d in 0..n_dives {
+        let pi = (0.1 + 0.1 * d as f64).min(0.9);
+        let mut res = Residual::root(inst, req, Some(excluded));
+        let mut u = root.u.clone();
+        let mut red = root.reduced.clone();
+        let mut level_cover = root.best.clone();
+        loop {
+            // Fix the level cover's columns of smallest reduced cost.
+            let mut cand: Vec<u32> = level_cover
+                .iter()
+                .copied()
+                .filter(|&j| res.free[j as usize])
+                .collect();
+            if cand.is_empty() {
+                break;
+            }
+            cand.sort_by(|&a, &b| red[a as usize].total_cmp(&red[b as usize]).then(a.cmp(&b)));
+            let k = ((pi * cand.len() as f64).ceil() as usize).max(1);
+            for &j in cand.iter().take(k) {
+                res.fix(inst, j);
+            }
+            if res.done() {
+                let mut cols = res.fixed.clone();
+                remove_redundant(inst, req, &mut cols);
+                let c = inst.cost_of(&cols);
+                if c < best_cost - 1e-9 {
+                    best_cost = c;
+                    best = cols;
+                }
+                break;
+            }
+            let dual = subgradient(
+                inst,
+                req,
+                &res,
+                Some(&u),
+                (best.clone(), best_cost),
+                SubgradientParams::DIVE,
+                deadline,
+            );
+            steps += dual.steps;
+            if dual.best_cost < best_cost - 1e-9 {
+                best_cost = dual.best_cost;
+                best = dual.best.clone();
+            }
+            if proves(inst, dual.lower_bound + res.fixed_cost, best_cost)
+                || Instant::now() >= deadline
+            {
+                break;
+            }
+            level_cover = primal_from_duals(inst, req, &res, &dual.u, &dual.reduced);
+            u = dual.u;
+            red = dual.reduced;
+        }
+        if Instant::now() >= deadline || proves(inst, root.lower_bound, best_cost) {
+            break;
+        }
+    }
+    best.sort_unstable();
+    (best, best_cost, steps)
+}
+
+/// The Lagrangian method: subgradient + heuristic, fixing, dives, local-search polish.
+pub(crate) fn solve(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    seed: u64,
+    deadline: Instant,
+) -> RawSolution {
+    let t0 = Instant::now();
+    let init = super::greedy::greedy_cover(inst, req);
+    let greedy_cost = inst.cost_of(&init);
+    let mut stages = vec![Stage {
+        name: "greedy".into(),
+        value: greedy_cost,
+        elapsed_s: t0.elapsed().as_secs_f64(),
+    }];
+    let t1 = Instant::now();
+    let res = Residual::root(inst, req, None);
+    let dual = subgradient(
+        inst,
+        req,
+        &res,
+        None,
+        (init, greedy_cost),
+        SubgradientParams::ROOT,
+        deadline,
+    );
+    stages.push(Stage {
+        name: "subgradient".into(),
+        value: dual.best_cost,
+        elapsed_s: t1.elapsed().as_secs_f64(),
+    });
+    let lb = dual.lower_bound;
+    let mut out = RawSolution {
+        columns: dual.best.clone(),
+        lower_bound: Some(lb),
+        optimal: false,
+        iterations: dual.steps,
+        stages,
+    };
+    if proves(inst, lb, dual.best_cost) {
+        out.optimal = true;
+        return out;
+    }
+    let t2 = Instant::now();
+    let excluded = excluded_columns(inst, &dual, dual.best_cost);
+    // Unicost: the local search does the heavy lifting, dives help less.
+    let unicost = inst.costs().iter().all(|&c| c == inst.costs()[0]);
+    let n_dives = if unicost { 3 } else { 8 };
+    let (cols, cost, steps) = dives(inst, req, &dual, &excluded, n_dives, deadline);
+    out.iterations += steps;
+    out.stages.push(Stage {
+        name: "dives".into(),
+        value: cost,
+        elapsed_s: t2.elapsed().as_secs_f64(),
+    });
+    out.columns = cols;
+    if proves(inst, lb, cost) {
+        out.optimal = true;
+        return out;
+    }
+    let t3 = Instant::now();
+    let mut dual = dual;
+    dual.best.clone_from(&out.columns);
+    // Unicost duals are highly degenerate: offer the search a wider core.
+    let per_row = if unicost { 30 } else { 10 };
+    let allowed = core_columns(inst, req, &dual, &excluded, per_row);
+    let w0: Vec<f64> = dual.u.iter().map(|&u| 1.0 + u).collect();
+    let w0 = if unicost { None } else { Some(&w0[..]) };
+    let (cols, ls_steps) = polish(inst, req, &out.columns, Some(&allowed), w0, seed, deadline);
+    out.iterations += ls_steps;
+    out.stages.push(Stage {
+        name: "local-search".into(),
+        value: inst.cost_of(&cols),
+        elapsed_s: t3.elapsed().as_secs_f64(),
+    });
+    out.columns = cols;
+    out
+}
+
+/// The shared polish: row-weighting local search from `init`, step budget scaled to the
+/// instance size.
+pub(crate) fn polish(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    init: &[u32],
+    allowed: Option<&[bool]>,
+    w0: Option<&[f64]>,
+    seed: u64,
+    deadline: Instant,
+) -> (Vec<u32>, u64) {
+    let budget = Budget {
+        max_steps: 400_000,
+        max_stall: 400_000,
+        deadline,
+    };
+    let Some(allowed) = allowed else {
+        return rwls(inst, req, init, None, w0, seed, budget);
+    };
+    // Search on the core sub-instance: much shorter row lists, same answers.
+    let map: Vec<u32> = (0..inst.n_cols() as u32)
+        .filter(|&j| allowed[j as usize])
+        .collect();
+    let mut back = vec![u32::MAX; inst.n_cols()];
+    for (k, &j) in map.iter().enumerate() {
+        back[j as usize] = k as u32;
+    }
+    let costs = map.iter().map(|&j| inst.costs()[j as usize]).collect();
+    let cols = map
+        .iter()
+        .map(|&j| inst.cols()[j as usize].clone())
+        .collect();
+    let core = match SetCoverInstance::new(inst.n_rows(), costs, cols) {
+        Ok(c) => c,
+        // Cannot happen (a subset of a valid instance is valid); search the full one then.
+        Err(_) => return rwls(inst, req, init, Some(allowed), w0, seed, budget),
+    };
+    // Rows the core cannot cover as often as the full instance: keep their requirement
+    // feasible (init's columns are in the core, so init still covers them).
+    let core_req: Vec<u32> = req
+        .iter()
+        .zip(core.rows())
+        .map(|(&r, cols)| r.min(cols.len() as u32))
+        .collect();
+    let init_core: Vec<u32> = init.iter().map(|&j| back[j as usize]).collect();
+    let (sol, steps) = rwls(&core, &core_req, &init_core, None, w0, seed, budget);
+    let mut sol: Vec<u32> = sol.into_iter().map(|k| map[k as usize]).collect();
+    sol.sort_unstable();
+    (sol, steps)
+}
