@@ -1,13 +1,551 @@
-//! Sequential integer programming (placeholder).
+//! Sequential integer programming (thesis §3.4.2), made competitive.
+//!
+//! # Stage 1: LP relaxation (thesis eq. 3.10)
+//! ```text
+//! min cᵀv   s.t.  A v ≥ r,  0 ≤ v ≤ 1
+//! ```
+//! over the coverable rows (the slack δ of eq. 3.9 is 1 exactly on the uncoverable rows,
+//! which are dropped, see [`super`]). Solved with Clarabel in its conic form
+//! `A_c x + s = b, s ≥ 0` with `A_c = [−A; I; −I]`, `b = [−r; u; −l]` (`u`, `l` the
+//! column bounds, normally 1 and 0). The LP value `z_LP` is a lower bound; the row duals
+//! `y ≥ 0` give reduced costs `d_j = c_j − Σ_i A_ij y_i`.
+//!
+//! # Reduced-cost fixing
+//! With a cover of cost `UB` (the greedy one), any cover containing column `j` costs at
+//! least `z_LP + d_j`; if that exceeds `UB − 1` (integer costs) the column is fixed to 0.
+//! The QPs below only carry the remaining columns (a fixed column is never the last one
+//! of a row).
+//!
+//! # Stage 2: sequence of convex QPs (thesis eq. 3.11–3.13)
+//! The integrality penalty `f(v) = Σ_j v_j (1 − v_j)` is concave and zero exactly on
+//! `{0,1}^n`. Linearising it at the iterate `v^k` and adding a quadratic trust region
+//! gives the convex subproblem
+//!
+//! ```text
+//! v^{k+1} = argmin  cᵀv + λ_k ∇f(v^k)ᵀ v + (ρ/2)‖v − v^k‖²   s.t.  A v ≥ r,  l ≤ v ≤ u
+//! ∇f(v)_j = 1 − 2 v_j
+//! ```
+//!
+//! i.e. `P = ρI` and `q = c + λ_k (1 − 2v^k) − ρ v^k`. Because `f` is concave its
+//! linearisation majorises it, so each step does not increase `cᵀv + λ_k f(v)`
+//! (a convex–concave / DC iteration). `λ_k` grows geometrically (`λ_{k+1} = 1.5 λ_k`,
+//! `λ_0 = 0.2·mean(c)`), `ρ = 0.5·mean(c)`. The Clarabel solver is built once and updated
+//! in place (`update_q` for the linearisation, `update_b` for fixings; presolve off).
+//! The sequence stops when every `v_j` is within `10⁻³` of 0 or 1, or at 60 QPs.
+//!
+//! # Symmetry breaking
+//! `v = ½` is a stationary point of the symmetric penalty: there `∇f = 0`, and on an
+//! instance whose columns are interchangeable (e.g. a cycle: every row covered by two
+//! columns, LP optimum `v = ½` everywhere) the QP step is zero and the plain method stalls.
+//! Two principled remedies are applied:
+//! 1. the LP reduced costs `d_j` bias the linearisation (`q_j += λ_k · d_j / mean(c)`), so
+//!    among tied columns those the LP prices as unattractive go to 0 first;
+//! 2. when a step is shorter than `10⁻⁴` while fractional entries remain, or the number of
+//!    fractional entries has not dropped for 3 QPs (the iterates can also cycle between
+//!    fractional vertices once `λ` dominates the trust region), the fractional
+//!    columns with the largest `v_j` (ties: smallest `d_j`, then lowest index; one, or 5 %
+//!    of the fractional ones when there are many) are fixed to 1
+//!    (a dive; fixing a column to 1 never makes the problem infeasible), and columns already
+//!    at `v_j ≥ 1 − 10⁻³` are fixed to 1 as well.
+//!
+//! # Rounding, pruning, polish
+//! `v_j ≥ ½ → 1`, any row still short is completed with the greedy, redundant columns are
+//! dropped. The polish is the same as the Lagrangian method's: column-fixing dives
+//! warm-started from the LP duals (which are optimal Lagrangian multipliers), then the
+//! row-weighting local search. [`super::Selection::stages`] records the value after each
+//! step, so it is visible what the QP sequence itself achieved and what the polish added.
+
 use std::time::Instant;
 
-use super::{CoverError, RawSolution, SetCoverInstance};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
+    SolverStatus,
+};
 
+use super::greedy::{remove_redundant, PartialCover};
+use super::lagrangian::{self, Dual};
+use super::{CoverError, Method, RawSolution, SetCoverInstance, Stage};
+
+/// Integrality tolerance: `v_j` within this of 0 or 1 counts as integral.
+const TOL_INT: f64 = 1e-3;
+/// Step tolerance: a QP step shorter than this (∞-norm) is a stall.
+const TOL_STEP: f64 = 1e-4;
+/// Trust-region weight `ρ`, relative to the mean cost.
+const RHO: f64 = 0.2;
+/// Initial penalty weight `λ_0`, relative to the mean cost.
+const LAMBDA0: f64 = 0.05;
+/// Geometric growth of `λ`.
+const LAMBDA_GROWTH: f64 = 1.5;
+/// QPs without fewer fractional entries before a dive fixing (oscillation guard).
+const MAX_NO_PROGRESS: usize = 3;
+/// Maximum number of QPs.
+const MAX_QP: usize = 40;
+/// Columns of smallest LP reduced cost kept per row in the QP core.
+const CORE_PER_ROW: usize = 10;
+
+/// The LP/QP over a subset of the columns.
+struct Model {
+    /// Original index of each model column.
+    cols: Vec<u32>,
+    /// Number of row constraints.
+    m_rows: usize,
+    a: CscMatrix<f64>,
+    /// `[−r; u; −l]`.
+    b: Vec<f64>,
+}
+
+impl Model {
+    fn new(inst: &SetCoverInstance, req: &[u32], cols: Vec<u32>) -> Self {
+        let mut row_index = vec![usize::MAX; inst.n_rows()];
+        let mut m_rows = 0;
+        for (i, &r) in req.iter().enumerate() {
+            if r > 0 {
+                row_index[i] = m_rows;
+                m_rows += 1;
+            }
+        }
+        let n = cols.len();
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        colptr.push(0);
+        for (k, &j) in cols.iter().enumerate() {
+            for &i in &inst.cols()[j as usize] {
+                let ri = row_index[i as usize];
+                if ri != usize::MAX {
+                    rowval.push(ri);
+                    nzval.push(-1.0);
+                }
+            }
+            rowval.push(m_rows + k);
+            nzval.push(1.0);
+            rowval.push(m_rows + n + k);
+            nzval.push(-1.0);
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(m_rows + 2 * n, n, colptr, rowval, nzval);
+        let mut b = Vec::with_capacity(m_rows + 2 * n);
+        b.extend(req.iter().filter(|&&r| r > 0).map(|&r| -(r as f64)));
+        b.extend(std::iter::repeat_n(1.0, n));
+        b.extend(std::iter::repeat_n(0.0, n));
+        Self { cols, m_rows, a, b }
+    }
+
+    fn n(&self) -> usize {
+        self.cols.len()
+    }
+
+    fn fix_one(&mut self, k: usize) {
+        let n = self.n();
+        self.b[self.m_rows + n + k] = -1.0;
+    }
+
+    fn is_fixed_one(&self, k: usize) -> bool {
+        self.b[self.m_rows + self.n() + k] < -0.5
+    }
+
+    fn solver(
+        &self,
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        deadline: Instant,
+    ) -> Result<DefaultSolver<f64>, CoverError> {
+        let cones = [NonnegativeConeT(self.b.len())];
+        DefaultSolver::new(p, q, &self.a, &self.b, &cones, settings(deadline)?).map_err(|e| {
+            CoverError::Solver {
+                method: Method::Sip,
+                message: e.to_string(),
+            }
+        })
+    }
+}
+
+fn settings(deadline: Instant) -> Result<DefaultSettings<f64>, CoverError> {
+    let remaining = deadline
+        .saturating_duration_since(Instant::now())
+        .as_secs_f64()
+        .max(0.01);
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .time_limit(remaining)
+        .tol_gap_abs(1e-7)
+        .tol_gap_rel(1e-7)
+        .tol_feas(1e-7)
+        .build()
+        .map_err(|e| CoverError::Solver {
+            method: Method::Sip,
+            message: format!("settings: {e}"),
+        })
+}
+
+fn check_status(status: SolverStatus, what: &str) -> Result<(), CoverError> {
+    match status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(()),
+        other => Err(CoverError::Solver {
+            method: Method::Sip,
+            message: format!("{what}: Clarabel status {other:?}"),
+        }),
+    }
+}
+
+/// Outcome of the LP + QP sequence, before rounding.
+pub(crate) struct SipRelaxation {
+    /// LP value (lower bound).
+    pub lp_value: f64,
+    /// Final iterate over all columns (fixed-to-0 columns are 0).
+    pub v: Vec<f64>,
+    /// LP row duals (0 on uncoverable rows).
+    pub y: Vec<f64>,
+    /// Reduced costs `c − Aᵀy`.
+    pub reduced: Vec<f64>,
+    /// QPs solved.
+    pub qps: u64,
+    /// Columns fixed to 1 by the symmetry-breaking dive.
+    pub dive_fixings: u64,
+    /// Whether the QP sequence ended integral.
+    pub integral: bool,
+    /// Seconds spent on the LP.
+    pub lp_s: f64,
+    /// Status of a QP that failed and ended the sequence early.
+    pub qp_failure: Option<SolverStatus>,
+}
+
+/// Stage 1 + stage 2: LP, reduced-cost fixing against `ub`, QP sequence.
+/// `break_symmetry = false` gives the plain thesis method (for comparison and tests).
+pub(crate) fn relax(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    ub: f64,
+    break_symmetry: bool,
+    deadline: Instant,
+) -> Result<SipRelaxation, CoverError> {
+    let n_all = inst.n_cols();
+    let mean_c = (inst.costs().iter().sum::<f64>() / n_all.max(1) as f64).max(1e-9);
+    // ---- LP over the columns that cover something.
+    let useful: Vec<u32> = (0..n_all as u32)
+        .filter(|&j| inst.cols()[j as usize].iter().any(|&i| req[i as usize] > 0))
+        .collect();
+    let lp = Model::new(inst, req, useful);
+    let q_lp: Vec<f64> = lp.cols.iter().map(|&j| inst.costs()[j as usize]).collect();
+    let p0 = CscMatrix::<f64>::zeros((lp.n(), lp.n()));
+    let t_lp = Instant::now();
+    let mut solver = lp.solver(&p0, &q_lp, deadline)?;
+    solver.solve();
+    let lp_s = t_lp.elapsed().as_secs_f64();
+    check_status(solver.solution.status, "LP relaxation")?;
+    let lp_value = solver.solution.obj_val;
+    let mut y = vec![0.0; inst.n_rows()];
+    {
+        let mut k = 0;
+        for (i, &r) in req.iter().enumerate() {
+            if r > 0 {
+                y[i] = solver.solution.z[k].max(0.0);
+                k += 1;
+            }
+        }
+    }
+    let reduced: Vec<f64> = (0..n_all)
+        .map(|j| inst.costs()[j] - inst.cols()[j].iter().map(|&i| y[i as usize]).sum::<f64>())
+        .collect();
+    let mut v_all = vec![0.0; n_all];
+    for (k, &j) in lp.cols.iter().enumerate() {
+        v_all[j as usize] = solver.solution.x[k].clamp(0.0, 1.0);
+    }
+    drop(solver);
+    // ---- Reduced-cost fixing to 0 (never the last columns a row needs).
+    let gap = if inst.integral_costs() {
+        1.0 - 1e-6
+    } else {
+        1e-9
+    };
+    let mut avail: Vec<u32> = inst.rows().iter().map(|r| r.len() as u32).collect();
+    let mut order: Vec<u32> = lp.cols.clone();
+    order.sort_by(|&a, &b| {
+        reduced[b as usize]
+            .total_cmp(&reduced[a as usize])
+            .then(a.cmp(&b))
+    });
+    let mut keep = vec![true; n_all];
+    for &j in &order {
+        let ju = j as usize;
+        if lp_value + reduced[ju] <= ub - gap {
+            break;
+        }
+        if inst.cols()[ju]
+            .iter()
+            .all(|&i| avail[i as usize] > req[i as usize])
+        {
+            keep[ju] = false;
+            v_all[ju] = 0.0;
+            for &i in &inst.cols()[ju] {
+                avail[i as usize] -= 1;
+            }
+        }
+    }
+    // Core for the QPs: per row the CORE_PER_ROW columns of smallest reduced cost, plus
+    // the LP support. The QPs carry only these; rounding may still use any column.
+    let mut in_core = vec![false; n_all];
+    let mut buf: Vec<u32> = Vec::new();
+    for (i, row) in inst.rows().iter().enumerate() {
+        if req[i] == 0 {
+            continue;
+        }
+        buf.clear();
+        buf.extend(row.iter().copied().filter(|&j| keep[j as usize]));
+        buf.sort_by(|&a, &b| {
+            reduced[a as usize]
+                .total_cmp(&reduced[b as usize])
+                .then(a.cmp(&b))
+        });
+        for &j in buf.iter().take(CORE_PER_ROW.max(req[i] as usize)) {
+            in_core[j as usize] = true;
+        }
+    }
+    let qcols: Vec<u32> = lp
+        .cols
+        .iter()
+        .copied()
+        .filter(|&j| keep[j as usize] && (in_core[j as usize] || v_all[j as usize] > TOL_INT))
+        .collect();
+    for (j, v) in v_all.iter_mut().enumerate() {
+        if !(keep[j] && in_core[j]) && *v <= TOL_INT {
+            *v = 0.0;
+        }
+    }
+    drop(lp);
+    let mut model = Model::new(inst, req, qcols);
+    let n = model.n();
+    // ---- QP sequence.
+    let rho = RHO * mean_c;
+    let mut lambda = LAMBDA0 * mean_c;
+    let c: Vec<f64> = model
+        .cols
+        .iter()
+        .map(|&j| inst.costs()[j as usize])
+        .collect();
+    let d: Vec<f64> = model.cols.iter().map(|&j| reduced[j as usize]).collect();
+    let mut v: Vec<f64> = model.cols.iter().map(|&j| v_all[j as usize]).collect();
+    let build_q = |v: &[f64], lambda: f64| -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                let bias = if break_symmetry { d[k] / mean_c } else { 0.0 };
+                c[k] + lambda * (1.0 - 2.0 * v[k] + bias) - rho * v[k]
+            })
+            .collect()
+    };
+    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![rho; n]);
+    let mut solver = model.solver(&p, &build_q(&v, lambda), deadline)?;
+    let mut qps = 0;
+    let mut dive_fixings = 0;
+    let mut qp_failure = None;
+    let frac = |v: &[f64]| v.iter().filter(|&&x| x.min(1.0 - x) > TOL_INT).count();
+    let mut integral = frac(&v) == 0;
+    let mut best_frac = usize::MAX;
+    let mut no_progress = 0;
+    while !integral && (qps as usize) < MAX_QP && Instant::now() < deadline {
+        solver.solve();
+        qps += 1;
+        if check_status(solver.solution.status, "QP").is_err() {
+            // A failed subproblem ends the sequence; round from the last good iterate.
+            qp_failure = Some(solver.solution.status);
+            break;
+        }
+        let mut step: f64 = 0.0;
+        for (vk, &x) in v.iter_mut().zip(&solver.solution.x) {
+            let x = x.clamp(0.0, 1.0);
+            step = step.max((x - *vk).abs());
+            *vk = x;
+        }
+        let n_frac = frac(&v);
+        integral = n_frac == 0;
+        if integral {
+            break;
+        }
+        if n_frac < best_frac {
+            best_frac = n_frac;
+            no_progress = 0;
+        } else {
+            no_progress += 1;
+        }
+        let mut b_changed = false;
+        if break_symmetry && (step < TOL_STEP || no_progress >= MAX_NO_PROGRESS) {
+            no_progress = 0;
+            // Stalled on a fractional point: dive on the most promising fractional column.
+            let mut fractional: Vec<usize> =
+                (0..n).filter(|&k| v[k].min(1.0 - v[k]) > TOL_INT).collect();
+            fractional.sort_by(|&a, &b| {
+                v[b].total_cmp(&v[a])
+                    .then(d[a].total_cmp(&d[b]))
+                    .then(a.cmp(&b))
+            });
+            for &k in fractional.iter().take((fractional.len() / 20).max(1)) {
+                model.fix_one(k);
+                dive_fixings += 1;
+                b_changed = true;
+            }
+            for (k, &vk) in v.iter().enumerate() {
+                if vk >= 1.0 - TOL_INT && !model.is_fixed_one(k) {
+                    model.fix_one(k);
+                    b_changed = true;
+                }
+            }
+        }
+        lambda *= LAMBDA_GROWTH;
+        let q = build_q(&v, lambda);
+        let upd = solver.update_q(&q).and_then(|()| {
+            if b_changed {
+                solver.update_b(&model.b)
+            } else {
+                Ok(())
+            }
+        });
+        upd.map_err(|e| CoverError::Solver {
+            method: Method::Sip,
+            message: format!("in-place update: {e:?}"),
+        })?;
+    }
+    for (k, &j) in model.cols.iter().enumerate() {
+        v_all[j as usize] = v[k];
+    }
+    Ok(SipRelaxation {
+        lp_value,
+        v: v_all,
+        y,
+        reduced,
+        qps,
+        dive_fixings,
+        integral,
+        lp_s,
+        qp_failure,
+    })
+}
+
+/// Rounds `v ≥ ½` up, completes with the greedy, prunes.
+pub(crate) fn round(inst: &SetCoverInstance, req: &[u32], v: &[f64]) -> Vec<u32> {
+    let mut cover = PartialCover::new(inst, req);
+    for (j, &x) in v.iter().enumerate() {
+        if x >= 0.5 {
+            cover.add(inst, j as u32);
+        }
+    }
+    cover.complete(inst, req, None, None);
+    let mut cols = cover.columns();
+    remove_redundant(inst, req, &mut cols);
+    cols
+}
+
+/// The SIP method: relaxation + QP sequence, rounding, then the shared polish.
 pub(crate) fn solve(
     inst: &SetCoverInstance,
     req: &[u32],
-    _seed: u64,
-    _deadline: Instant,
+    seed: u64,
+    deadline: Instant,
 ) -> Result<RawSolution, CoverError> {
-    Ok(super::greedy::solve(inst, req))
+    let t0 = Instant::now();
+    let greedy = super::greedy::greedy_cover(inst, req);
+    let greedy_cost = inst.cost_of(&greedy);
+    if req.iter().all(|&r| r == 0) {
+        return Ok(RawSolution {
+            columns: Vec::new(),
+            lower_bound: Some(0.0),
+            optimal: true,
+            ..RawSolution::default()
+        });
+    }
+    let rel = relax(inst, req, greedy_cost, true, deadline)?;
+    let mut stages = vec![
+        Stage {
+            name: "lp".into(),
+            value: rel.lp_value,
+            elapsed_s: rel.lp_s,
+        },
+        Stage {
+            name: format!(
+                "qp-sequence ({} QPs, {} dive fixings, {}{})",
+                rel.qps,
+                rel.dive_fixings,
+                if rel.integral {
+                    "integral"
+                } else {
+                    "fractional"
+                },
+                rel.qp_failure
+                    .map(|st| format!(", stopped on QP status {st:?}"))
+                    .unwrap_or_default()
+            ),
+            value: (0..inst.n_cols()).map(|j| inst.costs()[j] * rel.v[j]).sum(),
+            elapsed_s: t0.elapsed().as_secs_f64() - rel.lp_s,
+        },
+    ];
+    let t1 = Instant::now();
+    let mut cols = round(inst, req, &rel.v);
+    let mut cost = inst.cost_of(&cols);
+    stages.push(Stage {
+        name: "round+prune".into(),
+        value: cost,
+        elapsed_s: t1.elapsed().as_secs_f64(),
+    });
+    if cost > greedy_cost {
+        cols = greedy;
+        cost = greedy_cost;
+    }
+    let lb = rel.lp_value;
+    let mut out = RawSolution {
+        columns: cols.clone(),
+        lower_bound: Some(lb),
+        optimal: false,
+        iterations: rel.qps,
+        stages,
+    };
+    if lagrangian::proves(inst, lb, cost) {
+        out.optimal = true;
+        return Ok(out);
+    }
+    // ---- Polish: Lagrangian dives from the LP duals, then local search.
+    let t2 = Instant::now();
+    let dual = Dual {
+        u: rel.y.clone(),
+        lower_bound: rel.lp_value,
+        reduced: rel.reduced.clone(),
+        best: cols,
+        best_cost: cost,
+        steps: 0,
+    };
+    let excluded = lagrangian::excluded_columns(inst, &dual, cost);
+    let unicost = inst.costs().iter().all(|&c| c == inst.costs()[0]);
+    let n_dives = if unicost { 3 } else { 8 };
+    let (cols, cost, steps) = lagrangian::dives(inst, req, &dual, &excluded, n_dives, deadline);
+    out.iterations += steps;
+    out.stages.push(Stage {
+        name: "polish: dives".into(),
+        value: cost,
+        elapsed_s: t2.elapsed().as_secs_f64(),
+    });
+    out.columns = cols;
+    if lagrangian::proves(inst, lb, cost) {
+        out.optimal = true;
+        return Ok(out);
+    }
+    let t3 = Instant::now();
+    let dual = Dual {
+        best: out.columns.clone(),
+        best_cost: cost,
+        ..dual
+    };
+    let per_row = if unicost { 30 } else { 10 };
+    let allowed = lagrangian::core_columns(inst, req, &dual, &excluded, per_row);
+    let w0: Vec<f64> = dual.u.iter().map(|&u| 1.0 + u).collect();
+    let w0 = if unicost { None } else { Some(&w0[..]) };
+    let (cols, ls_steps) =
+        lagrangian::polish(inst, req, &out.columns, Some(&allowed), w0, seed, deadline);
+    out.iterations += ls_steps;
+    out.stages.push(Stage {
+        name: "polish: local-search".into(),
+        value: inst.cost_of(&cols),
+        elapsed_s: t3.elapsed().as_secs_f64(),
+    });
+    out.columns = cols;
+    Ok(out)
 }
