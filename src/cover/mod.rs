@@ -286,6 +286,15 @@ pub fn solve(instance: &SetCoverInstance, options: &CoverOptions) -> Result<Sele
     };
     out.columns.sort_unstable();
     out.columns.dedup();
+    if out.columns.iter().any(|&j| j as usize >= instance.n_cols())
+        || !covers(instance, &req, &out.columns)
+    {
+        // A bug guard, not a user-input check: every method returns a cover.
+        return Err(CoverError::Solver {
+            method: options.method,
+            message: "internal error: the result is not a cover".into(),
+        });
+    }
     let cost = instance.cost_of(&out.columns);
     let integral = instance.integral_costs();
     let lower_bound = out.lower_bound.map(|lb| {
@@ -349,6 +358,17 @@ pub fn check_cover(instance: &SetCoverInstance, columns: &[u32], k: u32) -> Resu
         }
     }
     Ok(())
+}
+
+/// Whether `columns` (distinct, in range) meet the requirements `req`.
+pub(crate) fn covers(instance: &SetCoverInstance, req: &[u32], columns: &[u32]) -> bool {
+    let mut cov = vec![0u32; instance.n_rows()];
+    for &j in columns {
+        for &i in &instance.cols()[j as usize] {
+            cov[i as usize] += 1;
+        }
+    }
+    cov.iter().zip(req).all(|(&c, &r)| c >= r)
 }
 
 /// A summary of one `scanplan cover` run: what the CLI prints (`Display`) or writes as JSON
@@ -468,5 +488,127 @@ impl fmt::Display for CoverReport {
             )?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(method: Method, k: u32) -> CoverOptions {
+        CoverOptions {
+            method,
+            k,
+            time_limit_s: 10.0,
+            seed: 1,
+        }
+    }
+
+    /// All covers of a tiny instance by enumeration.
+    fn brute_force(inst: &SetCoverInstance, k: u32) -> f64 {
+        let n = inst.n_cols();
+        let mut best = f64::INFINITY;
+        for mask in 0u32..(1 << n) {
+            let cols: Vec<u32> = (0..n as u32).filter(|j| mask >> j & 1 == 1).collect();
+            if check_cover(inst, &cols, k).is_ok() {
+                best = best.min(inst.cost_of(&cols));
+            }
+        }
+        best
+    }
+
+    fn tiny() -> SetCoverInstance {
+        // 6 rows; optimum {1, 4} = 5, greedy is lured by column 0.
+        SetCoverInstance::new(
+            6,
+            vec![3.0, 2.0, 4.0, 1.5, 3.0, 2.5],
+            vec![
+                vec![0, 1, 2, 3],
+                vec![0, 1, 2],
+                vec![3, 4, 5],
+                vec![4],
+                vec![3, 4, 5],
+                vec![0, 5],
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn all_methods_find_the_enumerated_optimum_of_tiny_instances() {
+        let inst = tiny();
+        let opt = brute_force(&inst, 1);
+        assert_eq!(opt, 5.0);
+        for method in Method::ALL {
+            let sel = solve(&inst, &opts(method, 1)).unwrap();
+            check_cover(&inst, &sel.columns, 1).unwrap();
+            if method != Method::Greedy {
+                assert_eq!(sel.cost, opt, "{method}");
+            }
+            if let Some(lb) = sel.lower_bound {
+                assert!(lb <= opt + 1e-9, "{method}: bound {lb}");
+            }
+        }
+        let g = solve(&inst, &opts(Method::Greedy, 1)).unwrap();
+        assert!(g.cost >= opt);
+    }
+
+    #[test]
+    fn multicover_on_a_tiny_instance() {
+        let inst = tiny();
+        let opt2 = brute_force(&inst, 2);
+        for method in Method::ALL {
+            let sel = solve(&inst, &opts(method, 2)).unwrap();
+            check_cover(&inst, &sel.columns, 2).unwrap();
+            assert!(sel.cost >= opt2, "{method}");
+            if matches!(method, Method::Lagrangian | Method::Exact | Method::Sip) {
+                assert_eq!(sel.cost, opt2, "{method}");
+            }
+        }
+        // Row 4 has 3 columns, so k = 5 is capped at 3 and every column of it is needed.
+        let sel = solve(&inst, &opts(Method::Greedy, 5)).unwrap();
+        for &j in &inst.rows()[4] {
+            assert!(sel.columns.contains(&j));
+        }
+    }
+
+    #[test]
+    fn invalid_instances_are_rejected() {
+        assert!(matches!(
+            SetCoverInstance::new(2, vec![1.0], vec![vec![0], vec![1]]),
+            Err(CoverError::InvalidInstance { .. })
+        ));
+        assert!(matches!(
+            SetCoverInstance::new(2, vec![-1.0], vec![vec![0]]),
+            Err(CoverError::InvalidInstance { .. })
+        ));
+        assert!(matches!(
+            SetCoverInstance::new(2, vec![1.0], vec![vec![2]]),
+            Err(CoverError::InvalidInstance { .. })
+        ));
+        let inst = SetCoverInstance::new(3, vec![1.0], vec![vec![2, 0, 2]]).unwrap();
+        assert_eq!(inst.cols()[0], vec![0, 2]);
+        assert!(matches!(
+            check_cover(&inst, &[5], 1),
+            Err(CoverError::ColumnOutOfRange { column: 5, .. })
+        ));
+    }
+
+    #[test]
+    fn empty_and_all_uncoverable_instances() {
+        let inst = SetCoverInstance::new(3, vec![1.0, 2.0], vec![vec![], vec![]]).unwrap();
+        for method in Method::ALL {
+            let sel = solve(&inst, &opts(method, 1)).unwrap();
+            assert!(sel.columns.is_empty(), "{method}");
+            assert_eq!(sel.uncoverable_rows, vec![0, 1, 2]);
+        }
+    }
+
+    #[test]
+    fn same_seed_same_answer() {
+        let inst = tiny();
+        let a = solve(&inst, &opts(Method::Sip, 1)).unwrap();
+        let b = solve(&inst, &opts(Method::Sip, 1)).unwrap();
+        assert_eq!(a.columns, b.columns);
     }
 }

@@ -213,7 +213,8 @@ pub(crate) struct SipRelaxation {
 }
 
 /// Stage 1 + stage 2: LP, reduced-cost fixing against `ub`, QP sequence.
-/// `break_symmetry = false` gives the plain thesis method (for comparison and tests).
+/// `break_symmetry = false` gives the plain thesis method (no bias, no fixing, no dives;
+/// for comparison and tests).
 pub(crate) fn relax(
     inst: &SetCoverInstance,
     req: &[u32],
@@ -235,7 +236,10 @@ pub(crate) fn relax(
     solver.solve();
     let lp_s = t_lp.elapsed().as_secs_f64();
     check_status(solver.solution.status, "LP relaxation")?;
-    let lp_value = solver.solution.obj_val;
+    // An interior-point value is only accurate to the solver tolerance: take the smaller
+    // of primal and dual objective, minus that tolerance, as the bound.
+    let lp_value = solver.solution.obj_val.min(solver.solution.obj_val_dual)
+        - 1e-6 * (1.0 + solver.solution.obj_val.abs());
     let mut y = vec![0.0; inst.n_rows()];
     {
         let mut k = 0;
@@ -270,7 +274,7 @@ pub(crate) fn relax(
     let mut keep = vec![true; n_all];
     for &j in &order {
         let ju = j as usize;
-        if lp_value + reduced[ju] <= ub - gap {
+        if !break_symmetry || lp_value + reduced[ju] <= ub - gap {
             break;
         }
         if inst.cols()[ju]
@@ -548,4 +552,62 @@ pub(crate) fn solve(
     });
     out.columns = cols;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Odd cycle: column j covers rows j and j+1 (mod n). LP optimum v = ½ everywhere
+    /// (value n/2), integer optimum ⌈n/2⌉, every column interchangeable.
+    fn cycle(n: u32) -> SetCoverInstance {
+        let cols = (0..n).map(|j| vec![j, (j + 1) % n]).collect();
+        SetCoverInstance::new(n as usize, vec![1.0; n as usize], cols).unwrap()
+    }
+
+    fn far() -> Instant {
+        Instant::now() + std::time::Duration::from_secs(60)
+    }
+
+    #[test]
+    fn plain_sip_stalls_at_one_half_on_a_symmetric_cycle() {
+        let inst = cycle(7);
+        let req = inst.requirements(1);
+        let rel = relax(&inst, &req, 4.0, false, far()).unwrap();
+        assert!((rel.lp_value - 3.5).abs() < 1e-4);
+        assert!(!rel.integral);
+        assert!(rel.v.iter().all(|&x| (x - 0.5).abs() < 1e-3), "{:?}", rel.v);
+    }
+
+    #[test]
+    fn symmetry_breaking_makes_the_qp_sequence_integral() {
+        for n in [5, 7, 8] {
+            let inst = cycle(n);
+            let req = inst.requirements(1);
+            let rel = relax(&inst, &req, f64::from(n), true, far()).unwrap();
+            assert!(rel.integral, "C{n}: {:?}", rel.v);
+            assert!(rel.dive_fixings > 0);
+            let cols = round(&inst, &req, &rel.v);
+            assert!(crate::cover::covers(&inst, &req, &cols));
+            // The QP sequence + rounding alone (before any polish) is optimal here.
+            assert_eq!(cols.len() as u32, n.div_ceil(2), "C{n}: {cols:?}");
+        }
+    }
+
+    #[test]
+    fn sip_matches_hand_optimum_on_a_tiny_weighted_instance() {
+        // Rows 0..4. Cheapest cover: columns 1 + 3 (cost 2 + 2 = 4); greedy takes the
+        // big cheap-per-row column 0 first and pays 3 + 2 = 5.
+        let inst = SetCoverInstance::new(
+            4,
+            vec![3.0, 2.0, 2.0, 2.0],
+            vec![vec![0, 1, 2], vec![0, 1], vec![2], vec![2, 3]],
+        )
+        .unwrap();
+        let req = inst.requirements(1);
+        let out = solve(&inst, &req, 0, far()).unwrap();
+        let mut cols = out.columns.clone();
+        cols.sort_unstable();
+        assert_eq!(cols, vec![1, 3]);
+    }
 }
