@@ -462,44 +462,68 @@ pub(crate) fn solve(
         out.optimal = true;
         return out;
     }
+    polish_pipeline(inst, req, dual, seed, deadline, "", &mut out);
+    out
+}
+
+/// The polish shared by `lagrangian` and `sip`: reduced-cost fixing against the best
+/// cover, column-fixing dives warm-started from `dual.u`, then the row-weighting local
+/// search on the core. Appends its stages (names prefixed by `prefix`) to `out`, updates
+/// `out.columns`, `out.iterations` and `out.optimal` (`out.lower_bound` must hold the
+/// bound that `dual` certifies).
+pub(crate) fn polish_pipeline(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    mut dual: Dual,
+    seed: u64,
+    deadline: Instant,
+    prefix: &str,
+    out: &mut RawSolution,
+) {
+    let lb = out.lower_bound.unwrap_or(f64::NEG_INFINITY);
     let t2 = Instant::now();
+    dual.best.clone_from(&out.columns);
+    dual.best_cost = inst.cost_of(&out.columns);
     let excluded = excluded_columns(inst, &dual, dual.best_cost);
-    // Unicost: the local search does the heavy lifting, dives help less.
+    // Unicost: duals are highly degenerate and the local search does the heavy lifting.
     let unicost = inst.costs().iter().all(|&c| c == inst.costs()[0]);
-    let n_dives = if unicost { 3 } else { 8 };
+    let n_dives = if unicost { 1 } else { 8 };
     let (cols, cost, steps) = dives(inst, req, &dual, &excluded, n_dives, deadline);
     out.iterations += steps;
     out.stages.push(Stage {
-        name: "dives".into(),
+        name: format!("{prefix}dives"),
         value: cost,
         elapsed_s: t2.elapsed().as_secs_f64(),
     });
     out.columns = cols;
     if proves(inst, lb, cost) {
         out.optimal = true;
-        return out;
+        return;
     }
     let t3 = Instant::now();
-    let mut dual = dual;
     dual.best.clone_from(&out.columns);
-    // Unicost duals are highly degenerate: offer the search a wider core.
+    dual.best_cost = cost;
     let per_row = if unicost { 30 } else { 10 };
     let allowed = core_columns(inst, req, &dual, &excluded, per_row);
     let w0: Vec<f64> = dual.u.iter().map(|&u| 1.0 + u).collect();
     let w0 = if unicost { None } else { Some(&w0[..]) };
-    let (cols, ls_steps) = polish(inst, req, &out.columns, Some(&allowed), w0, seed, deadline);
+    let budget = Budget {
+        max_steps: 400_000,
+        // Weighted: the dives usually end where the search cannot improve; stop sooner.
+        max_stall: if unicost { 400_000 } else { 40_000 },
+        deadline,
+    };
+    let (cols, ls_steps) = polish(inst, req, &out.columns, Some(&allowed), w0, seed, budget);
     out.iterations += ls_steps;
     out.stages.push(Stage {
-        name: "local-search".into(),
+        name: format!("{prefix}local-search"),
         value: inst.cost_of(&cols),
         elapsed_s: t3.elapsed().as_secs_f64(),
     });
     out.columns = cols;
-    out
 }
 
-/// The shared polish: row-weighting local search from `init`, step budget scaled to the
-/// instance size.
+/// Row-weighting local search from `init`, on the sub-instance of the `allowed` columns.
 pub(crate) fn polish(
     inst: &SetCoverInstance,
     req: &[u32],
@@ -507,13 +531,8 @@ pub(crate) fn polish(
     allowed: Option<&[bool]>,
     w0: Option<&[f64]>,
     seed: u64,
-    deadline: Instant,
+    budget: Budget,
 ) -> (Vec<u32>, u64) {
-    let budget = Budget {
-        max_steps: 400_000,
-        max_stall: 400_000,
-        deadline,
-    };
     let Some(allowed) = allowed else {
         return rwls(inst, req, init, None, w0, seed, budget);
     };

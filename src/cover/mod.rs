@@ -41,6 +41,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+pub mod cli;
 pub mod exact;
 pub mod greedy;
 mod instance;

@@ -508,49 +508,15 @@ pub(crate) fn solve(
         return Ok(out);
     }
     // ---- Polish: Lagrangian dives from the LP duals, then local search.
-    let t2 = Instant::now();
     let dual = Dual {
-        u: rel.y.clone(),
+        u: rel.y,
         lower_bound: rel.lp_value,
-        reduced: rel.reduced.clone(),
+        reduced: rel.reduced,
         best: cols,
         best_cost: cost,
         steps: 0,
     };
-    let excluded = lagrangian::excluded_columns(inst, &dual, cost);
-    let unicost = inst.costs().iter().all(|&c| c == inst.costs()[0]);
-    let n_dives = if unicost { 3 } else { 8 };
-    let (cols, cost, steps) = lagrangian::dives(inst, req, &dual, &excluded, n_dives, deadline);
-    out.iterations += steps;
-    out.stages.push(Stage {
-        name: "polish: dives".into(),
-        value: cost,
-        elapsed_s: t2.elapsed().as_secs_f64(),
-    });
-    out.columns = cols;
-    if lagrangian::proves(inst, lb, cost) {
-        out.optimal = true;
-        return Ok(out);
-    }
-    let t3 = Instant::now();
-    let dual = Dual {
-        best: out.columns.clone(),
-        best_cost: cost,
-        ..dual
-    };
-    let per_row = if unicost { 30 } else { 10 };
-    let allowed = lagrangian::core_columns(inst, req, &dual, &excluded, per_row);
-    let w0: Vec<f64> = dual.u.iter().map(|&u| 1.0 + u).collect();
-    let w0 = if unicost { None } else { Some(&w0[..]) };
-    let (cols, ls_steps) =
-        lagrangian::polish(inst, req, &out.columns, Some(&allowed), w0, seed, deadline);
-    out.iterations += ls_steps;
-    out.stages.push(Stage {
-        name: "polish: local-search".into(),
-        value: inst.cost_of(&cols),
-        elapsed_s: t3.elapsed().as_secs_f64(),
-    });
-    out.columns = cols;
+    lagrangian::polish_pipeline(inst, req, dual, seed, deadline, "polish: ", &mut out);
     Ok(out)
 }
 

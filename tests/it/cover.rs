@@ -290,3 +290,33 @@ fn bad_options_are_rejected() {
     ));
     assert_eq!("SIP".parse::<Method>().unwrap(), Method::Sip);
 }
+
+#[test]
+fn cli_entry_point_solves_a_file() {
+    use clap::Parser;
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: scanplan::cover::cli::CoverArgs,
+    }
+    let file = format!("{DATA}scpcyc06.txt");
+    let cli = Cli::try_parse_from([
+        "cover",
+        &file,
+        "--unicost",
+        "--method",
+        "greedy",
+        "--k",
+        "2",
+    ])
+    .unwrap();
+    assert_eq!(cli.args.method, Method::Greedy);
+    let report = scanplan::cover::cli::run(&cli.args).unwrap();
+    assert!(report.verified);
+    assert_eq!(report.k, 2);
+    let json = report.render(true).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["selection"]["method"], "greedy");
+    assert_eq!(v["n_rows"], 240);
+    assert!(Cli::try_parse_from(["cover", &file, "--method", "simplex"]).is_err());
+}
