@@ -74,7 +74,7 @@ fn lagrangian_unicost(bencher: Bencher, name: &str) {
     run(bencher, name, true, Method::Lagrangian);
 }
 
-#[divan::bench(args = ["scp41", "scpcyc06"], sample_count = 2, sample_size = 1)]
+#[divan::bench(args = ["scp41", "scp51"], sample_count = 2, sample_size = 1)]
 fn exact(bencher: Bencher, name: &str) {
-    run(bencher, name, name.starts_with("scpcyc"), Method::Exact);
+    run(bencher, name, false, Method::Exact);
 }

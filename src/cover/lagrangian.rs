@@ -1,5 +1,5 @@
 //! Lagrangian relaxation with subgradient optimisation, a Lagrangian primal heuristic,
-//! reduced-cost fixing and the row-weighting local search as polish.
+//! reduced-cost fixing, column-fixing dives and the row-weighting local search as polish.
 //!
 //! # Relaxation (Beasley 1990; Caprara, Fischetti, Toth 1999)
 //! Dualising the covering rows `Σ_j A_ij v_j ≥ r_i` with multipliers `u ≥ 0` gives
@@ -20,15 +20,25 @@
 //! [`super::greedy`]), drop redundant columns. The cheapest cover is the upper bound `UB`.
 //!
 //! # Reduced-cost fixing
-//! At the best multipliers `u*`, any cover containing `j` costs at least `L(u*) + c̃_j`
-//! (for `c̃_j ≥ 0`) and any cover avoiding `j` at least `L(u*) − c̃_j` (for `c̃_j < 0`).
-//! Columns whose bound exceeds `UB − 1` (integer costs) cannot be in a strictly better
-//! cover and are barred from the polish; the "core" offered to the local search is the
-//! remaining columns, further limited to the few smallest reduced costs of each row.
+//! At multipliers `u`, any cover containing `j` costs at least `L(u) + c̃_j` (for
+//! `c̃_j ≥ 0`). Columns with `L(u) + c̃_j > UB − 1` (integer costs; `> UB` otherwise)
+//! cannot be in a strictly better cover and are barred from the dives and the polish.
+//!
+//! # Column-fixing dives (Caprara–Fischetti–Toth's refinement)
+//! A dive repeatedly fixes a fraction `π` of the current heuristic cover to 1 — its
+//! columns of smallest reduced cost — and re-optimises the multipliers of the residual
+//! problem (rows still short, free columns only; 150 warm-started steps, `f₀ = 0.25`),
+//! building a cover from them at each level. A dive stops as soon as its residual bound
+//! plus the fixed cost proves it cannot beat the best cover. Weighted instances get 8
+//! dives with `π = 0.1, 0.2, …, 0.8`; unicost instances 1 (their duals are degenerate and
+//! the local search does better there).
 //!
 //! # Polish
-//! The row-weighting local search of [`super::local_search`] starts from the best cover,
-//! restricted to the core; the bound `L(u*)` is reported as [`super::Selection::lower_bound`].
+//! The row-weighting local search of [`super::local_search`] starts from the best cover on
+//! the *core* — for each row the 10 (unicost: 30) non-fixed columns of smallest reduced
+//! cost, plus the best cover — with initial row weights `1 + u_i` (unicost: 1).
+//! `L(u*)` is reported as [`super::Selection::lower_bound`] (rounded up for integer costs);
+//! when it meets the cover's cost the method stops early and reports the cover optimal.
 
 use std::time::Instant;
 

@@ -22,14 +22,22 @@
 //! * [`Method::Sip`] — the thesis' sequential integer programming: LP relaxation, then a
 //!   sequence of convex QPs with a linearised integrality penalty and a trust region
 //!   (both through Clarabel), symmetry breaking by LP reduced costs and column fixing,
-//!   rounding, pruning and a local-search polish ([`sip`]).
+//!   rounding and pruning ([`sip`]); then the Lagrangian method's polish (dives warm-started
+//!   from the LP duals, local search). [`Selection::stages`] shows which step found what:
+//!   on OR-Library the QP sequence + rounding alone lands 2–15 % above the optimum, the
+//!   polish closes most of that.
 //! * [`Method::Lagrangian`] — subgradient optimisation of the Lagrangian relaxation of the
 //!   covering rows (Beasley 1990, Caprara–Fischetti–Toth 1999): lower bound, Lagrangian
-//!   primal heuristic, reduced-cost fixing, then the same local-search polish
-//!   ([`lagrangian`]).
+//!   primal heuristic, reduced-cost fixing, column-fixing dives, then the row-weighting
+//!   local search ([`lagrangian`], [`local_search`]). This is what reaches the OR-Library
+//!   optima; `sip` uses the same dives + local search as its polish.
 //! * [`Method::Exact`] — branch and bound. With the cargo feature `highs` the ILP goes to
-//!   HiGHS; without it a pure-Rust branch and bound on the Lagrangian bound, meant for small
-//!   instances, runs under the time limit ([`exact`]).
+//!   HiGHS; without it a pure-Rust depth-first branch and bound on the Lagrangian bound
+//!   runs under the time limit ([`exact`]); it returns the best cover and the root bound
+//!   if the limit stops it first.
+//!
+//! The CLI entry point is [`cli::run`] with [`cli::CoverArgs`]; [`CoverReport`] is what it
+//! prints (`Display`) or writes as JSON.
 //!
 //! Every method returns a cover that [`check_cover`] accepts (all coverable rows covered
 //! `r_i` times) or an error; none panics on user input. Results are deterministic for a
