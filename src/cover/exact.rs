@@ -1,9 +1,11 @@
 //! Exact set cover (thesis §3.4.1: the ILP `min cᵀv, A v ≥ r, v ∈ {0,1}ⁿ`).
 //!
-//! * With the cargo feature `highs`, the ILP goes to HiGHS (branch and cut) with the time
-//!   limit; HiGHS' dual bound is reported as the lower bound, and `optimal` is set only when
-//!   HiGHS says so. The default build does not have it (HiGHS needs cmake and libclang to
-//!   build).
+//! * With the cargo feature `highs`, the Lagrangian method runs first (incumbent and
+//!   bound); unless that already proves optimality, the ILP goes to HiGHS (branch and cut),
+//!   hot-started from the incumbent, with the rest of the time limit and
+//!   `mip_rel_gap = 1e-9`. The better of the two covers is returned, the larger of the two
+//!   bounds reported, and `optimal` is set only when HiGHS says so. The default build does
+//!   not have it (HiGHS needs cmake and libclang to build).
 //! * Without it, a pure-Rust depth-first branch and bound runs. Each node is the residual
 //!   problem after fixing some columns to 1 and others to 0; its bound is the Lagrangian
 //!   bound of [`super::lagrangian`] (subgradient warm-started from the parent's multipliers)
@@ -29,8 +31,7 @@ pub(crate) fn solve(
 ) -> Result<RawSolution, CoverError> {
     #[cfg(feature = "highs")]
     {
-        let _ = seed;
-        highs_ilp::solve(inst, req, deadline)
+        highs_ilp::solve(inst, req, seed, deadline)
     }
     #[cfg(not(feature = "highs"))]
     {
@@ -38,6 +39,7 @@ pub(crate) fn solve(
     }
 }
 
+#[cfg_attr(feature = "highs", allow(dead_code))]
 struct Node {
     fixed1: Vec<u32>,
     fixed0: Vec<u32>,
@@ -45,6 +47,7 @@ struct Node {
 }
 
 /// Pure-Rust branch and bound on the Lagrangian bound.
+#[cfg_attr(feature = "highs", allow(dead_code))]
 pub(crate) fn branch_and_bound(
     inst: &SetCoverInstance,
     req: &[u32],
@@ -193,19 +196,26 @@ pub(crate) fn branch_and_bound(
 
 #[cfg(feature = "highs")]
 mod highs_ilp {
-    //! The ILP through HiGHS.
+    //! The ILP through HiGHS, hot-started from the Lagrangian method's cover.
     use std::time::Instant;
 
     use highs::{ColProblem, HighsModelStatus, Sense};
 
-    use super::super::{CoverError, Method, RawSolution, SetCoverInstance, Stage};
+    use super::super::{lagrangian, CoverError, Method, RawSolution, SetCoverInstance, Stage};
 
     pub(crate) fn solve(
         inst: &SetCoverInstance,
         req: &[u32],
+        seed: u64,
         deadline: Instant,
     ) -> Result<RawSolution, CoverError> {
-        let t0 = Instant::now();
+        let start = lagrangian::solve(inst, req, seed, deadline);
+        let mut stages = start.stages.clone();
+        let lag_lb = start.lower_bound.unwrap_or(f64::NEG_INFINITY);
+        if start.optimal {
+            return Ok(start);
+        }
+        let t1 = Instant::now();
         let mut pb = ColProblem::default();
         let rows: Vec<Option<highs::Row>> = req
             .iter()
@@ -224,42 +234,52 @@ mod highs_ilp {
             .saturating_duration_since(Instant::now())
             .as_secs_f64()
             .max(0.01);
-        model.set_option("time_limit", remaining);
-        model.set_option("mip_rel_gap", 1e-9);
-        let solved = model.try_solve().map_err(|e| CoverError::Solver {
+        let fail = |what: &str, e: &dyn std::fmt::Debug| CoverError::Solver {
             method: Method::Exact,
-            message: format!("HiGHS: {e:?}"),
-        })?;
+            message: format!("HiGHS {what}: {e:?}"),
+        };
+        model
+            .try_set_option("time_limit", remaining)
+            .map_err(|e| fail("time_limit option", &e))?;
+        model
+            .try_set_option("mip_rel_gap", 1e-9)
+            .map_err(|e| fail("mip_rel_gap option", &e))?;
+        let mut x0 = vec![0.0; inst.n_cols()];
+        for &j in &start.columns {
+            x0[j as usize] = 1.0;
+        }
+        // A rejected hot start only costs time.
+        let _ = model.try_set_solution(Some(&x0), None, None, None);
+        let solved = model.try_solve().map_err(|e| fail("solve", &e))?;
         let status = solved.status();
         let optimal = status == HighsModelStatus::Optimal;
-        if !matches!(
-            status,
-            HighsModelStatus::Optimal | HighsModelStatus::ReachedTimeLimit
-        ) {
-            return Err(CoverError::Solver {
-                method: Method::Exact,
-                message: format!("HiGHS status {status:?}"),
-            });
-        }
         let x = solved.get_solution().columns().to_vec();
         let mut columns: Vec<u32> = (0..inst.n_cols() as u32)
-            .filter(|&j| x[j as usize] > 0.5)
+            .filter(|&j| x.get(j as usize).is_some_and(|&v| v > 0.5))
             .collect();
-        if !super::super::covers(inst, req, &columns) {
-            // Time limit without an incumbent: fall back to the greedy cover.
-            columns = super::super::greedy::greedy_cover(inst, req);
+        let highs_ok = matches!(
+            status,
+            HighsModelStatus::Optimal | HighsModelStatus::ReachedTimeLimit
+        ) && super::super::covers(inst, req, &columns);
+        if !highs_ok || inst.cost_of(&columns) > inst.cost_of(&start.columns) {
+            columns.clone_from(&start.columns);
         }
-        let lb = solved.double_info_value(c"mip_dual_bound").ok();
+        let highs_lb = solved
+            .double_info_value(c"mip_dual_bound")
+            .ok()
+            .filter(|v| v.is_finite())
+            .unwrap_or(f64::NEG_INFINITY);
+        stages.push(Stage {
+            name: format!("highs ({status:?})"),
+            value: inst.cost_of(&columns),
+            elapsed_s: t1.elapsed().as_secs_f64(),
+        });
         Ok(RawSolution {
-            stages: vec![Stage {
-                name: format!("highs ({status:?})"),
-                value: inst.cost_of(&columns),
-                elapsed_s: t0.elapsed().as_secs_f64(),
-            }],
             columns,
-            lower_bound: lb.filter(|v| v.is_finite()),
-            optimal,
-            iterations: 0,
+            lower_bound: Some(lag_lb.max(highs_lb)),
+            optimal: optimal && highs_ok,
+            iterations: start.iterations,
+            stages,
         })
     }
 }
