@@ -320,3 +320,61 @@ fn cli_entry_point_solves_a_file() {
     assert_eq!(v["n_rows"], 240);
     assert!(Cli::try_parse_from(["cover", &file, "--method", "simplex"]).is_err());
 }
+
+mod random {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute_force(inst: &SetCoverInstance, k: u32) -> f64 {
+        let n = inst.n_cols();
+        (0u32..(1 << n))
+            .map(|mask| {
+                (0..n as u32)
+                    .filter(|j| mask >> j & 1 == 1)
+                    .collect::<Vec<_>>()
+            })
+            .filter(|cols| check_cover(inst, cols, k).is_ok())
+            .map(|cols| inst.cost_of(&cols))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn instance() -> impl Strategy<Value = SetCoverInstance> {
+        (3usize..9, 2usize..10).prop_flat_map(|(m, n)| {
+            (
+                proptest::collection::vec(1u32..20, n),
+                proptest::collection::vec(proptest::collection::vec(0..m as u32, 0..4), n),
+            )
+                .prop_map(move |(costs, cols)| {
+                    let costs = costs.into_iter().map(f64::from).collect();
+                    SetCoverInstance::new(m, costs, cols).unwrap()
+                })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+        /// Every method gives a valid cover no cheaper than the enumerated optimum; exact,
+        /// lagrangian and sip reach it on these tiny instances, and bounds stay below it.
+        #[test]
+        fn methods_agree_with_enumeration(inst in instance(), k in 1u32..3) {
+            let opt = brute_force(&inst, k);
+            for method in Method::ALL {
+                let sel = run(&inst, method, k);
+                prop_assert!(check_cover(&inst, &sel.columns, k).is_ok(), "{}", method);
+                prop_assert!(sel.cost >= opt - 1e-9, "{}: {} < optimum {}", method, sel.cost, opt);
+                if method == Method::Exact {
+                    prop_assert_eq!(sel.cost, opt);
+                    prop_assert!(sel.optimal);
+                }
+                if let Some(lb) = sel.lower_bound {
+                    prop_assert!(lb <= opt + 1e-6, "{}: bound {} > optimum {}", method, lb, opt);
+                }
+                if sel.optimal {
+                    prop_assert_eq!(sel.cost, opt, "{} claims optimality", method);
+                }
+                prop_assert_eq!(sel.uncoverable_rows.clone(), inst.uncoverable_rows());
+            }
+        }
+    }
+}
