@@ -77,9 +77,7 @@ impl CoverReport {
         if json {
             serde_json::to_string_pretty(self)
                 .map(|s| s + "\n")
-                .map_err(|e| CoverError::InvalidInstance {
-                    reason: format!("cannot serialise the report: {e}"),
-                })
+                .map_err(|e| CoverError::Report(e.to_string()))
         } else {
             Ok(self.to_string())
         }

@@ -130,14 +130,9 @@ pub enum CoverError {
         /// Solver status or message.
         message: String,
     },
-    /// The method needs a cargo feature this build does not have.
-    #[error("method {method} needs scanplan built with cargo feature {feature:?}")]
-    FeatureDisabled {
-        /// Requested method.
-        method: Method,
-        /// Feature that enables it.
-        feature: &'static str,
-    },
+    /// The report could not be serialised.
+    #[error("cannot serialise the cover report: {0}")]
+    Report(String),
 }
 
 /// A set-cover algorithm.

@@ -52,6 +52,17 @@ pub fn parse(text: &str, origin: &str, costs: Costs) -> Result<SetCoverInstance,
             format!("m = {m}, n = {n}"),
         ));
     }
+    // Every column needs a cost token and every row a count token, each at least a byte:
+    // reject absurd headers before allocating (a merely short file gets "end of file").
+    if m as u128 + n as u128 > text.len() as u128 {
+        return Err(t.error_at_last(
+            format!(
+                "a header that fits the file ({} bytes cannot hold {m} rows and {n} columns)",
+                text.len()
+            ),
+            format!("m = {m}, n = {n}"),
+        ));
+    }
     let (m, n) = (m as usize, n as usize);
     let mut cost = Vec::with_capacity(n);
     for j in 0..n {

@@ -230,6 +230,10 @@ fn malformed_files_give_specific_errors() {
         exp.contains("twice") || exp.contains("column index"),
         "{exp}"
     );
+    // A header the file cannot hold (would allocate billions of columns).
+    let (_, tok, exp, _) = parse_err("2 4000000000\n1 1\n");
+    assert_eq!(tok, 2);
+    assert!(exp.contains("header that fits the file"), "{exp}");
     // Not a number.
     let (_, tok, _, found) = parse_err("2 x\n");
     assert_eq!((tok, found.as_str()), (2, "\"x\""));
