@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 mod cli;
+mod cover;
 mod scene;
 mod scene_io;
 
