@@ -26,7 +26,10 @@
 //! ∇f(v)_j = 1 − 2 v_j
 //! ```
 //!
-//! i.e. `P = ρI` and `q = c + λ_k (1 − 2v^k) − ρ v^k`. Because `f` is concave its
+//! i.e. `P = ρI` and `q = c + λ_k (1 − 2v^k) − ρ v^k`. The smoothed penalty
+//! `f(v) = √(v(1−v) + c²) − c` (gradient `(1 − 2v) / (2√(v(1−v) + c²))`) is implemented
+//! too (unit-tested on the symmetric cycle), but `solve` uses `v(1 − v)`; the smoothed
+//! one has not been tuned or measured on OR-Library. Because `f` is concave its
 //! linearisation majorises it, so each step does not increase `cᵀv + λ_k f(v)`
 //! (a convex–concave / DC iteration). `λ_k` grows geometrically (`λ_{k+1} = 1.5 λ_k`,
 //! `λ_0 = 0.2·mean(c)`), `ρ = 0.5·mean(c)`. The Clarabel solver is built once and updated
@@ -83,6 +86,29 @@ const MAX_NO_PROGRESS: usize = 3;
 const MAX_QP: usize = 40;
 /// Columns of smallest LP reduced cost kept per row in the QP core.
 const CORE_PER_ROW: usize = 10;
+
+/// Integrality penalty `f` of the QP sequence (both concave, zero exactly on `{0,1}`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Penalty {
+    /// `f(v) = v(1 − v)` — the one [`solve`] uses.
+    Quadratic,
+    /// `f(v) = √(v(1 − v) + c²) − c`: steeper near 0 and 1 (thesis alternative).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Smoothed {
+        /// Smoothing `c > 0`.
+        c: f64,
+    },
+}
+
+impl Penalty {
+    /// `f'(v)`.
+    fn gradient(self, v: f64) -> f64 {
+        match self {
+            Penalty::Quadratic => 1.0 - 2.0 * v,
+            Penalty::Smoothed { c } => (1.0 - 2.0 * v) / (2.0 * (v * (1.0 - v) + c * c).sqrt()),
+        }
+    }
+}
 
 /// The LP/QP over a subset of the columns.
 struct Model {
@@ -220,6 +246,7 @@ pub(crate) fn relax(
     req: &[u32],
     ub: f64,
     break_symmetry: bool,
+    penalty: Penalty,
     deadline: Instant,
 ) -> Result<SipRelaxation, CoverError> {
     let n_all = inst.n_cols();
@@ -335,7 +362,7 @@ pub(crate) fn relax(
         (0..n)
             .map(|k| {
                 let bias = if break_symmetry { d[k] / mean_c } else { 0.0 };
-                c[k] + lambda * (1.0 - 2.0 * v[k] + bias) - rho * v[k]
+                c[k] + lambda * (penalty.gradient(v[k]) + bias) - rho * v[k]
             })
             .collect()
     };
@@ -458,7 +485,7 @@ pub(crate) fn solve(
             ..RawSolution::default()
         });
     }
-    let rel = relax(inst, req, greedy_cost, true, deadline)?;
+    let rel = relax(inst, req, greedy_cost, true, Penalty::Quadratic, deadline)?;
     let mut stages = vec![
         Stage {
             name: "lp".into(),
@@ -539,7 +566,7 @@ mod tests {
     fn plain_sip_stalls_at_one_half_on_a_symmetric_cycle() {
         let inst = cycle(7);
         let req = inst.requirements(1);
-        let rel = relax(&inst, &req, 4.0, false, far()).unwrap();
+        let rel = relax(&inst, &req, 4.0, false, Penalty::Quadratic, far()).unwrap();
         assert!((rel.lp_value - 3.5).abs() < 1e-4);
         assert!(!rel.integral);
         assert!(rel.v.iter().all(|&x| (x - 0.5).abs() < 1e-3), "{:?}", rel.v);
@@ -547,10 +574,15 @@ mod tests {
 
     #[test]
     fn symmetry_breaking_makes_the_qp_sequence_integral() {
-        for n in [5, 7, 8] {
+        for (n, penalty) in [
+            (5, Penalty::Quadratic),
+            (7, Penalty::Quadratic),
+            (8, Penalty::Quadratic),
+            (7, Penalty::Smoothed { c: 0.1 }),
+        ] {
             let inst = cycle(n);
             let req = inst.requirements(1);
-            let rel = relax(&inst, &req, f64::from(n), true, far()).unwrap();
+            let rel = relax(&inst, &req, f64::from(n), true, penalty, far()).unwrap();
             assert!(rel.integral, "C{n}: {:?}", rel.v);
             assert!(rel.dive_fixings > 0);
             let cols = round(&inst, &req, &rel.v);
