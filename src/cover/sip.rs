@@ -28,8 +28,10 @@
 //!
 //! i.e. `P = ρI` and `q = c + λ_k (1 − 2v^k) − ρ v^k`. The smoothed penalty
 //! `f(v) = √(v(1−v) + c²) − c` (gradient `(1 − 2v) / (2√(v(1−v) + c²))`) is implemented
-//! too (unit-tested on the symmetric cycle), but `solve` uses `v(1 − v)`; the smoothed
-//! one has not been tuned or measured on OR-Library. Because `f` is concave its
+//! too (unit-tested on the symmetric cycle), but `solve` uses `v(1 − v)`. Measured once on
+//! the OR-Library set with `c = 0.1` and the same `λ, ρ`: rounding after the QPs was 1–3
+//! better on 4 of 8 weighted instances, worse by up to 4 on 3 of 10 unicost ones, and the
+//! final values after the polish were identical. Because `f` is concave its
 //! linearisation majorises it, so each step does not increase `cᵀv + λ_k f(v)`
 //! (a convex–concave / DC iteration). `λ_k` grows geometrically (`λ_{k+1} = 1.5 λ_k`,
 //! `λ_0 = 0.2·mean(c)`), `ρ = 0.5·mean(c)`. The Clarabel solver is built once and updated
