@@ -1,6 +1,7 @@
 //! Prints a markdown table method × OR-Library instance: value, gap to the optimum or best
 //! known value, time. Run in release: `cargo run --release --example cover_table`.
-//! Optional arguments: method names to run (default: greedy sip lagrangian).
+//! Optional arguments: method names to run (default: greedy sip lagrangian). With the
+//! environment variable `COVER_STAGES` set, each run's stages go to stderr.
 use scanplan::cover::{check_cover, orlib, solve, CoverOptions, Method};
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/setcover/");
