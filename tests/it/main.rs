@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 mod cli;
 mod cover;
+mod robustness;
 mod scene;
 mod scene_io;
 
