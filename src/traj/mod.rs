@@ -1,5 +1,153 @@
 //! Trajectory stage: the tour through the chosen views and the SCvx-optimised
 //! 6-DoF trajectory (thesis ch. 4, §5.3.3).
+//!
+//! Input: a [`TrajectoryProblem`] (start, end, the views, the target, keep-out
+//! ellipsoids, vehicle limits). [`solve`] orders the views ([`tour`]), builds an
+//! initial guess, runs SCvx ([`scvx`]) on the model of [`model`] discretised by
+//! [`discretize`], checks the result between nodes ([`verify`]) and returns a
+//! [`Trajectory`]; [`Trajectory::sampled`] turns it into the
+//! [`SampledTrajectory`] the MAVLink stage consumes.
+//!
+//! The camera is fixed to the body along +x (FLU); its pitch relative to the
+//! horizon is the pitch of the body x axis.
+pub mod discretize;
+pub mod model;
 pub mod sampled;
+pub mod scvx;
+pub mod tour;
+pub mod verify;
+
+use nalgebra::Point3;
 
 pub use sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
+pub use scvx::{solve, ScvxSettings, Trajectory};
+pub use verify::{Tolerances, VerificationReport, Violation};
+
+use crate::scene::keepout::Ellipsoid;
+
+/// Mass, inertia and limits of the vehicle (SI units, body FLU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleParams {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Principal moments of inertia about body x, y, z, kg·m².
+    pub inertia_diag_kg_m2: [f64; 3],
+    /// Least collective thrust, N.
+    pub thrust_min_n: f64,
+    /// Largest collective thrust, N.
+    pub thrust_max_n: f64,
+    /// Largest tilt of the thrust axis from vertical, rad (eq. 4.7).
+    pub max_tilt_rad: f64,
+    /// Largest speed, m/s (eq. 4.6).
+    pub max_speed_m_s: f64,
+    /// Largest body rate, rad/s (eq. 4.8).
+    pub max_rate_rad_s: f64,
+    /// Largest torque per body axis, N·m (eq. 4.15).
+    pub max_torque_nm: f64,
+    /// Largest rate of change of thrust, N/s (eq. 4.14).
+    pub max_thrust_rate_n_s: f64,
+}
+
+impl Default for VehicleParams {
+    /// A ~1.5 kg quadrotor (thrust-to-weight about 2).
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.5,
+            inertia_diag_kg_m2: [0.029, 0.029, 0.055],
+            thrust_min_n: 2.0,
+            thrust_max_n: 30.0,
+            max_tilt_rad: 35f64.to_radians(),
+            max_speed_m_s: 5.0,
+            max_rate_rad_s: 120f64.to_radians(),
+            max_torque_nm: 0.5,
+            max_thrust_rate_n_s: 60.0,
+        }
+    }
+}
+
+/// Line-of-sight settings (eqs. 4.10–4.12, Problem 1: over the whole horizon).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LosParams {
+    /// Largest angle between the camera axis and the direction to the target, rad.
+    pub psi_max_rad: f64,
+    /// Largest angle between the camera axis and the view's look-at at a view node, rad.
+    pub view_psi_rad: f64,
+}
+
+impl Default for LosParams {
+    fn default() -> Self {
+        Self {
+            psi_max_rad: 45f64.to_radians(),
+            view_psi_rad: 10f64.to_radians(),
+        }
+    }
+}
+
+/// A view to be taken: a waypoint where the camera looks at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannedView {
+    /// Camera position, ENU m.
+    pub position_m: Point3<f64>,
+    /// The point the camera looks at, ENU m.
+    pub look_at_m: Point3<f64>,
+}
+
+/// Everything the trajectory optimiser needs, as plain values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajectoryProblem {
+    /// Start position (at rest, level), ENU m.
+    pub start_m: Point3<f64>,
+    /// End position (at rest, level), ENU m.
+    pub end_m: Point3<f64>,
+    /// The views, in any order (the tour orders them).
+    pub views: Vec<PlannedView>,
+    /// The line-of-sight target, ENU m.
+    pub target_centre_m: Point3<f64>,
+    /// Keep-out ellipsoids (eq. 4.9).
+    pub keep_outs: Vec<Ellipsoid>,
+    /// Vehicle parameters.
+    pub vehicle: VehicleParams,
+    /// Line-of-sight settings.
+    pub los: LosParams,
+    /// Lowest altitude between the start and the end, ENU z m.
+    pub min_altitude_m: f64,
+    /// Largest distance of a view node from its view, m.
+    pub view_tolerance_m: f64,
+    /// Number of nodes N (≥ number of views + 2).
+    pub nodes: usize,
+    /// Bounds of a segment's duration, s (time dilation, eq. 4.35).
+    pub segment_time_bounds_s: (f64, f64),
+}
+
+/// A failure of the trajectory stage.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrajectoryError {
+    /// A constraint cannot be met (or is not met by the converged plan).
+    #[error("infeasible: {constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}")]
+    Infeasible {
+        /// Which constraint.
+        constraint: String,
+        /// Where, seconds from the start.
+        t_s: f64,
+        /// Its value there.
+        value: f64,
+        /// The limit it exceeds.
+        limit: f64,
+    },
+    /// The problem itself is malformed.
+    #[error("invalid trajectory problem: {field} {problem}")]
+    Invalid {
+        /// Which field.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The convex solver failed on a subproblem.
+    #[error("convex subproblem failed at SCvx iteration {iteration}: {status}")]
+    Solver {
+        /// The SCvx iteration.
+        iteration: usize,
+        /// The solver status.
+        status: String,
+    },
+}

@@ -1,0 +1,283 @@
+//! The 6-DoF quadrotor model with the CTCS integral state (thesis eqs. 4.1–4.4,
+//! 4.30–4.34), in local ENU with gravity along −z.
+//!
+//! State x ∈ ℝ¹⁴ (indices in brackets):
+//! r [0..3] position ENU m, v [3..6] velocity ENU m/s, q [6..10] attitude
+//! body FLU → ENU (scalar first, Hamilton), ω [10..13] body rate rad/s,
+//! y [13] the CTCS integral of path-constraint violation.
+//! Control u ∈ ℝ⁴: T [0] collective thrust along body +z (T_B = (0, 0, T)), N;
+//! τ [1..4] body torque N·m. The control is a first-order hold between nodes.
+//!
+//! ```text
+//! ṙ = v                                   (4.1)
+//! v̇ = R(q) T_B / m + g,  g = (0, 0, −g₀)   (4.2)
+//! q̇ = ½ q ⊗ (0, ω)                        (4.3)
+//! ω̇ = J⁻¹ (τ − ω × J ω)                   (4.4)
+//! ẏ = Σᵢ max(0, gᵢ(x))²                   (4.31, CTCS)
+//! ```
+//!
+//! The path constraints gᵢ(x) ≤ 0 in the CTCS sum, each made dimensionless:
+//! keep-out 1 − (r − c)ᵀ Q⁻¹ (r − c) (4.9); line of sight
+//! cos ψ_max − cᵀ (r_t − r)/‖r_t − r‖ with c = R(q) e₁ the camera boresight
+//! (body x, eq. 4.12); speed ‖v‖²/v_max² − 1 (4.6); rate ‖ω‖²/ω_max² − 1 (4.8);
+//! tilt (q_x² + q_y²)/sin²(θ_max/2) − 1, i.e. 1 − 2(q_x² + q_y²) ≥ cos θ_max
+//! (4.7); altitude (z_min − z)/L. Jacobians are analytic (checked against
+//! finite differences in `tests/it/traj.rs`).
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
+
+/// Number of states.
+pub const NX: usize = 14;
+/// Number of controls.
+pub const NU: usize = 4;
+/// Standard gravity, m/s².
+pub const G0: f64 = 9.80665;
+
+/// A state vector.
+pub type State = SVector<f64, NX>;
+/// A control vector.
+pub type Control = SVector<f64, NU>;
+/// ∂f/∂x.
+pub type MatA = SMatrix<f64, NX, NX>;
+/// ∂f/∂u.
+pub type MatB = SMatrix<f64, NX, NU>;
+
+/// The names of the path constraints in the CTCS sum, in [`Model::path_constraints`] order
+/// after the keep-outs.
+pub const PATH_NAMES: [&str; 5] = ["line_of_sight", "speed", "rate", "tilt", "altitude"];
+
+/// The quadrotor and its path constraints.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Principal moments of inertia (body FLU), kg·m².
+    pub inertia_kg_m2: Vector3<f64>,
+    /// Keep-out ellipsoids: centre (ENU m) and shape inverse Q⁻¹.
+    pub keep_outs: Vec<(Vector3<f64>, Matrix3<f64>)>,
+    /// The point the camera must keep in view, ENU m.
+    pub target_m: Vector3<f64>,
+    /// cos ψ_max of the line-of-sight cone.
+    pub cos_los: f64,
+    /// Speed limit, m/s.
+    pub max_speed_m_s: f64,
+    /// Body-rate limit, rad/s.
+    pub max_rate_rad_s: f64,
+    /// sin²(θ_max/2) of the tilt limit.
+    pub sin2_half_tilt: f64,
+    /// Lowest altitude, m (ENU z).
+    pub min_altitude_m: f64,
+    /// Length scale of the altitude constraint, m.
+    pub length_scale_m: f64,
+}
+
+/// Rotation matrix body → ENU of a unit quaternion [w, x, y, z].
+pub fn rotation(q: &Vector4<f64>) -> Matrix3<f64> {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    Matrix3::new(
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    )
+}
+
+/// R(q) e₁ (the camera boresight in ENU) and its 3 × 4 Jacobian in q.
+pub fn boresight(q: &Vector4<f64>) -> (Vector3<f64>, SMatrix<f64, 3, 4>) {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let c = Vector3::new(
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y + w * z),
+        2.0 * (x * z - w * y),
+    );
+    #[rustfmt::skip]
+    let d = SMatrix::<f64, 3, 4>::new(
+        0.0,       0.0,       -4.0 * y,  -4.0 * z,
+        2.0 * z,   2.0 * y,   2.0 * x,   2.0 * w,
+        -2.0 * y,  2.0 * z,   -2.0 * w,  2.0 * x,
+    );
+    (c, d)
+}
+
+/// R(q) e₃ (the thrust axis in ENU) and its 3 × 4 Jacobian in q.
+pub fn thrust_axis(q: &Vector4<f64>) -> (Vector3<f64>, SMatrix<f64, 3, 4>) {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let a = Vector3::new(
+        2.0 * (x * z + w * y),
+        2.0 * (y * z - w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    );
+    #[rustfmt::skip]
+    let d = SMatrix::<f64, 3, 4>::new(
+        2.0 * y,   2.0 * z,   2.0 * w,   2.0 * x,
+        -2.0 * x,  -2.0 * w,  2.0 * z,   2.0 * y,
+        0.0,       -4.0 * x,  -4.0 * y,  0.0,
+    );
+    (a, d)
+}
+
+/// The unit quaternion whose body x axis points along `dir` with no roll
+/// (yaw then pitch).
+pub fn look_quaternion(dir: &Vector3<f64>) -> Vector4<f64> {
+    let yaw = dir.y.atan2(dir.x);
+    let elev = dir.z.atan2(dir.xy().norm());
+    let (cy, sy) = ((yaw / 2.0).cos(), (yaw / 2.0).sin());
+    // pitch about body y by −elev: (cos(−e/2), 0, sin(−e/2), 0).
+    let (cp, sp) = ((-elev / 2.0).cos(), (-elev / 2.0).sin());
+    // qz(yaw) ⊗ qy(−elev)
+    Vector4::new(cy * cp, -sy * sp, cy * sp, sy * cp)
+}
+
+/// Line-of-sight value cos ψ_max − cᵀ d/‖d‖ (d = target − r) and its
+/// gradients in r and q.
+pub fn los_value(
+    cos_max: f64,
+    target: &Vector3<f64>,
+    r: &Vector3<f64>,
+    q: &Vector4<f64>,
+) -> (f64, Vector3<f64>, Vector4<f64>) {
+    let d = target - r;
+    let n = d.norm().max(1e-6);
+    let u = d / n;
+    let (c, dc) = boresight(q);
+    let g = cos_max - c.dot(&u);
+    // ∂(cᵀu)/∂d = (I − u uᵀ) c / n and ∂d/∂r = −I.
+    let gr = (c - u * u.dot(&c)) / n;
+    let gq = -(dc.transpose() * u);
+    (g, gr, gq)
+}
+
+impl Model {
+    /// Number of CTCS path constraints (keep-outs first, then [`PATH_NAMES`]).
+    pub fn n_path(&self) -> usize {
+        self.keep_outs.len() + PATH_NAMES.len()
+    }
+
+    /// The path-constraint values gᵢ(x) (≤ 0 is satisfied) with their
+    /// gradients in x.
+    pub fn path_constraints(&self, x: &State) -> Vec<(f64, State)> {
+        let r = x.fixed_rows::<3>(0).into_owned();
+        let v = x.fixed_rows::<3>(3).into_owned();
+        let q = x.fixed_rows::<4>(6).into_owned();
+        let w = x.fixed_rows::<3>(10).into_owned();
+        let mut out = Vec::with_capacity(self.n_path());
+        for (c, qi) in &self.keep_outs {
+            let d = r - c;
+            let mut gx = State::zeros();
+            gx.fixed_rows_mut::<3>(0).copy_from(&(-2.0 * qi * d));
+            out.push((1.0 - d.dot(&(qi * d)), gx));
+        }
+        let (g, gr, gq) = los_value(self.cos_los, &self.target_m, &r, &q);
+        let mut gx = State::zeros();
+        gx.fixed_rows_mut::<3>(0).copy_from(&gr);
+        gx.fixed_rows_mut::<4>(6).copy_from(&gq);
+        out.push((g, gx));
+        let vm2 = self.max_speed_m_s.powi(2);
+        let mut gx = State::zeros();
+        gx.fixed_rows_mut::<3>(3).copy_from(&(2.0 * v / vm2));
+        out.push((v.norm_squared() / vm2 - 1.0, gx));
+        let wm2 = self.max_rate_rad_s.powi(2);
+        let mut gx = State::zeros();
+        gx.fixed_rows_mut::<3>(10).copy_from(&(2.0 * w / wm2));
+        out.push((w.norm_squared() / wm2 - 1.0, gx));
+        let s2 = self.sin2_half_tilt;
+        let mut gx = State::zeros();
+        gx[7] = 2.0 * q[1] / s2;
+        gx[8] = 2.0 * q[2] / s2;
+        out.push(((q[1] * q[1] + q[2] * q[2]) / s2 - 1.0, gx));
+        let mut gx = State::zeros();
+        gx[2] = -1.0 / self.length_scale_m;
+        out.push(((self.min_altitude_m - r.z) / self.length_scale_m, gx));
+        out
+    }
+
+    /// f(x, u) = ẋ in physical time.
+    pub fn f(&self, x: &State, u: &Control) -> State {
+        self.f_jac(x, u, false).0
+    }
+
+    /// f(x, u) and, when `jac`, its Jacobians A = ∂f/∂x and B = ∂f/∂u.
+    pub fn f_jac(&self, x: &State, u: &Control, jac: bool) -> (State, MatA, MatB) {
+        let v = x.fixed_rows::<3>(3).into_owned();
+        let q = x.fixed_rows::<4>(6).into_owned();
+        let w = x.fixed_rows::<3>(10).into_owned();
+        let t = u[0];
+        let tau = u.fixed_rows::<3>(1).into_owned();
+        let m = self.mass_kg;
+        let jd = self.inertia_kg_m2;
+        let (a3, da3) = thrust_axis(&q);
+        let mut f = State::zeros();
+        f.fixed_rows_mut::<3>(0).copy_from(&v);
+        f.fixed_rows_mut::<3>(3)
+            .copy_from(&(a3 * (t / m) - Vector3::new(0.0, 0.0, G0)));
+        let (qw, qx, qy, qz) = (q[0], q[1], q[2], q[3]);
+        let (wx, wy, wz) = (w[0], w[1], w[2]);
+        let qdot = 0.5
+            * Vector4::new(
+                -qx * wx - qy * wy - qz * wz,
+                qw * wx + qy * wz - qz * wy,
+                qw * wy + qz * wx - qx * wz,
+                qw * wz + qx * wy - qy * wx,
+            );
+        f.fixed_rows_mut::<4>(6).copy_from(&qdot);
+        let jw = jd.component_mul(&w);
+        let wdot = (tau - w.cross(&jw)).component_div(&jd);
+        f.fixed_rows_mut::<3>(10).copy_from(&wdot);
+        let pcs = self.path_constraints(x);
+        f[13] = pcs.iter().map(|(g, _)| g.max(0.0).powi(2)).sum();
+        let mut a = MatA::zeros();
+        let mut b = MatB::zeros();
+        if jac {
+            for i in 0..3 {
+                a[(i, 3 + i)] = 1.0;
+            }
+            a.fixed_view_mut::<3, 4>(3, 6).copy_from(&(da3 * (t / m)));
+            #[rustfmt::skip]
+            let omega = SMatrix::<f64, 4, 4>::new(
+                0.0, -wx, -wy, -wz,
+                wx,  0.0,  wz, -wy,
+                wy, -wz,  0.0,  wx,
+                wz,  wy, -wx,  0.0,
+            );
+            a.fixed_view_mut::<4, 4>(6, 6).copy_from(&(0.5 * omega));
+            #[rustfmt::skip]
+            let xi = SMatrix::<f64, 4, 3>::new(
+                -qx, -qy, -qz,
+                qw,  -qz,  qy,
+                qz,   qw, -qx,
+                -qy,  qx,  qw,
+            );
+            a.fixed_view_mut::<4, 3>(6, 10).copy_from(&(0.5 * xi));
+            // ∂(ω × Jω)/∂ω = [ω]× J − [Jω]×
+            let jm = Matrix3::from_diagonal(&jd);
+            let dcross = w.cross_matrix() * jm - jw.cross_matrix();
+            let jinv = Matrix3::from_diagonal(&jd.map(|j| 1.0 / j));
+            a.fixed_view_mut::<3, 3>(10, 10)
+                .copy_from(&(-(jinv * dcross)));
+            let mut gy = State::zeros();
+            for (g, gx) in &pcs {
+                if *g > 0.0 {
+                    gy += 2.0 * g * gx;
+                }
+            }
+            a.fixed_view_mut::<1, NX>(13, 0).copy_from(&gy.transpose());
+            b.fixed_view_mut::<3, 1>(3, 0).copy_from(&(a3 / m));
+            b.fixed_view_mut::<3, 3>(10, 1).copy_from(&jinv);
+        }
+        (f, a, b)
+    }
+
+    /// The state's attitude-related path values for reporting: the CTCS
+    /// constraint values (see [`Model::path_constraints`]).
+    pub fn path_values(&self, x: &State) -> Vec<f64> {
+        self.path_constraints(x)
+            .into_iter()
+            .map(|(g, _)| g)
+            .collect()
+    }
+}

@@ -1,0 +1,962 @@
+//! Successive convexification (SCvx) of the free-final-time 6-DoF problem,
+//! written directly against Clarabel (thesis §4.3–4.5, Problem 1 / 3).
+//!
+//! Decision variables, all scaled (x = D_x x̂, u = D_u û, s = D_s ŝ, with D_x
+//! = (L, v_max, 1, ω_max, y_s), D_u = (T_max, τ_max), D_s = t₀): x̂_k, û_k
+//! (k = 0..N−1), the dilations ŝ_k, the virtual control ν_k = ν⁺_k − ν⁻_k
+//! (ν± ≥ 0) of every segment and one virtual buffer b ≥ 0 per linearised
+//! nonconvex row. The subproblem about the reference (x̄, ū, s̄):
+//!
+//! ```text
+//! min  w_t Σ s_k Δτ + w_u/N Σ ‖û_k‖² + w_ν Σ ‖ν_k‖₁ + w_b Σ b
+//!      + w_tr Σ (‖x̂_k − x̄̂_k‖² + ‖û_k − ū̂_k‖² + (ŝ_k − s̄̂_k)²)          (trust region)
+//! s.t. x_{k+1} = A_k x_k + B⁻_k u_k + B⁺_k u_{k+1} + S_k s_k + z_k + ν_k  (4.40)
+//!      x_0 = x_start; r, v, ω, (q_x, q_y) at N−1 fixed                    (4.16–4.21)
+//!      ‖v_k‖ ≤ v_max, ‖ω_k‖ ≤ ω_max, ‖(q_x, q_y)‖ ≤ sin(θ_max/2)        (4.6–4.8)
+//!      T_min ≤ T_k ≤ T_max, |τ_k| ≤ τ_max, |T_{k+1} − T_k| ≤ Ṫ_max Δτ s_k (4.13–4.15)
+//!      z_k ≥ z_min, s_min ≤ s_k Δτ ≤ s_max
+//!      y_{k+1} − y_k ≤ ε + b                                          (4.34, CTCS)
+//!      keep-out, line of sight at every node, look-at at view nodes:
+//!        g(x̄_k) + ∇g(x̄_k)ᵀ (x_k − x̄_k) ≤ b                           (4.9, 4.12)
+//!      ‖r_k − p_view‖ ≤ tol at each view's node
+//! ```
+//!
+//! The thrust-rate row is linear in (T, s) because the segment length s_k Δτ is
+//! itself a variable. The tilt cone is exact: for a unit quaternion
+//! 1 − 2(q_x² + q_y²) = cos θ.
+//!
+//! The SOCP is assembled once (one triplet list in a fixed order, mapped to
+//! Clarabel's CSC once) and each iteration only rewrites values
+//! (`update_A/b/P/q`, presolve off). Trust region: the weight w_tr adapts with
+//! the ratio ρ of actual to predicted decrease of the merit
+//! J = w_t t_f + w_u/N Σ‖û‖² + w_ν Σ|defect| + w_b Σ max(0, g): ρ < 0 rejects
+//! the step and quadruples w_tr, ρ < 0.25 doubles it, ρ > 0.7 halves it.
+//! Converged when the accepted step (∞-norm, scaled) and the virtual control
+//! (‖ν‖₁, scaled) are below tolerance.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{Point3, Vector3, Vector4};
+
+use super::discretize::{segment, Segment};
+use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX};
+use super::tour::{self, Tour};
+use super::verify::{self, Tolerances, VerificationReport};
+use super::{TrajectoryError, TrajectoryProblem};
+
+/// SCvx weights and tolerances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScvxSettings {
+    /// Largest number of SCvx iterations.
+    pub max_iterations: usize,
+    /// RK4 steps per segment in the discretisation.
+    pub substeps: usize,
+    /// Weight of the final time, per second.
+    pub w_time: f64,
+    /// Weight of the scaled control effort.
+    pub w_effort: f64,
+    /// Weight of the L1 virtual control.
+    pub w_virtual: f64,
+    /// Weight of the virtual buffers.
+    pub w_buffer: f64,
+    /// Initial trust-region weight.
+    pub w_trust: f64,
+    /// Smallest trust-region weight.
+    pub w_trust_min: f64,
+    /// CTCS budget ε per segment (eq. 4.34).
+    pub ctcs_epsilon: f64,
+    /// Scale of the CTCS state y.
+    pub ctcs_scale: f64,
+    /// Convergence: largest scaled step.
+    pub tol_step: f64,
+    /// Convergence: largest scaled virtual-control L1 norm.
+    pub tol_virtual: f64,
+    /// Verification tolerances.
+    pub tolerances: Tolerances,
+}
+
+impl Default for ScvxSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 40,
+            substeps: 4,
+            w_time: 1.0,
+            w_effort: 0.1,
+            w_virtual: 1e4,
+            w_buffer: 1e3,
+            w_trust: 10.0,
+            w_trust_min: 1e-2,
+            ctcs_epsilon: 1e-6,
+            ctcs_scale: 1e-4,
+            tol_step: 1e-3,
+            tol_virtual: 1e-6,
+            tolerances: Tolerances::default(),
+        }
+    }
+}
+
+/// One SCvx iteration, for the report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationLog {
+    /// Trust-region weight used.
+    pub w_trust: f64,
+    /// Actual / predicted merit decrease.
+    pub rho: f64,
+    /// Largest scaled step.
+    pub step: f64,
+    /// Scaled ‖ν‖₁ of the subproblem solution.
+    pub virtual_l1: f64,
+    /// Merit of the reference after the iteration.
+    pub merit: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+    /// Seconds spent discretising.
+    pub discretise_s: f64,
+    /// Seconds spent in Clarabel.
+    pub solve_s: f64,
+    /// Clarabel interior-point iterations.
+    pub ipm_iterations: u32,
+}
+
+/// A converged, verified trajectory.
+#[derive(Debug, Clone)]
+pub struct Trajectory {
+    /// States at the nodes.
+    pub states: Vec<State>,
+    /// Controls at the nodes (FOH between them).
+    pub controls: Vec<Control>,
+    /// Duration of each segment, s.
+    pub segment_dt_s: Vec<f64>,
+    /// Time of each node, s.
+    pub node_times_s: Vec<f64>,
+    /// (node, view index) of every view, in flight order.
+    pub view_nodes: Vec<(usize, usize)>,
+    /// The tour the initial guess came from.
+    pub tour: Tour,
+    /// Per-iteration log.
+    pub history: Vec<IterationLog>,
+    /// Whether SCvx met its convergence test (otherwise the last accepted
+    /// iterate passed verification anyway).
+    pub converged: bool,
+    /// The between-node verification.
+    pub report: VerificationReport,
+    /// The model the plan was made with.
+    pub model: Model,
+    /// The views' look-at points, by view index.
+    pub look_at_m: Vec<Point3<f64>>,
+}
+
+impl Trajectory {
+    /// Number of SCvx iterations run.
+    pub fn iterations(&self) -> usize {
+        self.history.len()
+    }
+
+    /// Final time, s.
+    pub fn final_time_s(&self) -> f64 {
+        self.node_times_s.last().copied().unwrap_or(0.0)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Iterate {
+    x: Vec<State>,
+    u: Vec<Control>,
+    s: Vec<f64>,
+}
+
+struct Layout {
+    n: usize,
+    n_ko: usize,
+    n_views: usize,
+    iu: usize,
+    is: usize,
+    ivp: usize,
+    ivm: usize,
+    ib: usize,
+    nvar: usize,
+}
+
+impl Layout {
+    fn x(&self, k: usize, i: usize) -> usize {
+        k * NX + i
+    }
+    fn u(&self, k: usize, j: usize) -> usize {
+        self.iu + k * NU + j
+    }
+    fn s(&self, k: usize) -> usize {
+        self.is + k
+    }
+    fn nu_p(&self, k: usize, i: usize) -> usize {
+        self.ivp + k * NX + i
+    }
+    fn nu_m(&self, k: usize, i: usize) -> usize {
+        self.ivm + k * NX + i
+    }
+    // buffers: CTCS (n−1), keep-out (n·n_ko), LoS (n), view look (n_views)
+    fn b_ctcs(&self, k: usize) -> usize {
+        self.ib + k
+    }
+    fn b_ko(&self, k: usize, e: usize) -> usize {
+        self.ib + (self.n - 1) + k * self.n_ko + e
+    }
+    fn b_los(&self, k: usize) -> usize {
+        self.ib + (self.n - 1) + self.n * self.n_ko + k
+    }
+    fn b_view(&self, v: usize) -> usize {
+        self.ib + (self.n - 1) + self.n * self.n_ko + self.n + v
+    }
+    fn n_buffers(&self) -> usize {
+        (self.n - 1) + self.n * self.n_ko + self.n + self.n_views
+    }
+}
+
+/// Triplets in a fixed order plus the right-hand side and cones.
+#[derive(Default)]
+struct Assembly {
+    r: Vec<usize>,
+    c: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Assembly {
+    fn row(&mut self, b: f64) -> usize {
+        self.b.push(b);
+        self.b.len() - 1
+    }
+    fn put(&mut self, row: usize, col: usize, val: f64) {
+        self.r.push(row);
+        self.c.push(col);
+        self.v.push(val);
+    }
+}
+
+struct Ctx<'a> {
+    p: &'a TrajectoryProblem,
+    model: &'a Model,
+    set: &'a ScvxSettings,
+    lay: Layout,
+    dx: State,
+    du: Control,
+    ds: f64,
+    dtau: f64,
+    x_start: State,
+    /// (node, view index) in flight order.
+    view_nodes: Vec<(usize, usize)>,
+    look_cos: f64,
+}
+
+impl Ctx<'_> {
+    fn scale_x(&self, x: &State) -> State {
+        x.component_div(&self.dx)
+    }
+    fn scale_u(&self, u: &Control) -> Control {
+        u.component_div(&self.du)
+    }
+
+    fn view_look(&self, v: usize, x: &State) -> (f64, Vector3<f64>, Vector4<f64>) {
+        let look = self.p.views[v].look_at_m.coords;
+        let r = x.fixed_rows::<3>(0).into_owned();
+        let q = x.fixed_rows::<4>(6).into_owned();
+        los_value(self.look_cos, &look, &r, &q)
+    }
+
+    /// Appends every row of the subproblem linearised about `re` / `disc`.
+    fn assemble(&self, re: &Iterate, disc: &[Segment], out: &mut Assembly) {
+        let lay = &self.lay;
+        let n = lay.n;
+        let veh = &self.p.vehicle;
+        // ---- zero cone: dynamics and boundary conditions
+        let mut nz = 0;
+        for (k, seg) in disc.iter().enumerate() {
+            for i in 0..NX {
+                let inv = 1.0 / self.dx[i];
+                let row = out.row(seg.z[i] * inv);
+                out.put(row, lay.x(k + 1, i), 1.0);
+                for j in 0..NX {
+                    out.put(row, lay.x(k, j), -seg.a[(i, j)] * self.dx[j] * inv);
+                }
+                for j in 0..NU {
+                    out.put(row, lay.u(k, j), -seg.bm[(i, j)] * self.du[j] * inv);
+                    out.put(row, lay.u(k + 1, j), -seg.bp[(i, j)] * self.du[j] * inv);
+                }
+                out.put(row, lay.s(k), -seg.s[i] * self.ds * inv);
+                out.put(row, lay.nu_p(k, i), -1.0);
+                out.put(row, lay.nu_m(k, i), 1.0);
+                nz += 1;
+            }
+        }
+        for i in 0..NX {
+            let row = out.row(self.x_start[i] / self.dx[i]);
+            out.put(row, lay.x(0, i), 1.0);
+            nz += 1;
+        }
+        let end = self.p.end_m.coords;
+        for i in [0usize, 1, 2, 3, 4, 5, 7, 8, 10, 11, 12] {
+            let target = if i < 3 { end[i] } else { 0.0 };
+            let row = out.row(target / self.dx[i]);
+            out.put(row, lay.x(n - 1, i), 1.0);
+            nz += 1;
+        }
+        out.cones.push(SupportedConeT::ZeroConeT(nz));
+        // ---- nonnegative cone: a·x ≤ β
+        let nn0 = out.b.len();
+        let t_sc = self.du[0];
+        for k in 0..n {
+            let row = out.row(veh.thrust_max_n / t_sc);
+            out.put(row, lay.u(k, 0), 1.0);
+            let row = out.row(-veh.thrust_min_n / t_sc);
+            out.put(row, lay.u(k, 0), -1.0);
+            for j in 1..NU {
+                for sign in [1.0, -1.0] {
+                    let row = out.row(veh.max_torque_nm / self.du[j]);
+                    out.put(row, lay.u(k, j), sign);
+                }
+            }
+            let row = out.row(-self.p.min_altitude_m / self.dx[2]);
+            out.put(row, lay.x(k, 2), -1.0);
+        }
+        let (smin, smax) = self.p.segment_time_bounds_s;
+        for k in 0..n - 1 {
+            for sign in [1.0, -1.0] {
+                let row = out.row(0.0);
+                out.put(row, lay.u(k + 1, 0), sign);
+                out.put(row, lay.u(k, 0), -sign);
+                out.put(
+                    row,
+                    lay.s(k),
+                    -veh.max_thrust_rate_n_s * self.dtau * self.ds / t_sc,
+                );
+            }
+            let row = out.row(smax / (self.dtau * self.ds));
+            out.put(row, lay.s(k), 1.0);
+            let row = out.row(-smin / (self.dtau * self.ds));
+            out.put(row, lay.s(k), -1.0);
+            // CTCS: (y_{k+1} − y_k) ≤ ε + b ε
+            let eps = self.set.ctcs_epsilon;
+            let row = out.row(1.0);
+            out.put(row, lay.x(k + 1, 13), self.dx[13] / eps);
+            out.put(row, lay.x(k, 13), -self.dx[13] / eps);
+            out.put(row, lay.b_ctcs(k), -1.0);
+        }
+        // linearised keep-out and line of sight at every node
+        for k in 0..n {
+            let xk = &re.x[k];
+            let pcs = self.model.path_constraints(xk);
+            for (e, (g, gx)) in pcs.iter().enumerate().take(lay.n_ko) {
+                let row = out.row(gx.dot(xk) - g);
+                for i in 0..3 {
+                    out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
+                }
+                out.put(row, lay.b_ko(k, e), -1.0);
+            }
+            let (g, gx) = &pcs[lay.n_ko];
+            let row = out.row(gx.dot(xk) - g);
+            for i in (0..3).chain(6..10) {
+                out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
+            }
+            out.put(row, lay.b_los(k), -1.0);
+        }
+        for (vi, &(k, v)) in self.view_nodes.iter().enumerate() {
+            let xk = &re.x[k];
+            let (g, gr, gq) = self.view_look(v, xk);
+            let r = xk.fixed_rows::<3>(0);
+            let q = xk.fixed_rows::<4>(6);
+            let row = out.row(gr.dot(&r) + gq.dot(&q) - g);
+            for i in 0..3 {
+                out.put(row, lay.x(k, i), gr[i] * self.dx[i]);
+            }
+            for i in 0..4 {
+                out.put(row, lay.x(k, 6 + i), gq[i] * self.dx[6 + i]);
+            }
+            out.put(row, lay.b_view(vi), -1.0);
+        }
+        for col in lay.ivp..lay.nvar {
+            let row = out.row(0.0);
+            out.put(row, col, -1.0);
+        }
+        out.cones
+            .push(SupportedConeT::NonnegativeConeT(out.b.len() - nn0));
+        // ---- second-order cones
+        let sin_half = (veh.max_tilt_rad / 2.0).sin();
+        for k in 0..n {
+            out.row(1.0);
+            for i in 3..6 {
+                let row = out.row(0.0);
+                out.put(row, lay.x(k, i), -self.dx[i] / veh.max_speed_m_s);
+            }
+            out.cones.push(SupportedConeT::SecondOrderConeT(4));
+            out.row(1.0);
+            for i in 10..13 {
+                let row = out.row(0.0);
+                out.put(row, lay.x(k, i), -self.dx[i] / veh.max_rate_rad_s);
+            }
+            out.cones.push(SupportedConeT::SecondOrderConeT(4));
+            out.row(1.0);
+            for i in 7..9 {
+                let row = out.row(0.0);
+                out.put(row, lay.x(k, i), -self.dx[i] / sin_half);
+            }
+            out.cones.push(SupportedConeT::SecondOrderConeT(3));
+        }
+        let tol = self.p.view_tolerance_m;
+        for &(k, v) in &self.view_nodes {
+            let pv = self.p.views[v].position_m.coords;
+            out.row(1.0);
+            for i in 0..3 {
+                let row = out.row(-pv[i] / tol);
+                out.put(row, lay.x(k, i), -self.dx[i] / tol);
+            }
+            out.cones.push(SupportedConeT::SecondOrderConeT(4));
+        }
+    }
+
+    /// Diagonal of P and the vector q of the cost at reference `re`.
+    fn cost(&self, re: &Iterate, w_tr: f64) -> (Vec<f64>, Vec<f64>) {
+        let lay = &self.lay;
+        let n = lay.n;
+        let mut pd = vec![0.0; lay.ivp];
+        let mut q = vec![0.0; lay.nvar];
+        let we = 2.0 * self.set.w_effort / n as f64;
+        for k in 0..n {
+            let xs = self.scale_x(&re.x[k]);
+            for i in 0..NX {
+                pd[lay.x(k, i)] = 2.0 * w_tr;
+                q[lay.x(k, i)] = -2.0 * w_tr * xs[i];
+            }
+            let us = self.scale_u(&re.u[k]);
+            for j in 0..NU {
+                pd[lay.u(k, j)] = 2.0 * w_tr + we;
+                q[lay.u(k, j)] = -2.0 * w_tr * us[j];
+            }
+        }
+        for k in 0..n - 1 {
+            pd[lay.s(k)] = 2.0 * w_tr;
+            q[lay.s(k)] = -2.0 * w_tr * re.s[k] / self.ds + self.set.w_time * self.ds * self.dtau;
+        }
+        q[lay.ivp..lay.ib].fill(self.set.w_virtual);
+        q[lay.ib..lay.nvar].fill(self.set.w_buffer);
+        (pd, q)
+    }
+
+    fn discretise(&self, it: &Iterate) -> Vec<Segment> {
+        (0..self.lay.n - 1)
+            .map(|k| {
+                segment(
+                    self.model,
+                    &it.x[k],
+                    &it.u[k],
+                    &it.u[k + 1],
+                    it.s[k],
+                    self.dtau,
+                    self.set.substeps,
+                )
+            })
+            .collect()
+    }
+
+    /// Time + effort part of the merit (identical in the linear and nonlinear merits).
+    fn base_cost(&self, it: &Iterate) -> f64 {
+        let tf: f64 = it.s.iter().map(|s| s * self.dtau).sum();
+        let eff: f64 =
+            it.u.iter()
+                .map(|u| self.scale_u(u).norm_squared())
+                .sum::<f64>()
+                * self.set.w_effort
+                / self.lay.n as f64;
+        self.set.w_time * tf + eff
+    }
+
+    /// Nonlinear merit: defects and constraint excess instead of ν and b.
+    fn merit(&self, it: &Iterate, disc: &[Segment]) -> (f64, f64) {
+        let mut defect = 0.0;
+        for (k, seg) in disc.iter().enumerate() {
+            defect += (seg.x_end - it.x[k + 1])
+                .component_div(&self.dx)
+                .abs()
+                .sum();
+        }
+        let mut excess = 0.0;
+        let eps = self.set.ctcs_epsilon;
+        for k in 0..self.lay.n - 1 {
+            excess += ((it.x[k + 1][13] - it.x[k][13] - eps) / eps).max(0.0);
+        }
+        for k in 0..self.lay.n {
+            let pcs = self.model.path_constraints(&it.x[k]);
+            for (g, _) in pcs.iter().take(self.lay.n_ko + 1) {
+                excess += g.max(0.0);
+            }
+        }
+        for &(k, v) in &self.view_nodes {
+            excess += self.view_look(v, &it.x[k]).0.max(0.0);
+        }
+        (
+            self.base_cost(it) + self.set.w_virtual * defect + self.set.w_buffer * excess,
+            defect,
+        )
+    }
+
+    fn unpack(&self, sol: &[f64]) -> (Iterate, f64, f64) {
+        let lay = &self.lay;
+        let n = lay.n;
+        let x = (0..n)
+            .map(|k| State::from_fn(|i, _| sol[lay.x(k, i)] * self.dx[i]))
+            .collect();
+        let u = (0..n)
+            .map(|k| Control::from_fn(|j, _| sol[lay.u(k, j)] * self.du[j]))
+            .collect();
+        let s = (0..n - 1).map(|k| sol[lay.s(k)] * self.ds).collect();
+        let nu: f64 = sol[lay.ivp..lay.ib].iter().map(|v| v.abs()).sum();
+        let bsum: f64 = sol[lay.ib..lay.nvar].iter().map(|v| v.max(0.0)).sum();
+        (Iterate { x, u, s }, nu, bsum)
+    }
+
+    fn step_norm(&self, a: &Iterate, b: &Iterate) -> f64 {
+        let mut m: f64 = 0.0;
+        for k in 0..self.lay.n {
+            m = m.max(self.scale_x(&(a.x[k] - b.x[k])).amax());
+            m = m.max(self.scale_u(&(a.u[k] - b.u[k])).amax());
+        }
+        for k in 0..self.lay.n - 1 {
+            m = m.max(((a.s[k] - b.s[k]) / self.ds).abs());
+        }
+        m
+    }
+}
+
+/// Builds the model of a problem (keep-outs, target, limits).
+pub fn model_of(p: &TrajectoryProblem) -> Model {
+    let v = &p.vehicle;
+    let mut span: f64 = 1.0;
+    for q in p.views.iter().map(|v| v.position_m).chain([p.end_m]) {
+        span = span.max((q - p.start_m).amax());
+    }
+    Model {
+        mass_kg: v.mass_kg,
+        inertia_kg_m2: Vector3::from(v.inertia_diag_kg_m2),
+        keep_outs: p
+            .keep_outs
+            .iter()
+            .map(|e| (Vector3::from(e.centre_m), e.shape_inverse()))
+            .collect(),
+        target_m: p.target_centre_m.coords,
+        cos_los: p.los.psi_max_rad.cos(),
+        max_speed_m_s: v.max_speed_m_s,
+        max_rate_rad_s: v.max_rate_rad_s,
+        sin2_half_tilt: (v.max_tilt_rad / 2.0).sin().powi(2),
+        min_altitude_m: p.min_altitude_m,
+        length_scale_m: span,
+    }
+}
+
+fn invalid(field: &str, problem: String) -> TrajectoryError {
+    TrajectoryError::Invalid {
+        field: field.into(),
+        problem,
+    }
+}
+
+/// Checks the problem for malformed values and for limits no trajectory can meet.
+pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
+    let v = &p.vehicle;
+    let pos = |name: &str, x: f64| {
+        if x.is_finite() && x > 0.0 {
+            Ok(())
+        } else {
+            Err(invalid(name, format!("is {x}, expected > 0")))
+        }
+    };
+    pos("vehicle.mass_kg", v.mass_kg)?;
+    for (i, j) in v.inertia_diag_kg_m2.iter().enumerate() {
+        pos(&format!("vehicle.inertia_diag_kg_m2[{i}]"), *j)?;
+    }
+    pos("vehicle.thrust_max_n", v.thrust_max_n)?;
+    pos("vehicle.max_tilt_rad", v.max_tilt_rad)?;
+    pos("vehicle.max_speed_m_s", v.max_speed_m_s)?;
+    pos("vehicle.max_rate_rad_s", v.max_rate_rad_s)?;
+    pos("vehicle.max_torque_nm", v.max_torque_nm)?;
+    pos("vehicle.max_thrust_rate_n_s", v.max_thrust_rate_n_s)?;
+    pos("los.psi_max_rad", p.los.psi_max_rad)?;
+    pos("los.view_psi_rad", p.los.view_psi_rad)?;
+    pos("view_tolerance_m", p.view_tolerance_m)?;
+    if !(v.thrust_min_n >= 0.0 && v.thrust_min_n < v.thrust_max_n) {
+        return Err(invalid(
+            "vehicle.thrust_min_n",
+            format!(
+                "is {}, expected 0 ≤ thrust_min_n < thrust_max_n = {}",
+                v.thrust_min_n, v.thrust_max_n
+            ),
+        ));
+    }
+    if v.max_tilt_rad >= std::f64::consts::FRAC_PI_2 {
+        return Err(invalid(
+            "vehicle.max_tilt_rad",
+            format!("is {}, expected < π/2", v.max_tilt_rad),
+        ));
+    }
+    let (smin, smax) = p.segment_time_bounds_s;
+    if !(smin > 0.0 && smax > smin && smax.is_finite()) {
+        return Err(invalid(
+            "segment_time_bounds_s",
+            format!("is ({smin}, {smax}), expected 0 < min < max"),
+        ));
+    }
+    if p.nodes < p.views.len() + 2 || p.nodes < 3 {
+        return Err(invalid(
+            "nodes",
+            format!(
+                "is {}, expected at least views + 2 = {}",
+                p.nodes,
+                p.views.len() + 2
+            ),
+        ));
+    }
+    let hover = v.mass_kg * G0;
+    if v.thrust_max_n <= hover || v.thrust_min_n >= hover {
+        return Err(TrajectoryError::Infeasible {
+            constraint: "thrust (hover needs m·g within [thrust_min_n, thrust_max_n])".into(),
+            t_s: 0.0,
+            value: hover,
+            limit: if v.thrust_max_n <= hover {
+                v.thrust_max_n
+            } else {
+                v.thrust_min_n
+            },
+        });
+    }
+    for (name, q) in [("start_m", p.start_m), ("end_m", p.end_m)] {
+        if q.z < p.min_altitude_m - 1e-9 {
+            return Err(TrajectoryError::Infeasible {
+                constraint: format!("altitude of {name}"),
+                t_s: 0.0,
+                value: q.z,
+                limit: p.min_altitude_m,
+            });
+        }
+    }
+    let pts = [p.start_m, p.end_m, p.target_centre_m]
+        .into_iter()
+        .map(|q| ("start/end/target", q))
+        .chain(p.views.iter().map(|v| ("view", v.position_m)));
+    for (what, q) in pts {
+        for (i, e) in p.keep_outs.iter().enumerate() {
+            if what == "view" || what == "start/end/target" {
+                let inside = e.contains(&q);
+                // the target may sit inside its own keep-out; the others may not
+                if inside && q != p.target_centre_m {
+                    return Err(TrajectoryError::Infeasible {
+                        constraint: format!("keep_out[{i}] contains a {what} point"),
+                        t_s: 0.0,
+                        value: (q.coords - Vector3::from(e.centre_m)).norm(),
+                        limit: e.semi_axes_m.iter().copied().fold(0.0, f64::max),
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Orders the views, optimises the trajectory and verifies it between nodes.
+pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+    check_problem(p)?;
+    let model = model_of(p);
+    let n = p.nodes;
+    let n_views = p.views.len();
+    let view_pts: Vec<Point3<f64>> = p.views.iter().map(|v| v.position_m).collect();
+    let tour = tour::plan(&p.start_m, &p.end_m, &view_pts, &p.keep_outs);
+
+    // ---- initial guess: waypoints start, views (tour order), end at nodes
+    // spread by distance along the tour
+    let mut wps = vec![p.start_m];
+    wps.extend(tour.order.iter().map(|&i| view_pts[i]));
+    wps.push(p.end_m);
+    let mut cum = vec![0.0];
+    for w in wps.windows(2) {
+        let l = (w[1] - w[0]).norm().max(1e-3);
+        cum.push(cum.last().copied().unwrap_or(0.0) + l);
+    }
+    let total = cum.last().copied().unwrap_or(1.0);
+    let mut wp_nodes: Vec<usize> = cum
+        .iter()
+        .map(|c| ((c / total) * (n - 1) as f64).round() as usize)
+        .collect();
+    wp_nodes[0] = 0;
+    let m = wp_nodes.len();
+    wp_nodes[m - 1] = n - 1;
+    for i in 1..m {
+        let lo = wp_nodes[i - 1] + 1;
+        let hi = n - 1 - (m - 1 - i);
+        wp_nodes[i] = wp_nodes[i].clamp(lo, hi);
+    }
+    let view_nodes: Vec<(usize, usize)> = tour
+        .order
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| (wp_nodes[i + 1], v))
+        .collect();
+    let veh = &p.vehicle;
+    let (smin, smax) = p.segment_time_bounds_s;
+    let dtau = 1.0 / (n - 1) as f64;
+    let t0 = (total / (0.5 * veh.max_speed_m_s))
+        .max(2.0)
+        .clamp(smin * (n - 1) as f64, smax * (n - 1) as f64);
+    let dt0 = t0 / (n - 1) as f64;
+    let mut xs = vec![State::zeros(); n];
+    for w in 0..m - 1 {
+        let (k0, k1) = (wp_nodes[w], wp_nodes[w + 1]);
+        for (k, x) in xs.iter_mut().enumerate().take(k1 + 1).skip(k0) {
+            let a = (k - k0) as f64 / (k1 - k0) as f64;
+            let r = wps[w].coords * (1.0 - a) + wps[w + 1].coords * a;
+            x.fixed_rows_mut::<3>(0).copy_from(&r);
+        }
+    }
+    let yaw_only = |d: Vector3<f64>| look_quaternion(&Vector3::new(d.x, d.y, 0.0));
+    for k in 0..n {
+        let r = xs[k].fixed_rows::<3>(0).into_owned();
+        if k > 0 && k < n - 1 {
+            let v = (xs[k + 1].fixed_rows::<3>(0) - xs[k - 1].fixed_rows::<3>(0)) / (2.0 * dt0);
+            xs[k].fixed_rows_mut::<3>(3).copy_from(&v);
+        }
+        let d = model.target_m - r;
+        let q = if k == 0 || k == n - 1 {
+            yaw_only(d)
+        } else {
+            let el_max = 0.8 * veh.max_tilt_rad;
+            let el = d.z.atan2(d.xy().norm()).clamp(-el_max, el_max);
+            let dd = Vector3::new(d.x, d.y, 0.0).normalize() * el.cos() + Vector3::z() * el.sin();
+            look_quaternion(&dd)
+        };
+        // q and −q are the same attitude: keep the guess sign-continuous
+        let q = if k > 0 && q.dot(&xs[k - 1].fixed_rows::<4>(6)) < 0.0 {
+            -q
+        } else {
+            q
+        };
+        xs[k].fixed_rows_mut::<4>(6).copy_from(&q);
+    }
+    let hover = veh.mass_kg * G0;
+    let mut init = Iterate {
+        x: xs,
+        u: vec![Control::new(hover, 0.0, 0.0, 0.0); n],
+        s: vec![t0; n - 1],
+    };
+    let x_start = init.x[0];
+
+    let lay = {
+        let n_ko = p.keep_outs.len();
+        let iu = n * NX;
+        let is = iu + n * NU;
+        let ivp = is + (n - 1);
+        let ivm = ivp + (n - 1) * NX;
+        let ib = ivm + (n - 1) * NX;
+        let mut l = Layout {
+            n,
+            n_ko,
+            n_views,
+            iu,
+            is,
+            ivp,
+            ivm,
+            ib,
+            nvar: 0,
+        };
+        l.nvar = ib + l.n_buffers();
+        l
+    };
+    let mut dx = State::zeros();
+    for i in 0..3 {
+        dx[i] = model.length_scale_m;
+        dx[3 + i] = veh.max_speed_m_s;
+        dx[10 + i] = veh.max_rate_rad_s;
+    }
+    for i in 6..10 {
+        dx[i] = 1.0;
+    }
+    dx[13] = set.ctcs_scale;
+    let du = Control::new(
+        veh.thrust_max_n,
+        veh.max_torque_nm,
+        veh.max_torque_nm,
+        veh.max_torque_nm,
+    );
+    let ctx = Ctx {
+        p,
+        model: &model,
+        set,
+        lay,
+        dx,
+        du,
+        ds: t0,
+        dtau,
+        x_start,
+        view_nodes: view_nodes.clone(),
+        look_cos: p.los.view_psi_rad.cos(),
+    };
+
+    // y of the guess: integrate the CTCS rate along it (f does not depend on y)
+    let mut disc = ctx.discretise(&init);
+    for (k, seg) in disc.iter().enumerate() {
+        init.x[k + 1][13] = init.x[k][13] + (seg.x_end[13] - init.x[k][13]);
+    }
+    disc = ctx.discretise(&init);
+    let mut re = init;
+    let (mut j_ref, _) = ctx.merit(&re, &disc);
+    let mut w_tr = set.w_trust;
+
+    // ---- build the SOCP once
+    let mut asm = Assembly::default();
+    ctx.assemble(&re, &disc, &mut asm);
+    let n_rows = asm.b.len();
+    let mut order: Vec<usize> = (0..asm.v.len()).collect();
+    order.sort_by_key(|&t| (asm.c[t], asm.r[t]));
+    let mut colptr = vec![0usize; lay_nvar(&ctx) + 1];
+    let mut rowval = Vec::with_capacity(order.len());
+    let mut nzval = Vec::with_capacity(order.len());
+    let mut perm = vec![0usize; order.len()];
+    for (pos, &t) in order.iter().enumerate() {
+        colptr[asm.c[t] + 1] += 1;
+        rowval.push(asm.r[t]);
+        nzval.push(asm.v[t]);
+        perm[t] = pos;
+    }
+    for c in 0..lay_nvar(&ctx) {
+        colptr[c + 1] += colptr[c];
+    }
+    let a_mat = CscMatrix::new(n_rows, lay_nvar(&ctx), colptr, rowval, nzval.clone());
+    let (pd, q) = ctx.cost(&re, w_tr);
+    let np = pd.len();
+    let mut pcol = vec![0usize; lay_nvar(&ctx) + 1];
+    for c in 0..lay_nvar(&ctx) {
+        pcol[c + 1] = pcol[c] + usize::from(c < np);
+    }
+    let p_mat = CscMatrix::new(lay_nvar(&ctx), lay_nvar(&ctx), pcol, (0..np).collect(), pd);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_iter(200)
+        .build()
+        .map_err(|e| TrajectoryError::Solver {
+            iteration: 0,
+            status: format!("settings: {e:?}"),
+        })?;
+    let mut solver =
+        DefaultSolver::new(&p_mat, &q, &a_mat, &asm.b, &asm.cones, settings).map_err(|e| {
+            TrajectoryError::Solver {
+                iteration: 0,
+                status: format!("setup: {e}"),
+            }
+        })?;
+
+    let mut history = Vec::new();
+    let mut converged = false;
+    for it in 0..set.max_iterations {
+        if it > 0 {
+            let mut a2 = Assembly::default();
+            ctx.assemble(&re, &disc, &mut a2);
+            for (t, v) in a2.v.iter().enumerate() {
+                nzval[perm[t]] = *v;
+            }
+            let (pd, q) = ctx.cost(&re, w_tr);
+            let upd = |e: clarabel::solver::DataUpdateError| TrajectoryError::Solver {
+                iteration: it,
+                status: format!("update: {e:?}"),
+            };
+            solver.update_A(&nzval).map_err(upd)?;
+            solver.update_b(&a2.b).map_err(upd)?;
+            solver.update_P(&pd).map_err(upd)?;
+            solver.update_q(&q).map_err(upd)?;
+        }
+        let t_solve = Instant::now();
+        solver.solve();
+        let solve_s = t_solve.elapsed().as_secs_f64();
+        let status = solver.solution.status;
+        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            return Err(TrajectoryError::Solver {
+                iteration: it,
+                status: format!("{status:?}"),
+            });
+        }
+        let (cand, nu_l1, b_sum) = ctx.unpack(&solver.solution.x);
+        let l_cand = ctx.base_cost(&cand) + set.w_virtual * nu_l1 + set.w_buffer * b_sum;
+        let t_disc = Instant::now();
+        let disc_cand = ctx.discretise(&cand);
+        let discretise_s = t_disc.elapsed().as_secs_f64();
+        let (j_cand, _defect) = ctx.merit(&cand, &disc_cand);
+        let step = ctx.step_norm(&cand, &re);
+        let pred = j_ref - l_cand;
+        let rho = if pred.abs() < 1e-9 {
+            1.0
+        } else {
+            (j_ref - j_cand) / pred
+        };
+        let accepted = rho >= 0.0 || step < set.tol_step;
+        let w_used = w_tr;
+        if accepted {
+            re = cand;
+            disc = disc_cand;
+            j_ref = j_cand;
+            if rho < 0.25 {
+                w_tr *= 2.0;
+            } else if rho > 0.7 {
+                w_tr = (w_tr / 2.0).max(set.w_trust_min);
+            }
+        } else {
+            w_tr *= 4.0;
+        }
+        history.push(IterationLog {
+            w_trust: w_used,
+            rho,
+            step,
+            virtual_l1: nu_l1,
+            merit: j_ref,
+            accepted,
+            discretise_s,
+            solve_s,
+            ipm_iterations: solver.solution.iterations,
+        });
+        if accepted && step < set.tol_step && nu_l1 < set.tol_virtual {
+            converged = true;
+            break;
+        }
+    }
+    let segment_dt_s: Vec<f64> = re.s.iter().map(|s| s * dtau).collect();
+    let mut node_times_s = vec![0.0];
+    for dt in &segment_dt_s {
+        node_times_s.push(node_times_s.last().copied().unwrap_or(0.0) + dt);
+    }
+    let look_at_m = p.views.iter().map(|v| v.look_at_m).collect();
+    let report = verify::verify(
+        p,
+        &model,
+        &re.x,
+        &re.u,
+        &segment_dt_s,
+        &view_nodes,
+        &set.tolerances,
+    );
+    verify::check(&report, &set.tolerances)?;
+    Ok(Trajectory {
+        states: re.x,
+        controls: re.u,
+        segment_dt_s,
+        node_times_s,
+        view_nodes,
+        tour,
+        history,
+        converged,
+        report,
+        model,
+        look_at_m,
+    })
+}
+
+fn lay_nvar(ctx: &Ctx<'_>) -> usize {
+    ctx.lay.nvar
+}

@@ -1,0 +1,377 @@
+//! Verification of a plan between its nodes, and its resampling.
+//!
+//! From every node the nonlinear dynamics (eqs. 4.1–4.4) are integrated by RK4
+//! with the first-order-hold controls at ≥ 100 Hz (`Tolerances::check_dt_s`),
+//! independently of the optimiser's discretisation. At every sample the path
+//! constraints are evaluated; the report keeps, per constraint, the sample
+//! with the largest excess (value − limit), its time and value. The node-wise
+//! defect is the distance between the propagated end of a segment and the next
+//! node. Also reported: final time, path length, energy ∫‖T‖² dt.
+//! [`check`] refuses a plan whose excess is above the tolerance with
+//! [`TrajectoryError::Infeasible`].
+
+use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
+
+use super::discretize::propagate;
+use super::model::{boresight, los_value, rotation, Control, Model, State};
+use super::sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
+use super::scvx::Trajectory;
+use super::{TrajectoryError, TrajectoryProblem};
+
+/// Allowed excess of each constraint and the check step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// Largest check step, s (≤ 0.01 for 100 Hz).
+    pub check_dt_s: f64,
+    /// Keep-out: allowed 1 − (r − c)ᵀQ⁻¹(r − c).
+    pub keep_out: f64,
+    /// Line of sight: allowed c₁ = cos ψ_max − cos ψ.
+    pub line_of_sight: f64,
+    /// Speed, m/s.
+    pub speed_m_s: f64,
+    /// Body rate, rad/s.
+    pub rate_rad_s: f64,
+    /// Tilt, rad.
+    pub tilt_rad: f64,
+    /// Altitude, m.
+    pub altitude_m: f64,
+    /// Position defect at a node, m.
+    pub defect_m: f64,
+    /// Attitude defect at a node (quaternion components).
+    pub defect_q: f64,
+    /// View position, m.
+    pub view_m: f64,
+    /// View look-at angle, rad.
+    pub view_rad: f64,
+    /// Thrust, torque and thrust-rate bounds, relative.
+    pub control_rel: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self {
+            check_dt_s: 0.01,
+            keep_out: 1e-3,
+            line_of_sight: 1e-3,
+            speed_m_s: 0.02,
+            rate_rad_s: 0.02,
+            tilt_rad: 0.005,
+            altitude_m: 0.01,
+            defect_m: 0.01,
+            defect_q: 1e-3,
+            view_m: 0.01,
+            view_rad: 0.005,
+            control_rel: 1e-4,
+        }
+    }
+}
+
+/// The worst sample of one constraint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Violation {
+    /// Constraint name.
+    pub constraint: String,
+    /// Its value at the worst sample.
+    pub value: f64,
+    /// Its limit (value ≤ limit is satisfied).
+    pub limit: f64,
+    /// Time of the worst sample, s.
+    pub t_s: f64,
+    /// Allowed excess.
+    pub tolerance: f64,
+}
+
+impl Violation {
+    /// value − limit (positive is a violation).
+    pub fn excess(&self) -> f64 {
+        self.value - self.limit
+    }
+}
+
+/// What the verification found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VerificationReport {
+    /// The worst sample of every constraint.
+    pub constraints: Vec<Violation>,
+    /// Final time, s.
+    pub final_time_s: f64,
+    /// Length of the integrated path, m.
+    pub path_length_m: f64,
+    /// ∫‖T‖² dt, N²·s.
+    pub energy_n2_s: f64,
+    /// Number of samples checked.
+    pub samples: usize,
+}
+
+impl VerificationReport {
+    /// The entry of a constraint.
+    pub fn get(&self, name: &str) -> Option<&Violation> {
+        self.constraints.iter().find(|v| v.constraint == name)
+    }
+}
+
+struct Worst(Vec<Violation>);
+
+impl Worst {
+    fn see(&mut self, name: &str, value: f64, limit: f64, t_s: f64, tolerance: f64) {
+        match self.0.iter_mut().find(|v| v.constraint == name) {
+            Some(v) => {
+                if value - limit > v.value - v.limit {
+                    *v = Violation {
+                        constraint: name.into(),
+                        value,
+                        limit,
+                        t_s,
+                        tolerance,
+                    };
+                }
+            }
+            None => self.0.push(Violation {
+                constraint: name.into(),
+                value,
+                limit,
+                t_s,
+                tolerance,
+            }),
+        }
+    }
+}
+
+fn tilt_of(q: &Vector4<f64>) -> f64 {
+    let qn = q / q.norm();
+    (1.0 - 2.0 * (qn[1] * qn[1] + qn[2] * qn[2]))
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// Integrates from every node and measures every constraint between nodes.
+pub fn verify(
+    p: &TrajectoryProblem,
+    model: &Model,
+    x: &[State],
+    u: &[Control],
+    dt_s: &[f64],
+    view_nodes: &[(usize, usize)],
+    tol: &Tolerances,
+) -> VerificationReport {
+    let veh = &p.vehicle;
+    let mut w = Worst(Vec::new());
+    let mut t0 = 0.0;
+    let mut length = 0.0;
+    let mut energy = 0.0;
+    let mut samples = 0;
+    for k in 0..dt_s.len() {
+        let dt = dt_s[k];
+        let steps = (dt / tol.check_dt_s).ceil().max(1.0) as usize;
+        let h = dt / steps as f64;
+        let mut prev_r: Option<Vector3<f64>> = None;
+        let mut prev_t2: Option<f64> = None;
+        let end = propagate(model, &x[k], &u[k], &u[k + 1], dt, steps, |t, xs, us| {
+            samples += 1;
+            let ts = t0 + t;
+            let r = xs.fixed_rows::<3>(0).into_owned();
+            let v = xs.fixed_rows::<3>(3).into_owned();
+            let q = xs.fixed_rows::<4>(6).into_owned();
+            let om = xs.fixed_rows::<3>(10).into_owned();
+            for (i, (c, qi)) in model.keep_outs.iter().enumerate() {
+                let d = r - c;
+                w.see(
+                    &format!("keep_out[{i}]"),
+                    1.0 - d.dot(&(qi * d)),
+                    0.0,
+                    ts,
+                    tol.keep_out,
+                );
+            }
+            let qn = q / q.norm();
+            let (g, _, _) = los_value(model.cos_los, &model.target_m, &r, &qn);
+            w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+            w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
+            w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);
+            w.see("tilt", tilt_of(&q), veh.max_tilt_rad, ts, tol.tilt_rad);
+            w.see("altitude", p.min_altitude_m - r.z, 0.0, ts, tol.altitude_m);
+            let tn = us[0];
+            let crel = tol.control_rel;
+            w.see(
+                "thrust_max",
+                tn,
+                veh.thrust_max_n,
+                ts,
+                crel * veh.thrust_max_n,
+            );
+            w.see(
+                "thrust_min",
+                -tn,
+                -veh.thrust_min_n,
+                ts,
+                crel * veh.thrust_max_n,
+            );
+            let tq = us.fixed_rows::<3>(1).amax();
+            w.see(
+                "torque",
+                tq,
+                veh.max_torque_nm,
+                ts,
+                crel * veh.max_torque_nm,
+            );
+            if let Some(pr) = prev_r {
+                length += (r - pr).norm();
+            }
+            if let Some(p2) = prev_t2 {
+                energy += 0.5 * (p2 + tn * tn) * h;
+            }
+            prev_r = Some(r);
+            prev_t2 = Some(tn * tn);
+        });
+        let rate = (u[k + 1][0] - u[k][0]).abs() / dt;
+        w.see(
+            "thrust_rate",
+            rate,
+            veh.max_thrust_rate_n_s,
+            t0,
+            tol.control_rel * veh.max_thrust_rate_n_s,
+        );
+        let dr = (end.fixed_rows::<3>(0) - x[k + 1].fixed_rows::<3>(0)).norm();
+        w.see("defect_position", dr, 0.0, t0 + dt, tol.defect_m);
+        let dq = (end.fixed_rows::<4>(6) - x[k + 1].fixed_rows::<4>(6)).amax();
+        w.see("defect_attitude", dq, 0.0, t0 + dt, tol.defect_q);
+        t0 += dt;
+    }
+    let node_t = |k: usize| dt_s[..k].iter().sum::<f64>();
+    for &(k, v) in view_nodes {
+        let r = x[k].fixed_rows::<3>(0).into_owned();
+        let q = x[k].fixed_rows::<4>(6).into_owned();
+        let view = &p.views[v];
+        let d = (r - view.position_m.coords).norm();
+        w.see(
+            "view_position",
+            d,
+            p.view_tolerance_m,
+            node_t(k),
+            tol.view_m,
+        );
+        let (c, _) = boresight(&(q / q.norm()));
+        let dir = (view.look_at_m.coords - r).normalize();
+        let ang = c.dot(&dir).clamp(-1.0, 1.0).acos();
+        w.see(
+            "view_look",
+            ang,
+            p.los.view_psi_rad,
+            node_t(k),
+            tol.view_rad,
+        );
+    }
+    VerificationReport {
+        constraints: w.0,
+        final_time_s: t0,
+        path_length_m: length,
+        energy_n2_s: energy,
+        samples,
+    }
+}
+
+/// Refuses a plan with any constraint above its tolerance (the worst one, by
+/// excess relative to tolerance, is reported).
+pub fn check(report: &VerificationReport, _tol: &Tolerances) -> Result<(), TrajectoryError> {
+    let worst = report
+        .constraints
+        .iter()
+        .filter(|v| v.excess() > v.tolerance)
+        .max_by(|a, b| (a.excess() / a.tolerance).total_cmp(&(b.excess() / b.tolerance)));
+    match worst {
+        Some(v) => Err(TrajectoryError::Infeasible {
+            constraint: v.constraint.clone(),
+            t_s: v.t_s,
+            value: v.value,
+            limit: v.limit,
+        }),
+        None => Ok(()),
+    }
+}
+
+impl Trajectory {
+    /// The trajectory resampled at `rate_hz` (nonlinear propagation from each
+    /// node with the FOH controls, linear interpolation between 200 Hz steps),
+    /// with a view event at every view node.
+    pub fn sampled(&self, rate_hz: f64) -> SampledTrajectory {
+        let rate = if rate_hz.is_finite() && rate_hz > 0.0 {
+            rate_hz
+        } else {
+            10.0
+        };
+        let mut fine: Vec<(f64, State, Control)> = Vec::new();
+        for k in 0..self.segment_dt_s.len() {
+            let dt = self.segment_dt_s[k];
+            let t0 = self.node_times_s[k];
+            let steps = (dt / 0.005).ceil().max(1.0) as usize;
+            propagate(
+                &self.model,
+                &self.states[k],
+                &self.controls[k],
+                &self.controls[k + 1],
+                dt,
+                steps,
+                |t, x, u| {
+                    if t > 0.0 || k == 0 {
+                        fine.push((t0 + t, *x, *u));
+                    }
+                },
+            );
+        }
+        let tf = self.final_time_s();
+        let count = (tf * rate).floor() as usize;
+        let mut times: Vec<f64> = (0..=count).map(|i| i as f64 / rate).collect();
+        if times.last().is_some_and(|t| tf - t > 1e-9) {
+            times.push(tf);
+        }
+        let mut samples = Vec::with_capacity(times.len());
+        let mut j = 0;
+        for t in times {
+            while j + 2 < fine.len() && fine[j + 1].0 < t {
+                j += 1;
+            }
+            let (ta, xa, ua) = &fine[j];
+            let (tb, xb, ub) = &fine[(j + 1).min(fine.len() - 1)];
+            let a = if tb > ta {
+                ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let x = xa * (1.0 - a) + xb * a;
+            let u = ua * (1.0 - a) + ub * a;
+            samples.push(self.sample_at(t, &x, &u));
+        }
+        let views = self
+            .view_nodes
+            .iter()
+            .map(|&(k, v)| ViewEvent {
+                t_s: self.node_times_s[k],
+                view_id: v,
+                position_enu_m: Point3::from(self.states[k].fixed_rows::<3>(0).into_owned()),
+                look_at_enu_m: self.look_at_m[v],
+            })
+            .collect();
+        SampledTrajectory { samples, views }
+    }
+
+    fn sample_at(&self, t: f64, x: &State, u: &Control) -> TrajectorySample {
+        let q = x.fixed_rows::<4>(6).into_owned();
+        let qn = q / q.norm();
+        let f = self.model.f(x, u);
+        let (c, _) = boresight(&qn);
+        let om_world = rotation(&qn) * x.fixed_rows::<3>(10).into_owned();
+        let uq =
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qn[0], qn[1], qn[2], qn[3]));
+        TrajectorySample {
+            t_s: t,
+            position_enu_m: Point3::from(x.fixed_rows::<3>(0).into_owned()),
+            velocity_enu_m_s: x.fixed_rows::<3>(3).into_owned(),
+            accel_enu_m_s2: f.fixed_rows::<3>(3).into_owned(),
+            attitude_wxyz: [uq.w, uq.i, uq.j, uq.k],
+            yaw_enu_rad: c.y.atan2(c.x),
+            yaw_rate_rad_s: om_world.z,
+            thrust_n: u[0],
+            camera_pitch_rad: c.z.atan2(c.xy().norm()),
+        }
+    }
+}

@@ -1,0 +1,319 @@
+//! Trajectory stage: tour against brute force, model Jacobians against finite
+//! differences, discretisation against direct integration, SCvx on a small
+//! view problem around a keep-out, and infeasible inputs.
+
+use nalgebra::{Point3, Vector4};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scanplan::scene::keepout::Ellipsoid;
+use scanplan::traj::discretize::{propagate, segment};
+use scanplan::traj::model::{Control, Model, State, NU, NX};
+use scanplan::traj::scvx::model_of;
+use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, plan};
+use scanplan::traj::{
+    solve, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem, VehicleParams,
+};
+
+fn sphere(c: [f64; 3], r: f64) -> Ellipsoid {
+    Ellipsoid {
+        centre_m: c,
+        semi_axes_m: [r, r, r],
+        axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+#[test]
+fn tour_matches_brute_force_on_small_instances() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let ko = [sphere([0.0, 0.0, 0.0], 3.0)];
+    let mut optimal = 0;
+    let trials = 30;
+    for _ in 0..trials {
+        let n = rng.random_range(3..=7);
+        let mut p = || {
+            Point3::new(
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-2.0..2.0),
+            )
+        };
+        let start = p();
+        let end = p();
+        let views: Vec<_> = (0..n).map(|_| p()).collect();
+        let h = plan(&start, &end, &views, &ko);
+        let b = brute_force(&start, &end, &views, &ko);
+        let mut sorted = h.order.clone();
+        sorted.sort();
+        assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
+        assert!(h.cost_m >= b.cost_m - 1e-9);
+        assert!(
+            h.cost_m <= b.cost_m * 1.02 + 1e-9,
+            "{} vs {}",
+            h.cost_m,
+            b.cost_m
+        );
+        if h.cost_m <= b.cost_m + 1e-9 {
+            optimal += 1;
+        }
+    }
+    assert!(
+        optimal >= trials * 9 / 10,
+        "optimal in {optimal} of {trials}"
+    );
+}
+
+#[test]
+fn tour_goes_around_keep_outs() {
+    let ko = [sphere([0.0, 0.0, 0.0], 2.0)];
+    let a = Point3::new(-5.0, 0.0, 0.0);
+    let b = Point3::new(5.0, 0.0, 0.0);
+    assert!((chord_inside_m(&a, &b, &ko[0]) - 4.0).abs() < 1e-9);
+    assert!(leg_cost_m(&a, &b, &ko) > 10.0 + 2.0);
+    assert_eq!(
+        chord_inside_m(&a, &Point3::new(-5.0, 5.0, 0.0), &ko[0]),
+        0.0
+    );
+    // two views on either side: visiting the near one first, around the
+    // sphere, beats crossing it twice
+    let start = Point3::new(-6.0, 0.5, 0.0);
+    let views = [Point3::new(6.0, 0.5, 0.0), Point3::new(-6.0, -0.5, 0.0)];
+    let end = Point3::new(6.0, -0.5, 0.0);
+    let t = plan(&start, &end, &views, &ko);
+    assert_eq!(t.order, vec![1, 0]);
+}
+
+fn test_model() -> Model {
+    let p = problem(4, 16);
+    model_of(&p)
+}
+
+fn random_state(rng: &mut ChaCha8Rng) -> (State, Control) {
+    let mut x = State::from_fn(|_, _| rng.random_range(-1.0..1.0));
+    x[0] += 6.0; // outside the keep-out, but close enough for it to be active sometimes
+    x[2] += 5.0;
+    let q = Vector4::new(1.0, 0.2, -0.3, 0.4).normalize();
+    x.fixed_rows_mut::<4>(6).copy_from(&q);
+    let u = Control::new(15.0, 0.1, -0.2, 0.05);
+    (x, u)
+}
+
+#[test]
+fn model_jacobians_match_finite_differences() {
+    let mut model = test_model();
+    // tight limits so the CTCS penalty terms are active
+    model.max_speed_m_s = 0.5;
+    model.max_rate_rad_s = 0.5;
+    model.sin2_half_tilt = 0.01;
+    model.cos_los = 0.99;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..5 {
+        let (x, u) = random_state(&mut rng);
+        let (_, a, b) = model.f_jac(&x, &u, true);
+        assert!(a[(13, 3)].abs() > 0.0, "speed penalty active");
+        let h = 1e-6;
+        for j in 0..NX {
+            let mut xp = x;
+            let mut xm = x;
+            xp[j] += h;
+            xm[j] -= h;
+            let col = (model.f(&xp, &u) - model.f(&xm, &u)) / (2.0 * h);
+            for i in 0..NX {
+                let err = (col[i] - a[(i, j)]).abs();
+                assert!(
+                    err < 1e-5 * (1.0 + a[(i, j)].abs()),
+                    "A[{i},{j}] {} vs {}",
+                    a[(i, j)],
+                    col[i]
+                );
+            }
+        }
+        for j in 0..NU {
+            let mut up = u;
+            let mut um = u;
+            up[j] += h;
+            um[j] -= h;
+            let col = (model.f(&x, &up) - model.f(&x, &um)) / (2.0 * h);
+            for i in 0..NX {
+                assert!((col[i] - b[(i, j)]).abs() < 1e-6, "B[{i},{j}]");
+            }
+        }
+    }
+}
+
+#[test]
+fn discretisation_matches_nonlinear_integration() {
+    let model = test_model();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (x0, u0) = random_state(&mut rng);
+    let u1 = Control::new(14.0, -0.05, 0.1, 0.0);
+    let (s, dtau) = (12.0, 1.0 / 30.0);
+    let seg = segment(&model, &x0, &u0, &u1, s, dtau, 50);
+    // the affine model reproduces the nonlinear propagation at the reference
+    let direct = propagate(&model, &x0, &u0, &u1, s * dtau, 400, |_, _, _| {});
+    assert!(
+        (seg.x_end - direct).amax() < 1e-7,
+        "{}",
+        (seg.x_end - direct).amax()
+    );
+    let lin = seg.a * x0 + seg.bm * u0 + seg.bp * u1 + seg.s * s + seg.z;
+    assert!((lin - direct).amax() < 1e-7);
+    // and predicts small perturbations to first order
+    let dx = State::from_fn(|i, _| {
+        if i < 13 {
+            1e-4 * ((i % 3) as f64 - 1.0)
+        } else {
+            0.0
+        }
+    });
+    let du = Control::new(0.05, 0.001, -0.001, 0.002);
+    let ds = 0.03;
+    let pert = propagate(
+        &model,
+        &(x0 + dx),
+        &(u0 + du),
+        &(u1 - du),
+        (s + ds) * dtau,
+        400,
+        |_, _, _| {},
+    );
+    let pred = direct + seg.a * dx + seg.bm * du - seg.bp * du + seg.s * ds;
+    let first = (pert - direct).amax();
+    let err = (pert - pred).amax();
+    assert!(
+        err < 0.02 * first,
+        "linearisation error {err} vs change {first}"
+    );
+}
+
+/// Four views on a ring of radius 8 m at 5 m around a target inside a 3 m keep-out sphere.
+fn problem(n_views: usize, nodes: usize) -> TrajectoryProblem {
+    let target = Point3::new(0.0, 0.0, 5.0);
+    let views = (0..n_views)
+        .map(|i| {
+            let a = std::f64::consts::PI * (0.75 + 1.5 * i as f64 / (n_views - 1).max(1) as f64);
+            PlannedView {
+                position_m: Point3::new(8.0 * a.cos(), 8.0 * a.sin(), 5.0),
+                look_at_m: target,
+            }
+        })
+        .collect();
+    TrajectoryProblem {
+        start_m: Point3::new(-12.0, 0.0, 2.0),
+        end_m: Point3::new(-12.0, 3.0, 2.0),
+        views,
+        target_centre_m: target,
+        keep_outs: vec![sphere([0.0, 0.0, 5.0], 3.0)],
+        vehicle: VehicleParams::default(),
+        los: LosParams::default(),
+        min_altitude_m: 0.5,
+        view_tolerance_m: 0.3,
+        nodes,
+        segment_time_bounds_s: (0.05, 3.0),
+    }
+}
+
+#[test]
+fn four_views_around_a_keep_out_converge_and_verify() {
+    let p = problem(4, 20);
+    let set = ScvxSettings::default();
+    let t = match solve(&p, &set) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    for h in &t.history {
+        eprintln!("{h:?}");
+    }
+    eprintln!("{:#?}", t.report);
+    assert!(t.converged, "{} iterations", t.iterations());
+    let rep = &t.report;
+    for v in &rep.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+    assert!(rep.get("keep_out[0]").unwrap().value <= 1e-3);
+    assert!(rep.get("line_of_sight").unwrap().value <= 1e-3);
+    assert!(rep.samples as f64 >= 100.0 * rep.final_time_s);
+    // every view visited in order, at increasing times
+    let s = t.sampled(20.0);
+    assert_eq!(s.views.len(), 4);
+    assert!(s.views.windows(2).all(|w| w[0].t_s < w[1].t_s));
+    for ev in &s.views {
+        assert!((ev.position_enu_m - p.views[ev.view_id].position_m).norm() <= 0.31);
+    }
+    assert!((s.duration_s() - t.final_time_s()).abs() < 1e-9);
+    assert!(s.samples.len() as f64 >= 20.0 * t.final_time_s());
+    let first = s.samples[0];
+    assert!((first.position_enu_m - p.start_m).norm() < 1e-9);
+    let last = s.samples.last().unwrap();
+    assert!((last.position_enu_m - p.end_m).norm() < 0.02);
+    assert!(s
+        .samples
+        .iter()
+        .all(|x| x.thrust_n <= p.vehicle.thrust_max_n + 1e-6));
+    // faster vehicle, shorter flight: the final time is free
+    let mut fast = p.clone();
+    fast.vehicle.max_speed_m_s = 8.0;
+    fast.vehicle.max_tilt_rad = 45f64.to_radians();
+    let tf = solve(&fast, &set).expect("fast variant");
+    eprintln!(
+        "final time {} s vs {} s",
+        t.final_time_s(),
+        tf.final_time_s()
+    );
+    assert!(tf.final_time_s() < 0.95 * t.final_time_s());
+}
+
+#[test]
+fn thrust_below_hover_is_infeasible() {
+    let mut p = problem(3, 12);
+    p.vehicle.thrust_max_n = 10.0; // 1.5 kg needs 14.7 N
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible {
+            constraint,
+            value,
+            limit,
+            ..
+        }) => {
+            assert!(constraint.contains("thrust"));
+            assert!((value - 1.5 * 9.80665).abs() < 1e-9);
+            assert_eq!(limit, 10.0);
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+}
+
+#[test]
+fn unreachable_in_time_is_refused_with_the_constraint() {
+    // 0.05 s per segment at most: 19 segments cannot cover the ring
+    let mut p = problem(3, 12);
+    p.segment_time_bounds_s = (0.01, 0.05);
+    let set = ScvxSettings {
+        max_iterations: 8,
+        ..ScvxSettings::default()
+    };
+    match solve(&p, &set) {
+        Err(TrajectoryError::Infeasible {
+            constraint,
+            value,
+            limit,
+            ..
+        }) => {
+            eprintln!("{constraint}: {value} > {limit}");
+            assert!(value > limit);
+        }
+        // the convex subproblem itself has no solution: also a refusal
+        Err(TrajectoryError::Solver { status, .. }) => {
+            assert!(status.contains("Infeasible"), "{status}")
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|t| t.report)),
+    }
+}
+
+#[test]
+fn view_inside_a_keep_out_is_refused() {
+    let mut p = problem(3, 12);
+    p.views[1].position_m = Point3::new(1.0, 0.0, 5.0);
+    assert!(matches!(
+        solve(&p, &ScvxSettings::default()),
+        Err(TrajectoryError::Infeasible { .. })
+    ));
+}
