@@ -28,11 +28,13 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 pub mod scene;
+pub mod traj;
 
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
 };
+pub use traj::{TrajectorySection, VehicleSection};
 
 /// A failure to read or validate a mission file.
 #[derive(Debug, thiserror::Error)]
@@ -126,6 +128,12 @@ pub struct Mission {
     /// The scene stage.
     #[serde(default)]
     pub scene: SceneSection,
+    /// The vehicle (mass, inertia, limits).
+    #[serde(default)]
+    pub vehicle: VehicleSection,
+    /// The trajectory stage.
+    #[serde(default)]
+    pub trajectory: TrajectorySection,
     /// Outputs.
     #[serde(default)]
     pub output: OutputSection,
@@ -209,6 +217,12 @@ impl Mission {
             ));
         }
         self.scene
+            .validate()
+            .map_err(|(field, problem)| invalid(&field, problem))?;
+        self.vehicle
+            .validate()
+            .map_err(|(field, problem)| invalid(&field, problem))?;
+        self.trajectory
             .validate()
             .map_err(|(field, problem)| invalid(&field, problem))
     }

@@ -317,3 +317,48 @@ fn view_inside_a_keep_out_is_refused() {
         Err(TrajectoryError::Infeasible { .. })
     ));
 }
+
+#[test]
+fn mission_vehicle_and_trajectory_sections() {
+    use scanplan::mission::{Mission, MissionError};
+    use std::path::Path;
+    let text = "[vehicle]\nmass_kg = 2.0\nmax_tilt_deg = 30.0\n\n[trajectory]\nnodes = 12\nlos_max_deg = 40.0\n";
+    let m = Mission::from_toml_str(text, Path::new("m.toml"), Path::new(".")).unwrap();
+    let v = m.vehicle.params();
+    assert_eq!(v.mass_kg, 2.0);
+    assert!((v.max_tilt_rad - 30f64.to_radians()).abs() < 1e-12);
+    assert_eq!(v.thrust_max_n, VehicleParams::default().thrust_max_n);
+    let p = m.trajectory.problem(
+        &m.vehicle,
+        Point3::new(-12.0, 0.0, 2.0),
+        Point3::new(-12.0, 3.0, 2.0),
+        problem(3, 12).views,
+        Point3::new(0.0, 0.0, 5.0),
+        vec![sphere([0.0, 0.0, 5.0], 3.0)],
+    );
+    assert_eq!(p.nodes, 12);
+    assert!((p.los.psi_max_rad - 40f64.to_radians()).abs() < 1e-12);
+    // unknown key, with its line
+    let bad = "[vehicle]\nmass_kg = 2.0\nmass_lb = 4.0\n";
+    match Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")) {
+        Err(MissionError::Parse { line, message, .. }) => {
+            assert_eq!(line, 3);
+            assert!(message.contains("mass_lb"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // too weak to hover
+    let weak = "[vehicle]\nmass_kg = 4.0\nthrust_max_n = 30.0\n";
+    match Mission::from_toml_str(weak, Path::new("m.toml"), Path::new(".")) {
+        Err(MissionError::Invalid { field, problem, .. }) => {
+            assert_eq!(field, "vehicle.thrust_max_n");
+            assert!(problem.contains("hover"), "{problem}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let few = "[trajectory]\nnodes = 2\n";
+    assert!(matches!(
+        Mission::from_toml_str(few, Path::new("m.toml"), Path::new(".")),
+        Err(MissionError::Invalid { field, .. }) if field == "trajectory.nodes"
+    ));
+}

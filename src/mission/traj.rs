@@ -1,0 +1,264 @@
+//! The `[vehicle]` and `[trajectory]` sections of a mission file.
+//!
+//! ```toml
+//! [vehicle]
+//! mass_kg = 1.5
+//! inertia_diag_kg_m2 = [0.029, 0.029, 0.055]
+//! thrust_min_n = 2.0
+//! thrust_max_n = 30.0
+//! max_tilt_deg = 35.0
+//! max_speed_m_s = 5.0
+//! max_rate_deg_s = 120.0
+//! max_torque_nm = 0.5
+//! max_thrust_rate_n_s = 60.0
+//!
+//! [trajectory]
+//! nodes = 30
+//! los_max_deg = 45.0        # camera axis within this of the target, whole flight
+//! view_look_deg = 10.0      # camera axis within this of the view's look-at at its node
+//! view_tolerance_m = 0.3
+//! min_altitude_m = 1.0
+//! segment_time_min_s = 0.05
+//! segment_time_max_s = 3.0
+//! max_iterations = 40
+//! sample_rate_hz = 20.0
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use nalgebra::Point3;
+
+use crate::scene::keepout::Ellipsoid;
+use crate::traj::{LosParams, PlannedView, ScvxSettings, TrajectoryProblem, VehicleParams};
+
+/// `[vehicle]`: mass, inertia and limits (defaults: a ~1.5 kg quadrotor).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleSection {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Principal moments of inertia (body x, y, z), kg·m².
+    pub inertia_diag_kg_m2: [f64; 3],
+    /// Least collective thrust, N.
+    pub thrust_min_n: f64,
+    /// Largest collective thrust, N.
+    pub thrust_max_n: f64,
+    /// Largest tilt, degrees.
+    pub max_tilt_deg: f64,
+    /// Largest speed, m/s.
+    pub max_speed_m_s: f64,
+    /// Largest body rate, degrees/s.
+    pub max_rate_deg_s: f64,
+    /// Largest torque per axis, N·m.
+    pub max_torque_nm: f64,
+    /// Largest rate of change of thrust, N/s.
+    pub max_thrust_rate_n_s: f64,
+}
+
+impl Default for VehicleSection {
+    fn default() -> Self {
+        let v = VehicleParams::default();
+        Self {
+            mass_kg: v.mass_kg,
+            inertia_diag_kg_m2: v.inertia_diag_kg_m2,
+            thrust_min_n: v.thrust_min_n,
+            thrust_max_n: v.thrust_max_n,
+            max_tilt_deg: v.max_tilt_rad.to_degrees(),
+            max_speed_m_s: v.max_speed_m_s,
+            max_rate_deg_s: v.max_rate_rad_s.to_degrees(),
+            max_torque_nm: v.max_torque_nm,
+            max_thrust_rate_n_s: v.max_thrust_rate_n_s,
+        }
+    }
+}
+
+fn positive(field: &str, x: f64) -> Result<(), (String, String)> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err((field.into(), format!("is {x}, expected > 0")))
+    }
+}
+
+impl VehicleSection {
+    /// The vehicle parameters in SI units.
+    pub fn params(&self) -> VehicleParams {
+        VehicleParams {
+            mass_kg: self.mass_kg,
+            inertia_diag_kg_m2: self.inertia_diag_kg_m2,
+            thrust_min_n: self.thrust_min_n,
+            thrust_max_n: self.thrust_max_n,
+            max_tilt_rad: self.max_tilt_deg.to_radians(),
+            max_speed_m_s: self.max_speed_m_s,
+            max_rate_rad_s: self.max_rate_deg_s.to_radians(),
+            max_torque_nm: self.max_torque_nm,
+            max_thrust_rate_n_s: self.max_thrust_rate_n_s,
+        }
+    }
+
+    /// Range checks; the error names the field.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        positive("vehicle.mass_kg", self.mass_kg)?;
+        for (i, j) in self.inertia_diag_kg_m2.iter().enumerate() {
+            positive(&format!("vehicle.inertia_diag_kg_m2[{i}]"), *j)?;
+        }
+        positive("vehicle.thrust_max_n", self.thrust_max_n)?;
+        if !(self.thrust_min_n >= 0.0 && self.thrust_min_n < self.thrust_max_n) {
+            return Err((
+                "vehicle.thrust_min_n".into(),
+                format!(
+                    "is {}, expected 0 <= thrust_min_n < thrust_max_n ({})",
+                    self.thrust_min_n, self.thrust_max_n
+                ),
+            ));
+        }
+        let hover = self.mass_kg * crate::traj::model::G0;
+        if self.thrust_max_n <= hover {
+            return Err((
+                "vehicle.thrust_max_n".into(),
+                format!(
+                    "is {} N, below the {hover:.2} N needed to hover {} kg",
+                    self.thrust_max_n, self.mass_kg
+                ),
+            ));
+        }
+        if !(self.max_tilt_deg > 0.0 && self.max_tilt_deg < 90.0) {
+            return Err((
+                "vehicle.max_tilt_deg".into(),
+                format!("is {}, expected 0 < max_tilt_deg < 90", self.max_tilt_deg),
+            ));
+        }
+        positive("vehicle.max_speed_m_s", self.max_speed_m_s)?;
+        positive("vehicle.max_rate_deg_s", self.max_rate_deg_s)?;
+        positive("vehicle.max_torque_nm", self.max_torque_nm)?;
+        positive("vehicle.max_thrust_rate_n_s", self.max_thrust_rate_n_s)
+    }
+}
+
+/// `[trajectory]`: SCvx discretisation and the camera constraints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectorySection {
+    /// Number of nodes N (at least views + 2).
+    pub nodes: usize,
+    /// Line-of-sight cone half-angle over the whole flight, degrees.
+    pub los_max_deg: f64,
+    /// Camera-axis tolerance at a view's node, degrees.
+    pub view_look_deg: f64,
+    /// Largest distance of a view node from its view, m.
+    pub view_tolerance_m: f64,
+    /// Lowest altitude, ENU z m.
+    pub min_altitude_m: f64,
+    /// Shortest segment, s.
+    pub segment_time_min_s: f64,
+    /// Longest segment, s.
+    pub segment_time_max_s: f64,
+    /// Largest number of SCvx iterations.
+    pub max_iterations: usize,
+    /// Rate of the sampled trajectory, Hz.
+    pub sample_rate_hz: f64,
+}
+
+impl Default for TrajectorySection {
+    fn default() -> Self {
+        let los = LosParams::default();
+        Self {
+            nodes: 30,
+            los_max_deg: los.psi_max_rad.to_degrees(),
+            view_look_deg: los.view_psi_rad.to_degrees(),
+            view_tolerance_m: 0.3,
+            min_altitude_m: 1.0,
+            segment_time_min_s: 0.05,
+            segment_time_max_s: 3.0,
+            max_iterations: 40,
+            sample_rate_hz: 20.0,
+        }
+    }
+}
+
+impl TrajectorySection {
+    /// The line-of-sight settings in radians.
+    pub fn los(&self) -> LosParams {
+        LosParams {
+            psi_max_rad: self.los_max_deg.to_radians(),
+            view_psi_rad: self.view_look_deg.to_radians(),
+        }
+    }
+
+    /// The optimiser's input for these settings and the given geometry (ENU m).
+    pub fn problem(
+        &self,
+        vehicle: &VehicleSection,
+        start_m: Point3<f64>,
+        end_m: Point3<f64>,
+        views: Vec<PlannedView>,
+        target_centre_m: Point3<f64>,
+        keep_outs: Vec<Ellipsoid>,
+    ) -> TrajectoryProblem {
+        TrajectoryProblem {
+            start_m,
+            end_m,
+            views,
+            target_centre_m,
+            keep_outs,
+            vehicle: vehicle.params(),
+            los: self.los(),
+            min_altitude_m: self.min_altitude_m,
+            view_tolerance_m: self.view_tolerance_m,
+            nodes: self.nodes,
+            segment_time_bounds_s: (self.segment_time_min_s, self.segment_time_max_s),
+        }
+    }
+
+    /// SCvx settings (defaults, with this section's iteration limit).
+    pub fn settings(&self) -> ScvxSettings {
+        ScvxSettings {
+            max_iterations: self.max_iterations,
+            ..ScvxSettings::default()
+        }
+    }
+
+    /// Range checks; the error names the field.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        if !(3..=2000).contains(&self.nodes) {
+            return Err((
+                "trajectory.nodes".into(),
+                format!("is {}, expected 3..=2000", self.nodes),
+            ));
+        }
+        for (f, v) in [
+            ("trajectory.los_max_deg", self.los_max_deg),
+            ("trajectory.view_look_deg", self.view_look_deg),
+        ] {
+            if !(v > 0.0 && v < 90.0) {
+                return Err((f.into(), format!("is {v}, expected 0 < angle < 90")));
+            }
+        }
+        positive("trajectory.view_tolerance_m", self.view_tolerance_m)?;
+        if !self.min_altitude_m.is_finite() {
+            return Err((
+                "trajectory.min_altitude_m".into(),
+                format!("is {}, expected a finite number", self.min_altitude_m),
+            ));
+        }
+        positive("trajectory.segment_time_min_s", self.segment_time_min_s)?;
+        if !(self.segment_time_max_s.is_finite()
+            && self.segment_time_max_s > self.segment_time_min_s)
+        {
+            return Err((
+                "trajectory.segment_time_max_s".into(),
+                format!(
+                    "is {}, expected > segment_time_min_s ({})",
+                    self.segment_time_max_s, self.segment_time_min_s
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&self.max_iterations) {
+            return Err((
+                "trajectory.max_iterations".into(),
+                format!("is {}, expected 1..=1000", self.max_iterations),
+            ));
+        }
+        positive("trajectory.sample_rate_hz", self.sample_rate_hz)
+    }
+}
