@@ -362,3 +362,27 @@ fn mission_vehicle_and_trajectory_sections() {
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.nodes"
     ));
 }
+
+#[test]
+fn active_keep_out_holds_between_nodes() {
+    // a 6 m sphere: the straight chords between neighbouring views (5.7 m from
+    // the centre) would cut it, so the path must bend around it
+    let mut p = problem(4, 24);
+    p.keep_outs = vec![sphere([0.0, 0.0, 5.0], 6.0)];
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    let ko = t.report.get("keep_out[0]").unwrap();
+    eprintln!(
+        "{} iterations, converged {}, t_f {:.2} s, keep-out {:?}",
+        t.iterations(),
+        t.converged,
+        t.final_time_s(),
+        ko
+    );
+    assert!(ko.value <= 1e-3, "{ko:?}");
+    assert!(ko.value > -0.05, "the keep-out is active: {ko:?}");
+    let los = t.report.get("line_of_sight").unwrap();
+    assert!(los.value <= 1e-3, "{los:?}");
+}
