@@ -786,7 +786,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         veh.max_torque_nm,
         veh.max_torque_nm,
     );
-    let ctx = Ctx {
+    let mut ctx = Ctx {
         p,
         model: &model,
         set,
@@ -806,6 +806,13 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         init.x[k + 1][13] = init.x[k][13] + (seg.x_end[13] - init.x[k][13]);
     }
     disc = ctx.discretise(&init);
+    // a guess that violates its path constraints badly (e.g. far too fast)
+    // accumulates a large y: scale y to it so the subproblem stays conditioned
+    let y_end = init.x[n - 1][13];
+    if y_end > ctx.dx[13] {
+        ctx.dx[13] = y_end;
+    }
+    let ctx = ctx;
     let mut re = init;
     let (mut j_ref, _) = ctx.merit(&re, &disc);
     let mut w_tr = set.w_trust;

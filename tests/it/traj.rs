@@ -300,10 +300,6 @@ fn unreachable_in_time_is_refused_with_the_constraint() {
             eprintln!("{constraint}: {value} > {limit}");
             assert!(value > limit);
         }
-        // the convex subproblem itself has no solution: also a refusal
-        Err(TrajectoryError::Solver { status, .. }) => {
-            assert!(status.contains("Infeasible"), "{status}")
-        }
         other => panic!("expected a refusal, got {:?}", other.map(|t| t.report)),
     }
 }
