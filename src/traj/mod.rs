@@ -23,7 +23,13 @@ pub use sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
 pub use scvx::{solve, ScvxSettings, Trajectory};
 pub use verify::{Tolerances, VerificationReport, Violation};
 
-use crate::scene::keepout::Ellipsoid;
+use crate::scene::keepout::{Ellipsoid, KeepOut};
+
+/// The bounding ellipsoids of the scene stage's keep-out zones (target and
+/// obstacles alike), in the order given.
+pub fn keep_out_ellipsoids(zones: &[KeepOut]) -> Vec<Ellipsoid> {
+    zones.iter().map(|z| z.ellipsoid).collect()
+}
 
 /// Mass, inertia and limits of the vehicle (SI units, body FLU).
 #[derive(Debug, Clone, Copy, PartialEq)]

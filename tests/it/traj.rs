@@ -2,7 +2,7 @@
 //! differences, discretisation against direct integration, SCvx on a small
 //! view problem around a keep-out, and infeasible inputs.
 
-use nalgebra::{Point3, Vector4};
+use nalgebra::{Point3, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scanplan::scene::keepout::Ellipsoid;
@@ -381,4 +381,71 @@ fn active_keep_out_holds_between_nodes() {
     assert!(ko.value > -0.05, "the keep-out is active: {ko:?}");
     let los = t.report.get("line_of_sight").unwrap();
     assert!(los.value <= 1e-3, "{los:?}");
+}
+
+/// Known gap: at N = 40 SCvx converges (30 iterations, ~21 s in the dev
+/// profile) but the target's keep-out is entered by 1.2e-3 (ellipsoid value,
+/// about 1.3 cm on its 23 m axis), above the 1e-3 tolerance; at N = 32 it does
+/// not converge in 40 iterations. Run with `--ignored`.
+#[test]
+#[ignore = "builtin scene: target keep-out excess 1.2e-3 > 1e-3 at N = 40 (see doc)"]
+fn builtin_scene_ring_of_views_converges() {
+    use scanplan::mission::Mission;
+    use scanplan::scene::keepout::KeepOutKind;
+    use scanplan::scene::pipeline::process_mission;
+    use scanplan::traj::keep_out_ellipsoids;
+    let scene = process_mission(&Mission::builtin()).expect("builtin scene");
+    let target = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .expect("a target zone");
+    let c = Point3::from(target.ellipsoid.centre_m);
+    let reach = target
+        .ellipsoid
+        .semi_axes_m
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    let radius = reach + 6.0;
+    let z = c.z.max(4.0);
+    let views: Vec<PlannedView> = (0..4)
+        .map(|i| {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 + 0.3;
+            PlannedView {
+                position_m: Point3::new(c.x + radius * a.cos(), c.y + radius * a.sin(), z),
+                look_at_m: c,
+            }
+        })
+        .collect();
+    let start = Point3::new(c.x - radius - 4.0, c.y, 2.0);
+    let zones = keep_out_ellipsoids(&scene.keep_outs);
+    eprintln!("target {c:?} reach {reach:.1} m, {} zones", zones.len());
+    let p = TrajectoryProblem {
+        start_m: start,
+        end_m: start + Vector3::new(0.0, 3.0, 0.0),
+        views,
+        target_centre_m: c,
+        keep_outs: zones,
+        vehicle: VehicleParams::default(),
+        los: LosParams::default(),
+        min_altitude_m: 1.0,
+        view_tolerance_m: 0.3,
+        nodes: 40,
+        segment_time_bounds_s: (0.05, 5.0),
+    };
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    eprintln!(
+        "{} iterations, converged {}, t_f {:.2} s, {:#?}",
+        t.iterations(),
+        t.converged,
+        t.final_time_s(),
+        t.report.constraints
+    );
+    for v in &t.report.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
 }
