@@ -272,8 +272,7 @@ impl Model {
         (f, a, b)
     }
 
-    /// The state's attitude-related path values for reporting: the CTCS
-    /// constraint values (see [`Model::path_constraints`]).
+    /// The CTCS path-constraint values alone (see [`Model::path_constraints`]).
     pub fn path_values(&self, x: &State) -> Vec<f64> {
         self.path_constraints(x)
             .into_iter()

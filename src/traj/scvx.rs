@@ -30,7 +30,15 @@
 //! (`update_A/b/P/q`, presolve off). Trust region: the weight w_tr adapts with
 //! the ratio ρ of actual to predicted decrease of the merit
 //! J = w_t t_f + w_u/N Σ‖û‖² + w_ν Σ|defect| + w_b Σ max(0, g): ρ < 0 rejects
-//! the step and quadruples w_tr, ρ < 0.25 doubles it, ρ > 0.7 halves it.
+//! the step (unless the step is already below the step tolerance) and
+//! quadruples w_tr, ρ < 0.25 doubles it, ρ > 0.7 halves it (not below
+//! `w_trust_min`). The initial guess: positions piecewise linear through the
+//! tour with the views at nodes spread by distance, velocities by central
+//! differences at half the speed limit, the camera (body x) aimed at the
+//! target (elevation clipped to 0.8 θ_max, level at the ends, sign-continuous
+//! quaternions), hover thrust, zero torque and rate; y integrated along it.
+//! After SCvx stops (converged or at `max_iterations`) the last accepted
+//! iterate is verified and refused if any tolerance is exceeded.
 //! Converged when the accepted step (∞-norm, scaled) and the virtual control
 //! (‖ν‖₁, scaled) are below tolerance.
 
