@@ -359,7 +359,11 @@ impl Trajectory {
         let qn = q / q.norm();
         let f = self.model.f(x, u);
         let (c, _) = boresight(&qn);
-        let om_world = rotation(&qn) * x.fixed_rows::<3>(10).into_owned();
+        // heading ψ = atan2(c_y, c_x) of the boresight c = R e₁, ċ = R (ω × e₁)
+        let om = x.fixed_rows::<3>(10).into_owned();
+        let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
+        let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
+        let yaw_rate = (c.x * cdot.y - c.y * cdot.x) / h2;
         let uq =
             UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qn[0], qn[1], qn[2], qn[3]));
         TrajectorySample {
@@ -369,7 +373,7 @@ impl Trajectory {
             accel_enu_m_s2: f.fixed_rows::<3>(3).into_owned(),
             attitude_wxyz: [uq.w, uq.i, uq.j, uq.k],
             yaw_enu_rad: c.y.atan2(c.x),
-            yaw_rate_rad_s: om_world.z,
+            yaw_rate_rad_s: yaw_rate,
             thrust_n: u[0],
             camera_pitch_rad: c.z.atan2(c.xy().norm()),
         }

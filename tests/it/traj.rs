@@ -241,6 +241,32 @@ fn four_views_around_a_keep_out_converge_and_verify() {
     }
     assert!((s.duration_s() - t.final_time_s()).abs() < 1e-9);
     assert!(s.samples.len() as f64 >= 20.0 * t.final_time_s());
+    // the samples are consistent with themselves: a ≈ Δv/Δt, yaw rate ≈ Δyaw/Δt
+    for w in s.samples.windows(2) {
+        let dt = w[1].t_s - w[0].t_s;
+        if dt < 0.04 {
+            continue; // the last, shorter step
+        }
+        let a_fd = (w[1].velocity_enu_m_s - w[0].velocity_enu_m_s) / dt;
+        let a_mid = (w[0].accel_enu_m_s2 + w[1].accel_enu_m_s2) / 2.0;
+        assert!(
+            (a_fd - a_mid).norm() < 0.1,
+            "at {} s: {a_fd:?} vs {a_mid:?}",
+            w[0].t_s
+        );
+        let dyaw = (w[1].yaw_enu_rad - w[0].yaw_enu_rad + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let yr = (w[0].yaw_rate_rad_s + w[1].yaw_rate_rad_s) / 2.0;
+        assert!(
+            (dyaw / dt - yr).abs() < 0.05,
+            "yaw rate at {} s: {} vs {yr}",
+            w[0].t_s,
+            dyaw / dt
+        );
+        let q = w[0].attitude_wxyz;
+        assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9);
+    }
     let first = s.samples[0];
     assert!((first.position_enu_m - p.start_m).norm() < 1e-9);
     let last = s.samples.last().unwrap();
@@ -383,12 +409,10 @@ fn active_keep_out_holds_between_nodes() {
     assert!(los.value <= 1e-3, "{los:?}");
 }
 
-/// Known gap: at N = 40 SCvx converges (30 iterations, ~21 s in the dev
-/// profile) but the target's keep-out is entered by 1.2e-3 (ellipsoid value,
-/// about 1.3 cm on its 23 m axis), above the 1e-3 tolerance; at N = 32 it does
-/// not converge in 40 iterations. Run with `--ignored`.
+/// The built-in scene's target zone (a 23 m ellipsoid) and its 8 obstacle
+/// zones, a ring of 4 views just outside it: needs a tighter CTCS budget
+/// (1e-7) than the default to keep out of the target zone between nodes.
 #[test]
-#[ignore = "builtin scene: target keep-out excess 1.2e-3 > 1e-3 at N = 40 (see doc)"]
 fn builtin_scene_ring_of_views_converges() {
     use scanplan::mission::Mission;
     use scanplan::scene::keepout::KeepOutKind;
@@ -434,7 +458,11 @@ fn builtin_scene_ring_of_views_converges() {
         nodes: 40,
         segment_time_bounds_s: (0.05, 5.0),
     };
-    let t = match solve(&p, &ScvxSettings::default()) {
+    let set = ScvxSettings {
+        ctcs_epsilon: 1e-7,
+        ..ScvxSettings::default()
+    };
+    let t = match solve(&p, &set) {
         Ok(t) => t,
         Err(e) => panic!("{e}"),
     };
