@@ -98,7 +98,7 @@ impl Default for ScvxSettings {
             w_buffer: 1e3,
             w_trust: 10.0,
             w_trust_min: 1e-2,
-            ctcs_epsilon: 2e-7,
+            ctcs_epsilon: 1e-7,
             ctcs_scale: 1e-4,
             tol_step: 1e-3,
             tol_virtual: 1e-6,

@@ -410,8 +410,8 @@ fn active_keep_out_holds_between_nodes() {
 }
 
 /// The built-in scene's target zone (a 23 m ellipsoid) and its 8 obstacle
-/// zones, a ring of 4 views just outside it: needs a tighter CTCS budget
-/// (1e-7) than the default to keep out of the target zone between nodes.
+/// zones, a ring of 4 views just outside it (with a CTCS budget of 2e-7 the
+/// target zone was entered by 1.2e-3; the default 1e-7 keeps it within 1e-3).
 #[test]
 fn builtin_scene_ring_of_views_converges() {
     use scanplan::mission::Mission;
@@ -458,11 +458,7 @@ fn builtin_scene_ring_of_views_converges() {
         nodes: 40,
         segment_time_bounds_s: (0.05, 5.0),
     };
-    let set = ScvxSettings {
-        ctcs_epsilon: 1e-7,
-        ..ScvxSettings::default()
-    };
-    let t = match solve(&p, &set) {
+    let t = match solve(&p, &ScvxSettings::default()) {
         Ok(t) => t,
         Err(e) => panic!("{e}"),
     };
