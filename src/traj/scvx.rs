@@ -648,23 +648,28 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
             });
         }
     }
-    let pts = [p.start_m, p.end_m, p.target_centre_m]
+    for (i, v) in p.views.iter().enumerate() {
+        if v.position_m.z < p.min_altitude_m - p.view_tolerance_m {
+            return Err(TrajectoryError::Infeasible {
+                constraint: format!("altitude of view {i}"),
+                t_s: 0.0,
+                value: v.position_m.z,
+                limit: p.min_altitude_m,
+            });
+        }
+    }
+    let pts = [("start", p.start_m), ("end", p.end_m)]
         .into_iter()
-        .map(|q| ("start/end/target", q))
         .chain(p.views.iter().map(|v| ("view", v.position_m)));
     for (what, q) in pts {
         for (i, e) in p.keep_outs.iter().enumerate() {
-            if what == "view" || what == "start/end/target" {
-                let inside = e.contains(&q);
-                // the target may sit inside its own keep-out; the others may not
-                if inside && q != p.target_centre_m {
-                    return Err(TrajectoryError::Infeasible {
-                        constraint: format!("keep_out[{i}] contains a {what} point"),
-                        t_s: 0.0,
-                        value: (q.coords - Vector3::from(e.centre_m)).norm(),
-                        limit: e.semi_axes_m.iter().copied().fold(0.0, f64::max),
-                    });
-                }
+            if e.contains(&q) {
+                return Err(TrajectoryError::Infeasible {
+                    constraint: format!("keep_out[{i}] contains a {what} point"),
+                    t_s: 0.0,
+                    value: (q.coords - Vector3::from(e.centre_m)).norm(),
+                    limit: e.semi_axes_m.iter().copied().fold(0.0, f64::max),
+                });
             }
         }
     }

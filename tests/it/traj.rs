@@ -331,13 +331,23 @@ fn unreachable_in_time_is_refused_with_the_constraint() {
 }
 
 #[test]
-fn view_inside_a_keep_out_is_refused() {
+fn view_inside_a_keep_out_or_underground_is_refused() {
     let mut p = problem(3, 12);
     p.views[1].position_m = Point3::new(1.0, 0.0, 5.0);
-    assert!(matches!(
-        solve(&p, &ScvxSettings::default()),
-        Err(TrajectoryError::Infeasible { .. })
-    ));
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible { constraint, .. }) => {
+            assert!(constraint.contains("keep_out[0]"), "{constraint}")
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
+    let mut p = problem(3, 12);
+    p.views[2].position_m.z = -1.0;
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible { constraint, .. }) => {
+            assert!(constraint.contains("altitude of view 2"), "{constraint}")
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
 }
 
 #[test]
