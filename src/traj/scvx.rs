@@ -648,6 +648,21 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
             });
         }
     }
+    let finite = |q: &Point3<f64>| q.coords.iter().all(|x| x.is_finite());
+    let all_points = [p.start_m, p.end_m, p.target_centre_m]
+        .into_iter()
+        .chain(p.views.iter().flat_map(|v| [v.position_m, v.look_at_m]));
+    for q in all_points {
+        if !finite(&q) {
+            return Err(invalid("points", format!("{q:?} is not finite")));
+        }
+    }
+    if !p.min_altitude_m.is_finite() {
+        return Err(invalid(
+            "min_altitude_m",
+            format!("is {}, expected a finite number", p.min_altitude_m),
+        ));
+    }
     for (i, v) in p.views.iter().enumerate() {
         if v.position_m.z < p.min_altitude_m - p.view_tolerance_m {
             return Err(TrajectoryError::Infeasible {

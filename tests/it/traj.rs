@@ -483,3 +483,22 @@ fn builtin_scene_ring_of_views_converges() {
         assert!(v.excess() <= v.tolerance, "{v:?}");
     }
 }
+
+#[test]
+fn hop_without_views_and_non_finite_input() {
+    let mut p = problem(1, 10);
+    p.views.clear();
+    p.end_m = Point3::new(-12.0, 10.0, 4.0);
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    assert!(t.converged);
+    assert!(t.sampled(10.0).views.is_empty());
+    assert!(t.report.path_length_m >= 10.0 * 0.999);
+    p.start_m.x = f64::NAN;
+    assert!(matches!(
+        solve(&p, &ScvxSettings::default()),
+        Err(TrajectoryError::Invalid { .. })
+    ));
+}
