@@ -1,6 +1,6 @@
 //! Trajectory-stage benchmark (`cargo bench --bench traj`): one whole SCvx solve
 //! (tour, initial guess, iterations, verification) of four views on a ring
-//! around a keep-out sphere, N = 20 and N = 40 nodes.
+//! around a keep-out sphere, N = 20, 40 and 100 nodes.
 
 use nalgebra::Point3;
 use scanplan::scene::keepout::Ellipsoid;
@@ -38,7 +38,7 @@ fn problem(nodes: usize) -> TrajectoryProblem {
     }
 }
 
-#[divan::bench(args = [20, 40])]
+#[divan::bench(args = [20, 40, 100])]
 fn scvx_solve(bencher: divan::Bencher, nodes: usize) {
     let p = problem(nodes);
     let set = ScvxSettings::default();
@@ -47,7 +47,7 @@ fn scvx_solve(bencher: divan::Bencher, nodes: usize) {
 
 fn main() {
     let set = ScvxSettings::default();
-    for n in [20, 40] {
+    for n in [20, 40, 100] {
         match solve(&problem(n), &set) {
             Ok(t) => {
                 let disc: f64 = t.history.iter().map(|h| h.discretise_s).sum();
