@@ -8,6 +8,7 @@ mod cover;
 mod robustness;
 mod scene;
 mod scene_io;
+mod traj;
 
 /// A file under `../shared/data` (read-only test data).
 pub fn data(rel: &str) -> PathBuf {

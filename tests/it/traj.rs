@@ -1,0 +1,504 @@
+//! Trajectory stage: tour against brute force, model Jacobians against finite
+//! differences, discretisation against direct integration, SCvx on a small
+//! view problem around a keep-out, and infeasible inputs.
+
+use nalgebra::{Point3, Vector3, Vector4};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scanplan::scene::keepout::Ellipsoid;
+use scanplan::traj::discretize::{propagate, segment};
+use scanplan::traj::model::{Control, Model, State, NU, NX};
+use scanplan::traj::scvx::model_of;
+use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, plan};
+use scanplan::traj::{
+    solve, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem, VehicleParams,
+};
+
+fn sphere(c: [f64; 3], r: f64) -> Ellipsoid {
+    Ellipsoid {
+        centre_m: c,
+        semi_axes_m: [r, r, r],
+        axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    }
+}
+
+#[test]
+fn tour_matches_brute_force_on_small_instances() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let ko = [sphere([0.0, 0.0, 0.0], 3.0)];
+    let mut optimal = 0;
+    let trials = 30;
+    for _ in 0..trials {
+        let n = rng.random_range(3..=7);
+        let mut p = || {
+            Point3::new(
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-2.0..2.0),
+            )
+        };
+        let start = p();
+        let end = p();
+        let views: Vec<_> = (0..n).map(|_| p()).collect();
+        let h = plan(&start, &end, &views, &ko);
+        let b = brute_force(&start, &end, &views, &ko);
+        let mut sorted = h.order.clone();
+        sorted.sort();
+        assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "a permutation");
+        assert!(h.cost_m >= b.cost_m - 1e-9);
+        assert!(
+            h.cost_m <= b.cost_m * 1.02 + 1e-9,
+            "{} vs {}",
+            h.cost_m,
+            b.cost_m
+        );
+        if h.cost_m <= b.cost_m + 1e-9 {
+            optimal += 1;
+        }
+    }
+    assert!(
+        optimal >= trials * 9 / 10,
+        "optimal in {optimal} of {trials}"
+    );
+}
+
+#[test]
+fn tour_goes_around_keep_outs() {
+    let ko = [sphere([0.0, 0.0, 0.0], 2.0)];
+    let a = Point3::new(-5.0, 0.0, 0.0);
+    let b = Point3::new(5.0, 0.0, 0.0);
+    assert!((chord_inside_m(&a, &b, &ko[0]) - 4.0).abs() < 1e-9);
+    assert!(leg_cost_m(&a, &b, &ko) > 10.0 + 2.0);
+    assert_eq!(
+        chord_inside_m(&a, &Point3::new(-5.0, 5.0, 0.0), &ko[0]),
+        0.0
+    );
+    // two views on either side: visiting the near one first, around the
+    // sphere, beats crossing it twice
+    let start = Point3::new(-6.0, 0.5, 0.0);
+    let views = [Point3::new(6.0, 0.5, 0.0), Point3::new(-6.0, -0.5, 0.0)];
+    let end = Point3::new(6.0, -0.5, 0.0);
+    let t = plan(&start, &end, &views, &ko);
+    assert_eq!(t.order, vec![1, 0]);
+}
+
+fn test_model() -> Model {
+    let p = problem(4, 16);
+    model_of(&p)
+}
+
+fn random_state(rng: &mut ChaCha8Rng) -> (State, Control) {
+    let mut x = State::from_fn(|_, _| rng.random_range(-1.0..1.0));
+    x[0] += 6.0; // outside the keep-out, but close enough for it to be active sometimes
+    x[2] += 5.0;
+    let q = Vector4::new(1.0, 0.2, -0.3, 0.4).normalize();
+    x.fixed_rows_mut::<4>(6).copy_from(&q);
+    let u = Control::new(15.0, 0.1, -0.2, 0.05);
+    (x, u)
+}
+
+#[test]
+fn model_jacobians_match_finite_differences() {
+    let mut model = test_model();
+    // tight limits so the CTCS penalty terms are active
+    model.max_speed_m_s = 0.5;
+    model.max_rate_rad_s = 0.5;
+    model.sin2_half_tilt = 0.01;
+    model.cos_los = 0.99;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..5 {
+        let (x, u) = random_state(&mut rng);
+        let (_, a, b) = model.f_jac(&x, &u, true);
+        assert!(a[(13, 3)].abs() > 0.0, "speed penalty active");
+        let h = 1e-6;
+        for j in 0..NX {
+            let mut xp = x;
+            let mut xm = x;
+            xp[j] += h;
+            xm[j] -= h;
+            let col = (model.f(&xp, &u) - model.f(&xm, &u)) / (2.0 * h);
+            for i in 0..NX {
+                let err = (col[i] - a[(i, j)]).abs();
+                assert!(
+                    err < 1e-5 * (1.0 + a[(i, j)].abs()),
+                    "A[{i},{j}] {} vs {}",
+                    a[(i, j)],
+                    col[i]
+                );
+            }
+        }
+        for j in 0..NU {
+            let mut up = u;
+            let mut um = u;
+            up[j] += h;
+            um[j] -= h;
+            let col = (model.f(&x, &up) - model.f(&x, &um)) / (2.0 * h);
+            for i in 0..NX {
+                assert!((col[i] - b[(i, j)]).abs() < 1e-6, "B[{i},{j}]");
+            }
+        }
+    }
+}
+
+#[test]
+fn discretisation_matches_nonlinear_integration() {
+    let model = test_model();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (x0, u0) = random_state(&mut rng);
+    let u1 = Control::new(14.0, -0.05, 0.1, 0.0);
+    let (s, dtau) = (12.0, 1.0 / 30.0);
+    let seg = segment(&model, &x0, &u0, &u1, s, dtau, 50);
+    // the affine model reproduces the nonlinear propagation at the reference
+    let direct = propagate(&model, &x0, &u0, &u1, s * dtau, 400, |_, _, _| {});
+    assert!(
+        (seg.x_end - direct).amax() < 1e-7,
+        "{}",
+        (seg.x_end - direct).amax()
+    );
+    let lin = seg.a * x0 + seg.bm * u0 + seg.bp * u1 + seg.s * s + seg.z;
+    assert!((lin - direct).amax() < 1e-7);
+    // and predicts small perturbations to first order
+    let dx = State::from_fn(|i, _| {
+        if i < 13 {
+            1e-4 * ((i % 3) as f64 - 1.0)
+        } else {
+            0.0
+        }
+    });
+    let du = Control::new(0.05, 0.001, -0.001, 0.002);
+    let ds = 0.03;
+    let pert = propagate(
+        &model,
+        &(x0 + dx),
+        &(u0 + du),
+        &(u1 - du),
+        (s + ds) * dtau,
+        400,
+        |_, _, _| {},
+    );
+    let pred = direct + seg.a * dx + seg.bm * du - seg.bp * du + seg.s * ds;
+    let first = (pert - direct).amax();
+    let err = (pert - pred).amax();
+    assert!(
+        err < 0.02 * first,
+        "linearisation error {err} vs change {first}"
+    );
+}
+
+/// Four views on a ring of radius 8 m at 5 m around a target inside a 3 m keep-out sphere.
+fn problem(n_views: usize, nodes: usize) -> TrajectoryProblem {
+    let target = Point3::new(0.0, 0.0, 5.0);
+    let views = (0..n_views)
+        .map(|i| {
+            let a = std::f64::consts::PI * (0.75 + 1.5 * i as f64 / (n_views - 1).max(1) as f64);
+            PlannedView {
+                position_m: Point3::new(8.0 * a.cos(), 8.0 * a.sin(), 5.0),
+                look_at_m: target,
+            }
+        })
+        .collect();
+    TrajectoryProblem {
+        start_m: Point3::new(-12.0, 0.0, 2.0),
+        end_m: Point3::new(-12.0, 3.0, 2.0),
+        views,
+        target_centre_m: target,
+        keep_outs: vec![sphere([0.0, 0.0, 5.0], 3.0)],
+        vehicle: VehicleParams::default(),
+        los: LosParams::default(),
+        min_altitude_m: 0.5,
+        view_tolerance_m: 0.3,
+        nodes,
+        segment_time_bounds_s: (0.05, 3.0),
+    }
+}
+
+#[test]
+fn four_views_around_a_keep_out_converge_and_verify() {
+    let p = problem(4, 20);
+    let set = ScvxSettings::default();
+    let t = match solve(&p, &set) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    for h in &t.history {
+        eprintln!("{h:?}");
+    }
+    eprintln!("{:#?}", t.report);
+    assert!(t.converged, "{} iterations", t.iterations());
+    let rep = &t.report;
+    for v in &rep.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+    assert!(rep.get("keep_out[0]").unwrap().value <= 1e-3);
+    assert!(rep.get("line_of_sight").unwrap().value <= 1e-3);
+    assert!(rep.samples as f64 >= 100.0 * rep.final_time_s);
+    // every view visited in order, at increasing times
+    let s = t.sampled(20.0);
+    assert_eq!(s.views.len(), 4);
+    assert!(s.views.windows(2).all(|w| w[0].t_s < w[1].t_s));
+    for ev in &s.views {
+        assert!((ev.position_enu_m - p.views[ev.view_id].position_m).norm() <= 0.31);
+    }
+    assert!((s.duration_s() - t.final_time_s()).abs() < 1e-9);
+    assert!(s.samples.len() as f64 >= 20.0 * t.final_time_s());
+    // the samples are consistent with themselves: a ≈ Δv/Δt, yaw rate ≈ Δyaw/Δt
+    for w in s.samples.windows(2) {
+        let dt = w[1].t_s - w[0].t_s;
+        if dt < 0.04 {
+            continue; // the last, shorter step
+        }
+        let a_fd = (w[1].velocity_enu_m_s - w[0].velocity_enu_m_s) / dt;
+        let a_mid = (w[0].accel_enu_m_s2 + w[1].accel_enu_m_s2) / 2.0;
+        assert!(
+            (a_fd - a_mid).norm() < 0.1,
+            "at {} s: {a_fd:?} vs {a_mid:?}",
+            w[0].t_s
+        );
+        let dyaw = (w[1].yaw_enu_rad - w[0].yaw_enu_rad + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let yr = (w[0].yaw_rate_rad_s + w[1].yaw_rate_rad_s) / 2.0;
+        assert!(
+            (dyaw / dt - yr).abs() < 0.05,
+            "yaw rate at {} s: {} vs {yr}",
+            w[0].t_s,
+            dyaw / dt
+        );
+        let q = w[0].attitude_wxyz;
+        assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9);
+    }
+    let first = s.samples[0];
+    assert!((first.position_enu_m - p.start_m).norm() < 1e-9);
+    let last = s.samples.last().unwrap();
+    assert!((last.position_enu_m - p.end_m).norm() < 0.02);
+    assert!(s
+        .samples
+        .iter()
+        .all(|x| x.thrust_n <= p.vehicle.thrust_max_n + 1e-6));
+    // faster vehicle, shorter flight: the final time is free
+    let mut fast = p.clone();
+    fast.vehicle.max_speed_m_s = 8.0;
+    fast.vehicle.max_tilt_rad = 45f64.to_radians();
+    let tf = solve(&fast, &set).expect("fast variant");
+    eprintln!(
+        "final time {} s vs {} s",
+        t.final_time_s(),
+        tf.final_time_s()
+    );
+    assert!(tf.final_time_s() < 0.95 * t.final_time_s());
+}
+
+#[test]
+fn thrust_below_hover_is_infeasible() {
+    let mut p = problem(3, 12);
+    p.vehicle.thrust_max_n = 10.0; // 1.5 kg needs 14.7 N
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible {
+            constraint,
+            value,
+            limit,
+            ..
+        }) => {
+            assert!(constraint.contains("thrust"));
+            assert!((value - 1.5 * 9.80665).abs() < 1e-9);
+            assert_eq!(limit, 10.0);
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+}
+
+#[test]
+fn unreachable_in_time_is_refused_with_the_constraint() {
+    // 0.05 s per segment at most: 19 segments cannot cover the ring
+    let mut p = problem(3, 12);
+    p.segment_time_bounds_s = (0.01, 0.05);
+    let set = ScvxSettings {
+        max_iterations: 8,
+        ..ScvxSettings::default()
+    };
+    match solve(&p, &set) {
+        Err(TrajectoryError::Infeasible {
+            constraint,
+            value,
+            limit,
+            ..
+        }) => {
+            eprintln!("{constraint}: {value} > {limit}");
+            assert!(value > limit);
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|t| t.report)),
+    }
+}
+
+#[test]
+fn view_inside_a_keep_out_or_underground_is_refused() {
+    let mut p = problem(3, 12);
+    p.views[1].position_m = Point3::new(1.0, 0.0, 5.0);
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible { constraint, .. }) => {
+            assert!(constraint.contains("keep_out[0]"), "{constraint}")
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
+    let mut p = problem(3, 12);
+    p.views[2].position_m.z = -1.0;
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Infeasible { constraint, .. }) => {
+            assert!(constraint.contains("altitude of view 2"), "{constraint}")
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
+}
+
+#[test]
+fn mission_vehicle_and_trajectory_sections() {
+    use scanplan::mission::{Mission, MissionError};
+    use std::path::Path;
+    let text = "[vehicle]\nmass_kg = 2.0\nmax_tilt_deg = 30.0\n\n[trajectory]\nnodes = 12\nlos_max_deg = 40.0\n";
+    let m = Mission::from_toml_str(text, Path::new("m.toml"), Path::new(".")).unwrap();
+    let v = m.vehicle.params();
+    assert_eq!(v.mass_kg, 2.0);
+    assert!((v.max_tilt_rad - 30f64.to_radians()).abs() < 1e-12);
+    assert_eq!(v.thrust_max_n, VehicleParams::default().thrust_max_n);
+    let p = m.trajectory.problem(
+        &m.vehicle,
+        Point3::new(-12.0, 0.0, 2.0),
+        Point3::new(-12.0, 3.0, 2.0),
+        problem(3, 12).views,
+        Point3::new(0.0, 0.0, 5.0),
+        vec![sphere([0.0, 0.0, 5.0], 3.0)],
+    );
+    assert_eq!(p.nodes, 12);
+    assert!((p.los.psi_max_rad - 40f64.to_radians()).abs() < 1e-12);
+    // unknown key, with its line
+    let bad = "[vehicle]\nmass_kg = 2.0\nmass_lb = 4.0\n";
+    match Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")) {
+        Err(MissionError::Parse { line, message, .. }) => {
+            assert_eq!(line, 3);
+            assert!(message.contains("mass_lb"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // too weak to hover
+    let weak = "[vehicle]\nmass_kg = 4.0\nthrust_max_n = 30.0\n";
+    match Mission::from_toml_str(weak, Path::new("m.toml"), Path::new(".")) {
+        Err(MissionError::Invalid { field, problem, .. }) => {
+            assert_eq!(field, "vehicle.thrust_max_n");
+            assert!(problem.contains("hover"), "{problem}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let few = "[trajectory]\nnodes = 2\n";
+    assert!(matches!(
+        Mission::from_toml_str(few, Path::new("m.toml"), Path::new(".")),
+        Err(MissionError::Invalid { field, .. }) if field == "trajectory.nodes"
+    ));
+}
+
+#[test]
+fn active_keep_out_holds_between_nodes() {
+    // a 6 m sphere: the straight chords between neighbouring views (5.7 m from
+    // the centre) would cut it, so the path must bend around it
+    let mut p = problem(4, 24);
+    p.keep_outs = vec![sphere([0.0, 0.0, 5.0], 6.0)];
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    let ko = t.report.get("keep_out[0]").unwrap();
+    eprintln!(
+        "{} iterations, converged {}, t_f {:.2} s, keep-out {:?}",
+        t.iterations(),
+        t.converged,
+        t.final_time_s(),
+        ko
+    );
+    assert!(ko.value <= 1e-3, "{ko:?}");
+    assert!(ko.value > -0.05, "the keep-out is active: {ko:?}");
+    let los = t.report.get("line_of_sight").unwrap();
+    assert!(los.value <= 1e-3, "{los:?}");
+}
+
+/// The built-in scene's target zone (a 23 m ellipsoid) and its 8 obstacle
+/// zones, a ring of 4 views just outside it (with a CTCS budget of 2e-7 the
+/// target zone was entered by 1.2e-3; the default 1e-7 keeps it within 1e-3).
+#[test]
+fn builtin_scene_ring_of_views_converges() {
+    use scanplan::mission::Mission;
+    use scanplan::scene::keepout::KeepOutKind;
+    use scanplan::scene::pipeline::process_mission;
+    use scanplan::traj::keep_out_ellipsoids;
+    let scene = process_mission(&Mission::builtin()).expect("builtin scene");
+    let target = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .expect("a target zone");
+    let c = Point3::from(target.ellipsoid.centre_m);
+    let reach = target
+        .ellipsoid
+        .semi_axes_m
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    let radius = reach + 6.0;
+    let z = c.z.max(4.0);
+    let views: Vec<PlannedView> = (0..4)
+        .map(|i| {
+            let a = std::f64::consts::FRAC_PI_2 * i as f64 + 0.3;
+            PlannedView {
+                position_m: Point3::new(c.x + radius * a.cos(), c.y + radius * a.sin(), z),
+                look_at_m: c,
+            }
+        })
+        .collect();
+    let start = Point3::new(c.x - radius - 4.0, c.y, 2.0);
+    let zones = keep_out_ellipsoids(&scene.keep_outs);
+    eprintln!("target {c:?} reach {reach:.1} m, {} zones", zones.len());
+    let p = TrajectoryProblem {
+        start_m: start,
+        end_m: start + Vector3::new(0.0, 3.0, 0.0),
+        views,
+        target_centre_m: c,
+        keep_outs: zones,
+        vehicle: VehicleParams::default(),
+        los: LosParams::default(),
+        min_altitude_m: 1.0,
+        view_tolerance_m: 0.3,
+        nodes: 40,
+        segment_time_bounds_s: (0.05, 5.0),
+    };
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    eprintln!(
+        "{} iterations, converged {}, t_f {:.2} s, {:#?}",
+        t.iterations(),
+        t.converged,
+        t.final_time_s(),
+        t.report.constraints
+    );
+    for v in &t.report.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+}
+
+#[test]
+fn hop_without_views_and_non_finite_input() {
+    let mut p = problem(1, 10);
+    p.views.clear();
+    p.end_m = Point3::new(-12.0, 10.0, 4.0);
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    assert!(t.converged);
+    assert!(t.sampled(10.0).views.is_empty());
+    assert!(t.report.path_length_m >= 10.0 * 0.999);
+    p.start_m.x = f64::NAN;
+    assert!(matches!(
+        solve(&p, &ScvxSettings::default()),
+        Err(TrajectoryError::Invalid { .. })
+    ));
+}
