@@ -16,3 +16,4 @@ pub mod output;
 pub mod scene;
 pub mod spatial;
 pub mod traj;
+pub mod views;

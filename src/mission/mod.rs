@@ -28,11 +28,13 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 pub mod scene;
+pub mod views;
 
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
 };
+pub use views::{VehicleSection, ViewsSection};
 
 /// A failure to read or validate a mission file.
 #[derive(Debug, thiserror::Error)]
@@ -126,6 +128,12 @@ pub struct Mission {
     /// The scene stage.
     #[serde(default)]
     pub scene: SceneSection,
+    /// The views stage (camera, candidates, visibility, cover).
+    #[serde(default)]
+    pub views: ViewsSection,
+    /// Vehicle and gimbal limits.
+    #[serde(default)]
+    pub vehicle: VehicleSection,
     /// Outputs.
     #[serde(default)]
     pub output: OutputSection,
@@ -210,6 +218,8 @@ impl Mission {
         }
         self.scene
             .validate()
+            .and_then(|()| self.views.validate())
+            .and_then(|()| self.vehicle.validate())
             .map_err(|(field, problem)| invalid(&field, problem))
     }
 

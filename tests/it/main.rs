@@ -6,6 +6,7 @@ use std::path::PathBuf;
 mod cli;
 mod scene;
 mod scene_io;
+mod views;
 
 /// A file under `../shared/data` (read-only test data).
 pub fn data(rel: &str) -> PathBuf {

@@ -1,0 +1,251 @@
+//! The `[views]` and `[vehicle]` sections of a mission file: the camera, how
+//! candidate viewpoints are sampled, when a surface cell counts as seen, and
+//! the vehicle limits that constrain where a view may be taken from.
+//!
+//! ```toml
+//! [views]
+//! hfov_deg = 84.0            # camera horizontal field of view
+//! vfov_deg = 62.0            # vertical field of view
+//! min_range_m = 1.0          # nearest usable distance to a surface point
+//! max_range_m = 40.0         # farthest usable distance
+//! standoff_m = 8.0           # distance from the target's hull / surface
+//! ring_heights = [0.15, 0.45, 0.75, 1.05]  # cylinder rings, fractions of target height
+//! ring_views = 24            # views per ring (0 disables rings)
+//! sphere_views = 48          # hemisphere views (0 disables)
+//! surface_spacing_m = 4.0    # surface-offset views thinned to one per cube of this size (0 disables)
+//! glance_max_deg = 70.0      # max angle between a cell normal and the ray to the camera
+//! hpr_gamma = 2.0            # hidden-point removal radius R = max|p-C| * 10^gamma
+//! cell_m = 1.0               # surface cell (octree leaf) size
+//! min_visible_fraction = 0.5 # a cell is seen when this share of its points is visible
+//! k = 1                      # required views per cell (k-coverage)
+//! method = "greedy"          # set-cover method: greedy | sip | lagrangian | exact
+//!
+//! [vehicle]
+//! gimbal_pitch_min_deg = -90.0  # straight down
+//! gimbal_pitch_max_deg = 30.0   # up
+//! max_alt_m = 120.0             # above the local frame's z = 0
+//! min_clearance_m = 2.0         # above the ground under the target
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// The `[views]` section. Angles in degrees (file units), distances in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ViewsSection {
+    /// Camera horizontal field of view, degrees, in (0, 180).
+    pub hfov_deg: f64,
+    /// Camera vertical field of view, degrees, in (0, 180).
+    pub vfov_deg: f64,
+    /// Nearest distance at which a point is in focus / usable, metres.
+    pub min_range_m: f64,
+    /// Farthest distance at which a point is resolved well enough, metres.
+    pub max_range_m: f64,
+    /// Distance of the candidate primitives from the target's hull (rings,
+    /// hemisphere) or surface (surface-offset views), metres.
+    pub standoff_m: f64,
+    /// Heights of the cylinder rings as fractions of the target's height above
+    /// its ground (0 = ground, 1 = top; values above 1 are above the top).
+    pub ring_heights: Vec<f64>,
+    /// Views per ring, evenly spaced in azimuth (0 disables the rings).
+    pub ring_views: usize,
+    /// Views on the hemisphere above the target's centre (0 disables).
+    pub sphere_views: usize,
+    /// Surface-offset views (one per cell, along its normal at the standoff)
+    /// are thinned to at most one per cube of this edge, metres (0 disables).
+    pub surface_spacing_m: f64,
+    /// Maximum angle between a cell's normal and the ray to the camera, degrees.
+    pub glance_max_deg: f64,
+    /// Hidden-point removal exponent γ: the flip radius is R = max‖p − C‖ · 10^γ.
+    pub hpr_gamma: f64,
+    /// Surface cell (octree leaf) edge, metres.
+    pub cell_m: f64,
+    /// A cell is seen by a view when at least this fraction of its points (and
+    /// at least one) is visible, in (0, 1].
+    pub min_visible_fraction: f64,
+    /// Views required per coverable cell (k-coverage; 2 for multi-view stereo).
+    pub k: usize,
+    /// Set-cover method: `greedy`, `sip`, `lagrangian` or `exact`.
+    pub method: String,
+}
+
+impl Default for ViewsSection {
+    fn default() -> Self {
+        Self {
+            hfov_deg: 84.0,
+            vfov_deg: 62.0,
+            min_range_m: 1.0,
+            max_range_m: 40.0,
+            standoff_m: 8.0,
+            ring_heights: vec![0.15, 0.45, 0.75, 1.05],
+            ring_views: 24,
+            sphere_views: 48,
+            surface_spacing_m: 4.0,
+            glance_max_deg: 70.0,
+            hpr_gamma: 2.0,
+            cell_m: 1.0,
+            min_visible_fraction: 0.5,
+            k: 1,
+            method: "greedy".into(),
+        }
+    }
+}
+
+/// The `[vehicle]` section: limits of the multirotor and its gimbal that
+/// constrain where views may be taken from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleSection {
+    /// Lowest gimbal pitch, degrees (−90 = straight down).
+    pub gimbal_pitch_min_deg: f64,
+    /// Highest gimbal pitch, degrees (0 = horizontal, positive = up).
+    pub gimbal_pitch_max_deg: f64,
+    /// Highest allowed altitude, metres above the local frame's z = 0.
+    pub max_alt_m: f64,
+    /// Lowest allowed height above the ground under the target, metres.
+    pub min_clearance_m: f64,
+}
+
+impl Default for VehicleSection {
+    fn default() -> Self {
+        Self {
+            gimbal_pitch_min_deg: -90.0,
+            gimbal_pitch_max_deg: 30.0,
+            max_alt_m: 120.0,
+            min_clearance_m: 2.0,
+        }
+    }
+}
+
+type FieldError = (String, String);
+
+fn positive(field: &str, v: f64) -> Result<(), FieldError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err((field.into(), format!("is {v}, expected a positive number")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), FieldError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err((field.into(), format!("is {v}, expected a number >= 0")))
+    }
+}
+
+impl ViewsSection {
+    /// Range checks; the error is (dotted field, problem).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        for (field, v) in [
+            ("views.hfov_deg", self.hfov_deg),
+            ("views.vfov_deg", self.vfov_deg),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v < 180.0) {
+                return Err((
+                    field.into(),
+                    format!("is {v}, expected a field of view in (0, 180) degrees"),
+                ));
+            }
+        }
+        non_negative("views.min_range_m", self.min_range_m)?;
+        positive("views.max_range_m", self.max_range_m)?;
+        if self.max_range_m <= self.min_range_m {
+            return Err((
+                "views.max_range_m".into(),
+                format!(
+                    "is {}, expected more than views.min_range_m ({})",
+                    self.max_range_m, self.min_range_m
+                ),
+            ));
+        }
+        positive("views.standoff_m", self.standoff_m)?;
+        for (i, h) in self.ring_heights.iter().enumerate() {
+            if !(h.is_finite() && (-1.0..=3.0).contains(h)) {
+                return Err((
+                    format!("views.ring_heights[{i}]"),
+                    format!("is {h}, expected a fraction of the target height in -1..=3"),
+                ));
+            }
+        }
+        if self.ring_views > 100_000 || self.sphere_views > 100_000 {
+            return Err((
+                "views.ring_views".into(),
+                "more than 100000 views per primitive".into(),
+            ));
+        }
+        non_negative("views.surface_spacing_m", self.surface_spacing_m)?;
+        if !(self.glance_max_deg.is_finite()
+            && self.glance_max_deg > 0.0
+            && self.glance_max_deg < 90.0)
+        {
+            return Err((
+                "views.glance_max_deg".into(),
+                format!(
+                    "is {}, expected an angle in (0, 90) degrees",
+                    self.glance_max_deg
+                ),
+            ));
+        }
+        if !(self.hpr_gamma.is_finite() && (0.0..=8.0).contains(&self.hpr_gamma)) {
+            return Err((
+                "views.hpr_gamma".into(),
+                format!("is {}, expected 0..=8", self.hpr_gamma),
+            ));
+        }
+        positive("views.cell_m", self.cell_m)?;
+        if !(self.min_visible_fraction.is_finite()
+            && self.min_visible_fraction > 0.0
+            && self.min_visible_fraction <= 1.0)
+        {
+            return Err((
+                "views.min_visible_fraction".into(),
+                format!("is {}, expected (0, 1]", self.min_visible_fraction),
+            ));
+        }
+        if self.k == 0 || self.k > 64 {
+            return Err(("views.k".into(), format!("is {}, expected 1..=64", self.k)));
+        }
+        if !matches!(
+            self.method.as_str(),
+            "greedy" | "sip" | "lagrangian" | "exact"
+        ) {
+            return Err((
+                "views.method".into(),
+                format!(
+                    "is \"{}\", expected \"greedy\", \"sip\", \"lagrangian\" or \"exact\"",
+                    self.method
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl VehicleSection {
+    /// Range checks; the error is (dotted field, problem).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let lo = self.gimbal_pitch_min_deg;
+        let hi = self.gimbal_pitch_max_deg;
+        if !(lo.is_finite() && (-90.0..=90.0).contains(&lo)) {
+            return Err((
+                "vehicle.gimbal_pitch_min_deg".into(),
+                format!("is {lo}, expected -90..=90"),
+            ));
+        }
+        if !(hi.is_finite() && (-90.0..=90.0).contains(&hi) && hi >= lo) {
+            return Err((
+                "vehicle.gimbal_pitch_max_deg".into(),
+                format!("is {hi}, expected gimbal_pitch_min_deg ({lo})..=90"),
+            ));
+        }
+        if !self.max_alt_m.is_finite() {
+            return Err((
+                "vehicle.max_alt_m".into(),
+                format!("is {}, expected a finite altitude", self.max_alt_m),
+            ));
+        }
+        non_negative("vehicle.min_clearance_m", self.min_clearance_m)
+    }
+}

@@ -1,0 +1,220 @@
+//! The views stage (thesis ch. 3): which camera poses see the target's surface.
+//!
+//! ```text
+//! Scene ─► Surface (octree cells) ─► Candidates (poses on primitives)
+//!       ─► Viewability A (cells × candidates, sparse) ─► set cover (crate::cover)
+//! ```
+//!
+//! - [`surface`]: octree leaves of the target as surface cells (3.3.3);
+//! - [`camera`]: field of view, range, pose from a look-at point (3.3.1);
+//! - [`candidates`]: cylinder rings, hemisphere and surface-offset views with
+//!   keep-out, clearance, altitude and gimbal filters (3.3.1);
+//! - [`hpr`]: Katz–Tal–Basri hidden-point removal (3.3.2);
+//! - [`visibility`]: frustum → HPR → glance angle → range → obstacle line of
+//!   sight, into the binary matrix A of eq. 3.1 (a_ij = 1 when view j sees
+//!   cell i) (3.3.2).
+//!
+//! The set cover of A (3.4) then picks the fewest views v ∈ {0,1}ⁿ with
+//! A v + δ ≥ k·1, δ marking the cells no candidate sees.
+//!
+//! Everything is local ENU metres; angles in radians inside (degrees only in
+//! the mission file).
+
+pub mod camera;
+pub mod candidates;
+pub mod export;
+pub mod hpr;
+pub mod surface;
+pub mod visibility;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::mission::{VehicleSection, ViewsSection};
+use crate::scene::keepout::{KeepOut, KeepOutKind};
+use crate::scene::pipeline::Scene;
+use camera::Camera;
+use candidates::{Candidate, CandidateParams, CandidateStats, TargetFrame};
+use surface::Surface;
+use visibility::{Occluder, Viewability, VisibilityParams};
+
+/// A failure of the views stage.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewsError {
+    /// The target has no points.
+    #[error("views: the target has no points")]
+    EmptyTarget,
+    /// The target cloud carries no normals (the scene stage estimates them).
+    #[error("views: the target cloud has no normals")]
+    MissingNormals,
+    /// The scene has no keep-out zone of kind `target`.
+    #[error(
+        "views: the scene has no target keep-out zone (its hull and cylinder place the candidates)"
+    )]
+    NoTargetZone,
+    /// Every sampled candidate was filtered out.
+    #[error("views: all {generated} candidate views were dropped ({inside_keep_out} inside keep-outs, {below_clearance} below the ground clearance, {above_max_alt} above vehicle.max_alt_m, {pitch_out_of_limits} outside the gimbal pitch limits); check views.standoff_m and [vehicle]")]
+    NoCandidates {
+        /// Poses sampled.
+        generated: usize,
+        /// Inside keep-outs.
+        inside_keep_out: usize,
+        /// Below clearance.
+        below_clearance: usize,
+        /// Above the altitude limit.
+        above_max_alt: usize,
+        /// Gimbal pitch out of limits.
+        pitch_out_of_limits: usize,
+    },
+    /// No candidate sees any surface cell.
+    #[error("views: none of the {cells} surface cells is seen by any of the {candidates} candidates (check views.max_range_m, views.glance_max_deg, views.min_visible_fraction, views.standoff_m)")]
+    NoCoverableCell {
+        /// Surface cells.
+        cells: usize,
+        /// Candidates.
+        candidates: usize,
+    },
+}
+
+/// Everything the views stage computes before the set cover.
+#[derive(Debug, Clone)]
+pub struct ViewPlan {
+    /// The target geometry the primitives were built on.
+    pub frame: TargetFrame,
+    /// Surface cells.
+    pub surface: Surface,
+    /// Candidate viewpoints (columns of A, in order).
+    pub candidates: Vec<Candidate>,
+    /// What the candidate filters removed.
+    pub candidate_stats: CandidateStats,
+    /// The viewability matrix.
+    pub viewability: Viewability,
+    /// Visibility settings used.
+    pub visibility: VisibilityParams,
+}
+
+/// Converts the mission sections to the stage's SI parameters.
+pub fn params(
+    views: &ViewsSection,
+    vehicle: &VehicleSection,
+) -> (CandidateParams, VisibilityParams) {
+    let cp = CandidateParams {
+        standoff_m: views.standoff_m,
+        ring_heights: views.ring_heights.clone(),
+        ring_views: views.ring_views,
+        sphere_views: views.sphere_views,
+        surface_spacing_m: views.surface_spacing_m,
+        pitch_min_rad: vehicle.gimbal_pitch_min_deg.to_radians(),
+        pitch_max_rad: vehicle.gimbal_pitch_max_deg.to_radians(),
+        max_alt_m: vehicle.max_alt_m,
+        min_clearance_m: vehicle.min_clearance_m,
+    };
+    let vp = VisibilityParams {
+        camera: Camera {
+            hfov_rad: views.hfov_deg.to_radians(),
+            vfov_rad: views.vfov_deg.to_radians(),
+            min_range_m: views.min_range_m,
+            max_range_m: views.max_range_m,
+        },
+        glance_max_rad: views.glance_max_deg.to_radians(),
+        hpr_gamma: views.hpr_gamma,
+        min_visible_fraction: views.min_visible_fraction,
+    };
+    (cp, vp)
+}
+
+/// The obstacle keep-outs (not the target's) as line-of-sight blockers.
+pub fn occluders(keep_outs: &[KeepOut]) -> Vec<Occluder> {
+    keep_outs
+        .iter()
+        .filter(|k| k.kind == KeepOutKind::Obstacle)
+        .filter_map(Occluder::of)
+        .collect()
+}
+
+/// Runs surface → candidates → visibility on a scene.
+pub fn plan(
+    scene: &Scene,
+    views: &ViewsSection,
+    vehicle: &VehicleSection,
+) -> Result<ViewPlan, ViewsError> {
+    let cloud = &scene.target.cloud;
+    if cloud.is_empty() {
+        return Err(ViewsError::EmptyTarget);
+    }
+    let normals = cloud.normals.as_ref().ok_or(ViewsError::MissingNormals)?;
+    let zone = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .ok_or(ViewsError::NoTargetZone)?;
+    let frame = TargetFrame::of(zone, scene.target_ground_z_m);
+    let (cp, vp) = params(views, vehicle);
+    let surface = surface::build_surface(&cloud.positions_m, normals, views.cell_m);
+    let (candidates, candidate_stats) =
+        candidates::generate(&frame, &surface, &scene.keep_outs, &cp);
+    if candidates.is_empty() {
+        let s = candidate_stats;
+        return Err(ViewsError::NoCandidates {
+            generated: s.generated,
+            inside_keep_out: s.inside_keep_out,
+            below_clearance: s.below_clearance,
+            above_max_alt: s.above_max_alt,
+            pitch_out_of_limits: s.pitch_out_of_limits,
+        });
+    }
+    let pts: Vec<Vector3<f64>> = cloud.positions_m.iter().map(|p| p.coords).collect();
+    let viewability = visibility::viewability(
+        &pts,
+        normals,
+        &surface,
+        &candidates,
+        &vp,
+        &occluders(&scene.keep_outs),
+    );
+    if viewability.coverable_cells() == 0 {
+        return Err(ViewsError::NoCoverableCell {
+            cells: surface.len(),
+            candidates: candidates.len(),
+        });
+    }
+    Ok(ViewPlan {
+        frame,
+        surface,
+        candidates,
+        candidate_stats,
+        viewability,
+        visibility: vp,
+    })
+}
+
+/// One line of numbers about a plan (what the CLI prints and writes).
+#[derive(Debug, Clone, Serialize)]
+pub struct ViewsSummary {
+    /// Surface cells.
+    pub cells: usize,
+    /// Leaf edge, metres.
+    pub leaf_m: f64,
+    /// Candidate filter counts.
+    pub candidates: CandidateStats,
+    /// Nonzeros of A.
+    pub nnz: usize,
+    /// Cells seen by at least one candidate.
+    pub coverable_cells: usize,
+    /// Visibility counters.
+    pub visibility: visibility::VisibilityStats,
+}
+
+impl ViewsSummary {
+    /// The summary of a plan.
+    pub fn of(plan: &ViewPlan) -> Self {
+        Self {
+            cells: plan.surface.len(),
+            leaf_m: plan.surface.leaf_m,
+            candidates: plan.candidate_stats,
+            nnz: plan.viewability.nnz(),
+            coverable_cells: plan.viewability.coverable_cells(),
+            visibility: plan.viewability.stats,
+        }
+    }
+}
