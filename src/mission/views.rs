@@ -17,6 +17,7 @@
 //! hpr_gamma = 2.0            # hidden-point removal radius R = max|p-C| * 10^gamma
 //! cell_m = 1.0               # surface cell (octree leaf) size
 //! min_visible_fraction = 0.5 # a cell is seen when this share of its points is visible
+//! hpr_points_per_cell = 4    # points per cell used by HPR (0 = all)
 //! k = 1                      # required views per cell (k-coverage)
 //! method = "greedy"          # set-cover method: greedy | sip | lagrangian | exact
 //!
@@ -63,6 +64,9 @@ pub struct ViewsSection {
     /// A cell is seen by a view when at least this fraction of its points (and
     /// at least one) is visible, in (0, 1].
     pub min_visible_fraction: f64,
+    /// At most this many points per cell (evenly strided) take part in the
+    /// hidden-point removal and the visible fraction; 0 uses all.
+    pub hpr_points_per_cell: usize,
     /// Views required per coverable cell (k-coverage; 2 for multi-view stereo).
     pub k: usize,
     /// Set-cover method: `greedy`, `sip`, `lagrangian` or `exact`.
@@ -85,6 +89,7 @@ impl Default for ViewsSection {
             hpr_gamma: 2.0,
             cell_m: 1.0,
             min_visible_fraction: 0.5,
+            hpr_points_per_cell: 4,
             k: 1,
             method: "greedy".into(),
         }

@@ -119,6 +119,7 @@ pub fn params(
         glance_max_rad: views.glance_max_deg.to_radians(),
         hpr_gamma: views.hpr_gamma,
         min_visible_fraction: views.min_visible_fraction,
+        hpr_points_per_cell: views.hpr_points_per_cell,
     };
     (cp, vp)
 }

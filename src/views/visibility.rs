@@ -10,9 +10,14 @@
 //!    nᵢ · (C − pᵢ) > 0 (on a closed surface a back-facing point is hidden by
 //!    the front-facing surface between it and C, which stays in the set, so
 //!    dropping it changes nothing but the cost);
+//!    Of each cell at most `views.hpr_points_per_cell` points (evenly strided
+//!    by index, default 4) are used: the quickhull behind HPR costs about
+//!    1 µs per input point, and a few points per cell sample both the cell's
+//!    visibility and its surface as an occluder (at 10 cm cells, 4 points are
+//!    ~5 cm apart); with 0 every point is used;
 //! 2. **hidden-point removal** on the kept subset ([`super::hpr`]);
 //! 3. a cell i is **seen** when, with v_i its visible points and n_i its points,
-//!    - v_i ≥ max(1, ⌈φ · n_i⌉), φ = `views.min_visible_fraction` (default ½:
+//!    - v_i ≥ max(1, ⌈φ · n_i⌉) (n_i its sampled points), φ = `views.min_visible_fraction` (default ½:
 //!      most of the cell is in the picture and unoccluded),
 //!    - the **glance angle** between its normal n̂ and the ray to the camera is
 //!      below the threshold: n̂ · (C − c)/‖C − c‖ ≥ cos α_max,
@@ -49,8 +54,11 @@ pub struct VisibilityParams {
     pub glance_max_rad: f64,
     /// HPR radius exponent γ.
     pub hpr_gamma: f64,
-    /// Fraction of a cell's points that must be visible, (0, 1].
+    /// Fraction of a cell's (sampled) points that must be visible, (0, 1].
     pub min_visible_fraction: f64,
+    /// At most this many points of a cell (evenly strided) enter the HPR and
+    /// the visible fraction; 0 uses every point.
+    pub hpr_points_per_cell: usize,
 }
 
 /// An obstacle as a convex polytope that blocks lines of sight.
@@ -287,6 +295,15 @@ pub fn viewability(
     }
 }
 
+/// The stride that takes at most `hpr_points_per_cell` of cell `ci`'s points.
+fn stride(surface: &Surface, ci: usize, params: &VisibilityParams) -> usize {
+    let n = surface.points_of(ci).len();
+    match params.hpr_points_per_cell {
+        0 => 1,
+        cap => n.div_ceil(cap).max(1),
+    }
+}
+
 #[allow(clippy::too_many_arguments)] // the per-candidate kernel: plain inputs + scratch
 fn column(
     points_m: &[Vector3<f64>],
@@ -308,7 +325,11 @@ fn column(
         if !fr.may_contain_ball(&Vector3::from(cell.centroid_m), cell.radius_m) {
             continue;
         }
-        for &pi in surface.points_of(ci) {
+        for &pi in surface
+            .points_of(ci)
+            .iter()
+            .step_by(stride(surface, ci, params))
+        {
             let p = &points_m[pi as usize];
             if normals[pi as usize].dot(&(c - p)) <= 0.0 || !fr.contains(p) {
                 continue;
@@ -353,7 +374,12 @@ fn column(
     for &ci in &s.touched {
         let n_vis = std::mem::take(&mut s.counts[ci as usize]);
         let cell = &surface.cells[ci as usize];
-        let need = ((params.min_visible_fraction * cell.points as f64).ceil() as u32).max(1);
+        let sampled =
+            surface
+                .points_of(ci as usize)
+                .len()
+                .div_ceil(stride(surface, ci as usize, params));
+        let need = ((params.min_visible_fraction * sampled as f64).ceil() as u32).max(1);
         if n_vis < need {
             continue;
         }

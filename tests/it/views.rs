@@ -171,6 +171,7 @@ fn params() -> VisibilityParams {
         glance_max_rad: 60f64.to_radians(),
         hpr_gamma: 2.0,
         min_visible_fraction: 0.5,
+        hpr_points_per_cell: 0,
     }
 }
 
