@@ -36,6 +36,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Solve a set-cover instance (OR-Library format).
+    Cover(scanplan::cover::cli::CoverArgs),
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
     Scene {
         /// Mission file (TOML).
@@ -81,6 +83,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
             run_scene(&mission, out.join("scene"), json).context("demo: scene stage")
+        }
+        Command::Cover(args) => {
+            let report = scanplan::cover::cli::run(&args)?;
+            print!("{}", report.render(args.json)?);
+            Ok(())
         }
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;

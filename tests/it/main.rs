@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 
 mod cli;
+mod cover;
+mod robustness;
 mod scene;
 mod scene_io;
 mod views;
