@@ -11,8 +11,9 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+use scanplan::cover::Method;
 use scanplan::mission::Mission;
-use scanplan::scene;
+use scanplan::{scene, views};
 
 #[derive(Parser)]
 #[command(
@@ -36,6 +37,20 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Views stage: surface cells, candidate views, visibility (matrix A) and the set cover.
+    Views {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir); files go to DIR/views.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Set-cover method: greedy, sip, lagrangian or exact (default: views.method).
+        #[arg(long)]
+        method: Option<String>,
+        /// Print the report as JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Solve a set-cover instance (OR-Library format).
     Cover(scanplan::cover::cli::CoverArgs),
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
@@ -51,7 +66,7 @@ enum Command {
     },
 }
 
-fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
+fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<scene::pipeline::Scene> {
     let t0 = std::time::Instant::now();
     let scene = scene::pipeline::process_mission(mission)?;
     let summary = scene::export::SceneSummary::of(&scene);
@@ -75,6 +90,32 @@ fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
             println!("    {}", p.display());
         }
     }
+    Ok(scene)
+}
+
+fn run_views(
+    mission: &Mission,
+    scene: &scene::pipeline::Scene,
+    method: Option<String>,
+    out: PathBuf,
+    json: bool,
+) -> Result<()> {
+    let method: Method = method.as_deref().unwrap_or(&mission.views.method).parse()?;
+    let (report, files) = views::run(scene, &mission.views, &mission.vehicle, method, &out)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("{report}");
+        println!("  wrote {}", out.display());
+        for p in [
+            &files.candidates_json,
+            &files.matrix_mtx,
+            &files.coverage_json,
+            &files.coverage_ply,
+        ] {
+            println!("    {}", p.display());
+        }
+    }
     Ok(())
 }
 
@@ -82,7 +123,20 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
-            run_scene(&mission, out.join("scene"), json).context("demo: scene stage")
+            let scene =
+                run_scene(&mission, out.join("scene"), json).context("demo: scene stage")?;
+            run_views(&mission, &scene, None, out.join("views"), json).context("demo: views stage")
+        }
+        Command::Views {
+            mission,
+            out,
+            method,
+            json,
+        } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir());
+            let scene = scene::pipeline::process_mission(&m)?;
+            run_views(&m, &scene, method, out.join("views"), json)
         }
         Command::Cover(args) => {
             let report = scanplan::cover::cli::run(&args)?;
@@ -92,7 +146,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
-            run_scene(&m, out, json)
+            run_scene(&m, out, json).map(|_| ())
         }
     }
 }

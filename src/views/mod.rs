@@ -66,6 +66,12 @@ pub enum ViewsError {
         /// Gimbal pitch out of limits.
         pitch_out_of_limits: usize,
     },
+    /// The set cover failed.
+    #[error("views: set cover: {0}")]
+    Cover(#[from] crate::cover::CoverError),
+    /// An output file could not be written.
+    #[error("views: {0}")]
+    Output(#[from] crate::output::OutputError),
     /// No candidate sees any surface cell.
     #[error("views: none of the {cells} surface cells is seen by any of the {candidates} candidates (check views.max_range_m, views.glance_max_deg, views.min_visible_fraction, views.standoff_m)")]
     NoCoverableCell {
@@ -187,6 +193,160 @@ pub fn plan(
         viewability,
         visibility: vp,
     })
+}
+
+/// The set cover of A with every view costing 1: the fewest candidates such
+/// that every coverable cell is seen by min(k, its candidate count) of them
+/// (thesis 3.4; the cells no candidate sees are δ, reported in
+/// `uncoverable_rows`).
+pub fn select(
+    plan: &ViewPlan,
+    method: crate::cover::Method,
+    k: u32,
+) -> Result<crate::cover::Selection, ViewsError> {
+    let a = &plan.viewability;
+    let instance =
+        crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], a.columns())?;
+    let options = crate::cover::CoverOptions {
+        method,
+        k,
+        ..crate::cover::CoverOptions::default()
+    };
+    Ok(crate::cover::solve(&instance, &options)?)
+}
+
+/// One method's result in a [`ViewsReport`].
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodResult {
+    /// Method name.
+    pub method: String,
+    /// Views chosen.
+    pub views: usize,
+    /// Proven lower bound on the number of views, if the method has one.
+    pub lower_bound: Option<f64>,
+    /// Wall-clock time, seconds.
+    pub elapsed_s: f64,
+}
+
+/// What `scanplan views` reports (and writes as `views.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct ViewsReport {
+    /// Stage numbers.
+    pub summary: ViewsSummary,
+    /// Method whose selection was written.
+    pub method: String,
+    /// Chosen candidate ids, ascending.
+    pub selected: Vec<u32>,
+    /// Coverable cells the selection sees at least k times (or as often as
+    /// any candidates can).
+    pub covered_cells: usize,
+    /// Coverable cells.
+    pub coverable_cells: usize,
+    /// Cells no candidate sees (δ).
+    pub uncoverable_cells: usize,
+    /// Greedy, SIP and the chosen method, side by side.
+    pub comparison: Vec<MethodResult>,
+    /// Time of surface + candidates + visibility, seconds.
+    pub views_elapsed_s: f64,
+}
+
+impl std::fmt::Display for ViewsReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = &self.summary;
+        writeln!(
+            f,
+            "views: {} surface cells (leaf {:.3} m), {} candidates kept of {} ({} in keep-outs, {} below clearance, {} above ceiling, {} gimbal, {} thinned)",
+            s.cells,
+            s.leaf_m,
+            s.candidates.kept,
+            s.candidates.generated,
+            s.candidates.inside_keep_out,
+            s.candidates.below_clearance,
+            s.candidates.above_max_alt,
+            s.candidates.pitch_out_of_limits,
+            s.candidates.thinned
+        )?;
+        writeln!(
+            f,
+            "  viewability: {} nonzeros, {} coverable cells, {} seen by no candidate ({:.2} s)",
+            s.nnz, self.coverable_cells, self.uncoverable_cells, self.views_elapsed_s
+        )?;
+        for m in &self.comparison {
+            writeln!(
+                f,
+                "  cover {:<10} {:>4} views{} ({:.3} s)",
+                m.method,
+                m.views,
+                m.lower_bound
+                    .map(|b| format!(", lower bound {b:.1}"))
+                    .unwrap_or_default(),
+                m.elapsed_s
+            )?;
+        }
+        write!(
+            f,
+            "  selection ({}): {} views cover {}/{} coverable cells",
+            self.method,
+            self.selected.len(),
+            self.covered_cells,
+            self.coverable_cells
+        )
+    }
+}
+
+/// The views stage as the CLI runs it: plan, set cover with greedy, SIP and
+/// `method` (once each), write the files of `method`'s selection into `dir`.
+pub fn run(
+    scene: &Scene,
+    views: &ViewsSection,
+    vehicle: &VehicleSection,
+    method: crate::cover::Method,
+    dir: &std::path::Path,
+) -> Result<(ViewsReport, export::ViewsFiles), ViewsError> {
+    use crate::cover::Method;
+    let t0 = std::time::Instant::now();
+    let plan = plan(scene, views, vehicle)?;
+    let views_elapsed_s = t0.elapsed().as_secs_f64();
+    let k = views.k as u32;
+    let mut methods = vec![Method::Greedy, Method::Sip];
+    if !methods.contains(&method) {
+        methods.push(method);
+    }
+    let mut comparison = Vec::new();
+    let mut chosen = None;
+    for m in methods {
+        let sel = select(&plan, m, k)?;
+        comparison.push(MethodResult {
+            method: m.name().into(),
+            views: sel.columns.len(),
+            lower_bound: sel.lower_bound,
+            elapsed_s: sel.elapsed_s,
+        });
+        if m == method {
+            chosen = Some(sel);
+        }
+    }
+    // `method` is always in `methods`.
+    let sel = chosen.ok_or(ViewsError::EmptyTarget)?;
+    let selected: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
+    let counts = export::coverage_counts(&plan, &selected);
+    let a = &plan.viewability;
+    let covered_cells = (0..a.n_cells)
+        .filter(|&i| a.views_per_cell[i] > 0 && counts[i] >= a.views_per_cell[i].min(k))
+        .count();
+    let files = export::write_views(&plan, &selected, dir)?;
+    let report = ViewsReport {
+        summary: ViewsSummary::of(&plan),
+        method: method.name().into(),
+        selected: sel.columns.clone(),
+        covered_cells,
+        coverable_cells: a.coverable_cells(),
+        uncoverable_cells: a.n_cells - a.coverable_cells(),
+        comparison,
+        views_elapsed_s,
+    };
+    crate::output::write_json(&dir.join("views.json"), &report)?;
+    Ok((report, files))
 }
 
 /// One line of numbers about a plan (what the CLI prints and writes).

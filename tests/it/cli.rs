@@ -37,6 +37,30 @@ fn demo_writes_the_scene_outputs() {
             p.display()
         );
     }
+    for f in [
+        "candidates.json",
+        "viewability.mtx",
+        "coverage.json",
+        "coverage.ply",
+        "views.json",
+    ] {
+        let p = out.join("views").join(f);
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{} missing or tiny",
+            p.display()
+        );
+    }
+    assert!(
+        text.contains("cover greedy") && text.contains("cover sip"),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("views/views.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["covered_cells"], report["coverable_cells"]);
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("scene/scene.json")).unwrap()).unwrap();
     assert!(summary["target_points"].as_u64().unwrap() > 10_000);

@@ -4,12 +4,14 @@
 use std::sync::OnceLock;
 
 use nalgebra::{Point3, Vector3};
+use scanplan::cover::Method;
 use scanplan::mission::{Mission, VehicleSection, ViewsSection};
 use scanplan::scene::keepout::{keep_out_zone, KeepOutKind};
 use scanplan::scene::pipeline::{process, Scene};
 use scanplan::scene::synthetic::generate;
 use scanplan::views::camera::{Camera, Pose};
 use scanplan::views::candidates::{Candidate, CandidateKind};
+use scanplan::views::export::coverage_counts;
 use scanplan::views::hpr::{self, HprOutcome, HprScratch};
 use scanplan::views::surface::build_surface;
 use scanplan::views::visibility::{viewability, Occluder, VisibilityParams};
@@ -334,5 +336,33 @@ fn a_target_no_candidate_can_see_gives_no_coverable_cell() {
             "expected NoCandidates, got {:?}",
             other.map(|p| p.candidates.len())
         ),
+    }
+}
+
+#[test]
+fn builtin_selection_covers_every_coverable_cell() {
+    let b = builtin();
+    let a = &b.plan.viewability;
+    for method in [Method::Greedy, Method::Sip] {
+        let sel = views::select(&b.plan, method, 1).expect("cover");
+        let chosen: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
+        let counts = coverage_counts(&b.plan, &chosen);
+        for i in 0..a.n_cells {
+            assert_eq!(
+                counts[i] > 0,
+                a.views_per_cell[i] > 0,
+                "{method}: cell {i} coverable {} covered {}",
+                a.views_per_cell[i],
+                counts[i]
+            );
+        }
+        assert_eq!(sel.uncoverable_rows.len(), a.n_cells - a.coverable_cells());
+        // Far fewer views than candidates.
+        assert!(
+            chosen.len() * 3 < a.n_candidates,
+            "{method}: {} of {}",
+            chosen.len(),
+            a.n_candidates
+        );
     }
 }
