@@ -347,13 +347,11 @@ fn builtin_selection_covers_every_coverable_cell() {
         let sel = views::select(&b.plan, method, 1).expect("cover");
         let chosen: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
         let counts = coverage_counts(&b.plan, &chosen);
-        for i in 0..a.n_cells {
+        for (i, (&got, &can)) in counts.iter().zip(&a.views_per_cell).enumerate() {
             assert_eq!(
-                counts[i] > 0,
-                a.views_per_cell[i] > 0,
-                "{method}: cell {i} coverable {} covered {}",
-                a.views_per_cell[i],
-                counts[i]
+                got > 0,
+                can > 0,
+                "{method}: cell {i} seen by {can} candidates, {got} selected"
             );
         }
         assert_eq!(sel.uncoverable_rows.len(), a.n_cells - a.coverable_cells());
