@@ -34,7 +34,6 @@ fn lion_views() -> ViewsSection {
 
 struct Lion {
     pts: Vec<Vector3<f64>>,
-    normals: Vec<Vector3<f64>>,
     surface: Surface,
     candidates: Vec<Candidate>,
     params: VisibilityParams,
@@ -69,7 +68,6 @@ fn lion() -> &'static Lion {
         );
         Lion {
             pts: cloud.positions_m.iter().map(|p| p.coords).collect(),
-            normals,
             surface,
             candidates,
             params: vp,
@@ -81,14 +79,7 @@ fn lion() -> &'static Lion {
 #[divan::bench(sample_count = 3)]
 fn visibility_lion_170k_500_candidates() -> usize {
     let l = lion();
-    let a = viewability(
-        &l.pts,
-        &l.normals,
-        &l.surface,
-        &l.candidates,
-        &l.params,
-        &l.occluders,
-    );
+    let a = viewability(&l.pts, &l.surface, &l.candidates, &l.params, &l.occluders);
     a.nnz()
 }
 

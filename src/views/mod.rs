@@ -173,7 +173,6 @@ pub fn plan(
     let pts: Vec<Vector3<f64>> = cloud.positions_m.iter().map(|p| p.coords).collect();
     let viewability = visibility::viewability(
         &pts,
-        normals,
         &surface,
         &candidates,
         &vp,

@@ -6,10 +6,10 @@
 //!
 //! 1. **frustum culling** — cells whose bounding ball misses the frustum are
 //!    skipped; of the rest, a point is kept when it is inside the field of view
-//!    and range interval ([`Frustum::contains`]) and faces the camera,
-//!    nᵢ · (C − pᵢ) > 0 (on a closed surface a back-facing point is hidden by
-//!    the front-facing surface between it and C, which stays in the set, so
-//!    dropping it changes nothing but the cost);
+//!    and range interval ([`Frustum::contains`]). Points are *not* culled by
+//!    their normals: the scene stage's outward orientation can flip a whole
+//!    wall (seen on the built-in scene's south wall), and a wall whose normals
+//!    point inward must still occlude what is behind it;
 //!    Of each cell at most `views.hpr_points_per_cell` points (evenly strided
 //!    by index, default 4) are used: the quickhull behind HPR costs about
 //!    1 µs per input point, and a few points per cell sample both the cell's
@@ -19,8 +19,11 @@
 //! 3. a cell i is **seen** when, with v_i its visible points and n_i its points,
 //!    - v_i ≥ max(1, ⌈φ · n_i⌉) (n_i its sampled points), φ = `views.min_visible_fraction` (default ½:
 //!      most of the cell is in the picture and unoccluded),
-//!    - the **glance angle** between its normal n̂ and the ray to the camera is
-//!      below the threshold: n̂ · (C − c)/‖C − c‖ ≥ cos α_max,
+//!    - the **glance angle** between its normal line and the ray to the camera
+//!      is below the threshold: |n̂ · (C − c)|/‖C − c‖ ≥ cos α_max (unsigned, for
+//!      the same reason; which side of a surface faces the camera is decided by
+//!      HPR: the far side of a closed surface is hidden behind its near side,
+//!      only a lone sheet counts from both sides),
 //!    - its centroid is within the range interval, and
 //!    - the segment from its centroid c to C crosses no **other obstacle**: the
 //!      obstacle's hull as the polytope {x : nₖ · x ≤ dₖ} (its keep-out
@@ -140,7 +143,7 @@ fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) 
 /// Counters summed over all candidates.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct VisibilityStats {
-    /// Points that passed frustum and back-face culling (the HPR inputs).
+    /// Points that passed frustum culling and the per-cell cap (the HPR inputs).
     pub hpr_points: u64,
     /// Points HPR marked visible.
     pub visible_points: u64,
@@ -233,12 +236,11 @@ struct Column {
     stats: VisibilityStats,
 }
 
-/// Computes A for `candidates` over the target points (`points_m`, unit outward
-/// `normals`), grouped into `surface` cells, with the `occluders` blocking
+/// Computes A for `candidates` over the target points `points_m`, grouped
+/// into `surface` cells (whose normals the glance test uses), with the `occluders` blocking
 /// lines of sight.
 pub fn viewability(
     points_m: &[Vector3<f64>],
-    normals: &[Vector3<f64>],
     surface: &Surface,
     candidates: &[Candidate],
     params: &VisibilityParams,
@@ -263,7 +265,7 @@ pub fn viewability(
         .par_iter()
         .map_init(Scratch::default, |s, cand| {
             column(
-                points_m, normals, surface, cand, params, occluders, &centre, radius, s,
+                points_m, surface, cand, params, occluders, &centre, radius, s,
             )
         })
         .collect();
@@ -307,7 +309,6 @@ fn stride(surface: &Surface, ci: usize, params: &VisibilityParams) -> usize {
 #[allow(clippy::too_many_arguments)] // the per-candidate kernel: plain inputs + scratch
 fn column(
     points_m: &[Vector3<f64>],
-    normals: &[Vector3<f64>],
     surface: &Surface,
     cand: &Candidate,
     params: &VisibilityParams,
@@ -331,7 +332,7 @@ fn column(
             .step_by(stride(surface, ci, params))
         {
             let p = &points_m[pi as usize];
-            if normals[pi as usize].dot(&(c - p)) <= 0.0 || !fr.contains(p) {
+            if !fr.contains(p) {
                 continue;
             }
             s.pts.push(*p);
@@ -390,7 +391,7 @@ fn column(
             stats.rejected_range += 1;
             continue;
         }
-        if Vector3::from(cell.normal).dot(&ray) < cos_max * dist {
+        if Vector3::from(cell.normal).dot(&ray).abs() < cos_max * dist {
             stats.rejected_glance += 1;
             continue;
         }

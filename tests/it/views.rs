@@ -189,7 +189,8 @@ fn candidate_at(pos: Point3<f64>, aim: Point3<f64>) -> Candidate {
 fn a_cell_past_the_glance_angle_is_not_counted() {
     // Patch normal −x (towards the origin side). A camera straight in front
     // sees it; one at 75° off the normal (glance max 60°) must not, although
-    // the points themselves are in view and unoccluded.
+    // the points themselves are in view and unoccluded; nor one at 75° on the
+    // back side (the glance test is on the normal line, unsigned).
     let (p, n) = plane_cells(-Vector3::x());
     let pts: Vec<Point3<f64>> = p.iter().map(|v| Point3::from(*v)).collect();
     let surface = build_surface(&pts, &n, 4.0);
@@ -198,11 +199,11 @@ fn a_cell_past_the_glance_angle_is_not_counted() {
     let a = 75f64.to_radians();
     let front = candidate_at(Point3::new(4.0, 0.0, 1.0), aim);
     let oblique = candidate_at(Point3::new(10.0 - 6.0 * a.cos(), 6.0 * a.sin(), 1.0), aim);
-    let behind = candidate_at(Point3::new(16.0, 0.0, 1.0), aim);
-    let v = viewability(&p, &n, &surface, &[front, oblique, behind], &params(), &[]);
+    let behind = candidate_at(Point3::new(10.0 + 6.0 * a.cos(), -6.0 * a.sin(), 1.0), aim);
+    let v = viewability(&p, &surface, &[front, oblique, behind], &params(), &[]);
     assert_eq!(v.column(0), &[0]);
     assert!(v.column(1).is_empty(), "seen at 75° from the normal");
-    assert!(v.column(2).is_empty(), "seen from behind");
+    assert!(v.column(2).is_empty(), "seen at 75° from behind");
     assert_eq!(v.views_per_cell, vec![1]);
 }
 
@@ -225,7 +226,7 @@ fn an_obstacle_between_camera_and_cell_blocks_the_view() {
     let aim = Point3::new(10.0, 0.0, 1.0);
     let blocked = candidate_at(Point3::new(2.0, 0.0, 1.0), aim);
     let clear = candidate_at(Point3::new(4.0, 4.0, 1.0), aim);
-    let v = viewability(&p, &n, &surface, &[blocked, clear], &params(), &occ);
+    let v = viewability(&p, &surface, &[blocked, clear], &params(), &occ);
     assert!(v.column(0).is_empty(), "seen through the obstacle");
     assert_eq!(v.column(1), &[0]);
     assert_eq!(v.stats.rejected_occluded, 1);
@@ -363,4 +364,51 @@ fn builtin_selection_covers_every_coverable_cell() {
             a.n_candidates
         );
     }
+}
+
+#[test]
+fn builtin_inner_wall_of_the_l_is_hidden_behind_the_other_wing() {
+    // The L's inner wall x = 4 (facing west, y 4..16) seen from the south-west
+    // at 3 m: every line of sight crosses the south wing (x −12..12, y −4..4,
+    // 9 m high), and the glance angle (≈ 50°) alone would accept it, so only
+    // hidden-point removal — with the default per-cell point cap — can reject
+    // it. From the west, in the notch of the L, the same wall is in plain view.
+    let b = builtin();
+    let m = Mission::builtin();
+    let cloud = &b.scene.target.cloud;
+    let pts: Vec<Vector3<f64>> = cloud.positions_m.iter().map(|p| p.coords).collect();
+    let surface = &b.plan.surface;
+    let inner: Vec<u32> = surface
+        .cells
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| {
+            let [x, y, z] = c.centroid_m;
+            (x - 4.0).abs() < 0.6
+                && c.normal[0] < -0.8
+                && (5.5..14.5).contains(&y)
+                && (1.0..8.0).contains(&z)
+        })
+        .map(|(i, _)| i as u32)
+        .collect();
+    assert!(inner.len() > 20, "{} inner-wall cells", inner.len());
+    let (_, vp) = views::params(&m.views, &m.vehicle);
+    assert_eq!(vp.hpr_points_per_cell, 4);
+    let aim = Point3::new(4.0, 10.0, 3.0);
+    let hidden = candidate_at(Point3::new(-16.0, -20.0, 3.0), aim);
+    let open = candidate_at(Point3::new(-16.0, 10.0, 3.0), aim);
+    let v = viewability(&pts, surface, &[hidden, open], &vp, &[]);
+    let seen = |j: usize| {
+        inner
+            .iter()
+            .filter(|c| v.column(j).binary_search(c).is_ok())
+            .count()
+    };
+    assert_eq!(seen(0), 0, "inner wall seen through the south wing");
+    assert!(
+        seen(1) * 10 > inner.len() * 8,
+        "only {} of {} seen from the notch",
+        seen(1),
+        inner.len()
+    );
 }
