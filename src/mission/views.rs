@@ -57,7 +57,8 @@ pub struct ViewsSection {
     pub surface_spacing_m: f64,
     /// Maximum angle between a cell's normal and the ray to the camera, degrees.
     pub glance_max_deg: f64,
-    /// Hidden-point removal exponent γ: the flip radius is R = max‖p − C‖ · 10^γ.
+    /// Hidden-point removal exponent γ: the flip radius is R = max‖p − C‖ · 10^γ
+    /// (larger γ marks more points visible, smaller hides more).
     pub hpr_gamma: f64,
     /// Surface cell (octree leaf) edge, metres.
     pub cell_m: f64,

@@ -10,9 +10,11 @@
 //!
 //! and pᵢ is marked visible from C exactly when p̂ᵢ is a vertex of the convex
 //! hull of {p̂ᵢ} ∪ {C}. The radius is R = max‖pᵢ − C‖ · 10^γ (γ exposed as
-//! `views.hpr_gamma`): a larger γ hides more (as γ → ∞ only points on the convex
-//! hull of the set stay visible), a smaller γ keeps more points of concave or
-//! noisy surfaces. The hull is parry3d-f64's quickhull (`try_convex_hull`);
+//! `views.hpr_gamma`). A point at depth d + Δ behind neighbours at depth d that are
+//! δ radians apart is hidden when Δ ≳ (2R − d) δ²/8, so a larger γ marks *more*
+//! points visible (as γ → ∞ everything is), a smaller γ hides more, including
+//! points of a noisy or concave surface; sparse sampling (large δ) needs a
+//! smaller γ for thin occluders. The hull is parry3d-f64's quickhull (`try_convex_hull`);
 //! since parry returns copies of the hull vertices, not their indices, the
 //! vertices are matched back to the input by the exact bit pattern of their
 //! coordinates (a flipped point and its hull copy are bit-identical; exact

@@ -412,3 +412,20 @@ fn builtin_inner_wall_of_the_l_is_hidden_behind_the_other_wing() {
         inner.len()
     );
 }
+
+#[test]
+fn builtin_two_coverage_sees_every_cell_twice_where_possible() {
+    let b = builtin();
+    let a = &b.plan.viewability;
+    let one = views::select(&b.plan, Method::Greedy, 1).unwrap();
+    let two = views::select(&b.plan, Method::Greedy, 2).unwrap();
+    let chosen: Vec<usize> = two.columns.iter().map(|&j| j as usize).collect();
+    let counts = coverage_counts(&b.plan, &chosen);
+    for (i, (&got, &can)) in counts.iter().zip(&a.views_per_cell).enumerate() {
+        assert!(
+            got >= can.min(2),
+            "cell {i}: {got} selected of {can} candidates"
+        );
+    }
+    assert!(two.columns.len() > one.columns.len());
+}
