@@ -148,3 +148,25 @@ fn empty_cloud_file_is_refused_before_any_output() {
     assert!(err.contains("cloud.xyz"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn views_with_a_zero_field_of_view_exits_2_naming_the_field_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = tmp.path().join("m.toml");
+    std::fs::write(&m, "[views]\nvfov_deg = 0.0\n").unwrap();
+    let out = tmp.path().join("out");
+    let r = scanplan()
+        .arg("views")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("views.vfov_deg") && err.contains("m.toml"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

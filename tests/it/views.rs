@@ -429,3 +429,12 @@ fn builtin_two_coverage_sees_every_cell_twice_where_possible() {
     }
     assert!(two.columns.len() > one.columns.len());
 }
+
+#[test]
+fn builtin_views_are_deterministic() {
+    let b = builtin();
+    let m = Mission::builtin();
+    let again = views::plan(&b.scene, &m.views, &m.vehicle).unwrap();
+    assert_eq!(again.candidates, b.plan.candidates);
+    assert_eq!(again.viewability, b.plan.viewability);
+}
