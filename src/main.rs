@@ -33,7 +33,7 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        /// Print the summary as JSON instead of text.
+        /// Print one JSON object {scene, views} instead of text.
         #[arg(long)]
         json: bool,
     },
@@ -66,14 +66,18 @@ enum Command {
     },
 }
 
-fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<scene::pipeline::Scene> {
+/// Runs the scene stage; prints the text summary unless `json`, and returns
+/// the scene with its summary as JSON.
+fn run_scene(
+    mission: &Mission,
+    out: PathBuf,
+    json: bool,
+) -> Result<(scene::pipeline::Scene, serde_json::Value)> {
     let t0 = std::time::Instant::now();
     let scene = scene::pipeline::process_mission(mission)?;
     let summary = scene::export::SceneSummary::of(&scene);
     let files = scene::export::write_scene(&scene, &out)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
+    if !json {
         println!("{summary}");
         println!(
             "  wrote {} ({:.2} s)",
@@ -90,7 +94,7 @@ fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<scene::pipel
             println!("    {}", p.display());
         }
     }
-    Ok(scene)
+    Ok((scene, serde_json::to_value(&summary)?))
 }
 
 fn run_views(
@@ -99,12 +103,10 @@ fn run_views(
     method: Option<String>,
     out: PathBuf,
     json: bool,
-) -> Result<()> {
+) -> Result<serde_json::Value> {
     let method: Method = method.as_deref().unwrap_or(&mission.views.method).parse()?;
     let (report, files) = views::run(scene, &mission.views, &mission.vehicle, method, &out)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
+    if !json {
         println!("{report}");
         println!("  wrote {}", out.display());
         for p in [
@@ -116,6 +118,11 @@ fn run_views(
             println!("    {}", p.display());
         }
     }
+    Ok(serde_json::to_value(&report)?)
+}
+
+fn print_json(v: &serde_json::Value) -> Result<()> {
+    println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
 
@@ -123,9 +130,14 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
-            let scene =
+            let (scene, s) =
                 run_scene(&mission, out.join("scene"), json).context("demo: scene stage")?;
-            run_views(&mission, &scene, None, out.join("views"), json).context("demo: views stage")
+            let v = run_views(&mission, &scene, None, out.join("views"), json)
+                .context("demo: views stage")?;
+            if json {
+                print_json(&serde_json::json!({ "scene": s, "views": v }))?;
+            }
+            Ok(())
         }
         Command::Views {
             mission,
@@ -136,7 +148,11 @@ fn run(cli: Cli) -> Result<()> {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
             let scene = scene::pipeline::process_mission(&m)?;
-            run_views(&m, &scene, method, out.join("views"), json)
+            let v = run_views(&m, &scene, method, out.join("views"), json)?;
+            if json {
+                print_json(&v)?;
+            }
+            Ok(())
         }
         Command::Cover(args) => {
             let report = scanplan::cover::cli::run(&args)?;
@@ -146,7 +162,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
-            run_scene(&m, out, json).map(|_| ())
+            let (_, s) = run_scene(&m, out, json)?;
+            if json {
+                print_json(&s)?;
+            }
+            Ok(())
         }
     }
 }
