@@ -307,26 +307,20 @@ pub fn run(
     let plan = plan(scene, views, vehicle)?;
     let views_elapsed_s = t0.elapsed().as_secs_f64();
     let k = views.k as u32;
-    let mut methods = vec![Method::Greedy, Method::Sip];
-    if !methods.contains(&method) {
-        methods.push(method);
-    }
+    let sel = select(&plan, method, k)?;
+    let result = |m: Method, sel: &crate::cover::Selection| MethodResult {
+        method: m.name().into(),
+        views: sel.columns.len(),
+        lower_bound: sel.lower_bound,
+        elapsed_s: sel.elapsed_s,
+    };
     let mut comparison = Vec::new();
-    let mut chosen = None;
-    for m in methods {
-        let sel = select(&plan, m, k)?;
-        comparison.push(MethodResult {
-            method: m.name().into(),
-            views: sel.columns.len(),
-            lower_bound: sel.lower_bound,
-            elapsed_s: sel.elapsed_s,
-        });
-        if m == method {
-            chosen = Some(sel);
+    for m in [Method::Greedy, Method::Sip] {
+        if m != method {
+            comparison.push(result(m, &select(&plan, m, k)?));
         }
     }
-    // `method` is always in `methods`.
-    let sel = chosen.ok_or(ViewsError::EmptyTarget)?;
+    comparison.push(result(method, &sel));
     let selected: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
     let counts = export::coverage_counts(&plan, &selected);
     let a = &plan.viewability;
