@@ -438,3 +438,82 @@ fn builtin_views_are_deterministic() {
     assert_eq!(again.candidates, b.plan.candidates);
     assert_eq!(again.viewability, b.plan.viewability);
 }
+
+#[test]
+fn builtin_hpr_agrees_with_a_z_buffer_and_errs_on_the_hidden_side() {
+    // Reference visibility: a 400 × 300 depth buffer of *all* target points
+    // per view; a point is visible when it is within 0.3 m of its pixel's
+    // nearest depth. HPR at the default γ, on the per-cell-capped points the
+    // stage uses, must rarely call a hidden point visible (that would claim
+    // coverage that is not there) and must find a fair share of the visible
+    // ones (it is conservative: γ = 2 misses about half, γ = 3 a third with
+    // ~3× the false positives, γ = 4 nearly none but ~25 % false positives).
+    let b = builtin();
+    let cloud = &b.scene.target.cloud;
+    let surface = &b.plan.surface;
+    let m = Mission::builtin();
+    let (_, vp) = views::params(&m.views, &m.vehicle);
+    let all: Vec<Vector3<f64>> = cloud.positions_m.iter().map(|p| p.coords).collect();
+    let (mut n_true, mut n_vis, mut n_fp) = (0usize, 0usize, 0usize);
+    for j in [0usize, 10, 30, 60, 100, 150] {
+        let cand = &b.plan.candidates[j];
+        let c = Vector3::from(cand.pose.position_m);
+        let (f, r, u) = cand.pose.axes();
+        let fr = scanplan::views::camera::Frustum::new(&vp.camera, &cand.pose);
+        let (w, h) = (400usize, 300usize);
+        let th = (vp.camera.hfov_rad / 2.0).tan();
+        let tv = (vp.camera.vfov_rad / 2.0).tan();
+        let pix = |p: &Vector3<f64>| {
+            let d = p - c;
+            let z = d.dot(&f);
+            let x = d.dot(&r) / (z * th);
+            let y = d.dot(&u) / (z * tv);
+            let px = (((x + 1.0) / 2.0 * w as f64) as usize).min(w - 1);
+            let py = (((y + 1.0) / 2.0 * h as f64) as usize).min(h - 1);
+            (py * w + px, d.norm())
+        };
+        let mut zb = vec![f64::INFINITY; w * h];
+        for p in &all {
+            if fr.contains(p) {
+                let (k, d) = pix(p);
+                zb[k] = zb[k].min(d);
+            }
+        }
+        let mut sel = Vec::new();
+        for ci in 0..surface.len() {
+            let pts = surface.points_of(ci);
+            let stride = pts.len().div_ceil(4).max(1);
+            for &pi in pts.iter().step_by(stride) {
+                let p = all[pi as usize];
+                if fr.contains(&p) {
+                    sel.push(p);
+                }
+            }
+        }
+        let truth: Vec<bool> = sel
+            .iter()
+            .map(|p| {
+                let (k, d) = pix(p);
+                d <= zb[k] + 0.3
+            })
+            .collect();
+        let mut s = HprScratch::default();
+        let mut vis = Vec::new();
+        hpr::visible(&c, &sel, vp.hpr_gamma, &mut s, &mut vis);
+        n_true += truth.iter().filter(|v| **v).count();
+        n_vis += vis.iter().filter(|v| **v).count();
+        n_fp += vis.iter().zip(&truth).filter(|(v, t)| **v && !**t).count();
+    }
+    let fp = n_fp as f64 / n_vis as f64;
+    let recall = (n_vis - n_fp) as f64 / n_true as f64;
+    assert!(
+        fp < 0.06,
+        "{:.1} % of HPR-visible points are hidden in the z-buffer",
+        100.0 * fp
+    );
+    assert!(
+        recall > 0.35,
+        "HPR finds only {:.1} % of the z-buffer-visible points",
+        100.0 * recall
+    );
+}
