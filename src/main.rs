@@ -11,8 +11,9 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+use scanplan::cover::Method;
 use scanplan::mission::Mission;
-use scanplan::scene;
+use scanplan::{scene, views};
 
 #[derive(Parser)]
 #[command(
@@ -32,7 +33,21 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        /// Print the summary as JSON instead of text.
+        /// Print one JSON object {scene, views} instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Views stage: surface cells, candidate views, visibility (matrix A) and the set cover.
+    Views {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir); files go to DIR/views.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Set-cover method: greedy, sip, lagrangian or exact (default: views.method).
+        #[arg(long)]
+        method: Option<String>,
+        /// Print the report as JSON instead of text.
         #[arg(long)]
         json: bool,
     },
@@ -51,14 +66,18 @@ enum Command {
     },
 }
 
-fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
+/// Runs the scene stage; prints the text summary unless `json`, and returns
+/// the scene with its summary as JSON.
+fn run_scene(
+    mission: &Mission,
+    out: PathBuf,
+    json: bool,
+) -> Result<(scene::pipeline::Scene, serde_json::Value)> {
     let t0 = std::time::Instant::now();
     let scene = scene::pipeline::process_mission(mission)?;
     let summary = scene::export::SceneSummary::of(&scene);
     let files = scene::export::write_scene(&scene, &out)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
+    if !json {
         println!("{summary}");
         println!(
             "  wrote {} ({:.2} s)",
@@ -75,6 +94,35 @@ fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
             println!("    {}", p.display());
         }
     }
+    Ok((scene, serde_json::to_value(&summary)?))
+}
+
+fn run_views(
+    mission: &Mission,
+    scene: &scene::pipeline::Scene,
+    method: Option<String>,
+    out: PathBuf,
+    json: bool,
+) -> Result<serde_json::Value> {
+    let method: Method = method.as_deref().unwrap_or(&mission.views.method).parse()?;
+    let (report, files) = views::run(scene, &mission.views, &mission.vehicle, method, &out)?;
+    if !json {
+        println!("{report}");
+        println!("  wrote {}", out.display());
+        for p in [
+            &files.candidates_json,
+            &files.matrix_mtx,
+            &files.coverage_json,
+            &files.coverage_ply,
+        ] {
+            println!("    {}", p.display());
+        }
+    }
+    Ok(serde_json::to_value(&report)?)
+}
+
+fn print_json(v: &serde_json::Value) -> Result<()> {
+    println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
 
@@ -82,7 +130,29 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
-            run_scene(&mission, out.join("scene"), json).context("demo: scene stage")
+            let (scene, s) =
+                run_scene(&mission, out.join("scene"), json).context("demo: scene stage")?;
+            let v = run_views(&mission, &scene, None, out.join("views"), json)
+                .context("demo: views stage")?;
+            if json {
+                print_json(&serde_json::json!({ "scene": s, "views": v }))?;
+            }
+            Ok(())
+        }
+        Command::Views {
+            mission,
+            out,
+            method,
+            json,
+        } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir());
+            let scene = scene::pipeline::process_mission(&m)?;
+            let v = run_views(&m, &scene, method, out.join("views"), json)?;
+            if json {
+                print_json(&v)?;
+            }
+            Ok(())
         }
         Command::Cover(args) => {
             let report = scanplan::cover::cli::run(&args)?;
@@ -92,7 +162,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
-            run_scene(&m, out, json)
+            let (_, s) = run_scene(&m, out, json)?;
+            if json {
+                print_json(&s)?;
+            }
+            Ok(())
         }
     }
 }

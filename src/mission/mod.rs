@@ -29,12 +29,14 @@ use serde::{Deserialize, Serialize};
 
 pub mod scene;
 pub mod traj;
+pub mod views;
 
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
 };
 pub use traj::{TrajectorySection, VehicleSection};
+pub use views::ViewsSection;
 
 /// A failure to read or validate a mission file.
 #[derive(Debug, thiserror::Error)]
@@ -128,7 +130,10 @@ pub struct Mission {
     /// The scene stage.
     #[serde(default)]
     pub scene: SceneSection,
-    /// The vehicle (mass, inertia, limits).
+    /// The views stage (camera, candidates, visibility, cover).
+    #[serde(default)]
+    pub views: ViewsSection,
+    /// The vehicle: mass, inertia, flight and gimbal limits.
     #[serde(default)]
     pub vehicle: VehicleSection,
     /// The trajectory stage.
@@ -218,12 +223,9 @@ impl Mission {
         }
         self.scene
             .validate()
-            .map_err(|(field, problem)| invalid(&field, problem))?;
-        self.vehicle
-            .validate()
-            .map_err(|(field, problem)| invalid(&field, problem))?;
-        self.trajectory
-            .validate()
+            .and_then(|()| self.views.validate())
+            .and_then(|()| self.vehicle.validate())
+            .and_then(|()| self.trajectory.validate())
             .map_err(|(field, problem)| invalid(&field, problem))
     }
 

@@ -53,6 +53,14 @@ pub struct VehicleSection {
     pub max_torque_nm: f64,
     /// Largest rate of change of thrust, N/s.
     pub max_thrust_rate_n_s: f64,
+    /// Lowest gimbal pitch, degrees (−90 = straight down).
+    pub gimbal_pitch_min_deg: f64,
+    /// Highest gimbal pitch, degrees (0 = horizontal, positive = up).
+    pub gimbal_pitch_max_deg: f64,
+    /// Highest allowed altitude, metres above the local frame's z = 0.
+    pub max_alt_m: f64,
+    /// Lowest allowed height above the ground under the target, metres.
+    pub min_clearance_m: f64,
 }
 
 impl Default for VehicleSection {
@@ -68,6 +76,10 @@ impl Default for VehicleSection {
             max_rate_deg_s: v.max_rate_rad_s.to_degrees(),
             max_torque_nm: v.max_torque_nm,
             max_thrust_rate_n_s: v.max_thrust_rate_n_s,
+            gimbal_pitch_min_deg: -90.0,
+            gimbal_pitch_max_deg: 30.0,
+            max_alt_m: 120.0,
+            min_clearance_m: 2.0,
         }
     }
 }
@@ -131,7 +143,34 @@ impl VehicleSection {
         positive("vehicle.max_speed_m_s", self.max_speed_m_s)?;
         positive("vehicle.max_rate_deg_s", self.max_rate_deg_s)?;
         positive("vehicle.max_torque_nm", self.max_torque_nm)?;
-        positive("vehicle.max_thrust_rate_n_s", self.max_thrust_rate_n_s)
+        positive("vehicle.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
+        let lo = self.gimbal_pitch_min_deg;
+        let hi = self.gimbal_pitch_max_deg;
+        if !(lo.is_finite() && (-90.0..=90.0).contains(&lo)) {
+            return Err((
+                "vehicle.gimbal_pitch_min_deg".into(),
+                format!("is {lo}, expected -90..=90"),
+            ));
+        }
+        if !(hi.is_finite() && (-90.0..=90.0).contains(&hi) && hi >= lo) {
+            return Err((
+                "vehicle.gimbal_pitch_max_deg".into(),
+                format!("is {hi}, expected gimbal_pitch_min_deg ({lo})..=90"),
+            ));
+        }
+        if !self.max_alt_m.is_finite() {
+            return Err((
+                "vehicle.max_alt_m".into(),
+                format!("is {}, expected a finite altitude", self.max_alt_m),
+            ));
+        }
+        if !(self.min_clearance_m.is_finite() && self.min_clearance_m >= 0.0) {
+            return Err((
+                "vehicle.min_clearance_m".into(),
+                format!("is {}, expected a number >= 0", self.min_clearance_m),
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -37,6 +37,30 @@ fn demo_writes_the_scene_outputs() {
             p.display()
         );
     }
+    for f in [
+        "candidates.json",
+        "viewability.mtx",
+        "coverage.json",
+        "coverage.ply",
+        "views.json",
+    ] {
+        let p = out.join("views").join(f);
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{} missing or tiny",
+            p.display()
+        );
+    }
+    assert!(
+        text.contains("cover greedy") && text.contains("cover sip"),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("views/views.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["covered_cells"], report["coverable_cells"]);
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("scene/scene.json")).unwrap()).unwrap();
     assert!(summary["target_points"].as_u64().unwrap() > 10_000);
@@ -122,5 +146,27 @@ fn empty_cloud_file_is_refused_before_any_output() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(err.contains("cloud.xyz"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn views_with_a_zero_field_of_view_exits_2_naming_the_field_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = tmp.path().join("m.toml");
+    std::fs::write(&m, "[views]\nvfov_deg = 0.0\n").unwrap();
+    let out = tmp.path().join("out");
+    let r = scanplan()
+        .arg("views")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("views.vfov_deg") && err.contains("m.toml"),
+        "{err}"
+    );
     assert!(!out.exists());
 }

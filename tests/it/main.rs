@@ -9,6 +9,7 @@ mod robustness;
 mod scene;
 mod scene_io;
 mod traj;
+mod views;
 
 /// A file under `../shared/data` (read-only test data).
 pub fn data(rel: &str) -> PathBuf {
