@@ -11,6 +11,9 @@
 //! mission's geodetic origin.
 #![warn(missing_docs)]
 
+pub mod frames;
+pub mod link;
+pub mod mavlink_out;
 pub mod mission;
 pub mod output;
 pub mod scene;

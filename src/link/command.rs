@@ -1,0 +1,244 @@
+//! Commands: COMMAND_LONG with COMMAND_ACK and retries, and the flight
+//! commands built on it (arm, mode changes per flavour, take-off, mission start).
+//!
+//! A command is resent (with `confirmation` incremented, so the vehicle can
+//! tell a retransmission) after each [`Link`] timeout without an ACK, at most
+//! `retries` times. MAV_RESULT_IN_PROGRESS extends the wait; any result other
+//! than ACCEPTED is an error naming the command and the vehicle's last
+//! STATUSTEXT.
+
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_LONG_DATA};
+
+use super::{Link, LinkError};
+use crate::mavlink_out::Flavour;
+
+/// A COMMAND_LONG body.
+pub fn command_long(cmd: MavCmd, p: [f32; 7], target: (u8, u8), confirmation: u8) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command: cmd,
+        target_system: target.0,
+        target_component: target.1,
+        confirmation,
+    })
+}
+
+/// Flight modes scanplan uses, mapped per flavour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlightMode {
+    /// Fly the uploaded mission (PX4 AUTO.MISSION, ArduPilot AUTO).
+    Mission,
+    /// External setpoints (PX4 OFFBOARD, ArduPilot GUIDED).
+    Offboard,
+    /// Hold position (PX4 AUTO.LOITER, ArduPilot LOITER).
+    Hold,
+    /// Return to launch (PX4 AUTO.RTL, ArduPilot RTL).
+    Rtl,
+    /// Land (PX4 AUTO.LAND, ArduPilot LAND).
+    Land,
+}
+
+impl FlightMode {
+    /// HEARTBEAT.custom_mode of this mode: PX4 `main << 16 | sub << 24`
+    /// (AUTO 4: LOITER 3, MISSION 4, RTL 5, LAND 6; OFFBOARD 6), ArduPilot
+    /// Copter mode numbers (AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9).
+    pub fn custom_mode(self, flavour: Flavour) -> u32 {
+        let (main, sub) = self.main_sub(flavour);
+        match flavour {
+            Flavour::Px4 => (main << 16) | (sub << 24),
+            Flavour::ArduPilot => main,
+        }
+    }
+
+    /// (main, sub) as DO_SET_MODE param2 / param3 carry them.
+    pub fn main_sub(self, flavour: Flavour) -> (u32, u32) {
+        match (flavour, self) {
+            (Flavour::Px4, FlightMode::Mission) => (4, 4),
+            (Flavour::Px4, FlightMode::Offboard) => (6, 0),
+            (Flavour::Px4, FlightMode::Hold) => (4, 3),
+            (Flavour::Px4, FlightMode::Rtl) => (4, 5),
+            (Flavour::Px4, FlightMode::Land) => (4, 6),
+            (Flavour::ArduPilot, FlightMode::Mission) => (3, 0),
+            (Flavour::ArduPilot, FlightMode::Offboard) => (4, 0),
+            (Flavour::ArduPilot, FlightMode::Hold) => (5, 0),
+            (Flavour::ArduPilot, FlightMode::Rtl) => (6, 0),
+            (Flavour::ArduPilot, FlightMode::Land) => (9, 0),
+        }
+    }
+
+    /// Whether a HEARTBEAT.custom_mode means this mode.
+    pub fn matches(self, flavour: Flavour, custom_mode: u32) -> bool {
+        match flavour {
+            // PX4 uses the top two bytes only.
+            Flavour::Px4 => custom_mode & 0xFFFF_0000 == self.custom_mode(flavour),
+            Flavour::ArduPilot => custom_mode == self.custom_mode(flavour),
+        }
+    }
+}
+
+impl Link {
+    /// Sends `cmd` to the vehicle and waits for its COMMAND_ACK (retrying).
+    pub fn command(&mut self, cmd: MavCmd, params: [f32; 7]) -> Result<(), LinkError> {
+        let target = self.target()?;
+        self.drain()?;
+        let attempts = self.config().retries + 1;
+        let timeout = self.config().timeout;
+        for attempt in 0..attempts {
+            self.send(&command_long(cmd, params, target, attempt.min(255) as u8))?;
+            let mut end = Instant::now() + timeout;
+            loop {
+                let left = end.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break;
+                }
+                let ack = self.recv_until(left, |_, m| match m {
+                    MavMessage::COMMAND_ACK(a) if a.command == cmd => Some(a.result),
+                    _ => None,
+                })?;
+                match ack {
+                    Some(MavResult::MAV_RESULT_ACCEPTED) => return Ok(()),
+                    Some(MavResult::MAV_RESULT_IN_PROGRESS) => {
+                        end = Instant::now() + timeout * 2;
+                    }
+                    Some(result) => {
+                        // Give the STATUSTEXT that usually follows a refusal a moment.
+                        let _ = self.recv_until(Duration::from_millis(30), |_, m| {
+                            matches!(m, MavMessage::STATUSTEXT(_)).then_some(())
+                        });
+                        return Err(LinkError::CommandRejected {
+                            command: cmd,
+                            result,
+                            text: self.last_statustext(),
+                        });
+                    }
+                    None => break,
+                }
+            }
+        }
+        Err(LinkError::Timeout {
+            what: format!("COMMAND_ACK for {cmd:?}"),
+            attempts,
+            timeout_ms: timeout.as_millis() as u64,
+        })
+    }
+
+    /// Arms (MAV_CMD_COMPONENT_ARM_DISARM 1). While the vehicle answers
+    /// TEMPORARILY_REJECTED or DENIED (pre-arm checks not passed yet) it is
+    /// asked again every second until `within` has passed.
+    pub fn arm(&mut self, within: Duration) -> Result<(), LinkError> {
+        let end = Instant::now() + within;
+        loop {
+            match self.command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ) {
+                Err(LinkError::CommandRejected {
+                    result:
+                        MavResult::MAV_RESULT_TEMPORARILY_REJECTED | MavResult::MAV_RESULT_DENIED,
+                    ..
+                }) if Instant::now() + Duration::from_secs(1) < end => {
+                    std::thread::sleep(Duration::from_secs(1));
+                }
+                other => return other,
+            }
+        }
+    }
+
+    /// Disarms (refused in the air unless the vehicle allows it).
+    pub fn disarm(&mut self) -> Result<(), LinkError> {
+        self.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
+    }
+
+    /// Switches to `mode` with MAV_CMD_DO_SET_MODE (custom mode enabled).
+    pub fn set_mode(&mut self, mode: FlightMode) -> Result<(), LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        let (main, sub) = mode.main_sub(flavour);
+        let base = f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits());
+        self.command(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [base, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    /// Takes off to `alt_rel_m` above home: PX4 param7 is AMSL (`home_amsl_m +
+    /// alt_rel_m`); ArduPilot needs GUIDED (set first) and takes param7 relative.
+    pub fn takeoff(&mut self, alt_rel_m: f64, home_amsl_m: f64) -> Result<(), LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        let alt = match flavour {
+            Flavour::Px4 => home_amsl_m + alt_rel_m,
+            Flavour::ArduPilot => {
+                self.set_mode(FlightMode::Offboard)?;
+                alt_rel_m
+            }
+        };
+        let nan = f32::NAN;
+        self.command(
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, nan, nan, nan, alt as f32],
+        )
+    }
+
+    /// MAV_CMD_MISSION_START from the first item (PX4: → AUTO.MISSION;
+    /// ArduPilot: → AUTO).
+    pub fn mission_start(&mut self) -> Result<(), LinkError> {
+        self.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])
+    }
+
+    /// Arms and starts the uploaded mission (the mission's own NAV_TAKEOFF
+    /// lifts off). ArduPilot refuses to arm in AUTO, so it is armed in GUIDED
+    /// first; PX4 arms in its current mode.
+    pub fn fly_mission(&mut self, arm_within: Duration) -> Result<(), LinkError> {
+        if self.vehicle()?.flavour == Flavour::ArduPilot {
+            self.set_mode(FlightMode::Offboard)?;
+        }
+        self.arm(arm_within)?;
+        self.mission_start()
+    }
+
+    /// Waits until the vehicle's HEARTBEAT reports `mode` (or `timeout` passes).
+    pub fn wait_mode(&mut self, mode: FlightMode, timeout: Duration) -> Result<bool, LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        if mode.matches(flavour, self.state.custom_mode) {
+            return Ok(true);
+        }
+        let (sys, comp) = self.target()?;
+        Ok(self
+            .recv_until(timeout, |h, m| match m {
+                MavMessage::HEARTBEAT(hb)
+                    if h.system_id == u32::from(sys)
+                        && h.component_id == comp
+                        && mode.matches(flavour, hb.custom_mode) =>
+                {
+                    Some(())
+                }
+                _ => None,
+            })?
+            .is_some())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn custom_modes_follow_the_firmware_encodings() {
+        assert_eq!(FlightMode::Offboard.custom_mode(Flavour::Px4), 6 << 16);
+        assert_eq!(
+            FlightMode::Mission.custom_mode(Flavour::Px4),
+            (4 << 16) | (4 << 24)
+        );
+        assert_eq!(FlightMode::Offboard.custom_mode(Flavour::ArduPilot), 4);
+        assert_eq!(FlightMode::Land.custom_mode(Flavour::ArduPilot), 9);
+        assert!(FlightMode::Hold.matches(Flavour::Px4, (4 << 16) | (3 << 24) | 0x12));
+        assert!(!FlightMode::Hold.matches(Flavour::Px4, (4 << 16) | (4 << 24)));
+    }
+}

@@ -1,0 +1,266 @@
+//! Offboard streaming: a [`SetpointStream`] sent on a steady real-time clock.
+//!
+//! 1. The first setpoint is streamed for `pre_stream_s` (PX4 refuses OFFBOARD
+//!    without a live stream: ≥ 2 Hz in the last second).
+//! 2. MAV_CMD_DO_SET_MODE OFFBOARD (PX4) / GUIDED (ArduPilot) is sent from
+//!    inside the loop, so the stream never pauses while the ACK is awaited
+//!    (resent after each timeout, at most `retries` times; a refusal stops).
+//! 3. Setpoint k goes out at `start + k / rate_hz` (absolute deadlines: no
+//!    drift); gimbal commands every `gimbal_every` setpoints and at views,
+//!    IMAGE_START_CAPTURE at the view setpoints.
+//! 4. Watched throughout: vehicle HEARTBEAT age (stop with
+//!    [`LinkError::TelemetryLost`]) and, once the vehicle reported the mode,
+//!    the mode itself (stop with [`LinkError::ModeLost`]). A raised `stop`
+//!    flag (Ctrl-C) ends the stream early.
+//! 5. At the end (or on `stop`) the vehicle is switched to its hold mode.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{MavCmd, MavMessage, MavModeFlag, MavResult};
+
+use super::command::{command_long, FlightMode};
+use super::{Link, LinkError};
+use crate::frames::{AltitudeFrame, LocalFrame};
+use crate::mavlink_out::setpoints::{
+    capture_command, gimbal_command, global_int_message, local_ned_message, SetpointStream,
+};
+
+/// Streaming options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StreamConfig {
+    /// Send SET_POSITION_TARGET_GLOBAL_INT in this altitude frame instead of _LOCAL_NED.
+    pub global: Option<AltitudeFrame>,
+    /// Seconds of the first setpoint before the mode switch.
+    pub pre_stream_s: f64,
+    /// Stop when the vehicle's HEARTBEAT is older than this.
+    pub telemetry_timeout: Duration,
+    /// Switch to the hold mode when done.
+    pub hold_at_end: bool,
+}
+
+impl Default for StreamConfig {
+    fn default() -> Self {
+        Self {
+            global: None,
+            pre_stream_s: 1.0,
+            telemetry_timeout: Duration::from_secs(3),
+            hold_at_end: true,
+        }
+    }
+}
+
+/// What a stream did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StreamReport {
+    /// Setpoints sent (including the pre-stream).
+    pub setpoints_sent: usize,
+    /// Trajectory setpoints sent (of `SetpointStream::setpoints`).
+    pub trajectory_setpoints_sent: usize,
+    /// Camera triggers sent.
+    pub captures_sent: usize,
+    /// Gimbal commands sent.
+    pub gimbal_sent: usize,
+    /// Mean period, ms.
+    pub period_mean_ms: f64,
+    /// Standard deviation of the period (jitter), ms.
+    pub period_std_ms: f64,
+    /// Largest lateness against the deadline, ms.
+    pub max_late_ms: f64,
+    /// Whether the stream was stopped by the `stop` flag.
+    pub interrupted: bool,
+}
+
+fn stats(sent_at: &[Instant]) -> (f64, f64) {
+    if sent_at.len() < 3 {
+        return (0.0, 0.0);
+    }
+    let d: Vec<f64> = sent_at
+        .windows(2)
+        .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+        .collect();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (d.len() - 1) as f64;
+    (mean, var.sqrt())
+}
+
+fn sleep_until(t: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= t {
+            return;
+        }
+        let left = t - now;
+        if left > Duration::from_micros(1500) {
+            std::thread::sleep(left - Duration::from_micros(1000));
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+impl Link {
+    /// Streams `stream` to the vehicle (which must be armed and flying for the
+    /// trajectory to be flown) and reports timing; see the module doc.
+    pub fn stream_offboard(
+        &mut self,
+        stream: &SetpointStream,
+        frame: &LocalFrame,
+        cfg: &StreamConfig,
+        stop: &AtomicBool,
+    ) -> Result<StreamReport, LinkError> {
+        let v = self.vehicle()?;
+        let target = (v.sysid, v.compid);
+        let Some(first) = stream.setpoints.first() else {
+            return Err(LinkError::Invalid("empty setpoint stream".into()));
+        };
+        let period = Duration::from_secs_f64(1.0 / stream.rate_hz);
+        let pre = (cfg.pre_stream_s * stream.rate_hz).ceil() as usize;
+        let (timeout, retries) = (self.config().timeout, self.config().retries);
+        let (main, sub) = FlightMode::Offboard.main_sub(v.flavour);
+        let base = f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits());
+        let mode_cmd = |attempt: u32| {
+            command_long(
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [base, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
+                target,
+                attempt.min(255) as u8,
+            )
+        };
+        self.drain()?;
+        let start = Instant::now();
+        let mut sent_at = Vec::with_capacity(pre + stream.setpoints.len());
+        let mut max_late = 0.0f64;
+        let mut mode_attempts = 0u32;
+        let mut mode_sent_at: Option<Instant> = None;
+        let mut mode_acked = false;
+        let mut mode_seen = false;
+        let mut report = StreamReport {
+            setpoints_sent: 0,
+            trajectory_setpoints_sent: 0,
+            captures_sent: 0,
+            gimbal_sent: 0,
+            period_mean_ms: 0.0,
+            period_std_ms: 0.0,
+            max_late_ms: 0.0,
+            interrupted: false,
+        };
+        let mut triggers = stream.triggers.iter().peekable();
+        let mut capture_seq = 0u32;
+        let total = pre + stream.setpoints.len();
+        let mut result = Ok(());
+        for k in 0..total {
+            if stop.load(Ordering::Relaxed) {
+                report.interrupted = true;
+                break;
+            }
+            let deadline = start + period * k as u32;
+            sleep_until(deadline);
+            max_late = max_late.max((Instant::now() - deadline).as_secs_f64() * 1e3);
+            let traj_k = k.checked_sub(pre);
+            let sp = traj_k.map_or(first, |i| &stream.setpoints[i]);
+            let t_ms = (deadline - start).as_millis() as u32;
+            let msg = match cfg.global {
+                None => local_ned_message(sp, stream.fields, t_ms, target),
+                Some(alt) => global_int_message(sp, stream.fields, frame, alt, t_ms, target),
+            };
+            self.send(&msg)?;
+            sent_at.push(Instant::now());
+            report.setpoints_sent += 1;
+            if let Some(i) = traj_k {
+                report.trajectory_setpoints_sent += 1;
+                while let Some(tr) = triggers.peek() {
+                    if tr.setpoint_index > i {
+                        break;
+                    }
+                    self.send(&gimbal_command(
+                        tr.gimbal_pitch_rad,
+                        tr.gimbal_yaw_rad,
+                        target,
+                    ))?;
+                    capture_seq += 1;
+                    self.send(&capture_command(capture_seq, target))?;
+                    report.gimbal_sent += 1;
+                    report.captures_sent += 1;
+                    triggers.next();
+                }
+                if stream.gimbal_every > 0 && i % stream.gimbal_every == 0 {
+                    self.send(&gimbal_command(
+                        sp.gimbal_pitch_rad,
+                        sp.gimbal_yaw_rad,
+                        target,
+                    ))?;
+                    report.gimbal_sent += 1;
+                }
+            }
+            // Mode switch, from inside the loop.
+            if k + 1 >= pre && !mode_acked {
+                let due = mode_sent_at.is_none_or(|t| t.elapsed() >= timeout);
+                if due {
+                    if mode_attempts > retries {
+                        result = Err(LinkError::Timeout {
+                            what: "COMMAND_ACK for MAV_CMD_DO_SET_MODE (offboard)".into(),
+                            attempts: mode_attempts,
+                            timeout_ms: timeout.as_millis() as u64,
+                        });
+                        break;
+                    }
+                    self.send(&mode_cmd(mode_attempts))?;
+                    mode_attempts += 1;
+                    mode_sent_at = Some(Instant::now());
+                }
+            }
+            // Everything that arrived meanwhile.
+            while let Some((h, m)) = self.recv_timeout(Duration::ZERO)? {
+                if h.system_id != u32::from(v.sysid) {
+                    continue;
+                }
+                if let MavMessage::COMMAND_ACK(a) = &m {
+                    if a.command == MavCmd::MAV_CMD_DO_SET_MODE && !mode_acked {
+                        match a.result {
+                            MavResult::MAV_RESULT_ACCEPTED => mode_acked = true,
+                            MavResult::MAV_RESULT_IN_PROGRESS => {}
+                            r => {
+                                result = Err(LinkError::CommandRejected {
+                                    command: MavCmd::MAV_CMD_DO_SET_MODE,
+                                    result: r,
+                                    text: self.last_statustext(),
+                                });
+                            }
+                        }
+                    }
+                }
+                if let MavMessage::HEARTBEAT(hb) = &m {
+                    if h.component_id == v.compid {
+                        let in_mode = FlightMode::Offboard.matches(v.flavour, hb.custom_mode);
+                        if mode_acked && in_mode {
+                            mode_seen = true;
+                        } else if mode_seen && !in_mode {
+                            result = Err(LinkError::ModeLost {
+                                expected: format!("{:?} offboard mode", v.flavour),
+                                custom_mode: hb.custom_mode,
+                            });
+                        }
+                    }
+                }
+            }
+            if result.is_err() {
+                break;
+            }
+            let age = self.heartbeat_age_s();
+            if age > cfg.telemetry_timeout.as_secs_f64() {
+                result = Err(LinkError::TelemetryLost { silent_s: age });
+                break;
+            }
+        }
+        let (mean, std) = stats(&sent_at);
+        report.period_mean_ms = mean;
+        report.period_std_ms = std;
+        report.max_late_ms = max_late;
+        result?;
+        if cfg.hold_at_end {
+            self.set_mode(FlightMode::Hold)?;
+        }
+        Ok(report)
+    }
+}
