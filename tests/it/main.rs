@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 mod cli;
+mod mavlink;
 mod scene;
 mod scene_io;
 

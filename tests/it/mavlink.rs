@@ -1,0 +1,721 @@
+//! The MAVLink stage and the link: golden frames against pymavlink and a
+//! hand-computed CRC, mission upload / download / verify against the sitl
+//! emulator (PX4 and ArduPilot personalities) and against a pymavlink vehicle
+//! that requests with legacy MISSION_REQUEST, refusals that must surface as
+//! errors, and exports read back.
+#![allow(deprecated)] // MISSION_REQUEST and friends: still on the wire.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType};
+use mavlink::{MAVLinkV2MessageRaw, MavHeader};
+use nalgebra::Point3;
+use scanplan::frames::{Geodetic, LocalFrame};
+use scanplan::link::command::FlightMode;
+use scanplan::link::{Link, LinkConfig, LinkError};
+use scanplan::mavlink_out::mission::MissionItem;
+use scanplan::mavlink_out::synthetic::orbit;
+use scanplan::mavlink_out::{
+    build_mission, export, resample, setpoints, Flavour, MissionConfig, SetpointConfig,
+    SetpointFields,
+};
+use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
+use scanplan_sitl::sim::{Sim, SimConfig};
+use scanplan_sitl::Personality;
+
+/// The sitl vehicle's home: the origin of every plan here.
+fn frame() -> LocalFrame {
+    LocalFrame::new(Geodetic {
+        lat_deg: 47.655,
+        lon_deg: -122.308,
+        alt_amsl_m: 30.0,
+    })
+}
+
+/// An in-process sitl vehicle on 127.0.0.1 (port 0), stopped on drop.
+struct Vehicle {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    port: u16,
+}
+
+impl Drop for Vehicle {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Vehicle {
+    let mut cfg = SimConfig::new(personality);
+    tweak(&mut cfg);
+    let listen = ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap());
+    let mut server = Server::bind(ServerConfig::new(listen), Sim::new(cfg)).expect("bind sitl");
+    let port = server.local_addr().port();
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let thread = std::thread::spawn(move || {
+        server.run(s).expect("sitl run");
+    });
+    Vehicle {
+        stop,
+        thread: Some(thread),
+        port,
+    }
+}
+
+fn link_to(port: u16) -> Link {
+    let mut link = Link::connect(&format!("udpout:127.0.0.1:{port}")).expect("connect");
+    link.discover(None, Duration::from_secs(5))
+        .expect("discover");
+    link
+}
+
+fn orbit_plan(flavour: Flavour) -> scanplan::mavlink_out::MissionPlan {
+    build_mission(
+        &orbit(20.0, 10.0, 60.0, 8),
+        &frame(),
+        &MissionConfig::new(flavour),
+    )
+    .unwrap()
+}
+
+// ----- golden frames -------------------------------------------------------------------
+
+/// X.25 / CRC-16-MCRF4XX as MAVLink defines it.
+fn crc_x25(bytes: &[u8], extra: u8) -> u16 {
+    let mut crc: u16 = 0xFFFF;
+    for &b in bytes.iter().chain(std::iter::once(&extra)) {
+        let mut tmp = b ^ (crc & 0xFF) as u8;
+        tmp ^= tmp << 4;
+        crc = (crc >> 8) ^ (u16::from(tmp) << 8) ^ (u16::from(tmp) << 3) ^ (u16::from(tmp) >> 4);
+    }
+    crc
+}
+
+fn frame_bytes(msg: &MavMessage) -> Vec<u8> {
+    let mut raw = MAVLinkV2MessageRaw::new();
+    raw.serialize_message(
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 7,
+        },
+        msg,
+    );
+    raw.raw_bytes().to_vec()
+}
+
+fn golden_messages() -> Vec<(&'static str, MavMessage, u8)> {
+    let sp = setpoints::Setpoint {
+        t_s: 0.0,
+        position_ned_m: nalgebra::Vector3::new(1.5, -2.25, -10.0),
+        velocity_ned_m_s: nalgebra::Vector3::new(0.5, 0.25, -0.125),
+        accel_ned_m_s2: nalgebra::Vector3::new(0.0625, -0.5, 1.0),
+        yaw_ned_rad: 0.75,
+        yaw_rate_ned_rad_s: -0.375,
+        geo: frame().origin(),
+        gimbal_pitch_rad: 0.0,
+        gimbal_yaw_rad: 0.0,
+    };
+    let spm = setpoints::local_ned_message(&sp, SetpointFields::default(), 123_456, (1, 1));
+    let item = MissionItem {
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+        params: [0.0, 1.0, 0.0, 270.0],
+        x: 476_573_000,
+        y: -1_223_076_000,
+        z: 10.5,
+        autocontinue: true,
+    };
+    let mut body = item.to_mavlink(3, (1, 1), MavMissionType::MAV_MISSION_TYPE_MISSION);
+    body.current = 0;
+    let cmd = scanplan::link::command::command_long(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        (1, 1),
+        0,
+    );
+    vec![
+        ("set_position_target_local_ned", spm, 143),
+        ("mission_item_int", MavMessage::MISSION_ITEM_INT(body), 38),
+        ("command_long", cmd, 152),
+    ]
+}
+
+#[test]
+fn golden_frames_carry_a_hand_computed_crc() {
+    for (name, msg, crc_extra) in golden_messages() {
+        let b = frame_bytes(&msg);
+        assert_eq!(b[0], 0xFD, "{name}: MAVLink 2 magic");
+        let len = usize::from(b[1]);
+        assert_eq!(b.len(), 10 + len + 2, "{name}: unsigned frame length");
+        let crc = crc_x25(&b[1..10 + len], crc_extra);
+        assert_eq!(
+            u16::from_le_bytes([b[10 + len], b[11 + len]]),
+            crc,
+            "{name}: CRC"
+        );
+        // System / component / sequence in the header.
+        assert_eq!((b[4], b[5], b[6]), (7, 255, 190), "{name}");
+    }
+}
+
+#[test]
+fn golden_frames_match_pymavlink_byte_for_byte() {
+    if !pymavlink_available() {
+        return;
+    }
+    let out = Command::new("python3")
+        .arg(script())
+        .arg("golden")
+        .output()
+        .expect("python3");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .unwrap();
+    let want: serde_json::Value = serde_json::from_str(line).unwrap();
+    for (name, msg, _) in golden_messages() {
+        let hex: String = frame_bytes(&msg)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(hex, want[name].as_str().unwrap(), "{name}");
+    }
+}
+
+#[test]
+fn setpoint_and_mission_frames_round_trip_through_the_parser() {
+    let traj = orbit(20.0, 10.0, 20.0, 4);
+    let stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();
+    let plan = orbit_plan(Flavour::Px4);
+    let mut msgs: Vec<MavMessage> = stream
+        .setpoints
+        .iter()
+        .step_by(97)
+        .map(|sp| setpoints::local_ned_message(sp, stream.fields, 5, (1, 1)))
+        .collect();
+    msgs.extend(
+        plan.to_mavlink((1, 1))
+            .into_iter()
+            .map(MavMessage::MISSION_ITEM_INT),
+    );
+    for m in msgs {
+        let bytes = frame_bytes(&m);
+        let mut r = mavlink::MavlinkReader::new(&bytes[..]);
+        let (_, back) = r.read_any_message::<MavMessage>().expect("parse");
+        // NaN params (gimbal rates) do not compare equal: compare the bytes again.
+        assert_eq!(frame_bytes(&back), bytes);
+    }
+}
+
+// ----- sitl -----------------------------------------------------------------------------
+
+fn upload_download_verify(personality: Personality, flavour: Flavour) {
+    let v = sitl(personality, |_| {});
+    let mut link = link_to(v.port);
+    assert_eq!(link.vehicle().unwrap().flavour, flavour);
+    let plan = orbit_plan(flavour);
+    let rep = link
+        .upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("upload");
+    assert_eq!(usize::from(rep.items), plan.items.len());
+    // PX4 asks with MISSION_REQUEST_INT, ArduPilot with the legacy MISSION_REQUEST.
+    match flavour {
+        Flavour::Px4 => assert_eq!(rep.legacy_requests, 0),
+        Flavour::ArduPilot => assert_eq!(rep.legacy_requests, u32::from(rep.items)),
+    }
+    let got = link
+        .verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("verify");
+    assert_eq!(got.len(), plan.items.len());
+
+    // Fence (a square inclusion polygon) and rally (one point) lists.
+    let fr = frame();
+    let vertex = |e: f64, n: f64| {
+        let g = fr.enu_to_geodetic(&Point3::new(e, n, 0.0));
+        MissionItem {
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            command: MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            params: [4.0, 0.0, 0.0, 0.0],
+            x: scanplan::frames::deg_to_e7(g.lat_deg),
+            y: scanplan::frames::deg_to_e7(g.lon_deg),
+            z: 0.0,
+            autocontinue: true,
+        }
+    };
+    let fence = vec![
+        vertex(-50.0, -50.0),
+        vertex(50.0, -50.0),
+        vertex(50.0, 50.0),
+        vertex(-50.0, 50.0),
+    ];
+    link.upload(&fence, MavMissionType::MAV_MISSION_TYPE_FENCE)
+        .expect("fence upload");
+    link.verify(&fence, MavMissionType::MAV_MISSION_TYPE_FENCE)
+        .expect("fence verify");
+    let mut rally = vertex(10.0, 10.0);
+    rally.command = MavCmd::MAV_CMD_NAV_RALLY_POINT;
+    rally.frame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
+    rally.params = [0.0; 4];
+    rally.z = 15.0;
+    link.upload(&[rally], MavMissionType::MAV_MISSION_TYPE_RALLY)
+        .expect("rally upload");
+    link.verify(&[rally], MavMissionType::MAV_MISSION_TYPE_RALLY)
+        .expect("rally verify");
+
+    link.set_current(3).expect("set current");
+    link.clear(MavMissionType::MAV_MISSION_TYPE_FENCE)
+        .expect("clear");
+    assert!(link
+        .download(MavMissionType::MAV_MISSION_TYPE_FENCE)
+        .unwrap()
+        .is_empty());
+    // The mission is untouched by the fence clear.
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("mission still there");
+}
+
+#[test]
+fn sitl_px4_upload_download_verify_mission_fence_rally() {
+    upload_download_verify(Personality::Px4, Flavour::Px4);
+}
+
+#[test]
+fn sitl_ardupilot_upload_download_verify_mission_fence_rally() {
+    upload_download_verify(Personality::ArduPilot, Flavour::ArduPilot);
+}
+
+#[test]
+fn sitl_refusals_are_errors_and_the_old_mission_stays() {
+    let v = sitl(Personality::Px4, |c| c.mission_capacity = 50);
+    let mut link = link_to(v.port);
+    let good = orbit_plan(Flavour::Px4);
+    let mut small = good.items.clone();
+    small.truncate(20);
+    link.upload(&small, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+
+    // PX4 has no CONDITION_YAW: the ArduPilot flavour is refused (UNSUPPORTED) mid-upload.
+    let mut ap = orbit_plan(Flavour::ArduPilot).items;
+    ap.remove(0); // no home item for PX4
+    ap.truncate(30);
+    match link.upload(&ap, MavMissionType::MAV_MISSION_TYPE_MISSION) {
+        Err(LinkError::MissionRejected {
+            result: MavMissionResult::MAV_MISSION_UNSUPPORTED,
+            ..
+        }) => {}
+        other => panic!("expected MISSION_ACK UNSUPPORTED, got {other:?}"),
+    }
+    // Over capacity: NO_SPACE right after MISSION_COUNT.
+    let big = vec![good.items[3]; 51];
+    let e = link
+        .upload(&big, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            LinkError::MissionRejected {
+                result: MavMissionResult::MAV_MISSION_NO_SPACE,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("NO_SPACE"), "{e}");
+    link.verify(&small, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("old mission kept");
+}
+
+#[test]
+fn no_vehicle_and_wrong_system_id_are_clear_errors() {
+    // Nothing listens on this port.
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = sock.local_addr().unwrap().port();
+    drop(sock);
+    let mut link = Link::connect(&format!("udpout:127.0.0.1:{port}")).unwrap();
+    let t0 = Instant::now();
+    let e = link.discover(None, Duration::from_millis(400)).unwrap_err();
+    assert!(matches!(e, LinkError::NoVehicle { .. }), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(2));
+    assert!(matches!(
+        link.upload(&[], MavMissionType::MAV_MISSION_TYPE_MISSION),
+        Err(LinkError::NotDiscovered)
+    ));
+
+    let v = sitl(Personality::Px4, |_| {});
+    let mut link = Link::connect(&format!("udpout:127.0.0.1:{}", v.port)).unwrap();
+    let e = link
+        .discover(Some(42), Duration::from_millis(1500))
+        .unwrap_err();
+    assert!(e.to_string().contains("from system 42"), "{e}");
+}
+
+#[test]
+fn sitl_px4_arm_takeoff_and_offboard_stream() {
+    let v = sitl(Personality::Px4, |c| {
+        c.speedup = 1.0;
+        c.prearm_settle_s = 0.5;
+    });
+    let mut link = link_to(v.port);
+    link.arm(Duration::from_secs(10)).expect("arm");
+    link.takeoff(10.0, 30.0).expect("takeoff");
+    // A short orbit streamed at 50 Hz.
+    let traj = orbit(5.0, 10.0, 3.0, 2);
+    let stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();
+    let stop = AtomicBool::new(false);
+    let rep = link
+        .stream_offboard(
+            &stream,
+            &frame(),
+            &scanplan::link::offboard::StreamConfig {
+                pre_stream_s: 0.5,
+                ..Default::default()
+            },
+            &stop,
+        )
+        .expect("stream");
+    assert_eq!(rep.trajectory_setpoints_sent, stream.setpoints.len());
+    assert_eq!(rep.captures_sent, 2);
+    assert!((rep.period_mean_ms - 20.0).abs() < 1.0, "{rep:?}");
+    assert!(link
+        .wait_mode(FlightMode::Hold, Duration::from_secs(3))
+        .unwrap());
+}
+
+// ----- pymavlink as the vehicle --------------------------------------------------------
+
+fn pymavlink_available() -> bool {
+    static OK: OnceLock<bool> = OnceLock::new();
+    *OK.get_or_init(|| {
+        let has = || {
+            Command::new("python3")
+                .args(["-c", "import pymavlink"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        if has() {
+            return true;
+        }
+        let _ = Command::new("python3")
+            .args(["-m", "pip", "install", "--quiet", "pymavlink>=2.4.41"])
+            .status();
+        if has() {
+            return true;
+        }
+        eprintln!("\n!! SKIPPING pymavlink interop tests: python3 cannot import pymavlink !!\n");
+        false
+    })
+}
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/it/py/vehicle.py")
+}
+
+struct PyVehicle {
+    child: Child,
+    out: BufReader<std::process::ChildStdout>,
+    port: u16,
+}
+
+impl PyVehicle {
+    fn spawn(scenario: &str) -> Self {
+        let mut child = Command::new("python3")
+            .arg(script())
+            .arg(scenario)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("python3");
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        let port = line
+            .trim()
+            .strip_prefix("PORT ")
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("vehicle.py said {line:?}"));
+        Self { child, out, port }
+    }
+
+    fn result(mut self) -> serde_json::Value {
+        let mut s = String::new();
+        let end = Instant::now() + Duration::from_secs(25);
+        while Instant::now() < end {
+            s.clear();
+            if self.out.read_line(&mut s).unwrap() == 0 {
+                break;
+            }
+            if let Some(j) = s.trim().strip_prefix("RESULT ") {
+                let _ = self.child.wait();
+                return serde_json::from_str(j).unwrap();
+            }
+        }
+        let _ = self.child.kill();
+        panic!("vehicle.py gave no RESULT");
+    }
+}
+
+#[test]
+fn pymavlink_vehicle_with_legacy_requests_gets_the_whole_mission() {
+    if !pymavlink_available() {
+        return;
+    }
+    let py = PyVehicle::spawn("ok");
+    let mut link = link_to(py.port);
+    assert_eq!(link.vehicle().unwrap().flavour, Flavour::ArduPilot);
+    let plan = orbit_plan(Flavour::ArduPilot);
+    let rep = link
+        .upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("upload");
+    assert_eq!(rep.legacy_requests, u32::from(rep.items));
+    // This vehicle keeps seq 0 as uploaded; verify compares everything after it.
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("verify");
+    let r = py.result();
+    assert_eq!(r["uploaded"].as_u64().unwrap() as usize, plan.items.len());
+    let items = r["items"].as_array().unwrap();
+    for (i, (it, want)) in items.iter().zip(&plan.items).enumerate() {
+        assert_eq!(it["seq"].as_u64().unwrap() as usize, i);
+        assert_eq!(it["x"].as_i64().unwrap(), i64::from(want.x), "item {i}");
+        assert_eq!(it["y"].as_i64().unwrap(), i64::from(want.y), "item {i}");
+        assert_eq!(
+            it["command"].as_u64().unwrap(),
+            num_traits::ToPrimitive::to_u64(&want.command).unwrap()
+        );
+    }
+}
+
+#[test]
+fn pymavlink_vehicle_that_denies_is_an_error_not_a_success() {
+    if !pymavlink_available() {
+        return;
+    }
+    let py = PyVehicle::spawn("deny");
+    let mut link = link_to(py.port);
+    let plan = orbit_plan(Flavour::ArduPilot);
+    let e = link
+        .upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            LinkError::MissionRejected {
+                result: MavMissionResult::MAV_MISSION_DENIED,
+                at: Some(2),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("DENIED"), "{e}");
+    let r = py.result();
+    assert_eq!(r["denied_after"], 3);
+    assert!(r["uploaded"].is_null());
+}
+
+#[test]
+fn a_vehicle_that_never_requests_times_out_after_bounded_retries() {
+    // A silent UDP "vehicle": answers discovery by hand, then ignores MISSION_COUNT.
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = sock.local_addr().unwrap().port();
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let counts = Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let c2 = counts.clone();
+    let th = std::thread::spawn(move || {
+        let conn = mavlink::UdpConfig::from_socket(sock, mavlink::UdpMode::Udpin)
+            .unwrap()
+            .read_timeout(Duration::from_millis(20));
+        let conn = mavlink::Connectable::connect::<MavMessage>(&conn).unwrap();
+        use mavlink::dialects::common::*;
+        use mavlink::MavConnection;
+        let h = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        let mut last_hb = Instant::now() - Duration::from_secs(1);
+        while !s2.load(Ordering::Relaxed) {
+            if last_hb.elapsed() > Duration::from_millis(300) {
+                let _ = conn.send(
+                    &h,
+                    &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                        custom_mode: 0,
+                        mavtype: MavType::MAV_TYPE_QUADROTOR,
+                        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+                        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                        system_status: MavState::MAV_STATE_STANDBY,
+                        mavlink_version: 3,
+                    }),
+                );
+                last_hb = Instant::now();
+            }
+            match conn.recv() {
+                Ok((_, MavMessage::COMMAND_LONG(c)))
+                    if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE =>
+                {
+                    let _ = conn.send(
+                        &h,
+                        &MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+                            capabilities:
+                                MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+                            ..AUTOPILOT_VERSION_DATA::DEFAULT
+                        }),
+                    );
+                }
+                Ok((_, MavMessage::MISSION_COUNT(_))) => {
+                    c2.fetch_add(1, Ordering::Relaxed);
+                }
+                _ => {}
+            }
+        }
+    });
+    let mut link = Link::connect_with(
+        &format!("udpout:127.0.0.1:{port}"),
+        LinkConfig {
+            timeout: Duration::from_millis(200),
+            ..LinkConfig::default()
+        },
+    )
+    .unwrap();
+    link.discover(None, Duration::from_secs(5)).unwrap();
+    let plan = orbit_plan(Flavour::Px4);
+    let e = link
+        .upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap_err();
+    assert!(matches!(e, LinkError::Timeout { attempts: 6, .. }), "{e}");
+    assert!(e.to_string().contains("MISSION_REQUEST"), "{e}");
+    stop.store(true, Ordering::Relaxed);
+    th.join().unwrap();
+    // The first COUNT plus 5 resends.
+    assert_eq!(counts.load(Ordering::Relaxed), 6);
+}
+
+// ----- exports --------------------------------------------------------------------------
+
+#[test]
+fn exports_parse_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let traj = orbit(20.0, 10.0, 60.0, 8);
+    let fr = frame();
+    for flavour in [Flavour::Px4, Flavour::ArduPilot] {
+        let plan = build_mission(&traj, &fr, &MissionConfig::new(flavour)).unwrap();
+        let stream = resample(&traj, &fr, &SetpointConfig::default()).unwrap();
+        let sub = dir.path().join(format!("{flavour:?}"));
+        let files = export::write_all(&sub, &traj, &plan, &stream, &fr).unwrap();
+
+        // .plan: the fields QGroundControl writes, and our reader gives the items back.
+        let text = std::fs::read_to_string(&files.plan).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["fileType"], "Plan");
+        assert_eq!(v["version"], 1);
+        assert_eq!(v["mission"]["version"], 2);
+        assert_eq!(v["geoFence"]["version"], 2);
+        assert_eq!(v["rallyPoints"]["version"], 2);
+        assert_eq!(
+            v["mission"]["firmwareType"],
+            match flavour {
+                Flavour::Px4 => 12,
+                Flavour::ArduPilot => 3,
+            }
+        );
+        assert_eq!(v["mission"]["plannedHomePosition"][0], 47.655);
+        let first = &v["mission"]["items"][0];
+        assert_eq!(first["type"], "SimpleItem");
+        assert_eq!(first["command"], 22); // NAV_TAKEOFF (ArduPilot home is not an item)
+        assert_eq!(first["params"].as_array().unwrap().len(), 7);
+        let back = export::read_plan(&text, &files.plan).unwrap();
+        assert_eq!(back.flavour, flavour);
+        assert_eq!(back.items.len(), plan.items.len());
+        for (i, (a, b)) in plan.items.iter().zip(&back.items).enumerate() {
+            a.same_as(b)
+                .unwrap_or_else(|e| panic!(".plan item {i}: {e}"));
+        }
+
+        // WPL: header, 12 tab-separated fields, 8 decimals; read back.
+        let wpl = std::fs::read_to_string(&files.waypoints).unwrap();
+        let mut lines = wpl.lines();
+        assert_eq!(lines.next(), Some("QGC WPL 110"));
+        for l in lines {
+            let f: Vec<&str> = l.split('\t').collect();
+            assert_eq!(f.len(), 12, "{l}");
+            assert!(f[8].split('.').nth(1).unwrap().len() >= 7, "{l}");
+        }
+        let back = export::read_wpl(&wpl, &files.waypoints).unwrap();
+        let skip = usize::from(flavour == Flavour::Px4); // PX4 gets a home line 0
+        assert_eq!(back.items.len(), plan.items.len() + skip);
+        for (i, (a, b)) in plan.items.iter().zip(&back.items[skip..]).enumerate() {
+            a.same_as(b).unwrap_or_else(|e| panic!("WPL item {i}: {e}"));
+        }
+        if pymavlink_available() {
+            let out = Command::new("python3")
+                .args([
+                    "-c",
+                    "import sys; from pymavlink import mavwp; w = mavwp.MAVWPLoader(); \
+                     n = w.load(sys.argv[1]); print(n, w.wp(1).command, round(w.wp(2).x, 7))",
+                ])
+                .arg(&files.waypoints)
+                .output()
+                .unwrap();
+            let s = String::from_utf8_lossy(&out.stdout);
+            let f: Vec<&str> = s.split_whitespace().collect();
+            assert_eq!(f.len(), 3, "{s} {}", String::from_utf8_lossy(&out.stderr));
+            assert_eq!(f[0].parse::<usize>().unwrap(), back.items.len());
+            assert_eq!(f[1], "22");
+            let lat: f64 = f[2].parse().unwrap();
+            let want = scanplan::frames::e7_to_deg(back.items[2].x);
+            assert!((lat - want).abs() < 1e-7, "{lat} vs {want}");
+        }
+
+        // CSV: one row per setpoint plus the header; the capture column names the views.
+        let csv = std::fs::read_to_string(&files.setpoints_csv).unwrap();
+        assert_eq!(csv.lines().count(), stream.setpoints.len() + 1);
+        let captures = csv.lines().skip(1).filter(|l| !l.ends_with(',')).count();
+        assert_eq!(captures, 8);
+
+        // GeoJSON and KML.
+        let g: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&files.geojson).unwrap()).unwrap();
+        assert_eq!(g["type"], "FeatureCollection");
+        assert_eq!(g["features"].as_array().unwrap().len(), 2 + 8);
+        let kml = std::fs::read_to_string(&files.kml).unwrap();
+        assert!(
+            kml.starts_with("<?xml") && kml.contains("<LineString>") && kml.ends_with("</kml>\n")
+        );
+        assert_eq!(kml.matches("<Point>").count(), 8);
+    }
+}
+
+#[test]
+fn malformed_wpl_names_the_line() {
+    let e = export::read_wpl(
+        "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.6\t-122.3\t30\n",
+        Path::new("m.waypoints"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("m.waypoints:2") && e.contains("11 tab-separated fields"),
+        "{e}"
+    );
+    let e = export::read_plan("{\"fileType\": \"Mission\"}", Path::new("x.plan"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fileType"), "{e}");
+}
