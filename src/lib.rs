@@ -11,6 +11,7 @@
 //! mission's geodetic origin.
 #![warn(missing_docs)]
 
+pub mod flight;
 pub mod frames;
 pub mod link;
 pub mod mavlink_out;

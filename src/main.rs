@@ -9,8 +9,16 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use scanplan::flight;
+use scanplan::frames::{AltitudeFrame, LocalFrame};
+use scanplan::link::offboard::StreamConfig;
+use scanplan::mavlink_out::synthetic::orbit;
+use scanplan::mavlink_out::{Flavour, MissionConfig, MissionEnd, SetpointConfig};
 use scanplan::mission::Mission;
 use scanplan::scene;
 
@@ -36,6 +44,38 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Build the mission and setpoint stream and write .plan, .waypoints, CSV, GeoJSON, KML.
+    Export {
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/flight")]
+        out: PathBuf,
+    },
+    /// Upload the mission to a vehicle and verify it by download.
+    Upload {
+        #[command(flatten)]
+        plan: PlanArgs,
+        #[command(flatten)]
+        link: LinkArgs,
+    },
+    /// Upload, verify, arm and start the mission.
+    Fly {
+        #[command(flatten)]
+        plan: PlanArgs,
+        #[command(flatten)]
+        link: LinkArgs,
+    },
+    /// Arm, take off and stream the trajectory as offboard setpoints.
+    Stream {
+        #[command(flatten)]
+        plan: PlanArgs,
+        #[command(flatten)]
+        link: LinkArgs,
+        /// Send SET_POSITION_TARGET_GLOBAL_INT (relative altitude) instead of _LOCAL_NED.
+        #[arg(long)]
+        global: bool,
+    },
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
     Scene {
         /// Mission file (TOML).
@@ -47,6 +87,105 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// What to fly. Until the optimiser writes trajectories, the trajectory is a
+/// synthetic orbit about the origin.
+#[derive(Args)]
+struct PlanArgs {
+    /// Mission file whose [origin] is home (default: the built-in mission's origin).
+    #[arg(long)]
+    mission: Option<PathBuf>,
+    /// Orbit: radius_m,alt_m,duration_s,views.
+    #[arg(long, default_value = "20,10,60,8")]
+    orbit: String,
+    /// Autopilot flavour for export (upload uses the vehicle's own).
+    #[arg(long, default_value = "px4")]
+    flavour: Flavour,
+    /// Largest distance between mission path and trajectory, m.
+    #[arg(long, default_value_t = 0.5)]
+    max_deviation_m: f64,
+    /// End with LAND at the last waypoint instead of RTL.
+    #[arg(long)]
+    land: bool,
+    /// Setpoint rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rate_hz: f64,
+}
+
+#[derive(Args)]
+struct LinkArgs {
+    /// udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD.
+    #[arg(long)]
+    connect: String,
+    /// Only talk to this system id.
+    #[arg(long)]
+    sysid: Option<u8>,
+    /// Seconds to wait for the vehicle's HEARTBEAT.
+    #[arg(long, default_value_t = 10.0)]
+    wait_s: f64,
+}
+
+impl PlanArgs {
+    fn build(
+        &self,
+    ) -> Result<(
+        scanplan::traj::SampledTrajectory,
+        flight::FlightOutputs,
+        MissionConfig,
+    )> {
+        let origin = match &self.mission {
+            Some(p) => Mission::from_file(p)?.origin,
+            None => Mission::builtin().origin,
+        };
+        let f: Vec<f64> = self
+            .orbit
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("--orbit {:?}: expected four numbers", self.orbit))?;
+        let [r, alt, dur, views] = f[..] else {
+            anyhow::bail!(
+                "--orbit {:?}: expected radius_m,alt_m,duration_s,views",
+                self.orbit
+            );
+        };
+        if !(r > 0.0 && alt > 0.0 && dur > 0.0 && views >= 0.0) {
+            anyhow::bail!(
+                "--orbit {:?}: radius, altitude and duration must be positive",
+                self.orbit
+            );
+        }
+        let traj = orbit(r, alt, dur, views as usize);
+        let mut mc = MissionConfig::new(self.flavour);
+        mc.max_deviation_m = self.max_deviation_m;
+        if self.land {
+            mc.end = MissionEnd::Land;
+        }
+        let sc = SetpointConfig {
+            rate_hz: self.rate_hz,
+            ..SetpointConfig::default()
+        };
+        let out = flight::build(&traj, LocalFrame::from_origin(&origin), &mc, &sc)?;
+        Ok((traj, out, mc))
+    }
+}
+
+fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
+    let (traj, out, mc) = plan.build()?;
+    let (l, p, summary) = flight::upload(
+        &link.connect,
+        link.sysid,
+        Duration::from_secs_f64(link.wait_s),
+        &traj,
+        out.frame,
+        &mc,
+    )?;
+    println!(
+        "uploaded and verified {} items to system {} ({:?}) in {:.2} s; mission path within {:.2} m of the trajectory",
+        summary.items, summary.sysid, summary.flavour, summary.elapsed_s, p.max_deviation_m
+    );
+    Ok(l)
 }
 
 fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
@@ -81,6 +220,41 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
             run_scene(&mission, out.join("scene"), json).context("demo: scene stage")
+        }
+        Command::Export { plan, out } => {
+            let (traj, o, _) = plan.build()?;
+            let files = flight::export_all(&out, &traj, &o)?;
+            println!(
+                "{} mission items ({:?}), {} waypoints within {:.2} m of the trajectory, {} setpoints at {} Hz",
+                o.plan.items.len(),
+                o.plan.flavour,
+                o.plan.waypoints_enu_m.len(),
+                o.plan.max_deviation_m,
+                o.stream.setpoints.len(),
+                o.stream.rate_hz
+            );
+            println!("{}", serde_json::to_string_pretty(&files)?);
+            Ok(())
+        }
+        Command::Upload { plan, link } => run_upload(&plan, &link).map(|_| ()),
+        Command::Fly { plan, link } => {
+            let mut l = run_upload(&plan, &link)?;
+            flight::fly(&mut l, Duration::from_secs(60))?;
+            println!("armed; mission started");
+            Ok(())
+        }
+        Command::Stream { plan, link, global } => {
+            let (_, o, _) = plan.build()?;
+            let mut l = scanplan::link::Link::connect(&link.connect)?;
+            l.discover(link.sysid, Duration::from_secs_f64(link.wait_s))?;
+            let cfg = StreamConfig {
+                global: global.then_some(AltitudeFrame::Relative),
+                ..StreamConfig::default()
+            };
+            let stop = AtomicBool::new(false);
+            let r = flight::stream(&mut l, &o, Duration::from_secs(60), &cfg, &stop)?;
+            println!("{}", serde_json::to_string_pretty(&r)?);
+            Ok(())
         }
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;

@@ -719,3 +719,82 @@ fn malformed_wpl_names_the_line() {
         .to_string();
     assert!(e.contains("fileType"), "{e}");
 }
+
+// ----- CLI ------------------------------------------------------------------------------
+
+#[test]
+fn cli_export_upload_and_bad_input() {
+    let bin = env!("CARGO_BIN_EXE_scanplan");
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(bin)
+        .args([
+            "export",
+            "--flavour",
+            "ardupilot",
+            "--orbit",
+            "15,8,30,4",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "mission.plan",
+        "mission.waypoints",
+        "setpoints.csv",
+        "flight.geojson",
+        "flight.kml",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let out = Command::new(bin)
+        .args(["export", "--orbit", "15,8", "--out"])
+        .arg(dir.path().join("bad"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--orbit"));
+    assert!(!dir.path().join("bad").exists(), "no partial output");
+
+    let v = sitl(Personality::ArduPilot, |_| {});
+    let out = Command::new(bin)
+        .args([
+            "upload",
+            "--orbit",
+            "15,8,30,4",
+            "--wait-s",
+            "5",
+            "--connect",
+        ])
+        .arg(format!("udpout:127.0.0.1:{}", v.port))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("verified") && stdout.contains("ArduPilot"),
+        "{stdout}"
+    );
+
+    let out = Command::new(bin)
+        .args([
+            "upload",
+            "--wait-s",
+            "0.3",
+            "--connect",
+            "udpout:127.0.0.1:9",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no vehicle HEARTBEAT"));
+}
