@@ -798,3 +798,58 @@ fn cli_export_upload_and_bad_input() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no vehicle HEARTBEAT"));
 }
+
+/// The built mission is flyable: the emulator takes off, passes every view
+/// waypoint, captures one image per view and comes back (RTL).
+fn fly_orbit_mission(personality: Personality) {
+    let v = sitl(personality, |c| {
+        c.speedup = 20.0;
+        c.prearm_settle_s = 0.5;
+    });
+    let mut link = link_to(v.port);
+    let flavour = link.vehicle().unwrap().flavour;
+    let plan = orbit_plan(flavour);
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+    link.fly_mission(Duration::from_secs(10))
+        .expect("arm + start");
+    let mut captures = 0;
+    let end = Instant::now() + Duration::from_secs(30);
+    let last_capture_seq = plan
+        .items
+        .iter()
+        .rposition(|i| i.command == MavCmd::MAV_CMD_IMAGE_START_CAPTURE)
+        .unwrap() as u16;
+    while Instant::now() < end && captures < 8 {
+        if let Some(m) = link
+            .recv_until(Duration::from_millis(200), |_, m| match m {
+                MavMessage::CAMERA_IMAGE_CAPTURED(c) => Some(c.clone()),
+                _ => None,
+            })
+            .unwrap()
+        {
+            captures += 1;
+            assert_eq!(
+                m.capture_result,
+                mavlink::dialects::common::MavBool::MAV_BOOL_TRUE
+            );
+        }
+    }
+    assert_eq!(
+        captures, 8,
+        "{personality:?}: captures; reached {:?}",
+        link.state.reached
+    );
+    // The mission went past the last capture item.
+    assert!(link.state.mission_current.unwrap_or(0) >= last_capture_seq);
+}
+
+#[test]
+fn sitl_px4_flies_the_orbit_mission_and_captures_every_view() {
+    fly_orbit_mission(Personality::Px4);
+}
+
+#[test]
+fn sitl_ardupilot_flies_the_orbit_mission_and_captures_every_view() {
+    fly_orbit_mission(Personality::ArduPilot);
+}
