@@ -4,8 +4,9 @@
 //! Upload: MISSION_COUNT; each MISSION_REQUEST_INT or legacy MISSION_REQUEST
 //! is answered with MISSION_ITEM_INT; the vehicle's MISSION_ACK ends it. If no
 //! request arrives within the timeout, COUNT is resent (only while nothing has
-//! been requested yet; items are never resent unasked — the vehicle
-//! re-requests), at most `retries` times. Only MISSION_ACK ACCEPTED after the
+//! been requested yet; other items are never resent unasked — the vehicle
+//! re-requests — except the last one while its MISSION_ACK is overdue, which
+//! a vehicle answers with the ACK again), at most `retries` times. Only MISSION_ACK ACCEPTED after the
 //! last item was requested is success; any other ACK result, a premature
 //! ACCEPTED or silence is an error (and the vehicle keeps its old list).
 //!
@@ -158,6 +159,13 @@ impl Link {
                     if !requested_any {
                         self.send(&count)?;
                         report.count_resends += 1;
+                    } else if n > 0 && highest == Some(n - 1) {
+                        // All items sent but no MISSION_ACK: it may have been lost. The
+                        // vehicle answers a repeated last item with the ACK again.
+                        let body =
+                            items[usize::from(n - 1)].to_mavlink(n - 1, target, mission_type);
+                        self.send(&MavMessage::MISSION_ITEM_INT(body))?;
+                        report.frames_sent += 1;
                     }
                 }
                 Some(Ev::Req(seq, legacy)) => {

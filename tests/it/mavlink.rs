@@ -55,10 +55,20 @@ impl Drop for Vehicle {
 }
 
 fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Vehicle {
+    sitl_with(personality, tweak, |_| {})
+}
+
+fn sitl_with(
+    personality: Personality,
+    tweak: impl FnOnce(&mut SimConfig),
+    tweak_server: impl FnOnce(&mut ServerConfig),
+) -> Vehicle {
     let mut cfg = SimConfig::new(personality);
     tweak(&mut cfg);
     let listen = ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap());
-    let mut server = Server::bind(ServerConfig::new(listen), Sim::new(cfg)).expect("bind sitl");
+    let mut scfg = ServerConfig::new(listen);
+    tweak_server(&mut scfg);
+    let mut server = Server::bind(scfg, Sim::new(cfg)).expect("bind sitl");
     let port = server.local_addr().port();
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
@@ -852,4 +862,63 @@ fn sitl_px4_flies_the_orbit_mission_and_captures_every_view() {
 #[test]
 fn sitl_ardupilot_flies_the_orbit_mission_and_captures_every_view() {
     fly_orbit_mission(Personality::ArduPilot);
+}
+
+#[test]
+fn upload_and_verify_survive_a_lossy_duplicating_link() {
+    let v = sitl_with(
+        Personality::ArduPilot,
+        |c| c.seed = 11,
+        |s| {
+            s.fault_in.loss_pct = 8.0;
+            s.fault_in.dup_pct = 10.0;
+            s.fault_out.loss_pct = 8.0;
+            s.fault_out.dup_pct = 10.0;
+        },
+    );
+    let mut link = link_to(v.port);
+    let mut cfg = MissionConfig::new(Flavour::ArduPilot);
+    cfg.max_deviation_m = 3.0;
+    let plan = build_mission(&orbit(20.0, 10.0, 60.0, 2), &frame(), &cfg).unwrap();
+    assert!(plan.items.len() >= 10, "{}", plan.items.len());
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("upload over a lossy link");
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("verify over a lossy link");
+}
+
+#[test]
+fn offboard_stream_stops_when_telemetry_stops() {
+    let mut v = sitl(Personality::Px4, |c| c.prearm_settle_s = 0.5);
+    let mut link = link_to(v.port);
+    link.arm(Duration::from_secs(10)).unwrap();
+    link.takeoff(10.0, 30.0).unwrap();
+    let stream = resample(
+        &orbit(10.0, 10.0, 30.0, 0),
+        &frame(),
+        &SetpointConfig::default(),
+    )
+    .unwrap();
+    // Kill the vehicle 1 s into the stream.
+    let vstop = v.stop.clone();
+    let th = v.thread.take();
+    let killer = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_secs(1));
+        vstop.store(true, Ordering::Relaxed);
+        if let Some(t) = th {
+            let _ = t.join();
+        }
+    });
+    let t0 = Instant::now();
+    let cfg = scanplan::link::offboard::StreamConfig {
+        pre_stream_s: 0.2,
+        telemetry_timeout: Duration::from_millis(1500),
+        ..Default::default()
+    };
+    let e = link
+        .stream_offboard(&stream, &frame(), &cfg, &AtomicBool::new(false))
+        .unwrap_err();
+    assert!(matches!(e, LinkError::TelemetryLost { .. }), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+    killer.join().unwrap();
 }
