@@ -376,9 +376,8 @@ fn no_vehicle_and_wrong_system_id_are_clear_errors() {
     assert!(e.to_string().contains("from system 42"), "{e}");
 }
 
-#[test]
-fn sitl_px4_arm_takeoff_and_offboard_stream() {
-    let v = sitl(Personality::Px4, |c| {
+fn arm_takeoff_and_stream(personality: Personality, global: bool) {
+    let v = sitl(personality, |c| {
         c.speedup = 1.0;
         c.prearm_settle_s = 0.5;
     });
@@ -395,6 +394,7 @@ fn sitl_px4_arm_takeoff_and_offboard_stream() {
             &frame(),
             &scanplan::link::offboard::StreamConfig {
                 pre_stream_s: 0.5,
+                global: global.then_some(scanplan::frames::AltitudeFrame::Relative),
                 ..Default::default()
             },
             &stop,
@@ -406,6 +406,38 @@ fn sitl_px4_arm_takeoff_and_offboard_stream() {
     assert!(link
         .wait_mode(FlightMode::Hold, Duration::from_secs(3))
         .unwrap());
+}
+
+#[test]
+fn sitl_px4_arm_takeoff_and_offboard_stream() {
+    arm_takeoff_and_stream(Personality::Px4, false);
+}
+
+#[test]
+fn sitl_ardupilot_arm_takeoff_and_guided_global_int_stream() {
+    arm_takeoff_and_stream(Personality::ArduPilot, true);
+}
+
+#[test]
+fn upload_over_tcp() {
+    let mut cfg = SimConfig::new(Personality::Px4);
+    cfg.seed = 1;
+    let listen = ListenAddr::TcpIn("127.0.0.1:0".parse().unwrap());
+    let mut server = Server::bind(ServerConfig::new(listen), Sim::new(cfg)).unwrap();
+    let port = server.local_addr().port();
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let th = std::thread::spawn(move || server.run(s));
+    let mut link = Link::connect(&format!("tcpout:127.0.0.1:{port}")).unwrap();
+    link.discover(None, Duration::from_secs(5)).unwrap();
+    let plan = orbit_plan(Flavour::Px4);
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+    drop(link);
+    stop.store(true, Ordering::Relaxed);
+    let _ = th.join();
 }
 
 // ----- pymavlink as the vehicle --------------------------------------------------------
