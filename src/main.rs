@@ -188,6 +188,24 @@ fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> 
     Ok(l)
 }
 
+/// Set by Ctrl-C while streaming: the streamer stops and the vehicle holds.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigint(_: libc::c_int) {
+    // Storing to an atomic is async-signal-safe.
+    STOP.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+fn install_ctrl_c() {
+    // SAFETY: the handler only stores to a static atomic.
+    unsafe {
+        libc::signal(
+            libc::SIGINT,
+            on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
+    }
+}
+
 fn run_scene(mission: &Mission, out: PathBuf, json: bool) -> Result<()> {
     let t0 = std::time::Instant::now();
     let scene = scene::pipeline::process_mission(mission)?;
@@ -251,8 +269,11 @@ fn run(cli: Cli) -> Result<()> {
                 global: global.then_some(AltitudeFrame::Relative),
                 ..StreamConfig::default()
             };
-            let stop = AtomicBool::new(false);
-            let r = flight::stream(&mut l, &o, Duration::from_secs(60), &cfg, &stop)?;
+            install_ctrl_c();
+            let r = flight::stream(&mut l, &o, Duration::from_secs(60), &cfg, &STOP)?;
+            if r.interrupted {
+                println!("interrupted (Ctrl-C): vehicle switched to hold");
+            }
             println!("{}", serde_json::to_string_pretty(&r)?);
             Ok(())
         }

@@ -954,3 +954,44 @@ fn offboard_stream_stops_when_telemetry_stops() {
     assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
     killer.join().unwrap();
 }
+
+#[test]
+fn cli_stream_stops_cleanly_on_ctrl_c() {
+    let v = sitl(Personality::Px4, |c| c.prearm_settle_s = 0.5);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_scanplan"))
+        .args([
+            "stream",
+            "--orbit",
+            "10,10,60,0",
+            "--wait-s",
+            "5",
+            "--connect",
+        ])
+        .arg(format!("udpout:127.0.0.1:{}", v.port))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    // SAFETY: plain kill(2) on our own child.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let end = Instant::now() + Duration::from_secs(10);
+    while child.try_wait().unwrap().is_none() && Instant::now() < end {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if child.try_wait().unwrap().is_none() {
+        let _ = child.kill();
+        panic!("scanplan stream did not stop on SIGINT");
+    }
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("interrupted"), "{stdout}");
+    assert!(stdout.contains("\"interrupted\": true"), "{stdout}");
+}
