@@ -855,6 +855,8 @@ fn fly_orbit_mission(personality: Personality) {
         .unwrap();
     link.fly_mission(Duration::from_secs(10))
         .expect("arm + start");
+    let views = orbit(20.0, 10.0, 60.0, 8).views;
+    let mut worst = 0.0f64;
     let mut captures = 0;
     let end = Instant::now() + Duration::from_secs(30);
     let last_capture_seq = plan
@@ -871,6 +873,18 @@ fn fly_orbit_mission(personality: Personality) {
             .unwrap()
         {
             captures += 1;
+            // Our geodesy against the emulator's: the capture happens where the view is
+            // (within the 1 m acceptance radius plus the vehicle's tracking error).
+            let p = frame().geodetic_to_enu(&Geodetic {
+                lat_deg: scanplan::frames::e7_to_deg(m.lat),
+                lon_deg: scanplan::frames::e7_to_deg(m.lon),
+                alt_amsl_m: f64::from(m.alt) / 1000.0,
+            });
+            let nearest = views
+                .iter()
+                .map(|v| (v.position_enu_m - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max(nearest);
             assert_eq!(
                 m.capture_result,
                 mavlink::dialects::common::MavBool::MAV_BOOL_TRUE
@@ -882,6 +896,11 @@ fn fly_orbit_mission(personality: Personality) {
         "{personality:?}: captures; reached {:?}",
         link.state.reached
     );
+    assert!(
+        worst < 2.0,
+        "{personality:?}: a capture {worst:.2} m from its view"
+    );
+    eprintln!("{personality:?}: captures within {worst:.2} m of the planned views");
     // The mission went past the last capture item.
     assert!(link.state.mission_current.unwrap_or(0) >= last_capture_seq);
 }
