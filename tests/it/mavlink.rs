@@ -1014,3 +1014,68 @@ fn cli_stream_stops_cleanly_on_ctrl_c() {
     assert!(stdout.contains("interrupted"), "{stdout}");
     assert!(stdout.contains("\"interrupted\": true"), "{stdout}");
 }
+
+/// The emulator's pure `Sim` behind the master end of a pty pair; the link
+/// opens the slave end as `serial:/dev/pts/N:57600`.
+#[test]
+fn upload_and_verify_over_a_serial_pty() {
+    use mavlink::MavlinkVersion;
+    use serialport::SerialPort;
+    use std::io::Write;
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+    let name = slave.name().expect("slave name");
+    master.set_timeout(Duration::from_millis(20)).unwrap();
+    let mut reader_port = master.try_clone_native().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = std::sync::mpsc::channel();
+    let s1 = stop.clone();
+    let reader = std::thread::spawn(move || {
+        let mut r = mavlink::MavlinkReader::new(&mut reader_port);
+        while !s1.load(Ordering::Relaxed) {
+            if let Ok(m) = r.read_any_message::<MavMessage>() {
+                let _ = tx.send(m);
+            }
+        }
+    });
+    let s2 = stop.clone();
+    let vehicle = std::thread::spawn(move || {
+        let cfg = SimConfig::new(Personality::Px4);
+        let header = scanplan_sitl::sim::vehicle_header(&cfg);
+        let mut sim = Sim::new(cfg);
+        let mut seq = 0u8;
+        let mut send = |m: &MavMessage, master: &mut serialport::TTYPort| {
+            let h = MavHeader {
+                sequence: seq,
+                ..header
+            };
+            seq = seq.wrapping_add(1);
+            let mut buf = Vec::new();
+            mavlink::write_versioned_msg(&mut buf, MavlinkVersion::V2, h, m).unwrap();
+            let _ = master.write_all(&buf);
+        };
+        while !s2.load(Ordering::Relaxed) {
+            while let Ok((h, m)) = rx.try_recv() {
+                for out in sim.handle(&m, &h) {
+                    send(&out, &mut master);
+                }
+            }
+            for out in sim.step(0.005) {
+                send(&out, &mut master);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    });
+    let mut link = Link::connect(&format!("serial:{name}:57600")).expect("open pty");
+    link.discover(None, Duration::from_secs(5))
+        .expect("discover over serial");
+    let plan = orbit_plan(Flavour::Px4);
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("upload over serial");
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .expect("verify over serial");
+    drop(link);
+    stop.store(true, Ordering::Relaxed);
+    vehicle.join().unwrap();
+    reader.join().unwrap();
+    drop(slave);
+}
