@@ -192,6 +192,12 @@ impl Link {
                     self.send(&MavMessage::MISSION_ITEM_INT(body))?;
                     report.frames_sent += 1;
                 }
+                Some(Ev::Ack(MavMissionResult::MAV_MISSION_ACCEPTED))
+                    if !requested_any && n > 0 =>
+                {
+                    // Before any request this can only be a late duplicate of an earlier
+                    // exchange's ACK: ignore it (a vehicle that never requests times out).
+                }
                 Some(Ev::Ack(MavMissionResult::MAV_MISSION_ACCEPTED)) => {
                     if n > 0 && highest != Some(n - 1) {
                         return Err(LinkError::MissionProtocol {
@@ -236,7 +242,11 @@ impl Link {
             self.send(&list)?;
             count = self.recv_until(timeout, |_, m| match m {
                 MavMessage::MISSION_COUNT(c) if c.mission_type == mission_type => Some(Ok(c.count)),
-                MavMessage::MISSION_ACK(a) if a.mission_type == mission_type => {
+                // An ACCEPTED here is a late duplicate of an earlier exchange's ACK.
+                MavMessage::MISSION_ACK(a)
+                    if a.mission_type == mission_type
+                        && a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
+                {
                     Some(Err(a.mavtype))
                 }
                 _ => None,
@@ -287,7 +297,10 @@ impl Link {
                     {
                         Some(Ok(item_from_float(i)))
                     }
-                    MavMessage::MISSION_ACK(a) if a.mission_type == mission_type => {
+                    MavMessage::MISSION_ACK(a)
+                        if a.mission_type == mission_type
+                            && a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
+                    {
                         Some(Err(a.mavtype))
                     }
                     _ => None,
