@@ -12,6 +12,10 @@
 #![warn(missing_docs)]
 
 pub mod cover;
+pub mod flight;
+pub mod frames;
+pub mod link;
+pub mod mavlink_out;
 pub mod mission;
 pub mod output;
 pub mod scene;
