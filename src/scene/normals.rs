@@ -148,9 +148,128 @@ pub fn estimate_normals(points_m: &[Point3<f64>], k: usize, orientation: Orienta
         Orientation::Outward => {
             let nbrs: Vec<Vec<u32>> = per_point.into_iter().map(|t| t.2).collect();
             propagate_orientation(points_m, &mut normals, &nbrs);
+            vote_regions_outward(points_m, &mut normals, &nbrs);
         }
     }
     Normals { normals, curvature }
+}
+
+/// Second pass of [`Orientation::Outward`]: the surface is cut into smooth
+/// regions (neighbours whose normals agree within 25°, signs made consistent
+/// inside each region), and every region is flipped as a whole when rays cast
+/// from sample points along its normals say it faces inward. A ray leaving a
+/// closed surface outward crosses it an even number of times (usually none);
+/// inward, an odd number. Crossings are counted by marching through an
+/// occupancy grid of the cloud. This repairs the faces the sign propagation
+/// gets wrong across sharp, thin features (a roof slab's fascia and soffit).
+fn vote_regions_outward(points_m: &[Point3<f64>], normals: &mut [Vector3<f64>], nbrs: &[Vec<u32>]) {
+    use std::collections::HashSet;
+    let n = points_m.len();
+    if n < 8 {
+        return;
+    }
+    // Planar regions: grown from a seed while normals stay within 25° of the
+    // seed's (not only of the neighbour's, which would creep round corners).
+    let cos_smooth = 25f64.to_radians().cos();
+    let mut root = vec![u32::MAX; n];
+    for seed in 0..n {
+        if root[seed] != u32::MAX {
+            continue;
+        }
+        let ns = normals[seed];
+        root[seed] = seed as u32;
+        let mut stack = vec![seed];
+        while let Some(i) = stack.pop() {
+            for &j in &nbrs[i] {
+                let j = j as usize;
+                if root[j] == u32::MAX && normals[j].dot(&ns).abs() >= cos_smooth {
+                    root[j] = seed as u32;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    // Typical spacing → march step and occupancy voxel.
+    let mut d: Vec<f64> = (0..n)
+        .step_by((n / 200).max(1))
+        .filter_map(|i| {
+            nbrs[i]
+                .get(1)
+                .map(|&j| (points_m[j as usize] - points_m[i]).norm())
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    let step = (2.0 * d.get(d.len() / 2).copied().unwrap_or(0.1)).max(1e-3);
+    let key = |p: &Point3<f64>| {
+        (
+            (p.x / step).floor() as i64,
+            (p.y / step).floor() as i64,
+            (p.z / step).floor() as i64,
+        )
+    };
+    let occupied: HashSet<(i64, i64, i64)> = points_m.iter().map(key).collect();
+    let (lo, hi) = points_m
+        .iter()
+        .fold((points_m[0], points_m[0]), |(l, h), p| (l.inf(p), h.sup(p)));
+    let reach = (hi - lo).norm() + step;
+    let crossings = |p: &Point3<f64>, dir: &Vector3<f64>| -> usize {
+        let mut t = 2.5 * step;
+        let mut inside = false;
+        let mut count = 0;
+        while t < reach {
+            let q = p + dir * t;
+            let hit = occupied.contains(&key(&q));
+            if hit && !inside {
+                count += 1;
+            }
+            inside = hit;
+            t += 0.5 * step;
+        }
+        count
+    };
+    // Members of each region, with signs made consistent by BFS inside it.
+    let mut members: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    for i in 0..n as u32 {
+        members.entry(root[i as usize]).or_default().push(i);
+    }
+    let mut seen = vec![false; n];
+    for list in members.values() {
+        let start = list[0] as usize;
+        seen[start] = true;
+        let mut queue = vec![start];
+        while let Some(i) = queue.pop() {
+            for &j in &nbrs[i] {
+                let j = j as usize;
+                if !seen[j] && root[j] == root[i] {
+                    if normals[i].dot(&normals[j]) < 0.0 {
+                        normals[j] = -normals[j];
+                    }
+                    seen[j] = true;
+                    queue.push(j);
+                }
+            }
+        }
+        // Vote with up to 24 evenly strided samples.
+        let stride = (list.len() / 24).max(1);
+        let mut vote = 0i64;
+        for &i in list.iter().step_by(stride) {
+            let p = &points_m[i as usize];
+            let nn = normals[i as usize];
+            let out = crossings(p, &nn) % 2 == 0;
+            let back = crossings(p, &-nn) % 2 == 1;
+            vote += match (out, back) {
+                (true, true) => 2,
+                (false, false) => -2,
+                (true, false) => 1,
+                (false, true) => -1,
+            };
+        }
+        if vote < 0 {
+            for &i in list {
+                normals[i as usize] = -normals[i as usize];
+            }
+        }
+    }
 }
 
 #[derive(PartialEq)]

@@ -327,3 +327,47 @@ fn autzen_in_feet_gets_the_right_ground() {
         "{on_surface} of {near} ground points within 1 m of the class-2 surface"
     );
 }
+
+#[test]
+fn pipeline_target_normals_face_outward_on_every_wall() {
+    // Each face of the building, by its true normal: the estimated normals must
+    // point outward on all walls and the roof, not only on most points.
+    let syn = generate(7);
+    let scene = process(
+        "builtin".into(),
+        syn.cloud.clone(),
+        &SceneSection::default(),
+    )
+    .unwrap();
+    let index = scanplan::spatial::KdIndex::new(&syn.cloud.positions_m);
+    let t = &scene.target.cloud;
+    let est = t.normals.as_ref().unwrap();
+    let mut faces: std::collections::BTreeMap<(i8, i8, i8), (usize, usize)> = Default::default();
+    for (p, n) in t.positions_m.iter().zip(est) {
+        let truth = syn.true_normals[index.nearest_k(p, 1)[0].0];
+        let key = (
+            truth.x.round() as i8,
+            truth.y.round() as i8,
+            truth.z.round() as i8,
+        );
+        let e = faces.entry(key).or_default();
+        if n.dot(&truth) > 0.5 {
+            e.0 += 1;
+        } else if n.dot(&truth) < -0.5 {
+            e.1 += 1;
+        }
+    }
+    for dir in [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)] {
+        let (ok, flipped) = faces[&dir];
+        assert!(
+            ok > 1000 && (flipped as f64) < 0.02 * ok as f64,
+            "face {dir:?}: {ok} outward, {flipped} inward"
+        );
+    }
+    let (ok, flipped): (usize, usize) = faces.values().fold((0, 0), |a, v| (a.0 + v.0, a.1 + v.1));
+    assert!(
+        (flipped as f64) < 0.03 * (ok + flipped) as f64,
+        "{flipped} of {} inward",
+        ok + flipped
+    );
+}
