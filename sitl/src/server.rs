@@ -326,7 +326,12 @@ impl Server {
             }
             let next = now + Duration::from_secs_f64(self.cfg.tick_s);
             if let Some(d) = next.checked_duration_since(Instant::now()) {
-                std::thread::sleep(d);
+                // Wait for the next tick, but wake as soon as a message arrives, so
+                // a reply never waits for the tick (a mission transfer is one
+                // round trip per item).
+                if let Ok(m) = rx.recv_timeout(d) {
+                    inbound.push(m, (Instant::now() - start).as_secs_f64());
+                }
             }
         };
         stop.store(true, Ordering::Relaxed);
