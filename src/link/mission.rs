@@ -43,26 +43,14 @@ pub struct UploadReport {
     pub elapsed_s: f64,
 }
 
-fn global_frame(f: mavlink::dialects::common::MavFrame) -> bool {
-    MissionItem {
-        frame: f,
-        command: mavlink::dialects::common::MavCmd::MAV_CMD_NAV_WAYPOINT,
-        params: [0.0; 4],
-        x: 0,
-        y: 0,
-        z: 0.0,
-        autocontinue: true,
-    }
-    .is_global()
-}
-
 /// A legacy float MISSION_ITEM as MISSION_ITEM_INT (degrees → degE7 in global frames).
 pub fn item_from_float(m: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
     let conv = |v: f32| {
-        if global_frame(m.frame) {
+        // MISSION_ITEM_INT: degE7 in global frames, metres × 1e4 in local ones.
+        if crate::mavlink_out::mission::is_global_frame(m.frame) {
             (f64::from(v) * 1e7).round() as i32
         } else {
-            v.round() as i32
+            (f64::from(v) * 1e4).round() as i32
         }
     };
     MISSION_ITEM_INT_DATA {

@@ -132,18 +132,7 @@ impl MissionItem {
 
     /// Whether x / y are latitude / longitude in degE7.
     pub fn is_global(&self) -> bool {
-        use MavFrame::*;
-        #[allow(deprecated)]
-        let global = matches!(
-            self.frame,
-            MAV_FRAME_GLOBAL
-                | MAV_FRAME_GLOBAL_RELATIVE_ALT
-                | MAV_FRAME_GLOBAL_INT
-                | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-                | MAV_FRAME_GLOBAL_TERRAIN_ALT
-                | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
-        );
-        global
+        is_global_frame(self.frame)
     }
 
     /// The MAVLink message body for sequence number `seq`.
@@ -587,6 +576,23 @@ impl MissionPlan {
     pub fn count(&self, command: MavCmd) -> usize {
         self.items.iter().filter(|i| i.command == command).count()
     }
+}
+
+/// Whether x, y of an item in this frame are latitude / longitude (degE7 in
+/// MISSION_ITEM_INT), rather than local metres (× 1e4 in MISSION_ITEM_INT).
+pub fn is_global_frame(frame: MavFrame) -> bool {
+    use MavFrame::*;
+    #[allow(deprecated)]
+    let global = matches!(
+        frame,
+        MAV_FRAME_GLOBAL
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | MAV_FRAME_GLOBAL_INT
+            | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+    );
+    global
 }
 
 #[cfg(test)]
