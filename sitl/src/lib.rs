@@ -12,9 +12,11 @@
 
 pub mod error;
 pub mod fault;
+pub mod fence;
 pub mod geo;
 pub mod log;
 pub mod mission;
+pub mod params;
 pub mod personality;
 pub mod server;
 pub mod sim;

@@ -141,7 +141,9 @@ pub fn item_to_float(m: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
     }
 }
 
-/// Whether `x`/`y` of an item in this frame are latitude/longitude.
+/// Whether `x`/`y` of an item in this frame are latitude/longitude. The same list as
+/// `scanplan::mavlink_out::mission::is_global_frame` (kept separate: the emulator does not
+/// depend on the planner): GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT and their _INT forms.
 pub fn is_global_frame(f: MavFrame) -> bool {
     matches!(
         f,
@@ -149,14 +151,21 @@ pub fn is_global_frame(f: MavFrame) -> bool {
             | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
             | MavFrame::MAV_FRAME_GLOBAL_INT
             | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
     )
 }
 
-/// Whether the altitude `z` of an item in this frame is relative to home (else AMSL).
+/// Whether the altitude `z` of an item in this frame is relative to the ground at home (else
+/// AMSL). The emulated terrain is flat at home's altitude, so terrain-relative altitudes are
+/// home-relative.
 pub fn is_relative_frame(f: MavFrame) -> bool {
     matches!(
         f,
-        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT
+            | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
     )
 }
 
@@ -435,6 +444,14 @@ impl MissionServer {
             let Some(u) = self.upload.take() else {
                 unreachable!("upload checked above")
             };
+            if t == MavMissionType::MAV_MISSION_TYPE_FENCE {
+                if let Err(r) = crate::fence::validate_list(&u.items) {
+                    return (
+                        vec![Self::ack(peer, t, r, 0)],
+                        Some(MissionEvent::UploadFailed(t, r)),
+                    );
+                }
+            }
             let id = self.fresh_opaque();
             let s = &mut self.stores[type_index(t)];
             s.items = u.items;
@@ -743,6 +760,36 @@ mod tests {
             if a.mavtype == MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME));
         assert_eq!(s.mission().len(), 2);
         assert_eq!(s.mission()[0].x, 7);
+    }
+
+    #[test]
+    fn terrain_frames_are_global_like_the_planner_says() {
+        use MavFrame::*;
+        for f in [
+            MAV_FRAME_GLOBAL,
+            MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            MAV_FRAME_GLOBAL_INT,
+            MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MAV_FRAME_GLOBAL_TERRAIN_ALT,
+            MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+        ] {
+            assert!(is_global_frame(f), "{f:?}");
+        }
+        for f in [MAV_FRAME_MISSION, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD] {
+            assert!(!is_global_frame(f), "{f:?}");
+        }
+        // A terrain-frame waypoint is accepted at upload and its lat/lon survive the legacy
+        // float conversion as degrees (not as local metres).
+        let mut s = MissionServer::new(Personality::Px4, 10);
+        let it = MISSION_ITEM_INT_DATA {
+            frame: MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+            ..wp(0, 476_551_234)
+        };
+        upload(&mut s, std::slice::from_ref(&it));
+        let f = item_to_float(&s.mission()[0]);
+        assert!((f64::from(f.x) - 47.655_123_4).abs() < 1e-5, "{}", f.x);
+        assert!((item_from_float(&f).y + 1_223_080_000).abs() < 100);
+        assert!(is_relative_frame(MAV_FRAME_GLOBAL_TERRAIN_ALT));
     }
 
     #[test]

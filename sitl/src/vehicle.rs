@@ -6,7 +6,7 @@
 //! NED (scalar-first, Hamilton). Thrust acts along body −z.
 //!
 //! Dynamics (integrated semi-implicitly at the physics rate, ≥ 200 Hz):
-//! - m·v̇ = R(q)·(0, 0, −T) + m·g·e_z − c_d·v
+//! - m·v̇ = R(q)·(0, 0, −T) + m·g·e_z − c_d·(v − w), with w the air velocity (wind), NED
 //! - J·ω̇ = τ − ω × (J·ω) − c_ω·ω,  q̇ = ½ q ⊗ (0, ω)
 //! - T and τ follow their commands through a first-order motor lag and are clamped to
 //!   [0, T_max] and ±τ_max.
@@ -171,6 +171,10 @@ pub struct Quadrotor {
     pub state: RigidState,
     /// Actual collective thrust after the motor lag, N.
     pub thrust_n: f64,
+    /// Air velocity (wind + gust), NED m/s: drag acts on the velocity relative to it.
+    pub wind_ned_m_s: Vector3<f64>,
+    /// Position-estimate error, NED m: the controller flies on `pos + pos_err`.
+    pub pos_err_ned_m: Vector3<f64>,
     torque_nm: Vector3<f64>,
     vel_int: Vector3<f64>,
     on_ground: bool,
@@ -201,6 +205,8 @@ impl Quadrotor {
             gains: Gains::default(),
             state: RigidState::default(),
             thrust_n: 0.0,
+            wind_ned_m_s: Vector3::zeros(),
+            pos_err_ned_m: Vector3::zeros(),
             torque_nm: Vector3::zeros(),
             vel_int: Vector3::zeros(),
             on_ground: true,
@@ -227,7 +233,7 @@ impl Quadrotor {
         for i in 0..3 {
             let ff = sp.vel_ned_m_s[i].unwrap_or(0.0);
             v_cmd[i] = match sp.pos_ned_m[i] {
-                Some(target) => g.pos_p * (target - s.pos_ned_m[i]) + ff,
+                Some(target) => g.pos_p * (target - s.pos_ned_m[i] - self.pos_err_ned_m[i]) + ff,
                 None => ff,
             };
         }
@@ -309,7 +315,7 @@ impl Quadrotor {
             return;
         }
         let thrust_ned = s.att * Vector3::new(0.0, 0.0, -self.thrust_n);
-        let acc = (thrust_ned - p.drag_n_per_m_s * s.vel_ned_m_s) / p.mass_kg
+        let acc = (thrust_ned - p.drag_n_per_m_s * (s.vel_ned_m_s - self.wind_ned_m_s)) / p.mass_kg
             + Vector3::new(0.0, 0.0, GRAVITY_M_S2);
         let j = p.inertia_kg_m2;
         let w = s.rate_frd_rad_s;

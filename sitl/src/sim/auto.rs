@@ -44,8 +44,6 @@ pub(super) struct AutoState {
     pub idle_on_ground: bool,
 }
 
-const DEFAULT_ACCEPT_M: f64 = 2.0;
-
 impl Sim {
     fn first_item(&self) -> u16 {
         match self.cfg.personality {
@@ -255,7 +253,7 @@ impl Sim {
                     let accept = if it.command == MAV_CMD_NAV_WAYPOINT && it.param2 > 0.0 {
                         f64::from(it.param2)
                     } else {
-                        DEFAULT_ACCEPT_M
+                        self.accept_radius_m()
                     };
                     self.auto.accept_m = accept;
                     let d = t - p;

@@ -146,7 +146,11 @@ impl Sim {
                     None if px4 => f64::from(p[6]) - home_alt,
                     None => f64::from(p[6]),
                 };
-                let rel_alt = if rel_alt.is_finite() { rel_alt } else { 2.5 };
+                let rel_alt = if rel_alt.is_finite() {
+                    rel_alt
+                } else {
+                    self.default_takeoff_alt_m()
+                };
                 let rel_alt = if rel_alt < 1.0 {
                     self.statustext(
                         MavSeverity::MAV_SEVERITY_WARNING,

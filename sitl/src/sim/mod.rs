@@ -11,6 +11,9 @@
 
 mod auto;
 mod commands;
+mod environment;
+mod geofence;
+mod param_handlers;
 mod telemetry;
 
 use std::collections::VecDeque;
@@ -24,13 +27,16 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::fence::{Breach, Zone};
 use crate::geo::{GeoOrigin, GeoPoint};
 use crate::log::{Event, LogRecord, StateSample};
 use crate::mission::{item_from_float, MissionEvent, MissionServer, Peer};
+use crate::params::Params;
 use crate::personality::{FlightMode, Personality};
 use crate::vehicle::{wrap_pi, QuadParams, Quadrotor, Setpoint};
 
 pub use auto::AutoPhase;
+pub use geofence::FenceAction;
 pub use telemetry::{default_streams, StreamId};
 
 /// Configuration of a simulated vehicle.
@@ -62,6 +68,12 @@ pub struct SimConfig {
     pub cruise_speed_m_s: f64,
     /// Quadrotor parameters.
     pub quad: QuadParams,
+    /// Constant wind (air velocity), NED m/s.
+    pub wind_ned_m_s: Vector3<f64>,
+    /// Gust standard deviation (horizontal; half of it vertical), m/s; 0 = no gusts.
+    pub gust_m_s: f64,
+    /// Position-estimate error standard deviation (horizontal; 1.5× vertical), m; 0 = perfect.
+    pub gps_noise_m: f64,
 }
 
 impl SimConfig {
@@ -88,6 +100,9 @@ impl SimConfig {
             },
             cruise_speed_m_s: 5.0,
             quad: QuadParams::default(),
+            wind_ned_m_s: Vector3::zeros(),
+            gust_m_s: 0.0,
+            gps_noise_m: 0.0,
         }
     }
 }
@@ -211,6 +226,12 @@ pub struct Sim {
     log: Vec<LogRecord>,
     next_log_s: f64,
     consumed_mah: f64,
+    params: Params,
+    fence_zones: Vec<Zone>,
+    fence_breached: Option<Breach>,
+    env_rng: ChaCha8Rng,
+    gust_ned_m_s: Vector3<f64>,
+    est_err_ned_m: Vector3<f64>,
 }
 
 impl Sim {
@@ -263,6 +284,12 @@ impl Sim {
             log: Vec::new(),
             next_log_s: 0.0,
             consumed_mah: 0.0,
+            params: Params::new(cfg.personality, cfg.cruise_speed_m_s, cfg.rtl_alt_m),
+            fence_zones: Vec::new(),
+            fence_breached: None,
+            env_rng: ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5749_4e44_0000_0000),
+            gust_ned_m_s: Vector3::zeros(),
+            est_err_ned_m: Vector3::zeros(),
             cfg,
         }
     }
@@ -329,6 +356,18 @@ impl Sim {
     pub fn cruise_speed_m_s(&self) -> f64 {
         self.cruise_speed_m_s
     }
+    /// The parameter table.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    /// The compiled fence zones (local NE m).
+    pub fn fence_zones(&self) -> &[Zone] {
+        &self.fence_zones
+    }
+    /// The fence breach in progress, if any.
+    pub fn fence_breach(&self) -> Option<Breach> {
+        self.fence_breached
+    }
     /// Takes the accumulated log records.
     pub fn drain_log(&mut self) -> Vec<LogRecord> {
         std::mem::take(&mut self.log)
@@ -373,8 +412,9 @@ impl Sim {
 
     // ----- mode machine -------------------------------------------------------------------
 
+    /// The position the autopilot believes (truth + estimate error), NED m.
     fn pos(&self) -> Vector3<f64> {
-        self.quad.state.pos_ned_m
+        self.position_estimate_ned_m()
     }
     fn yaw(&self) -> f64 {
         self.quad.state.yaw_rad()
@@ -446,7 +486,8 @@ impl Sim {
             }
             FlightMode::Takeoff => {
                 if self.takeoff_target.is_none() {
-                    self.takeoff_target = Some(Vector3::new(p.x, p.y, p.z.min(-2.5)));
+                    let alt = self.default_takeoff_alt_m();
+                    self.takeoff_target = Some(Vector3::new(p.x, p.y, p.z.min(-alt)));
                 }
             }
         }
@@ -530,6 +571,7 @@ impl Sim {
             self.outbox.push(self.home_position_msg());
         }
         self.check_offboard_loss();
+        self.step_environment(h);
         let g = if self.armed {
             self.guidance(h)
         } else {
@@ -549,10 +591,11 @@ impl Sim {
             Guidance::Track(sp) => self.quad.step(&sp, h),
         }
         let on_ground = self.quad.on_ground();
-        if !self.airborne && !on_ground && self.pos().z < -0.3 {
+        let true_z = self.true_pos_ned_m().z;
+        if !self.airborne && !on_ground && true_z < -0.3 {
             self.airborne = true;
             self.has_flown = true;
-            self.event("takeoff", format!("{:.1}", -self.pos().z));
+            self.event("takeoff", format!("{:.1}", -true_z));
         }
         if self.airborne && on_ground {
             self.airborne = false;
@@ -572,6 +615,7 @@ impl Sim {
         if self.armed {
             self.consumed_mah += self.quad.thrust_n * 0.9 * h / 3.6; // ≈ 11 A at hover.
         }
+        self.check_fence();
         self.run_camera();
         if self.cfg.log_rate_hz > 0.0 && self.time_s >= self.next_log_s {
             self.next_log_s += 1.0 / self.cfg.log_rate_hz;
@@ -619,7 +663,8 @@ impl Sim {
             return;
         }
         let last = self.external_rx.back().copied();
-        let stale = last.is_none_or(|t| self.link_s - t > 1.0);
+        let timeout_s = self.external_timeout_s();
+        let stale = last.is_none_or(|t| self.link_s - t > timeout_s);
         match self.cfg.personality {
             Personality::Px4 if stale => {
                 self.statustext(
@@ -634,7 +679,7 @@ impl Sim {
                     .external
                     .as_ref()
                     .is_some_and(|e| e.pos.iter().all(Option::is_none));
-                if vel_only && last.is_some_and(|t| self.link_s - t > 3.0) {
+                if vel_only && last.is_some_and(|t| self.link_s - t > timeout_s) {
                     self.external = None;
                     self.hold_pos = self.pos();
                     self.hold_yaw = self.yaw();
@@ -746,7 +791,7 @@ impl Sim {
     fn rtl_start(&mut self) {
         let p = self.pos();
         self.rtl_phase = RtlPhase::Climb;
-        self.rtl_climb = Vector3::new(p.x, p.y, -(self.cfg.rtl_alt_m.max(-p.z)));
+        self.rtl_climb = Vector3::new(p.x, p.y, -(self.rtl_alt_m().max(-p.z)));
     }
 
     fn rtl_guidance(&mut self) -> Guidance {
@@ -806,7 +851,8 @@ impl Sim {
     /// Takes one picture now: records the camera pose and announces CAMERA_IMAGE_CAPTURED.
     fn capture(&mut self) {
         let (q, cam_yaw) = self.camera_attitude();
-        let p = self.pos();
+        // Where the picture was really taken (not where the estimator thinks).
+        let p = self.true_pos_ned_m();
         let c = Capture {
             index: self.captures.len() as i32,
             t_s: self.time_s,
@@ -905,6 +951,9 @@ impl Sim {
                 if t == MavMissionType::MAV_MISSION_TYPE_MISSION {
                     self.mission_reset();
                 }
+                if t == MavMissionType::MAV_MISSION_TYPE_FENCE {
+                    self.fence_reload();
+                }
             }
             MissionEvent::Cleared(t) => {
                 self.event("upload", format!("{t:?} cleared"));
@@ -913,6 +962,12 @@ impl Sim {
                     MavMissionType::MAV_MISSION_TYPE_MISSION | MavMissionType::MAV_MISSION_TYPE_ALL
                 ) {
                     self.mission_reset();
+                }
+                if matches!(
+                    t,
+                    MavMissionType::MAV_MISSION_TYPE_FENCE | MavMissionType::MAV_MISSION_TYPE_ALL
+                ) {
+                    self.fence_reload();
                 }
             }
             MissionEvent::UploadFailed(t, r) => {
@@ -1006,6 +1061,9 @@ impl Sim {
                     let _ = self.request_mode(m);
                 }
             }
+            MavMessage::PARAM_REQUEST_LIST(_) => out.extend(self.on_param_request_list()),
+            MavMessage::PARAM_REQUEST_READ(d) => out.extend(self.on_param_request_read(d)),
+            MavMessage::PARAM_SET(d) => out.extend(self.on_param_set(d)),
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => self.on_local_target(d),
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => self.on_global_target(d),
             _ => {}

@@ -180,7 +180,17 @@ impl Sim {
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT;
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+            | match self.cfg.personality {
+                // How integer parameters travel in PARAM_VALUE's float (see crate::params).
+                Personality::Px4 => {
+                    MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                }
+                Personality::ArduPilot => {
+                    MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                }
+            };
         // Version words: major<<24 | minor<<16 | patch<<8 | type (255 = official release).
         let (sw, vendor) = match self.cfg.personality {
             Personality::Px4 => ((1 << 24) | (15 << 16) | 0xff, 0x26ac),
@@ -264,7 +274,7 @@ impl Sim {
         let n: f64 = self.rng.random_range(-0.3..0.3);
         let e: f64 = self.rng.random_range(-0.3..0.3);
         let d: f64 = self.rng.random_range(-0.5..0.5);
-        let p = s.pos_ned_m + nalgebra::Vector3::new(n, e, d);
+        let p = self.pos() + nalgebra::Vector3::new(n, e, d);
         let g = self.origin.to_geo(&p);
         let vel = s.vel_ned_m_s.xy().norm();
         let cog = s
@@ -325,11 +335,12 @@ impl Sim {
 
     fn local_position_msg(&self) -> MavMessage {
         let s = &self.quad.state;
+        let est = self.pos();
         MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             time_boot_ms: self.boot_ms(),
-            x: s.pos_ned_m.x as f32,
-            y: s.pos_ned_m.y as f32,
-            z: s.pos_ned_m.z as f32,
+            x: est.x as f32,
+            y: est.y as f32,
+            z: est.z as f32,
             vx: s.vel_ned_m_s.x as f32,
             vy: s.vel_ned_m_s.y as f32,
             vz: s.vel_ned_m_s.z as f32,
@@ -338,14 +349,15 @@ impl Sim {
 
     fn global_position_msg(&self) -> MavMessage {
         let s = &self.quad.state;
-        let g = self.origin.to_geo(&s.pos_ned_m);
+        let est = self.pos();
+        let g = self.origin.to_geo(&est);
         let hdg = s.yaw_rad().to_degrees().rem_euclid(360.0);
         MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
             time_boot_ms: self.boot_ms(),
             lat: g.lat_deg_e7(),
             lon: g.lon_deg_e7(),
             alt: (g.alt_m * 1000.0).round() as i32,
-            relative_alt: (-s.pos_ned_m.z * 1000.0).round() as i32,
+            relative_alt: (-est.z * 1000.0).round() as i32,
             vx: (s.vel_ned_m_s.x * 100.0).round() as i16,
             vy: (s.vel_ned_m_s.y * 100.0).round() as i16,
             vz: (s.vel_ned_m_s.z * 100.0).round() as i16,

@@ -771,3 +771,553 @@ fn gimbal_commands_show_in_status_and_captures() {
     );
     assert!((sim.gimbal().pitch_rad + std::f64::consts::FRAC_PI_2).abs() < 1e-9);
 }
+
+// ----- parameters, geofence, wind / noise -------------------------------------------------
+
+fn param_set(sim: &mut Sim, name: &str, value: f32, t: MavParamType) -> Vec<MavMessage> {
+    sim.handle(
+        &MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: t,
+        }),
+        &GCS,
+    )
+}
+
+fn param_values(out: &[MavMessage]) -> Vec<PARAM_VALUE_DATA> {
+    out.iter()
+        .filter_map(|m| match m {
+            MavMessage::PARAM_VALUE(v) => Some(v.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn upload_typed(
+    sim: &mut Sim,
+    items: &[MISSION_ITEM_INT_DATA],
+    t: MavMissionType,
+) -> MavMissionResult {
+    sim.handle(
+        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+            opaque_id: 0,
+        }),
+        &GCS,
+    );
+    let mut result = None;
+    for (i, it) in items.iter().enumerate() {
+        let it = MISSION_ITEM_INT_DATA {
+            seq: i as u16,
+            mission_type: t,
+            ..it.clone()
+        };
+        for m in sim.handle(&MavMessage::MISSION_ITEM_INT(it), &GCS) {
+            if let MavMessage::MISSION_ACK(a) = m {
+                result = Some(a.mavtype);
+            }
+        }
+    }
+    result.expect("the upload ends with an ACK")
+}
+
+/// Takeoff to 10 m, then one waypoint `north_m` north of home at 10 m (acceptance radius from
+/// the parameters: param2 = 0), then loiter.
+fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
+    use MavCmd::*;
+    let (lat, lon) = ll(sim, north_m, 0.0);
+    let mut v = vec![];
+    if home_item {
+        v.push(item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            MavFrame::MAV_FRAME_GLOBAL,
+            [0.0; 4],
+            0,
+            0,
+            0.0,
+        ));
+    }
+    v.push(item(
+        0,
+        MAV_CMD_NAV_TAKEOFF,
+        REL,
+        [0.0, 0.0, 0.0, f32::NAN],
+        0,
+        0,
+        10.0,
+    ));
+    v.push(item(
+        0,
+        MAV_CMD_NAV_WAYPOINT,
+        REL,
+        [0.0, 0.0, 0.0, f32::NAN],
+        lat,
+        lon,
+        10.0,
+    ));
+    v.push(item(
+        0,
+        MAV_CMD_NAV_LOITER_UNLIM,
+        REL,
+        [0.0; 4],
+        lat,
+        lon,
+        10.0,
+    ));
+    for (i, it) in v.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+    v
+}
+
+fn arm_and_start(sim: &mut Sim) {
+    run(sim, 5.1);
+    if sim.config().personality == Personality::ArduPilot {
+        // ArduPilot arms in a non-AUTO mode, then switches.
+        let (r, _) = cmd(
+            sim,
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    }
+    let (r, _) = cmd(
+        sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    let (r, _) = cmd(sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+}
+
+/// Flies until `seq` is reached; returns (max horizontal speed, horizontal distance to the
+/// waypoint at the moment it was reached).
+fn fly_to_reach(sim: &mut Sim, seq: u16, target_n: f64, max_s: f64) -> (f64, f64) {
+    let mut vmax: f64 = 0.0;
+    let mut t = 0.0;
+    while t < max_s {
+        let out = sim.step(0.02);
+        t += 0.02;
+        let v = sim.quad().state.vel_ned_m_s;
+        vmax = vmax.max(v.xy().norm());
+        if out
+            .iter()
+            .any(|m| matches!(m, MavMessage::MISSION_ITEM_REACHED(r) if r.seq == seq))
+        {
+            let p = sim.quad().state.pos_ned_m;
+            return (vmax, (p.x - target_n).hypot(p.y));
+        }
+    }
+    panic!(
+        "item {seq} not reached in {max_s} s: pos {:?}",
+        sim.quad().state.pos_ned_m
+    );
+}
+
+#[test]
+fn px4_param_protocol_list_read_set() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let list = param_values(&sim.handle(
+        &MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+        }),
+        &GCS,
+    ));
+    let n = sim.params().len();
+    assert_eq!(list.len(), n);
+    for (i, v) in list.iter().enumerate() {
+        assert_eq!((v.param_index as usize, v.param_count as usize), (i, n));
+    }
+    let names: Vec<String> = list
+        .iter()
+        .map(|v| v.param_id.to_str().unwrap().to_string())
+        .collect();
+    for want in [
+        "MPC_XY_CRUISE",
+        "MIS_TAKEOFF_ALT",
+        "COM_OF_LOSS_T",
+        "GF_ACTION",
+        "GF_MAX_HOR_DIST",
+        "GF_MAX_VER_DIST",
+        "NAV_ACC_RAD",
+    ] {
+        assert!(
+            names.iter().any(|n| n == want),
+            "{want} missing from {names:?}"
+        );
+    }
+    // GF_ACTION is INT32, bytewise-encoded.
+    let gf = list
+        .iter()
+        .find(|v| v.param_id.to_str().unwrap() == "GF_ACTION")
+        .unwrap();
+    assert_eq!(gf.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+    assert_eq!(gf.param_value.to_bits(), 2);
+    // Read by name and by index.
+    let read = |sim: &mut Sim, id: &str, index: i16| {
+        param_values(&sim.handle(
+            &MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+                param_index: index,
+                target_system: 1,
+                target_component: 1,
+                param_id: id.into(),
+            }),
+            &GCS,
+        ))
+    };
+    let by_name = read(&mut sim, "NAV_ACC_RAD", -1);
+    assert_eq!(by_name.len(), 1);
+    let by_index = read(&mut sim, "", by_name[0].param_index as i16);
+    assert_eq!(by_index, by_name);
+    // Unknown: STATUSTEXT, no PARAM_VALUE.
+    let out = sim.handle(
+        &MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: "NO_SUCH".into(),
+        }),
+        &GCS,
+    );
+    assert!(param_values(&out).is_empty());
+    assert!(out.iter().any(|m| matches!(m, MavMessage::STATUSTEXT(t) if t.text.to_str().unwrap().contains("unknown param"))));
+    // Set: echo with the new value; out of range: echo with the old value.
+    let echo = param_values(&param_set(
+        &mut sim,
+        "MPC_XY_CRUISE",
+        8.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ));
+    assert_eq!(echo.len(), 1);
+    assert_eq!(echo[0].param_value, 8.0);
+    assert_eq!(sim.cruise_speed_m_s(), 8.0);
+    let echo = param_values(&param_set(
+        &mut sim,
+        "MPC_XY_CRUISE",
+        99.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    ));
+    assert_eq!(echo[0].param_value, 8.0);
+    let out = param_set(
+        &mut sim,
+        "NOT_A_PARAM",
+        1.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    assert!(param_values(&out).is_empty());
+}
+
+#[test]
+fn px4_params_drive_cruise_speed_and_acceptance_radius() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    param_set(
+        &mut sim,
+        "MPC_XY_CRUISE",
+        9.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    param_set(
+        &mut sim,
+        "NAV_ACC_RAD",
+        6.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    let m = straight_mission(&sim, 80.0, false);
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    let (vmax, d) = fly_to_reach(&mut sim, 1, 80.0, 60.0);
+    assert!(
+        vmax > 8.0 && vmax < 9.0 * 1.15,
+        "max speed {vmax} m/s for cruise 9"
+    );
+    assert!(d > 4.5 && d <= 6.05, "reached at {d} m for NAV_ACC_RAD 6");
+    // The defaults give a different flight: 5 m/s and 2 m.
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let m = straight_mission(&sim, 80.0, false);
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    let (vmax, d) = fly_to_reach(&mut sim, 1, 80.0, 60.0);
+    assert!(vmax < 5.0 * 1.15, "{vmax}");
+    assert!(d <= 2.05, "{d}");
+}
+
+#[test]
+fn ardupilot_params_wpnav_and_silent_rejections() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let r32 = MavParamType::MAV_PARAM_TYPE_REAL32;
+    let echo = param_values(&param_set(&mut sim, "WPNAV_SPEED", 300.0, r32));
+    assert_eq!(echo[0].param_value, 300.0);
+    assert!(param_values(&param_set(&mut sim, "WPNAV_RADIUS", 500.0, r32)).len() == 1);
+    // ArduPilot ignores the declared type; FENCE_ENABLE (INT8) set with a REAL32 type works
+    // and is echoed as INT8 with a C-cast value.
+    let echo = param_values(&param_set(&mut sim, "FENCE_ENABLE", 1.0, r32));
+    assert_eq!(echo[0].param_type, MavParamType::MAV_PARAM_TYPE_INT8);
+    assert_eq!(echo[0].param_value, 1.0);
+    param_set(&mut sim, "FENCE_ENABLE", 0.0, r32);
+    // Unknown names and NaN are ignored silently.
+    assert!(param_set(&mut sim, "NOT_A_PARAM", 1.0, r32).is_empty());
+    assert!(param_set(&mut sim, "WPNAV_SPEED", f32::NAN, r32).is_empty());
+    assert_eq!(sim.params().get("WPNAV_SPEED"), Some(300.0));
+    let m = straight_mission(&sim, 60.0, true);
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    let (vmax, d) = fly_to_reach(&mut sim, 2, 60.0, 80.0);
+    assert!(
+        vmax > 2.6 && vmax < 3.0 * 1.15,
+        "max speed {vmax} for WPNAV_SPEED 300 cm/s"
+    );
+    assert!(
+        d > 3.5 && d <= 5.05,
+        "reached at {d} m for WPNAV_RADIUS 500 cm"
+    );
+}
+
+#[test]
+fn px4_com_of_loss_t_sets_the_offboard_fallback() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    param_set(
+        &mut sim,
+        "COM_OF_LOSS_T",
+        3.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    run(&mut sim, 5.1);
+    let sp = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
+        z: -5.0,
+        target_system: 1,
+        target_component: 1,
+        ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    });
+    for _ in 0..10 {
+        sim.handle(&sp, &GCS);
+        run(&mut sim, 0.1);
+    }
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(sim.mode(), FlightMode::Guided);
+    // Stream stops: still OFFBOARD after 2.5 s (would have failed over after 1 s by default),
+    // hold after 3 s.
+    run(&mut sim, 2.5);
+    assert_eq!(sim.mode(), FlightMode::Guided);
+    run(&mut sim, 0.7);
+    assert_eq!(sim.mode(), FlightMode::Hold);
+}
+
+fn square_fence(sim: &Sim, half_m: f64, inclusion: bool) -> Vec<MISSION_ITEM_INT_DATA> {
+    let cmd = if inclusion {
+        MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    } else {
+        MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    };
+    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .map(|&(n, e)| {
+            let (lat, lon) = ll(sim, n * half_m, e * half_m);
+            item(
+                0,
+                cmd,
+                MavFrame::MAV_FRAME_GLOBAL_INT,
+                [4.0, 0.0, 0.0, 0.0],
+                lat,
+                lon,
+                0.0,
+            )
+        })
+        .collect()
+}
+
+fn has_text(out: &[MavMessage], needle: &str) -> bool {
+    out.iter().any(|m| matches!(m, MavMessage::STATUSTEXT(t) if t.text.to_str().unwrap_or("").contains(needle)))
+}
+
+#[test]
+fn px4_leaving_an_inclusion_polygon_triggers_gf_action_rtl() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let fence = square_fence(&sim, 40.0, true);
+    let fence_t = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    assert_eq!(
+        upload_typed(&mut sim, &fence, fence_t),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(sim.fence_zones().len(), 1);
+    // A malformed fence (vertex count 4, three vertices) is refused and the old one stays.
+    assert_eq!(
+        upload_typed(&mut sim, &fence[..3], fence_t),
+        MavMissionResult::MAV_MISSION_INVALID_SEQUENCE
+    );
+    assert_eq!(sim.fence_zones().len(), 1);
+    let echo = param_values(&param_set(
+        &mut sim,
+        "GF_ACTION",
+        f32::from_bits(3),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    ));
+    assert_eq!(echo[0].param_value.to_bits(), 3);
+    let m = straight_mission(&sim, 80.0, false);
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    let out = run_until(&mut sim, 60.0, |s| s.mode() != FlightMode::Mission);
+    assert_eq!(sim.mode(), FlightMode::Rtl);
+    assert_eq!(sim.fence_breach(), Some(crate::fence::Breach::Inclusion));
+    assert!(has_text(&out, "Geofence violated: RTL"));
+    let n = sim.quad().state.pos_ned_m.x;
+    assert!((40.0..42.0).contains(&n), "breach detected at n = {n}");
+    let log = sim.drain_log();
+    assert!(log
+        .iter()
+        .any(|r| matches!(r, LogRecord::Event(e) if e.kind == "fence_breach")));
+    // RTL brings it home and lands it; it never got far beyond the fence.
+    let mut max_n: f64 = 0.0;
+    for _ in 0..(120.0 / 0.02) as usize {
+        sim.step(0.02);
+        max_n = max_n.max(sim.quad().state.pos_ned_m.x);
+        if !sim.armed() {
+            break;
+        }
+    }
+    assert!(!sim.armed(), "landed and disarmed after RTL");
+    assert!(max_n < 50.0, "overshoot to n = {max_n}");
+    assert!(sim.quad().state.pos_ned_m.xy().norm() < 1.5);
+}
+
+#[test]
+fn ardupilot_flying_into_an_exclusion_circle_triggers_fence_action_land() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (lat, lon) = ll(&sim, 50.0, 0.0);
+    let circle = item(
+        0,
+        MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        MavFrame::MAV_FRAME_GLOBAL_INT,
+        [10.0, 0.0, 0.0, 0.0],
+        lat,
+        lon,
+        0.0,
+    );
+    let fence_t = MavMissionType::MAV_MISSION_TYPE_FENCE;
+    assert_eq!(
+        upload_typed(&mut sim, &[circle], fence_t),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    let m = straight_mission(&sim, 80.0, true);
+    upload(&mut sim, &m);
+    // Fence disabled (FENCE_ENABLE 0, the default): the mission flies through the circle.
+    {
+        let mut free = Sim::new(SimConfig::new(Personality::ArduPilot));
+        upload_typed(
+            &mut free,
+            &[sim.missions().store(fence_t).items[0].clone()],
+            fence_t,
+        );
+        upload(&mut free, &m);
+        arm_and_start(&mut free);
+        fly_to_reach(&mut free, 2, 80.0, 60.0);
+        assert_eq!(free.mode(), FlightMode::Mission);
+    }
+    let r32 = MavParamType::MAV_PARAM_TYPE_REAL32;
+    param_set(&mut sim, "FENCE_ENABLE", 1.0, r32);
+    param_set(&mut sim, "FENCE_ACTION", 2.0, r32);
+    arm_and_start(&mut sim);
+    let out = run_until(&mut sim, 60.0, |s| s.mode() != FlightMode::Mission);
+    assert_eq!(sim.mode(), FlightMode::Land);
+    assert!(has_text(&out, "Fence Breached: LAND (exclusion)"));
+    let n = sim.quad().state.pos_ned_m.x;
+    assert!((40.0..42.0).contains(&n), "breach detected at n = {n}");
+    run_until(&mut sim, 60.0, |s| !s.airborne());
+    assert!(
+        sim.quad().state.pos_ned_m.x < 46.0,
+        "landed short of the circle's centre"
+    );
+}
+
+#[test]
+fn px4_max_altitude_fence_holds() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    param_set(
+        &mut sim,
+        "GF_MAX_VER_DIST",
+        6.0,
+        MavParamType::MAV_PARAM_TYPE_REAL32,
+    );
+    let m = straight_mission(&sim, 30.0, false); // takes off to 10 m
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    run_until(&mut sim, 30.0, |s| s.mode() == FlightMode::Hold);
+    assert_eq!(sim.fence_breach(), Some(crate::fence::Breach::MaxAltitude));
+    run(&mut sim, 5.0);
+    let alt = -sim.quad().state.pos_ned_m.z;
+    assert!((5.5..8.0).contains(&alt), "held at {alt} m");
+}
+
+fn windy(seed: u64) -> SimConfig {
+    let mut c = SimConfig::new(Personality::Px4);
+    c.seed = seed;
+    c.wind_ned_m_s = nalgebra::Vector3::new(0.0, 5.0, 0.0); // 5 m/s from the west
+    c.gust_m_s = 1.5;
+    c.gps_noise_m = 0.5;
+    c
+}
+
+#[test]
+fn wind_gusts_and_noise_track_within_bounds_and_are_seeded() {
+    let fly = |seed: u64| {
+        let mut sim = Sim::new(windy(seed));
+        let m = straight_mission(&sim, 60.0, false);
+        upload(&mut sim, &m);
+        arm_and_start(&mut sim);
+        // Cross-track error (east) while flying north, then station keeping at the loiter.
+        let mut max_cross: f64 = 0.0;
+        let mut hold_err: Vec<f64> = vec![];
+        let mut t = 0.0;
+        while t < 60.0 {
+            sim.step(0.02);
+            t += 0.02;
+            let p = sim.quad().state.pos_ned_m;
+            if sim.airborne() && p.z < -9.0 {
+                max_cross = max_cross.max(p.y.abs());
+            }
+            if sim.mission_seq() == 2 && t > 30.0 {
+                hold_err.push((p - nalgebra::Vector3::new(60.0, 0.0, -10.0)).norm());
+            }
+        }
+        assert_eq!(sim.mission_seq(), 2, "mission flown to the loiter item");
+        let rms = (hold_err.iter().map(|e| e * e).sum::<f64>() / hold_err.len() as f64).sqrt();
+        (max_cross, rms, sim.drain_log())
+    };
+    let (cross, rms, log_a) = fly(7);
+    assert!(
+        cross < 2.5,
+        "cross-track error {cross} m in 5 m/s wind + 1.5 m/s gusts"
+    );
+    assert!(rms < 1.5, "station-keeping RMS error {rms} m");
+    assert!(rms > 0.05, "noise and gusts do move the vehicle ({rms} m)");
+    let (_, _, log_b) = fly(7);
+    assert_eq!(log_a, log_b, "one seed, one flight");
+    let (_, _, log_c) = fly(8);
+    assert_ne!(log_a, log_c, "another seed, another flight");
+    // Without gusts and noise the steady wind alone is rejected almost perfectly.
+    let mut c = windy(7);
+    c.gust_m_s = 0.0;
+    c.gps_noise_m = 0.0;
+    let mut sim = Sim::new(c);
+    let m = straight_mission(&sim, 20.0, false);
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    run(&mut sim, 40.0);
+    let e = (sim.quad().state.pos_ned_m - nalgebra::Vector3::new(20.0, 0.0, -10.0)).norm();
+    assert!(e < 0.3, "steady-wind hover error {e} m");
+}
