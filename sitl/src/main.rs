@@ -74,6 +74,26 @@ struct Args {
     /// Outbound delay, milliseconds.
     #[arg(long, default_value_t = 0.0)]
     delay_out_ms: f64,
+    /// Constant wind (air velocity) as X,Y,Z in ENU m/s (x east, y north, z up).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    wind_enu_m_s: Option<[f64; 3]>,
+    /// Gust standard deviation, m/s (horizontal; half of it vertical; 2 s correlation).
+    #[arg(long, default_value_t = 0.0)]
+    gust_m_s: f64,
+    /// Position-estimate (GPS-aided) error standard deviation, m (horizontal; 1.5x vertical).
+    #[arg(long, default_value_t = 0.0)]
+    gps_noise_m: f64,
+}
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err("expected X,Y,Z (three finite numbers, m/s)".into()),
+    }
 }
 
 fn parse_home(s: &str) -> Result<GeoPoint, String> {
@@ -116,6 +136,20 @@ fn run(args: Args) -> Result<()> {
     if let Some(h) = args.home {
         sim_cfg.home = h;
     }
+    for (name, v) in [
+        ("--gust-m-s", args.gust_m_s),
+        ("--gps-noise-m", args.gps_noise_m),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            bail!("{name} must be a non-negative number, got {v}");
+        }
+    }
+    if let Some([e, n, u]) = args.wind_enu_m_s {
+        // ENU on the command line, NED inside the vehicle.
+        sim_cfg.wind_ned_m_s = nalgebra::Vector3::new(n, e, -u);
+    }
+    sim_cfg.gust_m_s = args.gust_m_s;
+    sim_cfg.gps_noise_m = args.gps_noise_m;
     let listen: ListenAddr = args.listen.parse()?;
     let mut cfg = ServerConfig::new(listen);
     cfg.log = args.log.clone();

@@ -13,6 +13,8 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::common::*;
 use mavlink::{MavConnection, MavHeader};
 
+mod soak;
+
 /// A running emulator, killed on drop.
 struct Emulator {
     child: Child,

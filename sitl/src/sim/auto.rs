@@ -148,8 +148,8 @@ impl Sim {
         use MavCmd::*;
         let p = [it.param1, it.param2, it.param3, it.param4].map(f64::from);
         match it.command {
-            MAV_CMD_DO_CHANGE_SPEED if p[1] > 0.0 => {
-                self.cruise_speed_m_s = p[1];
+            MAV_CMD_DO_CHANGE_SPEED if p[1] > 0.0 && p[1].is_finite() => {
+                self.cruise_speed_m_s = p[1].min(super::MAX_CRUISE_M_S);
                 self.event("speed", format!("{:.2}", p[1]));
             }
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
@@ -169,6 +169,7 @@ impl Sim {
                     self.capture();
                 }
             }
+            MAV_CMD_CONDITION_YAW if !p[0].is_finite() => {} // nothing to turn to
             MAV_CMD_CONDITION_YAW => {
                 if self.auto.phase == AutoPhase::Start {
                     let cur = self.yaw();

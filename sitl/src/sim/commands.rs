@@ -204,14 +204,20 @@ impl Sim {
                 }
             }
             MAV_CMD_DO_CHANGE_SPEED => {
+                if p[1].is_nan() || p[1].is_infinite() {
+                    return MAV_RESULT_DENIED;
+                }
                 if p[1] > 0.0 {
-                    self.cruise_speed_m_s = f64::from(p[1]);
+                    self.cruise_speed_m_s = f64::from(p[1]).min(super::MAX_CRUISE_M_S);
                 }
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_CONDITION_YAW => {
                 if px4 {
                     return MAV_RESULT_UNSUPPORTED;
+                }
+                if !p[0].is_finite() {
+                    return MAV_RESULT_DENIED;
                 }
                 let cur = self.yaw();
                 let mut target = f64::from(p[0]).to_radians();
@@ -238,7 +244,13 @@ impl Sim {
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_IMAGE_START_CAPTURE => {
-                self.start_capture(p[1].into(), p[2].max(0.0) as u32);
+                let (interval, count) = (p[1], p[2]);
+                if !(interval.is_finite() && interval >= 0.0 && count.is_finite() && count >= 0.0)
+                    || (interval == 0.0 && count > super::MAX_BURST as f32)
+                {
+                    return MAV_RESULT_DENIED;
+                }
+                self.start_capture(interval.into(), count as u32);
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_IMAGE_STOP_CAPTURE => {
@@ -258,6 +270,12 @@ impl Sim {
                     self.capture();
                 }
                 MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_REQUEST_MESSAGE | MAV_CMD_SET_MESSAGE_INTERVAL
+                if !(p[0].is_finite() && p[0] >= 0.0) =>
+            {
+                // A message id must be a non-negative number.
+                MAV_RESULT_DENIED
             }
             MAV_CMD_REQUEST_MESSAGE => match self.build_message(p[0] as u32) {
                 Some(m) => {

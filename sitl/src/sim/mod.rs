@@ -39,6 +39,13 @@ pub use auto::AutoPhase;
 pub use geofence::FenceAction;
 pub use telemetry::{default_streams, StreamId};
 
+/// Most pictures one IMAGE_START_CAPTURE with interval 0 takes.
+pub const MAX_BURST: u32 = 10;
+/// Shortest capture interval, s (simulated time).
+pub const MIN_CAPTURE_INTERVAL_S: f64 = 0.1;
+/// Highest cruise speed DO_CHANGE_SPEED / parameters can set, m/s.
+pub const MAX_CRUISE_M_S: f64 = 20.0;
+
 /// Configuration of a simulated vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
@@ -384,8 +391,13 @@ impl Sim {
     }
 
     fn statustext(&mut self, severity: MavSeverity, text: &str) {
-        let mut t = text.to_string();
-        t.truncate(50);
+        // STATUSTEXT carries 50 bytes; cut at a character boundary (names echoed from the
+        // GCS may hold any UTF-8, found by the receive-path property tests).
+        let mut cut = text.len().min(50);
+        while !text.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        let t = text[..cut].to_string();
         self.event("statustext", t.clone());
         self.outbox.push(MavMessage::STATUSTEXT(STATUSTEXT_DATA {
             severity,
@@ -905,13 +917,17 @@ impl Sim {
     /// IMAGE_START_CAPTURE semantics: `interval_s` 0 → `count` (≥1) pictures now; else a
     /// picture every `interval_s` (simulated time), `count` 0 = until stopped.
     fn start_capture(&mut self, interval_s: f64, count: u32) {
+        if !interval_s.is_finite() {
+            return;
+        }
         if interval_s <= 0.0 {
-            for _ in 0..count.max(1) {
+            // A burst; bounded so that a bogus count cannot exhaust memory.
+            for _ in 0..count.clamp(1, MAX_BURST) {
                 self.capture();
             }
             return;
         }
-        self.camera.interval_s = interval_s;
+        self.camera.interval_s = interval_s.max(MIN_CAPTURE_INTERVAL_S);
         self.camera.remaining = (count > 0).then_some(count);
         self.camera.next_s = self.time_s;
         self.run_camera();
@@ -1221,5 +1237,7 @@ pub fn vehicle_header(cfg: &SimConfig) -> MavHeader {
     }
 }
 
+#[cfg(test)]
+mod robust_tests;
 #[cfg(test)]
 mod tests;
