@@ -44,4 +44,12 @@ pub enum SitlError {
         /// Why it was refused.
         reason: &'static str,
     },
+    /// A signing key file is missing or malformed.
+    #[error("signing key {path}: {reason}")]
+    SigningKey {
+        /// The key file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
 }

@@ -17,6 +17,7 @@ pub mod log;
 pub mod mission;
 pub mod personality;
 pub mod server;
+pub mod signing;
 pub mod sim;
 pub mod vehicle;
 

@@ -74,6 +74,31 @@ struct Args {
     /// Outbound delay, milliseconds.
     #[arg(long, default_value_t = 0.0)]
     delay_out_ms: f64,
+    /// Inbound jitter: uniform extra delay up to this, milliseconds.
+    #[arg(long, default_value_t = 0.0)]
+    jitter_in_ms: f64,
+    /// Outbound jitter, milliseconds.
+    #[arg(long, default_value_t = 0.0)]
+    jitter_out_ms: f64,
+    /// Inbound reordering: share of messages held back 20 ms, percent.
+    #[arg(long, default_value_t = 0.0)]
+    reorder_in: f64,
+    /// Outbound reordering, percent.
+    #[arg(long, default_value_t = 0.0)]
+    reorder_out: f64,
+    /// Inbound corruption (one byte flipped), percent.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt_in: f64,
+    /// Outbound corruption, percent.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt_out: f64,
+    /// MAVLink 2 signing key file: 32 raw bytes or 64 hex digits. Outgoing frames are signed;
+    /// signed incoming frames must verify.
+    #[arg(long)]
+    signing_key: Option<PathBuf>,
+    /// Refuse unsigned frames (needs a key, from --signing-key or a later SETUP_SIGNING).
+    #[arg(long)]
+    require_signing: bool,
 }
 
 fn parse_home(s: &str) -> Result<GeoPoint, String> {
@@ -124,11 +149,26 @@ fn run(args: Args) -> Result<()> {
         loss_pct: args.loss_in,
         dup_pct: args.dup_in,
         delay_s: args.delay_in_ms / 1000.0,
+        jitter_s: args.jitter_in_ms / 1000.0,
+        reorder_pct: args.reorder_in,
+        corrupt_pct: args.corrupt_in,
+        ..Default::default()
     };
     cfg.fault_out = FaultConfig {
         loss_pct: args.loss_out,
         dup_pct: args.dup_out,
         delay_s: args.delay_out_ms / 1000.0,
+        jitter_s: args.jitter_out_ms / 1000.0,
+        reorder_pct: args.reorder_out,
+        corrupt_pct: args.corrupt_out,
+        ..Default::default()
+    };
+    cfg.signing = scanplan_sitl::signing::SigningConfig {
+        key: match &args.signing_key {
+            Some(p) => Some(scanplan_sitl::signing::load_key(p)?),
+            None => None,
+        },
+        require: args.require_signing,
     };
     let mut server = Server::bind(cfg, Sim::new(sim_cfg)).context("starting the emulator")?;
     {

@@ -15,12 +15,13 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
 use mavlink::{
-    Connectable, MavConnection, MavHeader, MavlinkVersion, TcpConfig, UdpConfig, UdpMode,
+    Connectable, MavConnection, MavlinkVersion, TcpConfig, UdpConfig, UdpMode,
 };
 
 use crate::error::SitlError;
 use crate::fault::{FaultConfig, FaultStats, FaultyPipe};
 use crate::log::FlightLogWriter;
+use crate::signing::{RawFrame, Signing, SigningConfig, SigningStats};
 use crate::sim::{vehicle_header, Sim};
 
 /// Where the emulator listens.
@@ -77,6 +78,8 @@ pub struct ServerConfig {
     pub tick_s: f64,
     /// Stop after this much simulated time, if set.
     pub max_sim_s: Option<f64>,
+    /// MAVLink 2 signing (key, required or not); see [`crate::signing`].
+    pub signing: SigningConfig,
 }
 
 impl ServerConfig {
@@ -89,6 +92,7 @@ impl ServerConfig {
             fault_out: FaultConfig::default(),
             tick_s: 0.005,
             max_sim_s: None,
+            signing: SigningConfig::default(),
         }
     }
 }
@@ -113,6 +117,10 @@ pub struct RunSummary {
     pub fault_in: FaultStats,
     /// Outbound fault counters.
     pub fault_out: FaultStats,
+    /// Signing checks of incoming frames.
+    pub signing: SigningStats,
+    /// Incoming frames dropped for a bad CRC after injected corruption.
+    pub corrupt_dropped: u64,
 }
 
 /// The emulator's transport loop around a [`Sim`].
@@ -121,6 +129,7 @@ pub struct Server {
     sim: Sim,
     transport: Option<Transport>,
     local: SocketAddr,
+    link_cut: Arc<AtomicBool>,
 }
 
 fn configure(conn: &mut (dyn MavConnection<MavMessage> + Send + Sync)) {
@@ -159,6 +168,7 @@ impl Server {
             sim,
             transport: Some(transport),
             local,
+            link_cut: Arc::new(AtomicBool::new(false)),
         })
     }
 
@@ -173,6 +183,12 @@ impl Server {
             ListenAddr::UdpIn(_) => format!("udpin:{}", self.local),
             ListenAddr::TcpIn(_) => format!("tcpin:{}", self.local),
         }
+    }
+
+    /// A switch that, while set, drops every incoming frame (the radio link is down, e.g. to
+    /// cut an offboard stream); clone it before [`Server::run`].
+    pub fn link_cut(&self) -> Arc<AtomicBool> {
+        self.link_cut.clone()
     }
 
     /// The vehicle.
@@ -223,16 +239,25 @@ impl Server {
             None => None,
         };
         let Some(conn) = self.connect(&stop)? else {
-            return Ok(self.summary(0, 0, FaultStats::default(), FaultStats::default()));
+            return Ok(RunSummary {
+                sim_s: self.sim.time_s(),
+                received: 0,
+                sent: 0,
+                fault_in: FaultStats::default(),
+                fault_out: FaultStats::default(),
+                signing: SigningStats::default(),
+                corrupt_dropped: 0,
+            });
         };
-        let (tx, rx) = mpsc::channel::<(MavHeader, MavMessage)>();
+        let (tx, rx) = mpsc::channel::<RawFrame>();
         let reader_stop = stop.clone();
         let reader_conn = conn.clone();
         let reader = std::thread::spawn(move || -> Result<(), String> {
             while !reader_stop.load(Ordering::Relaxed) {
-                match reader_conn.recv() {
+                // Raw frames: the signing check needs the signature bytes.
+                match reader_conn.recv_raw() {
                     Ok(m) => {
-                        if tx.send(m).is_err() {
+                        if tx.send(RawFrame::from(m)).is_err() {
                             return Ok(());
                         }
                     }
@@ -261,11 +286,13 @@ impl Server {
             Ok(())
         });
         let seed = self.sim.config().seed;
-        let mut inbound: FaultyPipe<(MavHeader, MavMessage)> =
+        let mut inbound: FaultyPipe<RawFrame> =
             FaultyPipe::new(self.cfg.fault_in, seed ^ 0x1111_1111);
         let mut outbound: FaultyPipe<MavMessage> =
             FaultyPipe::new(self.cfg.fault_out, seed ^ 0x2222_2222);
-        let header = vehicle_header(self.sim.config());
+        let mut header = vehicle_header(self.sim.config());
+        let mut signing = Signing::new(self.cfg.signing);
+        let mut corrupt_dropped = 0u64;
         let speedup = self.sim.config().speedup;
         let start = Instant::now();
         let mut last = start;
@@ -280,10 +307,23 @@ impl Server {
             }
             let now = Instant::now();
             let now_s = (now - start).as_secs_f64();
+            let cut = self.link_cut.load(Ordering::Relaxed);
             while let Ok(m) = rx.try_recv() {
-                inbound.push(m, now_s);
+                if !cut {
+                    inbound.push(m, now_s);
+                }
             }
-            for (h, m) in inbound.pop_due(now_s) {
+            for (mut raw, mark) in inbound.pop_due_marked(now_s) {
+                if let Some(mark) = mark {
+                    crate::fault::corrupt(raw.bytes_mut(), mark);
+                    if !raw.crc_ok() {
+                        corrupt_dropped += 1;
+                        continue;
+                    }
+                }
+                let Ok(Some((h, m))) = signing.accept(&raw) else {
+                    continue; // Refused by the signing check (counted), or does not parse.
+                };
                 received += 1;
                 for r in self.sim.handle(&m, &h) {
                     outbound.push(r, now_s);
@@ -295,10 +335,26 @@ impl Server {
                 outbound.push(m, now_s);
             }
             let mut peer_gone = false;
-            for m in outbound.pop_due(now_s) {
+            for (m, mark) in outbound.pop_due_marked(now_s) {
                 // UDP before the first client: nothing to send to (Ok(0)); send errors of a
                 // vanished UDP client are not fatal either. A broken TCP stream ends the run.
-                match conn.send(&header, &m) {
+                let r = if signing.active() || mark.is_some() {
+                    // Encoded here: signed, and/or with one byte flipped.
+                    header.sequence = header.sequence.wrapping_add(1);
+                    let mut f = signing.sign(header, &m).unwrap_or_else(|| {
+                        let mut f = mavlink::MAVLinkV2MessageRaw::new();
+                        f.serialize_message(header, &m);
+                        f
+                    });
+                    if let Some(mark) = mark {
+                        let n = f.raw_bytes().len();
+                        crate::fault::corrupt(&mut f.as_mut_slice()[..n], mark);
+                    }
+                    conn.send_raw(&mavlink::MAVLinkMessageRaw::V2(f))
+                } else {
+                    conn.send(&header, &m)
+                };
+                match r {
                     Ok(n) if n > 0 => sent += 1,
                     Ok(_) => {}
                     Err(_) => {
@@ -330,7 +386,9 @@ impl Server {
                 // a reply never waits for the tick (a mission transfer is one
                 // round trip per item).
                 if let Ok(m) = rx.recv_timeout(d) {
-                    inbound.push(m, (Instant::now() - start).as_secs_f64());
+                    if !self.link_cut.load(Ordering::Relaxed) {
+                        inbound.push(m, (Instant::now() - start).as_secs_f64());
+                    }
                 }
             }
         };
@@ -346,17 +404,15 @@ impl Server {
             Ok(Err(e)) => return Err(SitlError::Recv(e)),
             Err(_) => return Err(SitlError::Recv("receiver thread panicked".into())),
         }
-        Ok(self.summary(received, sent, inbound.stats, outbound.stats))
-    }
-
-    fn summary(&self, received: u64, sent: u64, fi: FaultStats, fo: FaultStats) -> RunSummary {
-        RunSummary {
+        Ok(RunSummary {
             sim_s: self.sim.time_s(),
             received,
             sent,
-            fault_in: fi,
-            fault_out: fo,
-        }
+            fault_in: inbound.stats,
+            fault_out: outbound.stats,
+            signing: signing.stats,
+            corrupt_dropped,
+        })
     }
 }
 
