@@ -10,7 +10,7 @@ use mavlink::dialects::common::MavMissionType;
 
 use crate::frames::LocalFrame;
 use crate::link::offboard::{StreamConfig, StreamReport};
-use crate::link::{Link, LinkError, Vehicle};
+use crate::link::{Link, LinkConfig, LinkError, Vehicle};
 use crate::mavlink_out::export::{self, ExportFiles};
 use crate::mavlink_out::{
     build_mission, resample, ExportError, Flavour, MissionConfig, MissionPlan, SetpointConfig,
@@ -76,8 +76,29 @@ pub fn upload(
     frame: LocalFrame,
     mission: &MissionConfig,
 ) -> Result<(Link, MissionPlan, UploadSummary), FlightError> {
+    upload_with(
+        address,
+        LinkConfig::default(),
+        sysid,
+        discover,
+        traj,
+        frame,
+        mission,
+    )
+}
+
+/// [`upload`] over a link opened with `link_cfg` (e.g. with signing).
+pub fn upload_with(
+    address: &str,
+    link_cfg: LinkConfig,
+    sysid: Option<u8>,
+    discover: Duration,
+    traj: &SampledTrajectory,
+    frame: LocalFrame,
+    mission: &MissionConfig,
+) -> Result<(Link, MissionPlan, UploadSummary), FlightError> {
     let t0 = std::time::Instant::now();
-    let mut link = Link::connect(address)?;
+    let mut link = Link::connect_with(address, link_cfg)?;
     let v: Vehicle = link.discover(sysid, discover)?;
     let cfg = MissionConfig {
         flavour: v.flavour,

@@ -82,6 +82,10 @@ enum Command {
         plan: PlanArgs,
         #[command(flatten)]
         link: LinkArgs,
+        /// Then watch the flight until the last item is reached; leaving the mission mode or
+        /// losing telemetry (3 s) is an error.
+        #[arg(long)]
+        watch: bool,
     },
     /// Arm, take off and stream the trajectory as offboard setpoints.
     Stream {
@@ -141,6 +145,27 @@ struct LinkArgs {
     /// Seconds to wait for the vehicle's HEARTBEAT.
     #[arg(long, default_value_t = 10.0)]
     wait_s: f64,
+    /// Sign every frame with this MAVLink 2 key (file: 32 raw bytes or 64 hex digits);
+    /// unsigned vehicle frames are then dropped.
+    #[arg(long)]
+    signing_key: Option<PathBuf>,
+    /// Signing link id of this connection.
+    #[arg(long, default_value_t = 0)]
+    signing_link_id: u8,
+}
+
+impl LinkArgs {
+    fn link_config(&self) -> Result<scanplan::link::LinkConfig> {
+        let mut cfg = scanplan::link::LinkConfig::default();
+        if let Some(p) = &self.signing_key {
+            let key = scanplan::link::signing::load_key(p)?;
+            cfg.signing = Some(scanplan::link::signing::LinkSigning {
+                link_id: self.signing_link_id,
+                ..scanplan::link::signing::LinkSigning::new(key)
+            });
+        }
+        Ok(cfg)
+    }
 }
 
 impl PlanArgs {
@@ -190,8 +215,9 @@ impl PlanArgs {
 
 fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
     let (traj, out, mc) = plan.build()?;
-    let (l, p, summary) = flight::upload(
+    let (l, p, summary) = flight::upload_with(
         &link.connect,
+        link.link_config()?,
         link.sysid,
         Duration::from_secs_f64(link.wait_s),
         &traj,
@@ -332,15 +358,22 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Upload { plan, link } => run_upload(&plan, &link).map(|_| ()),
-        Command::Fly { plan, link } => {
+        Command::Fly { plan, link, watch } => {
             let mut l = run_upload(&plan, &link)?;
             flight::fly(&mut l, Duration::from_secs(60))?;
             println!("armed; mission started");
+            if watch {
+                let n = l
+                    .download(mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION)?
+                    .len() as u16;
+                let r = l.monitor_mission(n, Duration::from_secs(3600), Duration::from_secs(3))?;
+                println!("mission flown: {} items reached in {:.1} s", r.reached.len(), r.elapsed_s);
+            }
             Ok(())
         }
         Command::Stream { plan, link, global } => {
             let (_, o, _) = plan.build()?;
-            let mut l = scanplan::link::Link::connect(&link.connect)?;
+            let mut l = scanplan::link::Link::connect_with(&link.connect, link.link_config()?)?;
             l.discover(link.sysid, Duration::from_secs_f64(link.wait_s))?;
             let cfg = StreamConfig {
                 global: global.then_some(AltitudeFrame::Relative),

@@ -32,6 +32,8 @@ pub struct FaultConfig {
     pub reorder_delay_s: f64,
     /// Probability that a message is corrupted (one byte flipped), percent [0, 100].
     pub corrupt_pct: f64,
+    /// Drop everything after this many messages were offered (the link dies), if set.
+    pub cut_after: Option<u64>,
 }
 
 /// Hold-back of a reordered message when `reorder_delay_s` is 0.
@@ -79,6 +81,7 @@ impl FaultConfig {
             && self.jitter_s == 0.0
             && self.reorder_pct == 0.0
             && self.corrupt_pct == 0.0
+            && self.cut_after.is_none()
     }
 }
 
@@ -132,7 +135,9 @@ impl<T: Clone> FaultyPipe<T> {
     /// Offers `item` at link time `now_s`.
     pub fn push(&mut self, item: T, now_s: f64) {
         self.stats.offered += 1;
-        if self.chance(self.cfg.loss_pct) {
+        if self.cfg.cut_after.is_some_and(|n| self.stats.offered > n)
+            || self.chance(self.cfg.loss_pct)
+        {
             self.stats.dropped += 1;
             return;
         }

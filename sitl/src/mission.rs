@@ -73,6 +73,8 @@ pub struct MissionServer {
     home: Option<(i32, i32, f32)>,
     /// Last completed upload (type, count, peer) to re-acknowledge a repeated final item.
     last_done: Option<(MavMissionType, u16, Peer)>,
+    /// Re-request timeout, link seconds ([`RETRY_TIMEOUT_S`] unless set).
+    retry_timeout_s: f64,
 }
 
 fn type_index(t: MavMissionType) -> usize {
@@ -246,7 +248,13 @@ impl MissionServer {
             next_opaque: 1,
             home: None,
             last_done: None,
+            retry_timeout_s: RETRY_TIMEOUT_S,
         }
+    }
+
+    /// Sets the re-request timeout (link seconds; the protocol default is [`RETRY_TIMEOUT_S`]).
+    pub fn set_retry_timeout_s(&mut self, s: f64) {
+        self.retry_timeout_s = s;
     }
 
     /// The stored list of `t`.
@@ -469,7 +477,7 @@ impl MissionServer {
         let Some(u) = &mut self.upload else {
             return (vec![], None);
         };
-        if now_s - u.last_request_s < RETRY_TIMEOUT_S {
+        if now_s - u.last_request_s < self.retry_timeout_s {
             return (vec![], None);
         }
         let (peer, t) = (u.peer, u.mission_type);

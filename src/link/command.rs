@@ -31,6 +31,15 @@ pub fn command_long(cmd: MavCmd, p: [f32; 7], target: (u8, u8), confirmation: u8
     })
 }
 
+/// What [`Link::monitor_mission`] saw.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MissionReport {
+    /// MISSION_ITEM_REACHED seq values while monitoring, in order.
+    pub reached: Vec<u16>,
+    /// Seconds monitored.
+    pub elapsed_s: f64,
+}
+
 /// Flight modes scanplan uses, mapped per flavour.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FlightMode {
@@ -201,6 +210,53 @@ impl Link {
         }
         self.arm(arm_within)?;
         self.mission_start()
+    }
+
+    /// Watches a started mission of `n_items` items until MISSION_ITEM_REACHED reports the
+    /// last one. Stops with [`LinkError::ModeLost`] if the vehicle leaves its mission mode
+    /// (PX4 AUTO.MISSION, ArduPilot AUTO) before that — or never enters it within
+    /// `telemetry_timeout` — with [`LinkError::TelemetryLost`] if its HEARTBEAT is older than
+    /// `telemetry_timeout`, and with [`LinkError::Timeout`] after `timeout`.
+    pub fn monitor_mission(
+        &mut self,
+        n_items: u16,
+        timeout: Duration,
+        telemetry_timeout: Duration,
+    ) -> Result<MissionReport, LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        let t0 = Instant::now();
+        let first = self.state.reached.len();
+        let last = n_items.saturating_sub(1);
+        let mut seen_mode = false;
+        loop {
+            self.recv_timeout(Duration::from_millis(50))?;
+            let reached = &self.state.reached[first..];
+            if reached.contains(&last) {
+                return Ok(MissionReport {
+                    reached: reached.to_vec(),
+                    elapsed_s: t0.elapsed().as_secs_f64(),
+                });
+            }
+            let in_mode = FlightMode::Mission.matches(flavour, self.state.custom_mode);
+            seen_mode |= in_mode;
+            if (seen_mode && !in_mode) || (!seen_mode && t0.elapsed() > telemetry_timeout) {
+                return Err(LinkError::ModeLost {
+                    expected: format!("{flavour:?} Mission mode"),
+                    custom_mode: self.state.custom_mode,
+                });
+            }
+            let age = self.heartbeat_age_s();
+            if age > telemetry_timeout.as_secs_f64() {
+                return Err(LinkError::TelemetryLost { silent_s: age });
+            }
+            if t0.elapsed() > timeout {
+                return Err(LinkError::Timeout {
+                    what: format!("MISSION_ITEM_REACHED {last} (end of the mission)"),
+                    attempts: 1,
+                    timeout_ms: timeout.as_millis() as u64,
+                });
+            }
+        }
     }
 
     /// Waits until the vehicle's HEARTBEAT reports `mode` (or `timeout` passes).

@@ -13,6 +13,7 @@
 //! - [`command`]: COMMAND_LONG with COMMAND_ACK and retries; arm, take-off,
 //!   mode changes per flavour, mission start.
 //! - [`offboard`]: the offboard setpoint streamer.
+//! - [`signing`]: MAVLink 2 signing (key files, signed links, SETUP_SIGNING).
 //!
 //! Timeouts follow the mission protocol: 1500 ms per wait, at most 5 retries.
 
@@ -33,6 +34,7 @@ use crate::mavlink_out::Flavour;
 pub mod command;
 pub mod mission;
 pub mod offboard;
+pub mod signing;
 
 /// Protocol wait before a retry (mission protocol default).
 pub const TIMEOUT: Duration = Duration::from_millis(1500);
@@ -163,6 +165,14 @@ pub enum LinkError {
     /// Bad input to a link call.
     #[error("{0}")]
     Invalid(String),
+    /// A signing key file is missing or malformed.
+    #[error("signing key {path}: {reason}")]
+    SigningKey {
+        /// The key file.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// A parsed connection string.
@@ -254,6 +264,8 @@ pub struct LinkConfig {
     pub timeout: Duration,
     /// Retries per wait.
     pub retries: u32,
+    /// MAVLink 2 signing of this link, if any.
+    pub signing: Option<signing::LinkSigning>,
 }
 
 impl Default for LinkConfig {
@@ -264,6 +276,7 @@ impl Default for LinkConfig {
             heartbeat: Some(Duration::from_secs(1)),
             timeout: TIMEOUT,
             retries: MAX_RETRIES,
+            signing: None,
         }
     }
 }
@@ -398,6 +411,14 @@ impl Link {
         let mut conn = open(&addr)?;
         conn.set_protocol_version(MavlinkVersion::V2);
         conn.set_allow_recv_any_version(true);
+        if let Some(s) = &cfg.signing {
+            conn.setup_signing(Some(mavlink::SigningConfig::new(
+                s.key.0,
+                s.link_id,
+                true,
+                s.accept_unsigned,
+            )));
+        }
         let conn: Conn = Arc::from(conn);
         let stop = Arc::new(AtomicBool::new(false));
         let (tx, rx) = mpsc::channel();

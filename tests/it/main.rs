@@ -9,6 +9,7 @@ mod mavlink;
 mod robustness;
 mod scene;
 mod scene_io;
+mod security;
 mod traj;
 mod views;
 

@@ -52,6 +52,8 @@ pub struct SimConfig {
     pub prearm_settle_s: f64,
     /// Items per store (mission, fence, rally).
     pub mission_capacity: usize,
+    /// Mission upload re-request timeout, link (wall) seconds (protocol default 1.5).
+    pub mission_retry_timeout_s: f64,
     /// Physics and control rate, Hz (≥ 200).
     pub physics_hz: f64,
     /// Flight-log state sample rate, Hz (0 = no state samples).
@@ -80,6 +82,7 @@ impl SimConfig {
             speedup: 1.0,
             prearm_settle_s: 5.0,
             mission_capacity: 1000,
+            mission_retry_timeout_s: crate::mission::RETRY_TIMEOUT_S,
             physics_hz: 250.0,
             log_rate_hz: 50.0,
             rtl_alt_m: match personality {
@@ -218,6 +221,7 @@ impl Sim {
     pub fn new(cfg: SimConfig) -> Self {
         let origin = GeoOrigin::new(cfg.home);
         let mut missions = MissionServer::new(cfg.personality, cfg.mission_capacity);
+        missions.set_retry_timeout_s(cfg.mission_retry_timeout_s);
         missions.set_home(
             cfg.home.lat_deg_e7(),
             cfg.home.lon_deg_e7(),
