@@ -367,7 +367,11 @@ fn run(cli: Cli) -> Result<()> {
                     .download(mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION)?
                     .len() as u16;
                 let r = l.monitor_mission(n, Duration::from_secs(3600), Duration::from_secs(3))?;
-                println!("mission flown: {} items reached in {:.1} s", r.reached.len(), r.elapsed_s);
+                println!(
+                    "mission flown: {} items reached in {:.1} s",
+                    r.reached.len(),
+                    r.elapsed_s
+                );
             }
             Ok(())
         }

@@ -19,7 +19,11 @@ fn main() {
         (timing.vehicle_retry_s * 1e3).round()
     );
     let mut rows = Vec::new();
+    let only = std::env::var("FAULT_MATRIX_ONLY").ok();
     for s in matrix::settings() {
+        if only.as_ref().is_some_and(|o| !s.name.contains(o.as_str())) {
+            continue;
+        }
         let row = matrix::run_setting(&s, runs, threads, &missions, timing);
         eprintln!(
             "{}: {}/{} verified, {} clean, {} other ({:.1} s)",
@@ -28,4 +32,11 @@ fn main() {
         rows.push(row);
     }
     println!("{}", matrix::table(&rows));
+    if std::env::var_os("FAULT_MATRIX_VERBOSE").is_some() {
+        for r in &rows {
+            for e in &r.clean_examples {
+                println!("{}: {e}", r.setting);
+            }
+        }
+    }
 }

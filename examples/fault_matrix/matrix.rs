@@ -143,8 +143,9 @@ impl Default for Timing {
 pub enum Outcome {
     /// Verified identical mission, and the emulator has it.
     Verified,
-    /// A typed error; the emulator's active mission is a whole one (empty, A or B).
-    Clean(String),
+    /// A typed error (kind, message); the emulator's active mission is a whole one (empty,
+    /// A or B).
+    Clean(String, String),
     /// Anything else.
     Other(String),
 }
@@ -279,7 +280,7 @@ pub fn run_one(setting: &Setting, seed: u64, missions: &Missions, timing: Timing
             stored.len()
         )),
         Err(e @ LinkError::VerifyMismatch { .. }) => Outcome::Other(format!("{e}")),
-        Err(e) if whole => Outcome::Clean(kind(&e)),
+        Err(e) if whole => Outcome::Clean(kind(&e), e.to_string()),
         Err(e) => Outcome::Other(format!(
             "{e}; and the emulator holds a partial mission of {} items",
             stored.len()
@@ -304,6 +305,8 @@ pub struct Row {
     pub failure_kinds: BTreeMap<String, u64>,
     /// Descriptions of the first "other" runs.
     pub other_examples: Vec<String>,
+    /// Messages of the first clean failures.
+    pub clean_examples: Vec<String>,
     /// Wall seconds for the setting.
     pub elapsed_s: f64,
 }
@@ -343,13 +346,17 @@ pub fn run_setting(
         other: 0,
         failure_kinds: BTreeMap::new(),
         other_examples: Vec::new(),
+        clean_examples: Vec::new(),
         elapsed_s: 0.0,
     };
     for (seed, o) in outcomes {
         match o {
             Outcome::Verified => row.verified += 1,
-            Outcome::Clean(k) => {
+            Outcome::Clean(k, msg) => {
                 row.clean += 1;
+                if row.clean_examples.len() < 3 {
+                    row.clean_examples.push(format!("seed {seed}: {msg}"));
+                }
                 *row.failure_kinds.entry(k).or_default() += 1;
             }
             Outcome::Other(d) => {

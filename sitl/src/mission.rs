@@ -459,10 +459,15 @@ impl MissionServer {
     }
 
     /// MISSION_ACK from the GCS: during an upload an error ACK cancels it (old list stays);
-    /// otherwise it ends a download and needs no answer.
+    /// otherwise it ends a download and needs no answer. An ACCEPTED during an upload is a
+    /// late (delayed, reordered or duplicated) end of an earlier download: ignored.
     pub fn on_ack(&mut self, d: &MISSION_ACK_DATA, peer: Peer) -> Option<MissionEvent> {
         match &self.upload {
-            Some(u) if u.peer == peer && u.mission_type == d.mission_type => {
+            Some(u)
+                if u.peer == peer
+                    && u.mission_type == d.mission_type
+                    && d.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
+            {
                 let t = u.mission_type;
                 self.upload = None;
                 Some(MissionEvent::UploadFailed(t, d.mavtype))

@@ -14,9 +14,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
-use mavlink::{
-    Connectable, MavConnection, MavlinkVersion, TcpConfig, UdpConfig, UdpMode,
-};
+use mavlink::{Connectable, MavConnection, MavlinkVersion, TcpConfig, UdpConfig, UdpMode};
 
 use crate::error::SitlError;
 use crate::fault::{FaultConfig, FaultStats, FaultyPipe};

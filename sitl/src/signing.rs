@@ -241,10 +241,7 @@ impl Signing {
 
     /// Checks `raw`; on success parses it into header and message (`Ok(None)`: a frame that
     /// passed but does not parse, e.g. an unknown message).
-    pub fn accept(
-        &mut self,
-        raw: &RawFrame,
-    ) -> Result<Option<(MavHeader, MavMessage)>, Rejection> {
+    pub fn accept(&mut self, raw: &RawFrame) -> Result<Option<(MavHeader, MavMessage)>, Rejection> {
         match raw {
             RawFrame::V2(f) if f.incompatibility_flags() & IFLAG_SIGNED != 0 => {
                 self.check_signed(f)?;
@@ -368,7 +365,9 @@ mod tests {
         assert_eq!(parse_key(&KEY).unwrap(), KEY);
         assert!(parse_key(b"abc").unwrap_err().contains("found 3 bytes"));
         assert!(parse_key("zz".repeat(32).as_bytes()).is_err());
-        let e = load_key(Path::new("/nonexistent/key")).unwrap_err().to_string();
+        let e = load_key(Path::new("/nonexistent/key"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("/nonexistent/key"), "{e}");
     }
 

@@ -134,12 +134,17 @@ mod tests {
             SigningKey([0xa5; 32])
         );
         assert_eq!(parse_key(&[3u8; 32]).unwrap(), SigningKey([3; 32]));
-        assert!(parse_key(&[3u8; 31]).unwrap_err().contains("found 31 bytes"));
+        assert!(parse_key(&[3u8; 31])
+            .unwrap_err()
+            .contains("found 31 bytes"));
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("short.key");
         std::fs::write(&p, "abcd").unwrap();
         let e = load_key(&p).unwrap_err().to_string();
-        assert!(e.contains("short.key") && e.contains("64 hex digits"), "{e}");
+        assert!(
+            e.contains("short.key") && e.contains("64 hex digits"),
+            "{e}"
+        );
         assert!(!format!("{:?}", SigningKey([0xa5; 32])).contains("165"));
     }
 

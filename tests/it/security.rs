@@ -35,9 +35,8 @@ use scanplan_sitl::{FlightMode as SimMode, Personality};
 mod matrix;
 
 const KEY: [u8; 32] = [
-    0x5c, 0x13, 0x7e, 0xa0, 0x01, 0xfe, 0x42, 0x99, 0x10, 0x20, 0x30, 0x40, 0x50, 0x60, 0x70,
-    0x80, 0x90, 0xa0, 0xb0, 0xc0, 0xd0, 0xe0, 0xf0, 0x0f, 0x1e, 0x2d, 0x3c, 0x4b, 0x5a, 0x69,
-    0x78, 0x87,
+    0x5c, 0x13, 0x7e, 0xa0, 0x01, 0xfe, 0x42, 0x99, 0x10, 0x20, 0x30, 0x40, 0x50, 0x60, 0x70, 0x80,
+    0x90, 0xa0, 0xb0, 0xc0, 0xd0, 0xe0, 0xf0, 0x0f, 0x1e, 0x2d, 0x3c, 0x4b, 0x5a, 0x69, 0x78, 0x87,
 ];
 
 fn hex(k: &[u8; 32]) -> String {
@@ -158,7 +157,8 @@ fn signed_link_uploads_to_a_vehicle_that_requires_signing() {
     let mut link = connect(emu.port, signed_cfg(KEY));
     // Discovery needs the vehicle's signed HEARTBEAT and AUTOPILOT_VERSION to verify on our
     // side (unsigned frames are dropped) and our signed request to verify on the vehicle.
-    link.discover(None, Duration::from_secs(5)).expect("discover");
+    link.discover(None, Duration::from_secs(5))
+        .expect("discover");
     let items = plan(Flavour::Px4, 20.0, 4);
     link.upload(&items, MavMissionType::MAV_MISSION_TYPE_MISSION)
         .expect("signed upload");
@@ -196,7 +196,9 @@ fn unsigned_and_wrong_key_links_are_refused_by_a_vehicle_that_requires_signing()
     let mut wrong = KEY;
     wrong[0] ^= 1;
     let mut link = connect(emu.port, signed_cfg(wrong));
-    let e = link.discover(None, Duration::from_millis(1500)).unwrap_err();
+    let e = link
+        .discover(None, Duration::from_millis(1500))
+        .unwrap_err();
     assert!(matches!(e, LinkError::NoVehicle { .. }), "{e}");
     drop(link);
     let (sum, mission, _) = emu.finish();
@@ -426,6 +428,9 @@ fn fault_matrix_reduced_every_run_verified_or_a_clean_failure() {
         "loss 30% both ways",
         "loss 10 + dup 10 + reorder 10",
         "corrupt 5% both ways",
+        // Found a real emulator bug: a late GCS ACK ACCEPTED (end of the verify download)
+        // cancelled the next upload.
+        "reorder 30% + jitter 10 ms",
     ];
     let mut rows = Vec::new();
     for name in pick {
@@ -438,8 +443,12 @@ fn fault_matrix_reduced_every_run_verified_or_a_clean_failure() {
         assert_eq!(r.other, 0, "{table}");
         assert_eq!(r.verified + r.clean, r.runs, "{table}");
     }
-    assert_eq!(rows[0].verified, 10, "a clean link always verifies: {table}");
+    assert_eq!(
+        rows[0].verified, 10,
+        "a clean link always verifies: {table}"
+    );
     assert!(rows[1].verified >= 5, "10 % loss mostly recovers: {table}");
+    assert_eq!(rows[5].verified, 10, "reordering loses nothing: {table}");
 }
 
 // ----- offboard stream loss, mode loss in a mission -------------------------------------
@@ -559,7 +568,11 @@ fn leaving_auto_during_a_mission_is_reported_by_the_monitor() {
         other_gcs_sets_mode(port, Flavour::Px4, FlightMode::Hold);
     });
     let e = link
-        .monitor_mission(items.len() as u16, Duration::from_secs(120), Duration::from_secs(3))
+        .monitor_mission(
+            items.len() as u16,
+            Duration::from_secs(120),
+            Duration::from_secs(3),
+        )
         .unwrap_err();
     switcher.join().unwrap();
     match e {
@@ -594,7 +607,11 @@ fn monitor_follows_a_mission_to_its_end() {
         .unwrap();
     link.fly_mission(Duration::from_secs(10)).unwrap();
     let r = link
-        .monitor_mission(items.len() as u16, Duration::from_secs(120), Duration::from_secs(3))
+        .monitor_mission(
+            items.len() as u16,
+            Duration::from_secs(120),
+            Duration::from_secs(3),
+        )
         .expect("mission flown to its end");
     assert!(r.reached.contains(&(items.len() as u16 - 1)), "{r:?}");
 }
@@ -651,7 +668,10 @@ fn scripted_vehicle(
             }
             let Ok((_, m)) = conn.recv() else { continue };
             if silent {
-                if matches!(m, MavMessage::MISSION_ITEM_INT(_) | MavMessage::MISSION_COUNT(_)) {
+                if matches!(
+                    m,
+                    MavMessage::MISSION_ITEM_INT(_) | MavMessage::MISSION_COUNT(_)
+                ) {
                     after_silence += 1;
                 }
                 continue;
@@ -764,7 +784,10 @@ fn a_link_that_dies_mid_upload_leaves_the_old_mission_active() {
         .upload(&new, MavMissionType::MAV_MISSION_TYPE_MISSION)
         .unwrap_err();
     assert!(
-        matches!(e, LinkError::Timeout { .. } | LinkError::MissionRejected { .. }),
+        matches!(
+            e,
+            LinkError::Timeout { .. } | LinkError::MissionRejected { .. }
+        ),
         "{e}"
     );
     // Let the vehicle's own retries run out (5 × 0.1 s) before stopping it.
