@@ -19,6 +19,7 @@ pub mod mission;
 pub mod params;
 pub mod personality;
 pub mod server;
+pub mod signing;
 pub mod sim;
 pub mod vehicle;
 

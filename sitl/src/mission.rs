@@ -73,6 +73,8 @@ pub struct MissionServer {
     home: Option<(i32, i32, f32)>,
     /// Last completed upload (type, count, peer) to re-acknowledge a repeated final item.
     last_done: Option<(MavMissionType, u16, Peer)>,
+    /// Re-request timeout, link seconds ([`RETRY_TIMEOUT_S`] unless set).
+    retry_timeout_s: f64,
 }
 
 fn type_index(t: MavMissionType) -> usize {
@@ -255,7 +257,13 @@ impl MissionServer {
             next_opaque: 1,
             home: None,
             last_done: None,
+            retry_timeout_s: RETRY_TIMEOUT_S,
         }
+    }
+
+    /// Sets the re-request timeout (link seconds; the protocol default is [`RETRY_TIMEOUT_S`]).
+    pub fn set_retry_timeout_s(&mut self, s: f64) {
+        self.retry_timeout_s = s;
     }
 
     /// The stored list of `t`.
@@ -468,10 +476,15 @@ impl MissionServer {
     }
 
     /// MISSION_ACK from the GCS: during an upload an error ACK cancels it (old list stays);
-    /// otherwise it ends a download and needs no answer.
+    /// otherwise it ends a download and needs no answer. An ACCEPTED during an upload is a
+    /// late (delayed, reordered or duplicated) end of an earlier download: ignored.
     pub fn on_ack(&mut self, d: &MISSION_ACK_DATA, peer: Peer) -> Option<MissionEvent> {
         match &self.upload {
-            Some(u) if u.peer == peer && u.mission_type == d.mission_type => {
+            Some(u)
+                if u.peer == peer
+                    && u.mission_type == d.mission_type
+                    && d.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
+            {
                 let t = u.mission_type;
                 self.upload = None;
                 Some(MissionEvent::UploadFailed(t, d.mavtype))
@@ -486,7 +499,7 @@ impl MissionServer {
         let Some(u) = &mut self.upload else {
             return (vec![], None);
         };
-        if now_s - u.last_request_s < RETRY_TIMEOUT_S {
+        if now_s - u.last_request_s < self.retry_timeout_s {
             return (vec![], None);
         }
         let (peer, t) = (u.peer, u.mission_type);

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::common::*;
 use mavlink::{MavConnection, MavHeader};
 
+#[path = "it/soak.rs"]
 mod soak;
 
 /// A running emulator, killed on drop.
