@@ -12,11 +12,51 @@ use crate::frames::LocalFrame;
 use crate::link::offboard::{StreamConfig, StreamReport};
 use crate::link::{Link, LinkError, Vehicle};
 use crate::mavlink_out::export::{self, ExportFiles};
+use crate::mavlink_out::fence::{build_fence, FencePlan};
 use crate::mavlink_out::{
     build_mission, resample, ExportError, Flavour, MissionConfig, MissionPlan, SetpointConfig,
     SetpointStream,
 };
+use crate::mission::{FenceAction, KeepOutFence};
+use crate::safety::{self, SafetyContext, SafetyError, SafetyReport};
 use crate::traj::SampledTrajectory;
+
+/// What guards an upload or a stream: the safety gate's context, and
+/// whether (and how) the geofence and keep-outs go to the vehicle as fence items.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    /// The gate's geofence, ground, keep-outs and limits.
+    pub safety: SafetyContext,
+    /// `Some`: upload a fence with the mission (keep-outs as, breach action).
+    pub fence: Option<(KeepOutFence, FenceAction)>,
+}
+
+/// Runs the safety gate on `traj`; the CLI calls it before it opens a link.
+pub fn gate(traj: &SampledTrajectory, guard: &Guard) -> Result<SafetyReport, FlightError> {
+    Ok(safety::check(traj, &guard.safety)?)
+}
+
+/// The fence items `guard` asks for (None when it asks for none).
+pub fn fence_for(
+    traj: &SampledTrajectory,
+    frame: &LocalFrame,
+    guard: &Guard,
+) -> Result<Option<FencePlan>, ExportError> {
+    guard
+        .fence
+        .map(|(keep_outs, action)| {
+            let s = &guard.safety;
+            build_fence(
+                &s.inclusion,
+                &s.keep_outs,
+                keep_outs,
+                action,
+                frame,
+                Some(traj),
+            )
+        })
+        .transpose()
+}
 
 /// Everything the MAVLink stage makes of one trajectory.
 #[derive(Debug, Clone)]
@@ -63,11 +103,17 @@ pub struct UploadSummary {
     pub items: usize,
     /// Upload + verification wall time, seconds.
     pub elapsed_s: f64,
+    /// Fence items uploaded and verified (0: no fence).
+    pub fence_items: usize,
+    /// The safety gate's report.
+    pub safety: SafetyReport,
 }
 
 /// Connects to `address`, discovers the vehicle (within `discover`), builds
 /// the mission for the vehicle's own flavour, uploads it and verifies it by
-/// download.
+/// download. The safety gate runs first: a refused plan never opens the
+/// link. With `guard.fence`, the fence items follow (mission_type FENCE,
+/// verified too).
 pub fn upload(
     address: &str,
     sysid: Option<u8>,
@@ -75,7 +121,10 @@ pub fn upload(
     traj: &SampledTrajectory,
     frame: LocalFrame,
     mission: &MissionConfig,
+    guard: &Guard,
 ) -> Result<(Link, MissionPlan, UploadSummary), FlightError> {
+    let safety = gate(traj, guard)?;
+    let fence = fence_for(traj, &frame, guard)?;
     let t0 = std::time::Instant::now();
     let mut link = Link::connect(address)?;
     let v: Vehicle = link.discover(sysid, discover)?;
@@ -86,11 +135,17 @@ pub fn upload(
     let plan = build_mission(traj, &frame, &cfg)?;
     link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
     link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
+    if let Some(f) = &fence {
+        link.upload(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
+        link.verify(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
+    }
     let summary = UploadSummary {
         sysid: v.sysid,
         flavour: v.flavour,
         items: plan.items.len(),
         elapsed_s: t0.elapsed().as_secs_f64(),
+        fence_items: fence.map_or(0, |f| f.items.len()),
+        safety,
     };
     Ok((link, plan, summary))
 }
@@ -102,14 +157,19 @@ pub fn fly(link: &mut Link, arm_within: Duration) -> Result<(), FlightError> {
 }
 
 /// Arms, takes off to the stream's first setpoint height, and streams it
-/// offboard; `stop` ends the stream early (then the vehicle holds).
+/// offboard; `stop` ends the stream early (then the vehicle holds). The
+/// safety gate runs on `traj` before anything is sent.
+#[allow(clippy::too_many_arguments)]
 pub fn stream(
     link: &mut Link,
+    traj: &SampledTrajectory,
+    guard: &Guard,
     out: &FlightOutputs,
     arm_within: Duration,
     cfg: &StreamConfig,
     stop: &AtomicBool,
 ) -> Result<StreamReport, FlightError> {
+    gate(traj, guard)?;
     let first = out
         .stream
         .setpoints
@@ -130,4 +190,7 @@ pub enum FlightError {
     /// The link.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// The safety gate refused the plan.
+    #[error(transparent)]
+    Safety(#[from] SafetyError),
 }

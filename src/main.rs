@@ -186,10 +186,31 @@ impl PlanArgs {
         let out = flight::build(&traj, LocalFrame::from_origin(&origin), &mc, &sc)?;
         Ok((traj, out, mc))
     }
+
+    /// The safety gate's context: with `--mission`, its [geofence] and
+    /// [vehicle] over its scene (ground, keep-outs), and its fence uploaded
+    /// when `geofence.upload`; without, the defaults over flat ground, no fence.
+    fn guard(&self) -> Result<flight::Guard> {
+        let Some(p) = &self.mission else {
+            let m = Mission::builtin();
+            return Ok(flight::Guard {
+                safety: scanplan::safety::SafetyContext::new(&m.geofence, &m.vehicle, None),
+                fence: None,
+            });
+        };
+        let m = Mission::from_file(p)?;
+        let scene = scene::pipeline::process_mission(&m)?;
+        let g = &m.geofence;
+        Ok(flight::Guard {
+            safety: scanplan::safety::SafetyContext::new(g, &m.vehicle, Some(&scene)),
+            fence: g.upload.then_some((g.keep_outs, g.action)),
+        })
+    }
 }
 
 fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
     let (traj, out, mc) = plan.build()?;
+    let guard = plan.guard()?;
     let (l, p, summary) = flight::upload(
         &link.connect,
         link.sysid,
@@ -197,7 +218,11 @@ fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> 
         &traj,
         out.frame,
         &mc,
+        &guard,
     )?;
+    if summary.fence_items > 0 {
+        println!("uploaded and verified {} fence items", summary.fence_items);
+    }
     println!(
         "uploaded and verified {} items to system {} ({:?}) in {:.2} s; mission path within {:.2} m of the trajectory",
         summary.items, summary.sysid, summary.flavour, summary.elapsed_s, p.max_deviation_m
@@ -339,7 +364,9 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Stream { plan, link, global } => {
-            let (_, o, _) = plan.build()?;
+            let (traj, o, _) = plan.build()?;
+            let guard = plan.guard()?;
+            print!("{}", flight::gate(&traj, &guard)?);
             let mut l = scanplan::link::Link::connect(&link.connect)?;
             l.discover(link.sysid, Duration::from_secs_f64(link.wait_s))?;
             let cfg = StreamConfig {
@@ -347,7 +374,15 @@ fn run(cli: Cli) -> Result<()> {
                 ..StreamConfig::default()
             };
             install_ctrl_c();
-            let r = flight::stream(&mut l, &o, Duration::from_secs(60), &cfg, &STOP)?;
+            let r = flight::stream(
+                &mut l,
+                &traj,
+                &guard,
+                &o,
+                Duration::from_secs(60),
+                &cfg,
+                &STOP,
+            )?;
             if r.interrupted {
                 println!("interrupted (Ctrl-C): vehicle switched to hold");
             }

@@ -16,6 +16,7 @@
 use std::path::PathBuf;
 
 pub mod export;
+pub mod fence;
 pub mod mission;
 pub mod setpoints;
 pub mod synthetic;

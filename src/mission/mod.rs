@@ -27,10 +27,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub mod geofence;
 pub mod scene;
 pub mod traj;
 pub mod views;
 
+pub use geofence::{FenceAction, GeofenceSection, Inclusion, KeepOutFence};
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
@@ -142,6 +144,9 @@ pub struct Mission {
     /// Outputs.
     #[serde(default)]
     pub output: OutputSection,
+    /// Geofence, altitude ceiling and keep-out clearance for the safety gate.
+    #[serde(default)]
+    pub geofence: GeofenceSection,
     /// Folder the mission came from; relative paths resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -226,6 +231,7 @@ impl Mission {
             .and_then(|()| self.views.validate())
             .and_then(|()| self.vehicle.validate())
             .and_then(|()| self.trajectory.validate())
+            .and_then(|()| self.geofence.validate())
             .map_err(|(field, problem)| invalid(&field, problem))
     }
 

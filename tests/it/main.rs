@@ -7,6 +7,7 @@ mod cli;
 mod cover;
 mod mavlink;
 mod robustness;
+mod safety;
 mod scene;
 mod scene_io;
 mod traj;
