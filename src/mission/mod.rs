@@ -175,11 +175,18 @@ impl Mission {
     pub fn from_toml_str(text: &str, path: &Path, base_dir: &Path) -> Result<Self, MissionError> {
         let mut mission: Mission = toml::from_str(text).map_err(|e| {
             let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+            // Type errors do not name the key: quote the offending line too.
+            let source_line = text.lines().nth(line - 1).unwrap_or("").trim();
+            let message = if source_line.is_empty() || e.message().contains(source_line) {
+                e.message().to_string()
+            } else {
+                format!("{} (in `{source_line}`)", e.message().trim_end())
+            };
             MissionError::Parse {
                 path: path.to_path_buf(),
                 line,
                 column,
-                message: e.message().to_string(),
+                message,
             }
         })?;
         mission.base_dir = base_dir.to_path_buf();

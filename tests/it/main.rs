@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+mod catalogue;
 mod cli;
 mod cover;
 mod mavlink;
