@@ -27,10 +27,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub mod geofence;
 pub mod scene;
 pub mod traj;
 pub mod views;
 
+pub use geofence::{FenceAction, GeofenceSection, Inclusion, KeepOutFence};
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
@@ -142,6 +144,9 @@ pub struct Mission {
     /// Outputs.
     #[serde(default)]
     pub output: OutputSection,
+    /// Geofence, altitude ceiling and keep-out clearance for the safety gate.
+    #[serde(default)]
+    pub geofence: GeofenceSection,
     /// Folder the mission came from; relative paths resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -170,11 +175,18 @@ impl Mission {
     pub fn from_toml_str(text: &str, path: &Path, base_dir: &Path) -> Result<Self, MissionError> {
         let mut mission: Mission = toml::from_str(text).map_err(|e| {
             let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+            // Type errors do not name the key: quote the offending line too.
+            let source_line = text.lines().nth(line - 1).unwrap_or("").trim();
+            let message = if source_line.is_empty() || e.message().contains(source_line) {
+                e.message().to_string()
+            } else {
+                format!("{} (in `{source_line}`)", e.message().trim_end())
+            };
             MissionError::Parse {
                 path: path.to_path_buf(),
                 line,
                 column,
-                message: e.message().to_string(),
+                message,
             }
         })?;
         mission.base_dir = base_dir.to_path_buf();
@@ -226,6 +238,7 @@ impl Mission {
             .and_then(|()| self.views.validate())
             .and_then(|()| self.vehicle.validate())
             .and_then(|()| self.trajectory.validate())
+            .and_then(|()| self.geofence.validate())
             .map_err(|(field, problem)| invalid(&field, problem))
     }
 

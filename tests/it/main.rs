@@ -3,10 +3,12 @@
 
 use std::path::PathBuf;
 
+mod catalogue;
 mod cli;
 mod cover;
 mod mavlink;
 mod robustness;
+mod safety;
 mod scene;
 mod scene_io;
 mod security;
