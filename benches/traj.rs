@@ -35,6 +35,7 @@ fn problem(nodes: usize) -> TrajectoryProblem {
         view_tolerance_m: 0.3,
         nodes,
         segment_time_bounds_s: (0.05, 3.0),
+        ..TrajectoryProblem::default()
     }
 }
 

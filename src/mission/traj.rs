@@ -22,6 +22,9 @@
 //! segment_time_max_s = 3.0
 //! max_iterations = 40
 //! sample_rate_hz = 20.0
+//! los_mode = "always"       # or "triggered": LoS + slow zone only near the views
+//! slow_zone_radius_m = 3.0  # trigger / slow zone radius around each view
+//! slow_zone_speed_m_s = 1.5 # speed limit inside a slow zone
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -29,7 +32,20 @@ use serde::{Deserialize, Serialize};
 use nalgebra::Point3;
 
 use crate::scene::keepout::Ellipsoid;
-use crate::traj::{LosParams, PlannedView, ScvxSettings, TrajectoryProblem, VehicleParams};
+use crate::traj::{
+    LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryProblem, VehicleParams,
+};
+
+/// `los_mode` of the `[trajectory]` section.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LosModeSetting {
+    /// Line of sight over the whole flight (Problem 1).
+    #[default]
+    Always,
+    /// Line of sight and the slow zone only inside the trigger zones (Problem 2).
+    Triggered,
+}
 
 /// `[vehicle]`: mass, inertia and limits (defaults: a ~1.5 kg quadrotor).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -196,6 +212,12 @@ pub struct TrajectorySection {
     pub max_iterations: usize,
     /// Rate of the sampled trajectory, Hz.
     pub sample_rate_hz: f64,
+    /// Where line of sight is required.
+    pub los_mode: LosModeSetting,
+    /// Radius of the trigger / slow zone around each view, m.
+    pub slow_zone_radius_m: f64,
+    /// Speed limit inside a slow zone, m/s.
+    pub slow_zone_speed_m_s: f64,
 }
 
 impl Default for TrajectorySection {
@@ -211,6 +233,9 @@ impl Default for TrajectorySection {
             segment_time_max_s: 3.0,
             max_iterations: 40,
             sample_rate_hz: 20.0,
+            los_mode: LosModeSetting::Always,
+            slow_zone_radius_m: los.trigger_radius_m,
+            slow_zone_speed_m_s: los.slow_speed_m_s,
         }
     }
 }
@@ -221,6 +246,12 @@ impl TrajectorySection {
         LosParams {
             psi_max_rad: self.los_max_deg.to_radians(),
             view_psi_rad: self.view_look_deg.to_radians(),
+            mode: match self.los_mode {
+                LosModeSetting::Always => LosMode::Always,
+                LosModeSetting::Triggered => LosMode::Triggered,
+            },
+            trigger_radius_m: self.slow_zone_radius_m,
+            slow_speed_m_s: self.slow_zone_speed_m_s,
         }
     }
 
@@ -246,6 +277,9 @@ impl TrajectorySection {
             view_tolerance_m: self.view_tolerance_m,
             nodes: self.nodes,
             segment_time_bounds_s: (self.segment_time_min_s, self.segment_time_max_s),
+            max_altitude_m: vehicle.max_alt_m,
+            keep_view_order: false,
+            keep_out_names: Vec::new(),
         }
     }
 
@@ -298,6 +332,8 @@ impl TrajectorySection {
                 format!("is {}, expected 1..=1000", self.max_iterations),
             ));
         }
+        positive("trajectory.slow_zone_radius_m", self.slow_zone_radius_m)?;
+        positive("trajectory.slow_zone_speed_m_s", self.slow_zone_speed_m_s)?;
         positive("trajectory.sample_rate_hz", self.sample_rate_hz)
     }
 }

@@ -9,7 +9,15 @@
 //! [`SampledTrajectory`] the MAVLink stage consumes.
 //!
 //! The camera is fixed to the body along +x (FLU); its pitch relative to the
-//! horizon is the pitch of the body x axis.
+//! horizon is the pitch of the body x axis. (A gimbal is not modelled: line of
+//! sight is met by the attitude of the whole body, within the tilt limit.)
+//!
+//! Line of sight has two modes ([`LosMode`]): Problem 1 / 3 keeps the camera
+//! on the target over the whole flight (eq. 4.12); Problem 2 / 4 (eqs.
+//! 4.22–4.26) triggers it, and a slow-zone speed limit, only inside a ball of
+//! `trigger_radius_m` around each view, as the state-triggered constraint
+//! h(x) = −min(g(x), 0) · c(x) ≤ 0 with the trigger g(x) = ‖r − p_v‖²/R² − 1.
+pub mod bench_problems;
 pub mod discretize;
 pub mod model;
 pub mod sampled;
@@ -20,7 +28,7 @@ pub mod verify;
 use nalgebra::Point3;
 
 pub use sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
-pub use scvx::{solve, ScvxSettings, Trajectory};
+pub use scvx::{solve, IterationLog, ScvxSettings, SolveTiming, Trajectory, TrustUpdate};
 pub use verify::{Tolerances, VerificationReport, Violation};
 
 use crate::scene::keepout::{Ellipsoid, KeepOut};
@@ -71,13 +79,30 @@ impl Default for VehicleParams {
     }
 }
 
-/// Line-of-sight settings (eqs. 4.10–4.12, Problem 1: over the whole horizon).
+/// Where line of sight is required.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LosMode {
+    /// Over the whole flight (Problem 1 / 3, eq. 4.12).
+    #[default]
+    Always,
+    /// Only inside the trigger zones around the views, together with the slow
+    /// zone speed limit (Problem 2 / 4, eqs. 4.22–4.26).
+    Triggered,
+}
+
+/// Line-of-sight settings (eqs. 4.10–4.12; 4.22–4.26 when triggered).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LosParams {
     /// Largest angle between the camera axis and the direction to the target, rad.
     pub psi_max_rad: f64,
     /// Largest angle between the camera axis and the view's look-at at a view node, rad.
     pub view_psi_rad: f64,
+    /// Whole flight or triggered near the views.
+    pub mode: LosMode,
+    /// Radius of the trigger / slow zone around each view, m (triggered mode).
+    pub trigger_radius_m: f64,
+    /// Speed limit inside a trigger zone, m/s (triggered mode).
+    pub slow_speed_m_s: f64,
 }
 
 impl Default for LosParams {
@@ -85,6 +110,9 @@ impl Default for LosParams {
         Self {
             psi_max_rad: 45f64.to_radians(),
             view_psi_rad: 10f64.to_radians(),
+            mode: LosMode::Always,
+            trigger_radius_m: 3.0,
+            slow_speed_m_s: 1.5,
         }
     }
 }
@@ -123,6 +151,48 @@ pub struct TrajectoryProblem {
     pub nodes: usize,
     /// Bounds of a segment's duration, s (time dilation, eq. 4.35).
     pub segment_time_bounds_s: (f64, f64),
+    /// Highest altitude, ENU z m (`f64::INFINITY`: none).
+    pub max_altitude_m: f64,
+    /// Visit the views in the given order instead of ordering them by the tour
+    /// (gates of a race course).
+    pub keep_view_order: bool,
+    /// A name per keep-out zone for reports (same order as `keep_outs`; a
+    /// missing name is reported as `keep_out[i]`).
+    pub keep_out_names: Vec<String>,
+}
+
+impl Default for TrajectoryProblem {
+    /// An empty hop from the origin to itself at 2 m (no views, no zones),
+    /// 20 nodes: fill in the geometry.
+    fn default() -> Self {
+        Self {
+            start_m: Point3::new(0.0, 0.0, 2.0),
+            end_m: Point3::new(0.0, 0.0, 2.0),
+            views: Vec::new(),
+            target_centre_m: Point3::new(0.0, 0.0, 2.0),
+            keep_outs: Vec::new(),
+            vehicle: VehicleParams::default(),
+            los: LosParams::default(),
+            min_altitude_m: 0.5,
+            view_tolerance_m: 0.3,
+            nodes: 20,
+            segment_time_bounds_s: (0.05, 3.0),
+            max_altitude_m: f64::INFINITY,
+            keep_view_order: false,
+            keep_out_names: Vec::new(),
+        }
+    }
+}
+
+impl TrajectoryProblem {
+    /// The report name of keep-out zone `i`: `keep_out[i]`, with its given
+    /// name in parentheses when there is one.
+    pub fn keep_out_name(&self, i: usize) -> String {
+        match self.keep_out_names.get(i) {
+            Some(n) if !n.is_empty() => format!("keep_out[{i}] ({n})"),
+            _ => format!("keep_out[{i}]"),
+        }
+    }
 }
 
 /// A failure of the trajectory stage.
@@ -147,6 +217,15 @@ pub enum TrajectoryError {
         field: String,
         /// What is wrong.
         problem: String,
+    },
+    /// A requirement of the problem that no trajectory can meet, found before
+    /// optimising (which requirement, and the numbers that contradict it).
+    #[error("cannot be met: {requirement}: {detail}")]
+    Unreachable {
+        /// What is required (names the view, zone or field).
+        requirement: String,
+        /// Why it cannot be met, with the numbers.
+        detail: String,
     },
     /// The convex solver failed on a subproblem.
     #[error("convex subproblem failed at SCvx iteration {iteration}: {status}")]

@@ -11,7 +11,7 @@
 //! ```text
 //! ṙ = v                                   (4.1)
 //! v̇ = R(q) T_B / m + g,  g = (0, 0, −g₀)   (4.2)
-//! q̇ = ½ q ⊗ (0, ω)                        (4.3)
+//! q̇ = ½ q ⊗ (0, ω)                        (4.3, with q/‖q‖ on the right)
 //! ω̇ = J⁻¹ (τ − ω × J ω)                   (4.4)
 //! ẏ = Σᵢ max(0, gᵢ(x))²                   (4.31, CTCS)
 //! ```
@@ -21,8 +21,17 @@
 //! cos ψ_max − cᵀ (r_t − r)/‖r_t − r‖ with c = R(q) e₁ the camera boresight
 //! (body x, eq. 4.12); speed ‖v‖²/v_max² − 1 (4.6); rate ‖ω‖²/ω_max² − 1 (4.8);
 //! tilt (q_x² + q_y²)/sin²(θ_max/2) − 1, i.e. 1 − 2(q_x² + q_y²) ≥ cos θ_max
-//! (4.7); altitude (z_min − z)/L. Jacobians are analytic (checked against
-//! finite differences in `tests/it/traj.rs`).
+//! (4.7); altitude (z_min − z)/L; slow zone (triggered mode only).
+//! Jacobians are analytic (checked against finite differences in
+//! `tests/it/traj.rs`).
+//!
+//! In the triggered mode (Problem 2 / 4, eqs. 4.22–4.26) the line-of-sight
+//! term becomes the state-triggered constraint h = σ(r) · c_los(r, q) ≤ 0 with
+//! the trigger σ(r) = maxᵥ max(0, 1 − ‖r − p_v‖²/R²) (−min(g, 0) of the zone
+//! function g = ‖r − p_v‖²/R² − 1 of the nearest zone): where σ > 0, h ≤ 0
+//! iff c_los ≤ 0; outside every zone h = 0. The slow zone is
+//! σ(r) · (‖v‖²/v_slow² − 1) ≤ 0 in the same way. In the always mode the
+//! slow-zone term is the constant −1.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 
@@ -44,7 +53,17 @@ pub type MatB = SMatrix<f64, NX, NU>;
 
 /// The names of the path constraints in the CTCS sum, in [`Model::path_constraints`] order
 /// after the keep-outs.
-pub const PATH_NAMES: [&str; 5] = ["line_of_sight", "speed", "rate", "tilt", "altitude"];
+pub const PATH_NAMES: [&str; 6] = [
+    "line_of_sight",
+    "speed",
+    "rate",
+    "tilt",
+    "altitude",
+    "slow_zone",
+];
+
+/// Index of the slow-zone term after the keep-outs.
+pub const SLOW_ZONE: usize = 5;
 
 /// The quadrotor and its path constraints.
 #[derive(Debug, Clone)]
@@ -69,6 +88,13 @@ pub struct Model {
     pub min_altitude_m: f64,
     /// Length scale of the altitude constraint, m.
     pub length_scale_m: f64,
+    /// Centres of the trigger zones (ENU m); empty: line of sight everywhere
+    /// (Problem 1) and no slow zone.
+    pub zones_m: Vec<Vector3<f64>>,
+    /// Radius of the trigger zones the optimiser uses, m.
+    pub zone_radius_m: f64,
+    /// Speed limit inside a trigger zone, m/s.
+    pub slow_speed_m_s: f64,
 }
 
 /// Rotation matrix body → ENU of a unit quaternion [w, x, y, z].
@@ -158,41 +184,80 @@ impl Model {
         self.keep_outs.len() + PATH_NAMES.len()
     }
 
-    /// The path-constraint values gᵢ(x) (≤ 0 is satisfied) with their
-    /// gradients in x.
-    pub fn path_constraints(&self, x: &State) -> Vec<(f64, State)> {
+    /// The trigger σ(r) ∈ [0, 1] of the nearest zone and its gradient in r
+    /// (zero outside every zone).
+    pub fn trigger(&self, r: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let r2 = self.zone_radius_m * self.zone_radius_m;
+        let mut best = (0.0, Vector3::zeros());
+        for c in &self.zones_m {
+            let d = r - c;
+            let s = 1.0 - d.norm_squared() / r2;
+            if s > best.0 {
+                best = (s, -2.0 * d / r2);
+            }
+        }
+        best
+    }
+
+    /// Calls `visit(gᵢ(x), ∇gᵢ(x))` for every path constraint in order
+    /// (keep-outs, then [`PATH_NAMES`]); g ≤ 0 is satisfied. No allocation.
+    pub fn visit_path(&self, x: &State, mut visit: impl FnMut(f64, &State)) {
         let r = x.fixed_rows::<3>(0).into_owned();
         let v = x.fixed_rows::<3>(3).into_owned();
         let q = x.fixed_rows::<4>(6).into_owned();
         let w = x.fixed_rows::<3>(10).into_owned();
-        let mut out = Vec::with_capacity(self.n_path());
         for (c, qi) in &self.keep_outs {
             let d = r - c;
             let mut gx = State::zeros();
             gx.fixed_rows_mut::<3>(0).copy_from(&(-2.0 * qi * d));
-            out.push((1.0 - d.dot(&(qi * d)), gx));
+            visit(1.0 - d.dot(&(qi * d)), &gx);
         }
+        let triggered = !self.zones_m.is_empty();
+        let (sig, dsig) = if triggered {
+            self.trigger(&r)
+        } else {
+            (1.0, Vector3::zeros())
+        };
         let (g, gr, gq) = los_value(self.cos_los, &self.target_m, &r, &q);
         let mut gx = State::zeros();
-        gx.fixed_rows_mut::<3>(0).copy_from(&gr);
-        gx.fixed_rows_mut::<4>(6).copy_from(&gq);
-        out.push((g, gx));
+        if sig > 0.0 {
+            gx.fixed_rows_mut::<3>(0).copy_from(&(gr * sig + dsig * g));
+            gx.fixed_rows_mut::<4>(6).copy_from(&(gq * sig));
+        }
+        visit(sig * g, &gx);
         let vm2 = self.max_speed_m_s.powi(2);
         let mut gx = State::zeros();
         gx.fixed_rows_mut::<3>(3).copy_from(&(2.0 * v / vm2));
-        out.push((v.norm_squared() / vm2 - 1.0, gx));
+        visit(v.norm_squared() / vm2 - 1.0, &gx);
         let wm2 = self.max_rate_rad_s.powi(2);
         let mut gx = State::zeros();
         gx.fixed_rows_mut::<3>(10).copy_from(&(2.0 * w / wm2));
-        out.push((w.norm_squared() / wm2 - 1.0, gx));
+        visit(w.norm_squared() / wm2 - 1.0, &gx);
         let s2 = self.sin2_half_tilt;
         let mut gx = State::zeros();
         gx[7] = 2.0 * q[1] / s2;
         gx[8] = 2.0 * q[2] / s2;
-        out.push(((q[1] * q[1] + q[2] * q[2]) / s2 - 1.0, gx));
+        visit((q[1] * q[1] + q[2] * q[2]) / s2 - 1.0, &gx);
         let mut gx = State::zeros();
         gx[2] = -1.0 / self.length_scale_m;
-        out.push(((self.min_altitude_m - r.z) / self.length_scale_m, gx));
+        visit((self.min_altitude_m - r.z) / self.length_scale_m, &gx);
+        let mut gx = State::zeros();
+        if triggered && sig > 0.0 {
+            let vs2 = self.slow_speed_m_s.powi(2);
+            let c = v.norm_squared() / vs2 - 1.0;
+            gx.fixed_rows_mut::<3>(0).copy_from(&(dsig * c));
+            gx.fixed_rows_mut::<3>(3).copy_from(&(2.0 * sig * v / vs2));
+            visit(sig * c, &gx);
+        } else {
+            visit(if triggered { 0.0 } else { -1.0 }, &gx);
+        }
+    }
+
+    /// The path-constraint values gᵢ(x) (≤ 0 is satisfied) with their
+    /// gradients in x.
+    pub fn path_constraints(&self, x: &State) -> Vec<(f64, State)> {
+        let mut out = Vec::with_capacity(self.n_path());
+        self.visit_path(x, |g, gx| out.push((g, *gx)));
         out
     }
 
@@ -204,7 +269,12 @@ impl Model {
     /// f(x, u) and, when `jac`, its Jacobians A = ∂f/∂x and B = ∂f/∂u.
     pub fn f_jac(&self, x: &State, u: &Control, jac: bool) -> (State, MatA, MatB) {
         let v = x.fixed_rows::<3>(3).into_owned();
-        let q = x.fixed_rows::<4>(6).into_owned();
+        let qraw = x.fixed_rows::<4>(6).into_owned();
+        // the dynamics use q/‖q‖ (as OpenSCvx does): a convex step that leaves
+        // ‖q‖ ≠ 1 then still means a rotation, and ‖q‖ is conserved
+        let qnorm = qraw.norm().max(1e-9);
+        let q = qraw / qnorm;
+        let pn = (SMatrix::<f64, 4, 4>::identity() - q * q.transpose()) / qnorm;
         let w = x.fixed_rows::<3>(10).into_owned();
         let t = u[0];
         let tau = u.fixed_rows::<3>(1).into_owned();
@@ -228,15 +298,25 @@ impl Model {
         let jw = jd.component_mul(&w);
         let wdot = (tau - w.cross(&jw)).component_div(&jd);
         f.fixed_rows_mut::<3>(10).copy_from(&wdot);
-        let pcs = self.path_constraints(x);
-        f[13] = pcs.iter().map(|(g, _)| g.max(0.0).powi(2)).sum();
+        let mut ysum = 0.0;
+        let mut gy = State::zeros();
+        self.visit_path(x, |g, gx| {
+            if g > 0.0 {
+                ysum += g * g;
+                if jac {
+                    gy += 2.0 * g * gx;
+                }
+            }
+        });
+        f[13] = ysum;
         let mut a = MatA::zeros();
         let mut b = MatB::zeros();
         if jac {
             for i in 0..3 {
                 a[(i, 3 + i)] = 1.0;
             }
-            a.fixed_view_mut::<3, 4>(3, 6).copy_from(&(da3 * (t / m)));
+            a.fixed_view_mut::<3, 4>(3, 6)
+                .copy_from(&(da3 * pn * (t / m)));
             #[rustfmt::skip]
             let omega = SMatrix::<f64, 4, 4>::new(
                 0.0, -wx, -wy, -wz,
@@ -244,7 +324,8 @@ impl Model {
                 wy, -wz,  0.0,  wx,
                 wz,  wy, -wx,  0.0,
             );
-            a.fixed_view_mut::<4, 4>(6, 6).copy_from(&(0.5 * omega));
+            a.fixed_view_mut::<4, 4>(6, 6)
+                .copy_from(&(0.5 * omega * pn));
             #[rustfmt::skip]
             let xi = SMatrix::<f64, 4, 3>::new(
                 -qx, -qy, -qz,
@@ -259,12 +340,6 @@ impl Model {
             let jinv = Matrix3::from_diagonal(&jd.map(|j| 1.0 / j));
             a.fixed_view_mut::<3, 3>(10, 10)
                 .copy_from(&(-(jinv * dcross)));
-            let mut gy = State::zeros();
-            for (g, gx) in &pcs {
-                if *g > 0.0 {
-                    gy += 2.0 * g * gx;
-                }
-            }
             a.fixed_view_mut::<1, NX>(13, 0).copy_from(&gy.transpose());
             b.fixed_view_mut::<3, 1>(3, 0).copy_from(&(a3 / m));
             b.fixed_view_mut::<3, 3>(10, 1).copy_from(&jinv);

@@ -51,10 +51,10 @@ use clarabel::solver::{
 use nalgebra::{Point3, Vector3, Vector4};
 
 use super::discretize::{segment, Segment};
-use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX};
+use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX, SLOW_ZONE};
 use super::tour::{self, Tour};
 use super::verify::{self, Tolerances, VerificationReport};
-use super::{TrajectoryError, TrajectoryProblem};
+use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
 /// SCvx weights and tolerances.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,6 +85,24 @@ pub struct ScvxSettings {
     pub tol_virtual: f64,
     /// Verification tolerances.
     pub tolerances: Tolerances,
+    /// How the trust-region weight evolves.
+    pub trust: TrustUpdate,
+    /// [`TrustUpdate::Geometric`]: factor per iteration.
+    pub w_trust_growth: f64,
+    /// [`TrustUpdate::Geometric`]: largest weight as a multiple of `w_trust`.
+    pub w_trust_max_factor: f64,
+}
+
+/// Trust-region update rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrustUpdate {
+    /// SCvx ratio test: ρ = actual / predicted merit decrease; ρ < 0 rejects
+    /// the step and quadruples the weight, ρ < 0.25 doubles it, ρ > 0.7 halves it.
+    Ratio,
+    /// Penalised trust region (PTR, as OpenSCvx): every step is accepted and
+    /// the weight grows by `w_trust_growth` per iteration up to
+    /// `w_trust_max_factor` × `w_trust`.
+    Geometric,
 }
 
 impl Default for ScvxSettings {
@@ -103,6 +121,9 @@ impl Default for ScvxSettings {
             tol_step: 1e-3,
             tol_virtual: 1e-6,
             tolerances: Tolerances::default(),
+            trust: TrustUpdate::Ratio,
+            w_trust_growth: 1.4,
+            w_trust_max_factor: 100.0,
         }
     }
 }
@@ -122,10 +143,13 @@ pub struct IterationLog {
     pub merit: f64,
     /// Whether the step was accepted.
     pub accepted: bool,
-    /// Seconds spent discretising.
+    /// Seconds spent discretising the candidate (RK4 with the sensitivities).
     pub discretise_s: f64,
-    /// Seconds spent in Clarabel.
+    /// Seconds spent in Clarabel's solve.
     pub solve_s: f64,
+    /// Seconds spent linearising the constraints about the reference and
+    /// writing the values into the solver (`update_A/b/P/q`).
+    pub update_s: f64,
     /// Clarabel interior-point iterations.
     pub ipm_iterations: u32,
 }
@@ -156,6 +180,30 @@ pub struct Trajectory {
     pub model: Model,
     /// The views' look-at points, by view index.
     pub look_at_m: Vec<Point3<f64>>,
+    /// Wall-clock split of the solve.
+    pub timing: SolveTiming,
+}
+
+/// Where the time of one [`solve`] went, seconds (wall clock).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveTiming {
+    /// Tour, initial guess and its discretisation.
+    pub guess_s: f64,
+    /// Assembling the SOCP and Clarabel's setup (symbolic + first factorisation
+    /// structures), once per problem.
+    pub setup_s: f64,
+    /// The SCvx iterations (sum of discretise, solve and update).
+    pub iterations_s: f64,
+    /// Sum over iterations of the discretisation.
+    pub discretise_s: f64,
+    /// Sum over iterations of the Clarabel solves.
+    pub solve_s: f64,
+    /// Sum over iterations of linearisation + in-place updates.
+    pub update_s: f64,
+    /// Verification at ≥ 100 Hz.
+    pub verify_s: f64,
+    /// The whole call.
+    pub total_s: f64,
 }
 
 impl Trajectory {
@@ -181,6 +229,8 @@ struct Layout {
     n: usize,
     n_ko: usize,
     n_views: usize,
+    /// Slow-zone rows (n in the triggered mode, else 0).
+    n_slow: usize,
     iu: usize,
     is: usize,
     ivp: usize,
@@ -218,8 +268,11 @@ impl Layout {
     fn b_view(&self, v: usize) -> usize {
         self.ib + (self.n - 1) + self.n * self.n_ko + self.n + v
     }
+    fn b_slow(&self, k: usize) -> usize {
+        self.ib + (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + k
+    }
     fn n_buffers(&self) -> usize {
-        (self.n - 1) + self.n * self.n_ko + self.n + self.n_views
+        (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + self.n_slow
     }
 }
 
@@ -329,6 +382,10 @@ impl Ctx<'_> {
             }
             let row = out.row(-self.p.min_altitude_m / self.dx[2]);
             out.put(row, lay.x(k, 2), -1.0);
+            if self.p.max_altitude_m.is_finite() {
+                let row = out.row(self.p.max_altitude_m / self.dx[2]);
+                out.put(row, lay.x(k, 2), 1.0);
+            }
         }
         let (smin, smax) = self.p.segment_time_bounds_s;
         for k in 0..n - 1 {
@@ -370,6 +427,14 @@ impl Ctx<'_> {
                 out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
             }
             out.put(row, lay.b_los(k), -1.0);
+            if lay.n_slow > 0 {
+                let (g, gx) = &pcs[lay.n_ko + SLOW_ZONE];
+                let row = out.row(gx.dot(xk) - g);
+                for i in 0..6 {
+                    out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
+                }
+                out.put(row, lay.b_slow(k), -1.0);
+            }
         }
         for (vi, &(k, v)) in self.view_nodes.iter().enumerate() {
             let xk = &re.x[k];
@@ -500,6 +565,9 @@ impl Ctx<'_> {
             for (g, _) in pcs.iter().take(self.lay.n_ko + 1) {
                 excess += g.max(0.0);
             }
+            if self.lay.n_slow > 0 {
+                excess += pcs[self.lay.n_ko + SLOW_ZONE].0.max(0.0);
+            }
         }
         for &(k, v) in &self.view_nodes {
             excess += self.view_look(v, &it.x[k]).0.max(0.0);
@@ -560,8 +628,19 @@ pub fn model_of(p: &TrajectoryProblem) -> Model {
         sin2_half_tilt: (v.max_tilt_rad / 2.0).sin().powi(2),
         min_altitude_m: p.min_altitude_m,
         length_scale_m: span,
+        zones_m: match p.los.mode {
+            LosMode::Always => Vec::new(),
+            LosMode::Triggered => p.views.iter().map(|v| v.position_m.coords).collect(),
+        },
+        zone_radius_m: ZONE_MARGIN * p.los.trigger_radius_m,
+        slow_speed_m_s: p.los.slow_speed_m_s,
     }
 }
+
+/// The optimiser's trigger zones are this much larger than the zones the
+/// verification checks, so that the product form σ · c of the state-triggered
+/// constraint is not weak where verification starts to require c ≤ 0.
+pub const ZONE_MARGIN: f64 = 1.25;
 
 fn invalid(field: &str, problem: String) -> TrajectoryError {
     TrajectoryError::Invalid {
@@ -673,14 +752,41 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
             });
         }
     }
-    let pts = [("start", p.start_m), ("end", p.end_m)]
+    if p.los.mode == LosMode::Triggered {
+        pos("los.trigger_radius_m", p.los.trigger_radius_m)?;
+        pos("los.slow_speed_m_s", p.los.slow_speed_m_s)?;
+    }
+    if p.max_altitude_m.is_nan() || p.max_altitude_m <= p.min_altitude_m {
+        return Err(invalid(
+            "max_altitude_m",
+            format!(
+                "is {}, expected above min_altitude_m = {}",
+                p.max_altitude_m, p.min_altitude_m
+            ),
+        ));
+    }
+    let pts = [("start".to_string(), p.start_m), ("end".to_string(), p.end_m)]
         .into_iter()
-        .chain(p.views.iter().map(|v| ("view", v.position_m)));
+        .chain(
+            p.views
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (format!("view {i}"), v.position_m)),
+        );
     for (what, q) in pts {
+        if q.z > p.max_altitude_m + p.view_tolerance_m {
+            return Err(TrajectoryError::Unreachable {
+                requirement: format!("{what} at {:.2?} m ENU", q.coords.as_slice()),
+                detail: format!(
+                    "its altitude {:.2} m is above max_altitude_m = {:.2} m",
+                    q.z, p.max_altitude_m
+                ),
+            });
+        }
         for (i, e) in p.keep_outs.iter().enumerate() {
             if e.contains(&q) {
                 return Err(TrajectoryError::Infeasible {
-                    constraint: format!("keep_out[{i}] contains a {what} point"),
+                    constraint: format!("{} contains {what}", p.keep_out_name(i)),
                     t_s: 0.0,
                     value: (q.coords - Vector3::from(e.centre_m)).norm(),
                     limit: e.semi_axes_m.iter().copied().fold(0.0, f64::max),
@@ -688,17 +794,79 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
             }
         }
     }
+    // every look-at point must be reachable by the camera at all: a view
+    // whose look-at lies inside a keep-out is fine (it is the target's own
+    // zone), but the view's look-at must not coincide with the view
+    for (i, v) in p.views.iter().enumerate() {
+        if (v.look_at_m - v.position_m).norm() < 1e-6 {
+            return Err(TrajectoryError::Unreachable {
+                requirement: format!("view {i} look-at"),
+                detail: "the look-at point is the view position: no camera direction".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Refuses a tour that cannot be flown in the time the segment bounds allow:
+/// every leg between consecutive waypoints (start, views, end) with k_w
+/// segments needs at least its length / max speed, and at most k_w ·
+/// segment_time_max_s is available.
+fn check_leg_times(
+    p: &TrajectoryProblem,
+    wps: &[Point3<f64>],
+    wp_nodes: &[usize],
+) -> Result<(), TrajectoryError> {
+    let smax = p.segment_time_bounds_s.1;
+    let vmax = p.vehicle.max_speed_m_s;
+    for w in 0..wps.len() - 1 {
+        let len = (wps[w + 1] - wps[w]).norm();
+        let k = (wp_nodes[w + 1] - wp_nodes[w]) as f64;
+        let need = len / vmax;
+        let have = k * smax;
+        if need > have * (1.0 + 1e-9) {
+            let leg = |i: usize| match i {
+                0 => "start".to_string(),
+                i if i == wps.len() - 1 => "end".to_string(),
+                i => format!("view at {:.1?}", wps[i].coords.as_slice()),
+            };
+            return Err(TrajectoryError::Unreachable {
+                requirement: "trajectory.segment_time_max_s".into(),
+                detail: format!(
+                    "the leg {} → {} is {len:.2} m: at max_speed_m_s = {vmax} it needs ≥ {need:.2} s, \
+                     but its {k} segments × segment_time_max_s = {smax} s give {have:.2} s \
+                     (raise segment_time_max_s, nodes or max_speed_m_s)",
+                    leg(w),
+                    leg(w + 1)
+                ),
+            });
+        }
+    }
     Ok(())
 }
 
 /// Orders the views, optimises the trajectory and verifies it between nodes.
 pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+    let t_total = Instant::now();
     check_problem(p)?;
     let model = model_of(p);
     let n = p.nodes;
     let n_views = p.views.len();
     let view_pts: Vec<Point3<f64>> = p.views.iter().map(|v| v.position_m).collect();
-    let tour = tour::plan(&p.start_m, &p.end_m, &view_pts, &p.keep_outs);
+    let tour = if p.keep_view_order {
+        let mut cost_m = 0.0;
+        let mut prev = p.start_m;
+        for q in view_pts.iter().chain([&p.end_m]) {
+            cost_m += tour::leg_cost_m(&prev, q, &p.keep_outs);
+            prev = *q;
+        }
+        Tour {
+            order: (0..n_views).collect(),
+            cost_m,
+        }
+    } else {
+        tour::plan(&p.start_m, &p.end_m, &view_pts, &p.keep_outs)
+    };
 
     // ---- initial guess: waypoints start, views (tour order), end at nodes
     // spread by distance along the tour
@@ -723,6 +891,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         let hi = n - 1 - (m - 1 - i);
         wp_nodes[i] = wp_nodes[i].clamp(lo, hi);
     }
+    check_leg_times(p, &wps, &wp_nodes)?;
     let view_nodes: Vec<(usize, usize)> = tour
         .order
         .iter()
@@ -788,6 +957,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             n,
             n_ko,
             n_views,
+            n_slow: if p.los.mode == LosMode::Triggered { n } else { 0 },
             iu,
             is,
             ivp,
@@ -844,8 +1014,10 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     let mut re = init;
     let (mut j_ref, _) = ctx.merit(&re, &disc);
     let mut w_tr = set.w_trust;
+    let guess_s = t_total.elapsed().as_secs_f64();
 
     // ---- build the SOCP once
+    let t_setup = Instant::now();
     let mut asm = Assembly::default();
     ctx.assemble(&re, &disc, &mut asm);
     let n_rows = asm.b.len();
@@ -889,9 +1061,14 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             }
         })?;
 
+    let setup_s = t_setup.elapsed().as_secs_f64();
+    let t_iters = Instant::now();
     let mut history = Vec::new();
     let mut converged = false;
+    // SCANPLAN_SCVX_TRACE=1 prints one line per iteration to stderr
+    let trace = std::env::var_os("SCANPLAN_SCVX_TRACE").is_some();
     for it in 0..set.max_iterations {
+        let t_update = Instant::now();
         if it > 0 {
             let mut a2 = Assembly::default();
             ctx.assemble(&re, &disc, &mut a2);
@@ -908,6 +1085,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             solver.update_P(&pd).map_err(upd)?;
             solver.update_q(&q).map_err(upd)?;
         }
+        let update_s = t_update.elapsed().as_secs_f64();
         let t_solve = Instant::now();
         solver.solve();
         let solve_s = t_solve.elapsed().as_secs_f64();
@@ -925,15 +1103,46 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         let discretise_s = t_disc.elapsed().as_secs_f64();
         let (j_cand, _defect) = ctx.merit(&cand, &disc_cand);
         let step = ctx.step_norm(&cand, &re);
+        if trace {
+            let mut worst = (0.0, String::new());
+            for k in 0..n {
+                let dxk = ctx.scale_x(&(cand.x[k] - re.x[k]));
+                for i in 0..NX {
+                    if dxk[i].abs() > worst.0 {
+                        worst = (dxk[i].abs(), format!("x[{k}][{i}] {} -> {}", re.x[k][i], cand.x[k][i]));
+                    }
+                }
+                let duk = ctx.scale_u(&(cand.u[k] - re.u[k]));
+                for j in 0..NU {
+                    if duk[j].abs() > worst.0 {
+                        worst = (duk[j].abs(), format!("u[{k}][{j}] {} -> {}", re.u[k][j], cand.u[k][j]));
+                    }
+                }
+            }
+            let mut dmax = (0.0, 0, 0);
+            for (k, sg) in disc_cand.iter().enumerate() {
+                let d = (sg.x_end - cand.x[k + 1]).component_div(&ctx.dx);
+                for i in 0..NX {
+                    if d[i].abs() > dmax.0 { dmax = (d[i].abs(), k, i); }
+                }
+            }
+            eprintln!("   worst step {} ; worst defect {dmax:?}", worst.1);
+        }
         let pred = j_ref - l_cand;
         let rho = if pred.abs() < 1e-9 {
             1.0
         } else {
             (j_ref - j_cand) / pred
         };
-        let accepted = rho >= 0.0 || step < set.tol_step;
+        let ptr = set.trust == TrustUpdate::Geometric;
+        let accepted = ptr || rho >= 0.0 || step < set.tol_step;
         let w_used = w_tr;
-        if accepted {
+        if ptr {
+            re = cand;
+            disc = disc_cand;
+            j_ref = j_cand;
+            w_tr = (w_tr * set.w_trust_growth).min(set.w_trust * set.w_trust_max_factor);
+        } else if accepted {
             re = cand;
             disc = disc_cand;
             j_ref = j_cand;
@@ -945,6 +1154,12 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         } else {
             w_tr *= 4.0;
         }
+        if trace {
+            eprintln!(
+                "scvx {it}: w_tr {w_used:.3e} rho {rho:.3} step {step:.2e} nu {nu_l1:.2e} b {b_sum:.2e} J {j_cand:.4e} (ref {j_ref:.4e}) acc {accepted} tf {:.2}",
+                re.s.iter().sum::<f64>() * dtau
+            );
+        }
         history.push(IterationLog {
             w_trust: w_used,
             rho,
@@ -954,6 +1169,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             accepted,
             discretise_s,
             solve_s,
+            update_s,
             ipm_iterations: solver.solution.iterations,
         });
         if accepted && step < set.tol_step && nu_l1 < set.tol_virtual {
@@ -966,7 +1182,9 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     for dt in &segment_dt_s {
         node_times_s.push(node_times_s.last().copied().unwrap_or(0.0) + dt);
     }
+    let iterations_s = t_iters.elapsed().as_secs_f64();
     let look_at_m = p.views.iter().map(|v| v.look_at_m).collect();
+    let t_verify = Instant::now();
     let report = verify::verify(
         p,
         &model,
@@ -976,7 +1194,18 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         &view_nodes,
         &set.tolerances,
     );
+    let verify_s = t_verify.elapsed().as_secs_f64();
     verify::check(&report, &set.tolerances)?;
+    let timing = SolveTiming {
+        guess_s,
+        setup_s,
+        iterations_s,
+        discretise_s: history.iter().map(|h: &IterationLog| h.discretise_s).sum(),
+        solve_s: history.iter().map(|h: &IterationLog| h.solve_s).sum(),
+        update_s: history.iter().map(|h: &IterationLog| h.update_s).sum(),
+        verify_s,
+        total_s: t_total.elapsed().as_secs_f64(),
+    };
     Ok(Trajectory {
         states: re.x,
         controls: re.u,
@@ -989,6 +1218,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         report,
         model,
         look_at_m,
+        timing,
     })
 }
 

@@ -9,6 +9,13 @@
 //! node. Also reported: final time, path length, energy ∫‖T‖² dt.
 //! [`check`] refuses a plan whose excess is above the tolerance with
 //! [`TrajectoryError::Infeasible`].
+//!
+//! In the triggered line-of-sight mode (Problem 2 / 4) `line_of_sight` is the
+//! worst c₁ over the samples inside a trigger zone (within
+//! `los.trigger_radius_m` of a view; the optimiser works with a zone
+//! [`ZONE_MARGIN`](super::scvx::ZONE_MARGIN) times larger) and
+//! `slow_zone_speed` the largest speed there against `los.slow_speed_m_s`;
+//! `zone_samples` counts those samples.
 
 use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 
@@ -16,7 +23,7 @@ use super::discretize::propagate;
 use super::model::{boresight, los_value, rotation, Control, Model, State};
 use super::sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
-use super::{TrajectoryError, TrajectoryProblem};
+use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
 /// Allowed excess of each constraint and the check step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,6 +108,8 @@ pub struct VerificationReport {
     pub energy_n2_s: f64,
     /// Number of samples checked.
     pub samples: usize,
+    /// Number of samples inside a trigger zone (triggered mode; 0 otherwise).
+    pub zone_samples: usize,
 }
 
 impl VerificationReport {
@@ -160,6 +169,8 @@ pub fn verify(
     let mut length = 0.0;
     let mut energy = 0.0;
     let mut samples = 0;
+    let mut zone_samples = 0;
+    let triggered = p.los.mode == LosMode::Triggered;
     for k in 0..dt_s.len() {
         let dt = dt_s[k];
         let steps = (dt / tol.check_dt_s).ceil().max(1.0) as usize;
@@ -185,7 +196,28 @@ pub fn verify(
             }
             let qn = q / q.norm();
             let (g, _, _) = los_value(model.cos_los, &model.target_m, &r, &qn);
-            w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+            if triggered {
+                let inside = p
+                    .views
+                    .iter()
+                    .any(|pv| (r - pv.position_m.coords).norm() < p.los.trigger_radius_m);
+                if inside {
+                    zone_samples += 1;
+                    w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+                    w.see(
+                        "slow_zone_speed",
+                        v.norm(),
+                        p.los.slow_speed_m_s,
+                        ts,
+                        tol.speed_m_s,
+                    );
+                }
+            } else {
+                w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+            }
+            if p.max_altitude_m.is_finite() {
+                w.see("altitude_max", r.z - p.max_altitude_m, 0.0, ts, tol.altitude_m);
+            }
             w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
             w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);
             w.see("tilt", tilt_of(&q), veh.max_tilt_rad, ts, tol.tilt_rad);
@@ -267,6 +299,7 @@ pub fn verify(
         path_length_m: length,
         energy_n2_s: energy,
         samples,
+        zone_samples,
     }
 }
 

@@ -209,6 +209,7 @@ fn problem(n_views: usize, nodes: usize) -> TrajectoryProblem {
         view_tolerance_m: 0.3,
         nodes,
         segment_time_bounds_s: (0.05, 3.0),
+        ..TrajectoryProblem::default()
     }
 }
 
@@ -467,6 +468,7 @@ fn builtin_scene_ring_of_views_converges() {
         view_tolerance_m: 0.3,
         nodes: 40,
         segment_time_bounds_s: (0.05, 5.0),
+        ..TrajectoryProblem::default()
     };
     let t = match solve(&p, &ScvxSettings::default()) {
         Ok(t) => t,
