@@ -901,7 +901,13 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     let veh = &p.vehicle;
     let (smin, smax) = p.segment_time_bounds_s;
     let dtau = 1.0 / (n - 1) as f64;
-    let t0 = (total / (0.5 * veh.max_speed_m_s))
+    // the guess flies at half the speed limit, or (triggered mode) below the
+    // slow-zone limit so that it does not start deep in CTCS violation
+    let guess_speed = match p.los.mode {
+        LosMode::Always => 0.5 * veh.max_speed_m_s,
+        LosMode::Triggered => (0.5 * veh.max_speed_m_s).min(0.9 * p.los.slow_speed_m_s),
+    };
+    let t0 = (total / guess_speed)
         .max(2.0)
         .clamp(smin * (n - 1) as f64, smax * (n - 1) as f64);
     let dt0 = t0 / (n - 1) as f64;

@@ -10,8 +10,10 @@ use scanplan::traj::discretize::{propagate, segment};
 use scanplan::traj::model::{Control, Model, State, NU, NX};
 use scanplan::traj::scvx::model_of;
 use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, plan};
+use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
 use scanplan::traj::{
-    solve, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem, VehicleParams,
+    solve, LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem,
+    VehicleParams,
 };
 
 fn sphere(c: [f64; 3], r: f64) -> Ellipsoid {
@@ -318,14 +320,13 @@ fn unreachable_in_time_is_refused_with_the_constraint() {
         ..ScvxSettings::default()
     };
     match solve(&p, &set) {
-        Err(TrajectoryError::Infeasible {
-            constraint,
-            value,
-            limit,
-            ..
+        Err(TrajectoryError::Unreachable {
+            requirement,
+            detail,
         }) => {
-            eprintln!("{constraint}: {value} > {limit}");
-            assert!(value > limit);
+            eprintln!("{requirement}: {detail}");
+            assert_eq!(requirement, "trajectory.segment_time_max_s");
+            assert!(detail.contains("needs"), "{detail}");
         }
         other => panic!("expected a refusal, got {:?}", other.map(|t| t.report)),
     }
@@ -502,5 +503,150 @@ fn hop_without_views_and_non_finite_input() {
     assert!(matches!(
         solve(&p, &ScvxSettings::default()),
         Err(TrajectoryError::Invalid { .. })
+    ));
+}
+
+fn print_figures(label: &str, t: &scanplan::traj::Trajectory) {
+    let g = |n: &str| t.report.get(n).map_or(f64::NAN, |v| v.value);
+    let ko = t
+        .report
+        .constraints
+        .iter()
+        .filter(|v| v.constraint.starts_with("keep_out"))
+        .map(|v| v.value)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let nu = t.history.last().map_or(f64::NAN, |h| h.virtual_l1);
+    eprintln!(
+        "{label}: {} it, converged {}, |nu|_1 {nu:.1e}, t_f {:.2} s, c1_los {:.2e}, keep-out worst {ko:.3e}, \
+         speed {:.3}, slow-zone speed {:.3}, rate {:.3}, tilt {:.2} deg, thrust {:.2}..{:.2} N, zone samples {}",
+        t.iterations(),
+        t.converged,
+        t.final_time_s(),
+        g("line_of_sight"),
+        g("speed"),
+        g("slow_zone_speed"),
+        g("rate"),
+        g("tilt").to_degrees(),
+        -g("thrust_min"),
+        g("thrust_max"),
+        t.report.zone_samples,
+    );
+}
+
+#[test]
+fn triggered_line_of_sight_honours_the_slow_zone() {
+    let always = solve(&problem(4, 40), &ScvxSettings::default()).expect("always mode");
+    print_figures("ring, always", &always);
+    let mut p = problem(4, 40);
+    p.los.mode = LosMode::Triggered;
+    p.los.trigger_radius_m = 2.0;
+    p.los.slow_speed_m_s = 1.5;
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    print_figures("ring, triggered", &t);
+    assert!(t.converged);
+    assert!(t.history.last().unwrap().virtual_l1 <= 1e-6);
+    let slow = t.report.get("slow_zone_speed").expect("zone samples");
+    assert!(t.report.zone_samples > 0);
+    assert!(slow.value <= 1.5 + 0.02, "{slow:?}");
+    let los = t.report.get("line_of_sight").unwrap();
+    assert!(los.value <= 1e-3, "{los:?}");
+    for v in &t.report.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+    // with line of sight everywhere the camera slows the turns; the slow zone
+    // costs time near the views: report which wins
+    eprintln!(
+        "t_f always {:.2} s, triggered {:.2} s",
+        always.final_time_s(),
+        t.final_time_s()
+    );
+}
+
+#[test]
+fn openscvx_gate_course_converges_with_timing() {
+    let p = openscvx_gates(33);
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    print_figures("openscvx gates N=33", &t);
+    assert!(t.converged);
+    assert!(t.report.get("line_of_sight").unwrap().value <= 1e-3);
+    assert!(t.history.iter().all(|h| h.discretise_s > 0.0 && h.solve_s > 0.0));
+    let tm = t.timing;
+    assert!(tm.total_s >= tm.iterations_s && tm.iterations_s >= tm.solve_s);
+    // the gates in their given order, at increasing times
+    let order: Vec<usize> = t.view_nodes.iter().map(|&(_, v)| v).collect();
+    assert_eq!(order, (0..10).collect::<Vec<_>>());
+}
+
+#[test]
+fn sixty_views_three_hundred_nodes_solve() {
+    let p = ring_views(60, 300);
+    let t = match solve(&p, &ScvxSettings::default()) {
+        Ok(t) => t,
+        Err(e) => panic!("{e}"),
+    };
+    print_figures("helix 60 views N=300", &t);
+    assert_eq!(t.view_nodes.len(), 60);
+    for v in &t.report.constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+}
+
+#[test]
+fn unreachable_views_are_refused_by_name() {
+    let mut p = problem(3, 12);
+    p.max_altitude_m = 4.0;
+    match solve(&p, &ScvxSettings::default()) {
+        Err(TrajectoryError::Unreachable { requirement, detail }) => {
+            assert!(requirement.starts_with("view 0"), "{requirement}");
+            assert!(detail.contains("max_altitude_m"), "{detail}");
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
+    let mut p = problem(3, 12);
+    p.keep_outs.push(sphere([-12.0, 3.0, 2.0], 1.0));
+    p.keep_out_names = vec!["target".into(), "bush 3".into()];
+    match solve(&p, &ScvxSettings::default()) {
+        Err(e @ TrajectoryError::Infeasible { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.contains("keep_out[1] (bush 3) contains end"), "{msg}");
+        }
+        other => panic!("{:?}", other.map(|t| t.report)),
+    }
+}
+
+#[test]
+fn mission_los_mode_and_slow_zone() {
+    use scanplan::mission::{Mission, MissionError};
+    use std::path::Path;
+    let text = "[trajectory]\nlos_mode = \"triggered\"\nslow_zone_radius_m = 2.5\nslow_zone_speed_m_s = 0.8\n";
+    let m = Mission::from_toml_str(text, Path::new("m.toml"), Path::new(".")).unwrap();
+    let los = m.trajectory.los();
+    assert_eq!(los.mode, LosMode::Triggered);
+    assert_eq!(los.trigger_radius_m, 2.5);
+    assert_eq!(los.slow_speed_m_s, 0.8);
+    let p = m.trajectory.problem(
+        &m.vehicle,
+        Point3::new(0.0, 0.0, 2.0),
+        Point3::new(0.0, 1.0, 2.0),
+        Vec::new(),
+        Point3::new(5.0, 0.0, 2.0),
+        Vec::new(),
+    );
+    assert_eq!(p.max_altitude_m, m.vehicle.max_alt_m);
+    let bad = "[trajectory]\nlos_mode = \"sometimes\"\n";
+    assert!(matches!(
+        Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")),
+        Err(MissionError::Parse { .. })
+    ));
+    let bad = "[trajectory]\nslow_zone_speed_m_s = 0.0\n";
+    assert!(matches!(
+        Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")),
+        Err(MissionError::Invalid { field, .. }) if field == "trajectory.slow_zone_speed_m_s"
     ));
 }
