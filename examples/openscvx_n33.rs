@@ -33,7 +33,9 @@ fn main() -> std::process::ExitCode {
     }
     match solve(&p, &set) {
         Ok(t) => {
-            println!("iter  w_tr      rho     step      |nu|_1    acc  disc_ms  upd_ms  solve_ms ipm");
+            println!(
+                "iter  w_tr      rho     step      |nu|_1    acc  disc_ms  upd_ms  solve_ms ipm"
+            );
             for (i, h) in t.history.iter().enumerate() {
                 println!(
                     "{i:>4}  {:<8.3} {:>7.3} {:>9.2e} {:>9.2e} {:>4} {:>8.3} {:>7.3} {:>9.3} {:>3}",

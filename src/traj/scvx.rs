@@ -765,14 +765,17 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
             ),
         ));
     }
-    let pts = [("start".to_string(), p.start_m), ("end".to_string(), p.end_m)]
-        .into_iter()
-        .chain(
-            p.views
-                .iter()
-                .enumerate()
-                .map(|(i, v)| (format!("view {i}"), v.position_m)),
-        );
+    let pts = [
+        ("start".to_string(), p.start_m),
+        ("end".to_string(), p.end_m),
+    ]
+    .into_iter()
+    .chain(
+        p.views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (format!("view {i}"), v.position_m)),
+    );
     for (what, q) in pts {
         if q.z > p.max_altitude_m + p.view_tolerance_m {
             return Err(TrajectoryError::Unreachable {
@@ -963,7 +966,11 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             n,
             n_ko,
             n_views,
-            n_slow: if p.los.mode == LosMode::Triggered { n } else { 0 },
+            n_slow: if p.los.mode == LosMode::Triggered {
+                n
+            } else {
+                0
+            },
             iu,
             is,
             ivp,
@@ -1115,13 +1122,19 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
                 let dxk = ctx.scale_x(&(cand.x[k] - re.x[k]));
                 for i in 0..NX {
                     if dxk[i].abs() > worst.0 {
-                        worst = (dxk[i].abs(), format!("x[{k}][{i}] {} -> {}", re.x[k][i], cand.x[k][i]));
+                        worst = (
+                            dxk[i].abs(),
+                            format!("x[{k}][{i}] {} -> {}", re.x[k][i], cand.x[k][i]),
+                        );
                     }
                 }
                 let duk = ctx.scale_u(&(cand.u[k] - re.u[k]));
                 for j in 0..NU {
                     if duk[j].abs() > worst.0 {
-                        worst = (duk[j].abs(), format!("u[{k}][{j}] {} -> {}", re.u[k][j], cand.u[k][j]));
+                        worst = (
+                            duk[j].abs(),
+                            format!("u[{k}][{j}] {} -> {}", re.u[k][j], cand.u[k][j]),
+                        );
                     }
                 }
             }
@@ -1129,7 +1142,9 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             for (k, sg) in disc_cand.iter().enumerate() {
                 let d = (sg.x_end - cand.x[k + 1]).component_div(&ctx.dx);
                 for i in 0..NX {
-                    if d[i].abs() > dmax.0 { dmax = (d[i].abs(), k, i); }
+                    if d[i].abs() > dmax.0 {
+                        dmax = (d[i].abs(), k, i);
+                    }
                 }
             }
             eprintln!("   worst step {} ; worst defect {dmax:?}", worst.1);

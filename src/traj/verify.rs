@@ -216,7 +216,13 @@ pub fn verify(
                 w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
             }
             if p.max_altitude_m.is_finite() {
-                w.see("altitude_max", r.z - p.max_altitude_m, 0.0, ts, tol.altitude_m);
+                w.see(
+                    "altitude_max",
+                    r.z - p.max_altitude_m,
+                    0.0,
+                    ts,
+                    tol.altitude_m,
+                );
             }
             w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
             w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);

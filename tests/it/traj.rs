@@ -6,11 +6,11 @@ use nalgebra::{Point3, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scanplan::scene::keepout::Ellipsoid;
+use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
 use scanplan::traj::discretize::{propagate, segment};
 use scanplan::traj::model::{Control, Model, State, NU, NX};
 use scanplan::traj::scvx::model_of;
 use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, plan};
-use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
 use scanplan::traj::{
     solve, LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem,
     VehicleParams,
@@ -575,7 +575,10 @@ fn openscvx_gate_course_converges_with_timing() {
     print_figures("openscvx gates N=33", &t);
     assert!(t.converged);
     assert!(t.report.get("line_of_sight").unwrap().value <= 1e-3);
-    assert!(t.history.iter().all(|h| h.discretise_s > 0.0 && h.solve_s > 0.0));
+    assert!(t
+        .history
+        .iter()
+        .all(|h| h.discretise_s > 0.0 && h.solve_s > 0.0));
     let tm = t.timing;
     assert!(tm.total_s >= tm.iterations_s && tm.iterations_s >= tm.solve_s);
     // the gates in their given order, at increasing times
@@ -602,7 +605,10 @@ fn unreachable_views_are_refused_by_name() {
     let mut p = problem(3, 12);
     p.max_altitude_m = 4.0;
     match solve(&p, &ScvxSettings::default()) {
-        Err(TrajectoryError::Unreachable { requirement, detail }) => {
+        Err(TrajectoryError::Unreachable {
+            requirement,
+            detail,
+        }) => {
             assert!(requirement.starts_with("view 0"), "{requirement}");
             assert!(detail.contains("max_altitude_m"), "{detail}");
         }
