@@ -18,6 +18,7 @@ pub mod link;
 pub mod mavlink_out;
 pub mod mission;
 pub mod output;
+pub mod plan;
 pub mod scene;
 pub mod spatial;
 pub mod traj;

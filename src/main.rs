@@ -93,6 +93,22 @@ enum Command {
         #[arg(long)]
         global: bool,
     },
+    /// Plan: scene → views → cover → tour → SCvx trajectory → verification; writes
+    /// trajectory.csv, plan.json and the MAVLink exports (exit 2, and only
+    /// plan_refused.json, when verification refuses the plan).
+    Plan {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir + /plan).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print plan.json to stdout instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Autopilot flavour of the exported mission.
+        #[arg(long, default_value = "px4")]
+        flavour: Flavour,
+    },
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
     Scene {
         /// Mission file (TOML).
@@ -106,16 +122,23 @@ enum Command {
     },
 }
 
-/// What to fly. Until the optimiser writes trajectories, the trajectory is a
-/// synthetic orbit about the origin.
+/// What to fly: a trajectory CSV (`scanplan plan` writes one), a mission to
+/// plan first, or (explicitly) a synthetic orbit about the origin.
 #[derive(Args)]
 struct PlanArgs {
-    /// Mission file whose [origin] is home (default: the built-in mission's origin).
+    /// Trajectory CSV written by `scanplan plan` (trajectory.csv).
+    #[arg(long, conflicts_with_all = ["plan", "orbit"])]
+    trajectory: Option<PathBuf>,
+    /// Plan this mission first (scene → views → trajectory) and fly the result.
+    #[arg(long, conflicts_with_all = ["trajectory", "orbit"])]
+    plan: Option<PathBuf>,
+    /// Mission file whose [origin] is the frame origin when the trajectory CSV
+    /// names none (default: the built-in mission's origin).
     #[arg(long)]
     mission: Option<PathBuf>,
-    /// Orbit: radius_m,alt_m,duration_s,views.
-    #[arg(long, default_value = "20,10,60,8")]
-    orbit: String,
+    /// Synthetic orbit instead of a planned trajectory: radius_m,alt_m,duration_s,views.
+    #[arg(long)]
+    orbit: Option<String>,
     /// Autopilot flavour for export (upload uses the vehicle's own).
     #[arg(long, default_value = "px4")]
     flavour: Flavour,
@@ -144,6 +167,55 @@ struct LinkArgs {
 }
 
 impl PlanArgs {
+    /// The trajectory in the frame of its home, and that frame.
+    fn trajectory(&self) -> Result<(scanplan::traj::SampledTrajectory, LocalFrame)> {
+        let mission_origin = || -> Result<LocalFrame> {
+            Ok(match &self.mission {
+                Some(p) => LocalFrame::from_origin(&Mission::from_file(p)?.origin),
+                None => LocalFrame::from_origin(&Mission::builtin().origin),
+            })
+        };
+        if let Some(path) = &self.trajectory {
+            let f = scanplan::traj::csv::read(path)?;
+            let frame = match f.meta.origin {
+                Some(o) => LocalFrame::new(o),
+                None => mission_origin()?,
+            };
+            return Ok(match f.meta.home_enu_m {
+                Some(h) => (
+                    scanplan::plan::shifted(&f.trajectory, &h),
+                    scanplan::plan::home_frame(&frame, &h),
+                ),
+                None => (f.trajectory, frame),
+            });
+        }
+        if let Some(path) = &self.plan {
+            let m = Mission::from_file(path)?;
+            let o = scanplan::plan::run(&m, &scanplan::plan::PlanOptions::default())
+                .with_context(|| format!("--plan {}", path.display()))?;
+            let frame = LocalFrame::from_origin(&m.origin);
+            return Ok((
+                scanplan::plan::shifted(&o.sampled, &o.home_enu_m),
+                scanplan::plan::home_frame(&frame, &o.home_enu_m),
+            ));
+        }
+        let Some(orbit_spec) = &self.orbit else {
+            anyhow::bail!("nothing to fly: give --trajectory FILE (from `scanplan plan`), --plan MISSION or --orbit radius_m,alt_m,duration_s,views");
+        };
+        let f: Vec<f64> = orbit_spec
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("--orbit {orbit_spec:?}: expected four numbers"))?;
+        let [r, alt, dur, views] = f[..] else {
+            anyhow::bail!("--orbit {orbit_spec:?}: expected radius_m,alt_m,duration_s,views");
+        };
+        if !(r > 0.0 && alt > 0.0 && dur > 0.0 && views >= 0.0) {
+            anyhow::bail!("--orbit {orbit_spec:?}: radius, altitude and duration must be positive");
+        }
+        Ok((orbit(r, alt, dur, views as usize), mission_origin()?))
+    }
+
     fn build(
         &self,
     ) -> Result<(
@@ -151,29 +223,7 @@ impl PlanArgs {
         flight::FlightOutputs,
         MissionConfig,
     )> {
-        let origin = match &self.mission {
-            Some(p) => Mission::from_file(p)?.origin,
-            None => Mission::builtin().origin,
-        };
-        let f: Vec<f64> = self
-            .orbit
-            .split(',')
-            .map(|v| v.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("--orbit {:?}: expected four numbers", self.orbit))?;
-        let [r, alt, dur, views] = f[..] else {
-            anyhow::bail!(
-                "--orbit {:?}: expected radius_m,alt_m,duration_s,views",
-                self.orbit
-            );
-        };
-        if !(r > 0.0 && alt > 0.0 && dur > 0.0 && views >= 0.0) {
-            anyhow::bail!(
-                "--orbit {:?}: radius, altitude and duration must be positive",
-                self.orbit
-            );
-        }
-        let traj = orbit(r, alt, dur, views as usize);
+        let (traj, frame) = self.trajectory()?;
         let mut mc = MissionConfig::new(self.flavour);
         mc.max_deviation_m = self.max_deviation_m;
         if self.land {
@@ -183,9 +233,67 @@ impl PlanArgs {
             rate_hz: self.rate_hz,
             ..SetpointConfig::default()
         };
-        let out = flight::build(&traj, LocalFrame::from_origin(&origin), &mc, &sc)?;
+        let out = flight::build(&traj, frame, &mc, &sc)?;
         Ok((traj, out, mc))
     }
+}
+
+/// `scanplan plan` (and the plan part of `demo`): plan, write the outputs
+/// into `out`, print a summary (or the report as JSON). A refused plan writes
+/// only `plan_refused.json`.
+fn run_plan(
+    mission: &Mission,
+    scene: Option<(&scene::pipeline::Scene, f64)>,
+    out: &std::path::Path,
+    flavour: Flavour,
+    json: bool,
+) -> Result<serde_json::Value> {
+    use scanplan::plan::{self, PlanError, PlanOptions};
+    let mut opts = PlanOptions::default();
+    if let Some(n) = std::env::var("SCANPLAN_NPV").ok().and_then(|v| v.parse().ok()) {
+        opts.nodes_per_view = n;
+    }
+    let r = match scene {
+        Some((s, scene_s)) => plan::run_on_scene(s, scene_s, mission, &opts),
+        None => plan::run(mission, &opts),
+    };
+    let o = match r {
+        Ok(o) => o,
+        Err(e) => {
+            if let PlanError::Refused { report, .. } = &e {
+                let p = plan::write_refusal(report, out)?;
+                eprintln!("wrote the refused plan's report to {}", p.display());
+            }
+            return Err(e.into());
+        }
+    };
+    let mc = MissionConfig::new(flavour);
+    let files = plan::write(&o, mission, out, &mc, &SetpointConfig::default())?;
+    let report = plan::PlanReport::of(&o, mission);
+    if !json {
+        let t = &o.times;
+        let f = &report.flight;
+        println!(
+            "plan: {} views ({} of {} coverable cells), {} nodes, SCvx {} iterations (converged {}), time {:.2} s, distance {:.1} m, energy {:.0} N²s",
+            f.views,
+            f.covered_cells,
+            f.coverable_cells,
+            report.nodes,
+            report.iterations.len(),
+            report.converged,
+            f.time_s,
+            f.distance_m,
+            f.energy_n2_s
+        );
+        println!(
+            "  stages: scene {:.2} s, views {:.2} s, cover {:.3} s, trajectory {:.2} s, verify {:.3} s, sampling {:.3} s, total {:.2} s",
+            t.scene_s, t.views_s, t.cover_s, t.trajectory_s, t.verify_s, t.sampling_s, t.total_s
+        );
+        println!("  verification: every constraint within tolerance ({} samples)", report.verification_samples);
+        println!("  wrote {}", out.display());
+        println!("{}", serde_json::to_string_pretty(&files)?);
+    }
+    Ok(serde_json::to_value(&report)?)
 }
 
 fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
@@ -287,12 +395,31 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out, json } => {
             let mission = Mission::builtin();
+            let t0 = std::time::Instant::now();
             let (scene, s) =
                 run_scene(&mission, out.join("scene"), json).context("demo: scene stage")?;
+            let scene_s = t0.elapsed().as_secs_f64();
             let v = run_views(&mission, &scene, None, out.join("views"), json)
                 .context("demo: views stage")?;
+            let p = run_plan(&mission, Some((&scene, scene_s)), &out, Flavour::Px4, json)
+                .context("demo: plan")?;
+            // Later demo stages (the emulator dry run of out/trajectory.csv) hook in here.
             if json {
-                print_json(&serde_json::json!({ "scene": s, "views": v }))?;
+                print_json(&serde_json::json!({ "scene": s, "views": v, "plan": p }))?;
+            }
+            Ok(())
+        }
+        Command::Plan {
+            mission,
+            out,
+            json,
+            flavour,
+        } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
+            let p = run_plan(&m, None, &out, flavour, json)?;
+            if json {
+                print_json(&p)?;
             }
             Ok(())
         }

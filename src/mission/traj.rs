@@ -22,6 +22,8 @@
 //! segment_time_max_s = 3.0
 //! max_iterations = 40
 //! sample_rate_hz = 20.0
+//! # start_m = [x, y, z]   # optional take-off / hover point, ENU m (default: chosen by `plan`)
+//! # end_m = [x, y, z]     # optional end point (default: the start)
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -196,6 +198,10 @@ pub struct TrajectorySection {
     pub max_iterations: usize,
     /// Rate of the sampled trajectory, Hz.
     pub sample_rate_hz: f64,
+    /// Take-off (hover) point, ENU m; None: `scanplan plan` picks a clear one.
+    pub start_m: Option<[f64; 3]>,
+    /// End point, ENU m; None: the start.
+    pub end_m: Option<[f64; 3]>,
 }
 
 impl Default for TrajectorySection {
@@ -211,6 +217,8 @@ impl Default for TrajectorySection {
             segment_time_max_s: 3.0,
             max_iterations: 40,
             sample_rate_hz: 20.0,
+            start_m: None,
+            end_m: None,
         }
     }
 }
@@ -297,6 +305,13 @@ impl TrajectorySection {
                 "trajectory.max_iterations".into(),
                 format!("is {}, expected 1..=1000", self.max_iterations),
             ));
+        }
+        for (f, p) in [("trajectory.start_m", self.start_m), ("trajectory.end_m", self.end_m)] {
+            if let Some(p) = p {
+                if !p.iter().all(|x| x.is_finite()) {
+                    return Err((f.into(), format!("is {p:?}, expected finite ENU metres")));
+                }
+            }
         }
         positive("trajectory.sample_rate_hz", self.sample_rate_hz)
     }

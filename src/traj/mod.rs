@@ -10,6 +10,7 @@
 //!
 //! The camera is fixed to the body along +x (FLU); its pitch relative to the
 //! horizon is the pitch of the body x axis.
+pub mod csv;
 pub mod discretize;
 pub mod model;
 pub mod sampled;

@@ -1,0 +1,876 @@
+//! The planning pipeline as one function: mission in, a verified trajectory out.
+//!
+//! ```text
+//! Mission ─► scene::pipeline::process_mission ─► Scene
+//!         ─► views::plan (surface, candidates, A) ─► views::select (set cover)
+//!         ─► TrajectoryProblem (start / end = home, node count from the views)
+//!         ─► traj::solve (tour + SCvx) ─► verification at ≥ 100 Hz ─► Trajectory
+//!         ─► Trajectory::sampled(rate) ─► SampledTrajectory (what MAVLink reads)
+//! ```
+//!
+//! **Start and end (home).** `[trajectory] start_m` / `end_m` when given (ENU m
+//! of the mission frame). Otherwise the take-off point is chosen on a ring
+//! about the target: at the horizontal radius of the farthest selected view
+//! plus 2 m (growing in 2 m steps if needed), at the height
+//! max(`trajectory.min_altitude_m`, ground under the target +
+//! `vehicle.min_clearance_m`), in the direction (of 72) whose point is clear of
+//! every keep-out ellipsoid inflated by 20 % and nearest to a selected view.
+//! The end is the start (back home). `home_enu_m` is the ground point under
+//! the start (z = the scene's ground estimate under the target); the MAVLink
+//! outputs use a local frame centred there ([`home_frame`]).
+//!
+//! **Node count.** `max(trajectory.nodes, nodes_per_view · (views + detours) + 2)`, 10 per view by default (3, 6 and 8 did not converge on the built-in scene): the
+//! initial guess puts every view on a node, and with one or two nodes between
+//! consecutive views the FOH controls cannot both turn the camera to the next
+//! view and keep the line of sight in between.
+//!
+//! **Verification.** `traj::solve` verifies and refuses on its own but then
+//! drops the report; here SCvx runs with the verifier's check disabled
+//! (infinite allowed excess) and the plan is verified again with the mission's
+//! tolerances, so that a refusal ([`PlanError::Refused`]) carries the whole
+//! report (every constraint's worst sample), not only the worst one.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector3};
+use serde::Serialize;
+
+use crate::cover::{Method, Selection};
+use crate::frames::{Geodetic, LocalFrame};
+use crate::mavlink_out::{ExportError, MissionConfig, SetpointConfig};
+use crate::mission::Mission;
+use crate::output::OutputError;
+use crate::scene::export::SceneSummary;
+use crate::scene::keepout::KeepOutKind;
+use crate::scene::pipeline::{Scene, SceneError};
+use crate::traj::verify::{self, Tolerances};
+use crate::traj::{
+    PlannedView, SampledTrajectory, ScvxSettings, Trajectory, TrajectoryError, TrajectoryProblem,
+    VerificationReport, Violation,
+};
+use crate::views::{ViewPlan, ViewsError};
+
+/// Options of [`run`] that are not in the mission file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanOptions {
+    /// Set-cover method (None: the mission's `views.method`).
+    pub method: Option<Method>,
+    /// Nodes per selected view: N = max(trajectory.nodes, nodes_per_view · views + 2).
+    pub nodes_per_view: usize,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        Self {
+            method: None,
+            nodes_per_view: 10,
+        }
+    }
+}
+
+/// A failure of the planning pipeline: each stage's error, or a refused plan.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The scene stage failed.
+    #[error("plan: scene stage: {0}")]
+    Scene(SceneError),
+    /// The views stage (or its set cover) failed.
+    #[error("plan: views stage: {0}")]
+    Views(ViewsError),
+    /// `views.method` is not a set-cover method.
+    #[error("plan: views.method: {0}")]
+    Method(String),
+    /// The set cover chose no view.
+    #[error("plan: the set cover chose no view ({candidates} candidates, {cells} cells)")]
+    NoViews {
+        /// Candidates.
+        candidates: usize,
+        /// Surface cells.
+        cells: usize,
+    },
+    /// No clear take-off point was found.
+    #[error("plan: no take-off point clear of the {keep_outs} keep-out zones within {radius_m:.1} m of the target; set trajectory.start_m")]
+    NoStart {
+        /// Keep-out zones.
+        keep_outs: usize,
+        /// Largest ring radius tried, m.
+        radius_m: f64,
+    },
+    /// The trajectory stage failed (malformed or infeasible problem, solver failure).
+    #[error("plan: trajectory stage: {0}")]
+    Trajectory(TrajectoryError),
+    /// The converged plan violates a constraint between its nodes.
+    #[error("plan refused by verification: {constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}, excess {excess:.3e} > tolerance {tolerance:.3e} ({others} other constraint(s) also exceeded)")]
+    Refused {
+        /// Constraint name (as in the report).
+        constraint: String,
+        /// Time of its worst sample, s.
+        t_s: f64,
+        /// Its value there.
+        value: f64,
+        /// Its limit.
+        limit: f64,
+        /// value − limit.
+        excess: f64,
+        /// Allowed excess.
+        tolerance: f64,
+        /// How many other constraints exceed their tolerance.
+        others: usize,
+        /// The report of the refused plan (what `plan_refused.json` holds).
+        report: Box<PlanReport>,
+    },
+    /// Building the MAVLink outputs failed.
+    #[error("plan: MAVLink outputs: {0}")]
+    Export(ExportError),
+    /// An output file could not be written.
+    #[error("plan: {0}")]
+    Output(OutputError),
+    /// The trajectory CSV could not be written.
+    #[error("plan: {0}")]
+    Csv(crate::traj::csv::CsvError),
+}
+
+// The stage errors are embedded in the message (not chained as sources), so
+// `{:#}` printing does not repeat them.
+macro_rules! from_stage {
+    ($($t:ty => $v:ident),*) => {$(
+        impl From<$t> for PlanError {
+            fn from(e: $t) -> Self {
+                PlanError::$v(e)
+            }
+        }
+    )*};
+}
+from_stage!(SceneError => Scene, ViewsError => Views, TrajectoryError => Trajectory,
+    ExportError => Export, OutputError => Output, crate::traj::csv::CsvError => Csv);
+
+/// What the views stage chose.
+#[derive(Debug, Clone)]
+pub struct ViewsOutcome {
+    /// Surface cells, candidates and the viewability matrix.
+    pub plan: ViewPlan,
+    /// The set-cover result.
+    pub selection: Selection,
+    /// Chosen candidate ids, ascending (view index i of the trajectory is `selected[i]`).
+    pub selected: Vec<usize>,
+    /// The chosen views as trajectory waypoints, in `selected` order.
+    pub planned: Vec<PlannedView>,
+    /// Coverable cells seen by at least min(k, its candidates) chosen views.
+    pub covered_cells: usize,
+    /// Cells seen by at least one candidate.
+    pub coverable_cells: usize,
+    /// Candidates left out of the cover: inside a keep-out ellipsoid or
+    /// below `trajectory.min_altitude_m`.
+    pub unreachable_candidates: usize,
+}
+
+/// Wall time of each stage, seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct StageTimes {
+    /// Scene stage.
+    pub scene_s: f64,
+    /// Surface, candidates and visibility.
+    pub views_s: f64,
+    /// Set cover.
+    pub cover_s: f64,
+    /// Tour + SCvx + the solver's verification.
+    pub trajectory_s: f64,
+    /// The second verification with the mission's tolerances.
+    pub verify_s: f64,
+    /// Resampling.
+    pub sampling_s: f64,
+    /// Everything.
+    pub total_s: f64,
+}
+
+/// Everything the pipeline produced (mission ENU frame throughout).
+#[derive(Debug, Clone)]
+pub struct PlanOutcome {
+    /// The scene stage in numbers.
+    pub scene: SceneSummary,
+    /// The views.
+    pub views: ViewsOutcome,
+    /// What the optimiser was given.
+    pub problem: TrajectoryProblem,
+    /// The converged, verified trajectory (its `report` is the verification
+    /// with the mission's tolerances).
+    pub trajectory: Trajectory,
+    /// The trajectory at `trajectory.sample_rate_hz`, with a view event per view.
+    pub sampled: SampledTrajectory,
+    /// The ground point under the start, ENU m (MAVLink home).
+    pub home_enu_m: Point3<f64>,
+    /// Stage wall times.
+    pub times: StageTimes,
+    /// The SCvx settings used.
+    pub settings: ScvxSettings,
+}
+
+impl PlanOutcome {
+    /// The verification report.
+    pub fn report(&self) -> &VerificationReport {
+        &self.trajectory.report
+    }
+}
+
+/// A local frame centred at `home_enu_m` of the mission frame (the MAVLink home).
+pub fn home_frame(mission_origin: &LocalFrame, home_enu_m: &Point3<f64>) -> LocalFrame {
+    LocalFrame::new(mission_origin.enu_to_geodetic(home_enu_m))
+}
+
+/// `traj` moved into the frame centred at `home_enu_m` (a translation: over a
+/// few hundred metres the tilt between the two ENU frames is below 1e-4 rad).
+pub fn shifted(traj: &SampledTrajectory, home_enu_m: &Point3<f64>) -> SampledTrajectory {
+    let d = home_enu_m.coords;
+    let mut out = traj.clone();
+    for s in &mut out.samples {
+        s.position_enu_m -= d;
+    }
+    for v in &mut out.views {
+        v.position_enu_m -= d;
+        v.look_at_enu_m -= d;
+    }
+    out
+}
+
+/// Runs scene → views → cover → tour + trajectory → verification → sampling.
+pub fn run(mission: &Mission, opts: &PlanOptions) -> Result<PlanOutcome, PlanError> {
+    let t = Instant::now();
+    let scene = crate::scene::pipeline::process_mission(mission)?;
+    run_on_scene(&scene, t.elapsed().as_secs_f64(), mission, opts)
+}
+
+/// [`run`] after the scene stage (`scene_s`: its wall time, for the report).
+pub fn run_on_scene(
+    scene: &Scene,
+    scene_s: f64,
+    mission: &Mission,
+    opts: &PlanOptions,
+) -> Result<PlanOutcome, PlanError> {
+    let scene = scene;
+    let t_all = Instant::now();
+    let mut times = StageTimes {
+        scene_s,
+        ..StageTimes::default()
+    };
+    let (views, views_s, cover_s) = run_views(scene, mission, opts)?;
+    times.views_s = views_s;
+    times.cover_s = cover_s;
+    let problem = trajectory_problem(scene, &views, mission, opts)?;
+    let home_enu_m = Point3::new(
+        problem.start_m.x,
+        problem.start_m.y,
+        scene.target_ground_z_m.min(problem.start_m.z),
+    );
+    let tolerances = Tolerances::default();
+    let mut settings = mission.trajectory.settings();
+    settings.tolerances = Tolerances {
+        keep_out: f64::INFINITY,
+        line_of_sight: f64::INFINITY,
+        speed_m_s: f64::INFINITY,
+        rate_rad_s: f64::INFINITY,
+        tilt_rad: f64::INFINITY,
+        altitude_m: f64::INFINITY,
+        defect_m: f64::INFINITY,
+        defect_q: f64::INFINITY,
+        view_m: f64::INFINITY,
+        view_rad: f64::INFINITY,
+        control_rel: f64::INFINITY,
+        ..tolerances
+    };
+    let t = Instant::now();
+    let mut trajectory = crate::traj::solve(&problem, &settings)?;
+    times.trajectory_s = t.elapsed().as_secs_f64();
+    settings.tolerances = tolerances;
+    let t = Instant::now();
+    trajectory.report = verify::verify(
+        &problem,
+        &trajectory.model,
+        &trajectory.states,
+        &trajectory.controls,
+        &trajectory.segment_dt_s,
+        &trajectory.view_nodes,
+        &tolerances,
+    );
+    times.verify_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
+    // detour waypoints (view ids past the selection) trigger no camera
+    let n_views = views.planned.len();
+    sampled.views.retain(|v| v.view_id < n_views);
+    times.sampling_s = t.elapsed().as_secs_f64();
+    times.total_s = scene_s + t_all.elapsed().as_secs_f64();
+    let outcome = PlanOutcome {
+        scene: SceneSummary::of(scene),
+        views,
+        problem,
+        trajectory,
+        sampled,
+        home_enu_m,
+        times,
+        settings,
+    };
+    let exceeded: Vec<&Violation> = outcome
+        .report()
+        .constraints
+        .iter()
+        .filter(|v| v.excess() > v.tolerance)
+        .collect();
+    if let Some(worst) = exceeded
+        .iter()
+        .max_by(|a, b| (a.excess() / a.tolerance).total_cmp(&(b.excess() / b.tolerance)))
+    {
+        let mut report = PlanReport::of(&outcome, mission);
+        report.refused = Some(RefusalJson::of(worst));
+        return Err(PlanError::Refused {
+            constraint: worst.constraint.clone(),
+            t_s: worst.t_s,
+            value: worst.value,
+            limit: worst.limit,
+            excess: worst.excess(),
+            tolerance: worst.tolerance,
+            others: exceeded.len() - 1,
+            report: Box::new(report),
+        });
+    }
+    Ok(outcome)
+}
+
+fn run_views(
+    scene: &Scene,
+    mission: &Mission,
+    opts: &PlanOptions,
+) -> Result<(ViewsOutcome, f64, f64), PlanError> {
+    let method = match opts.method {
+        Some(m) => m,
+        None => mission
+            .views
+            .method
+            .parse::<Method>()
+            .map_err(|e| PlanError::Method(e.to_string()))?,
+    };
+    let t = Instant::now();
+    let plan = crate::views::plan(scene, &mission.views, &mission.vehicle)?;
+    let views_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let k = mission.views.k as u32;
+    // Candidates inside a keep-out's bounding ellipsoid (the optimiser's
+    // keep-out, larger than the hull the views stage filtered with) or below
+    // the trajectory's lowest altitude cannot be flown to: their columns are
+    // emptied so the cover does not pick them.
+    let ellipsoids = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+    let tr = &mission.trajectory;
+    let reachable: Vec<bool> = plan
+        .candidates
+        .iter()
+        .map(|c| {
+            let q = Point3::from(c.pose.position_m);
+            q.z >= tr.min_altitude_m && !ellipsoids.iter().any(|e| e.contains(&q))
+        })
+        .collect();
+    let unreachable_candidates = reachable.iter().filter(|r| !**r).count();
+    let a = &plan.viewability;
+    let columns: Vec<Vec<u32>> = (0..a.n_candidates)
+        .map(|j| {
+            if reachable[j] {
+                a.column(j).to_vec()
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    let instance = crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
+        .map_err(ViewsError::from)?;
+    let options = crate::cover::CoverOptions {
+        method,
+        k,
+        ..crate::cover::CoverOptions::default()
+    };
+    let selection = crate::cover::solve(&instance, &options).map_err(ViewsError::from)?;
+    let cover_s = t.elapsed().as_secs_f64();
+    let selected: Vec<usize> = selection.columns.iter().map(|&j| j as usize).collect();
+    if selected.is_empty() {
+        return Err(PlanError::NoViews {
+            candidates: plan.candidates.len(),
+            cells: plan.surface.len(),
+        });
+    }
+    let planned = selected
+        .iter()
+        .map(|&j| {
+            let c = &plan.candidates[j];
+            PlannedView {
+                position_m: Point3::from(c.pose.position_m),
+                look_at_m: Point3::from(c.look_at_m),
+            }
+        })
+        .collect();
+    let counts = crate::views::export::coverage_counts(&plan, &selected);
+    let a = &plan.viewability;
+    let covered_cells = (0..a.n_cells)
+        .filter(|&i| a.views_per_cell[i] > 0 && counts[i] >= a.views_per_cell[i].min(k))
+        .count();
+    let coverable_cells = a.coverable_cells();
+    Ok((
+        ViewsOutcome {
+            unreachable_candidates,
+            plan,
+            selection,
+            selected,
+            planned,
+            covered_cells,
+            coverable_cells,
+        },
+        views_s,
+        cover_s,
+    ))
+}
+
+/// The optimiser's input for a scene and its chosen views.
+pub fn trajectory_problem(
+    scene: &Scene,
+    views: &ViewsOutcome,
+    mission: &Mission,
+    opts: &PlanOptions,
+) -> Result<TrajectoryProblem, PlanError> {
+    let tr = &mission.trajectory;
+    let keep_outs = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+    let target = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .map(|k| Point3::from(k.ellipsoid.centre_m))
+        .unwrap_or_else(|| Point3::from(views.plan.frame.centre_m));
+    let start = match tr.start_m {
+        Some(s) => Point3::from(s),
+        None => choose_start(scene, &views.planned, &target, mission)?,
+    };
+    let end = tr.end_m.map(Point3::from).unwrap_or(start);
+    let mut p = tr.problem(
+        &mission.vehicle,
+        start,
+        end,
+        views.planned.clone(),
+        target,
+        keep_outs,
+    );
+    p.views.extend(detours(&p));
+    p.nodes = tr.nodes.max(opts.nodes_per_view.max(1) * p.views.len() + 2);
+    Ok(p)
+}
+
+/// Pass-through waypoints around the keep-outs (appended after the real views,
+/// so view ids ≥ the number of selected views are detours; they carry no
+/// camera trigger). The optimiser's initial guess is piecewise linear through
+/// the tour: a leg through a keep-out ellipsoid (through the building, and
+/// through the line-of-sight target at its centre, where the line-of-sight
+/// gradient is singular) starts SCvx so far from feasible that it does not
+/// recover. For every leg of the tour (start, views, end) that cuts an
+/// ellipsoid, the point of the leg nearest the centre is moved horizontally,
+/// across the leg, to 1.25× the ellipsoid's boundary; the two new legs are
+/// checked again (depth ≤ 3). Each detour looks at the target.
+pub fn detours(p: &TrajectoryProblem) -> Vec<PlannedView> {
+    let pts: Vec<Point3<f64>> = p.views.iter().map(|v| v.position_m).collect();
+    let tour = crate::traj::tour::plan(&p.start_m, &p.end_m, &pts, &p.keep_outs);
+    let mut seq = vec![p.start_m];
+    seq.extend(tour.order.iter().map(|&i| pts[i]));
+    seq.push(p.end_m);
+    let mut out = Vec::new();
+    for w in seq.windows(2) {
+        leg_detours(&w[0], &w[1], p, 3, &mut out);
+    }
+    out.into_iter()
+        .map(|q| PlannedView {
+            position_m: q,
+            look_at_m: p.target_centre_m,
+        })
+        .collect()
+}
+
+fn leg_detours(
+    a: &Point3<f64>,
+    b: &Point3<f64>,
+    p: &TrajectoryProblem,
+    depth: usize,
+    out: &mut Vec<Point3<f64>>,
+) {
+    if depth == 0 {
+        return;
+    }
+    let Some(l) = (b - a).try_normalize(1e-9) else {
+        return;
+    };
+    let hit = p
+        .keep_outs
+        .iter()
+        .map(|e| (crate::traj::tour::chord_inside_m(a, b, e), e))
+        .filter(|(d, _)| *d > 0.0)
+        .max_by(|x, y| x.0.total_cmp(&y.0));
+    let Some((_, e)) = hit else {
+        return;
+    };
+    let c = Vector3::from(e.centre_m);
+    let qi = e.shape_inverse();
+    let t = (c - a.coords).dot(&l).clamp(0.0, (b - a).norm());
+    let closest = a.coords + l * t;
+    let across = l
+        .cross(&Vector3::z())
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::y);
+    let side = if (closest - c).dot(&across) < 0.0 {
+        -across
+    } else {
+        across
+    };
+    // (d + s·side)ᵀQ⁻¹(d + s·side) = 1.25², s ≥ 0
+    let d = closest - c;
+    let (qa, qb, qc) = (
+        side.dot(&(qi * side)),
+        2.0 * d.dot(&(qi * side)),
+        d.dot(&(qi * d)) - 1.5625,
+    );
+    let s = ((-qb + (qb * qb - 4.0 * qa * qc).max(0.0).sqrt()) / (2.0 * qa)).max(0.0);
+    let mut q = Point3::from(closest + side * s);
+    q.z = q.z.max(p.min_altitude_m + 0.5);
+    if p.keep_outs.iter().any(|e| e.contains(&q)) {
+        return;
+    }
+    leg_detours(a, &q, p, depth - 1, out);
+    out.push(q);
+    leg_detours(&q, b, p, depth - 1, out);
+}
+
+/// A take-off point on a ring about the target, clear of every keep-out
+/// (inflated by 20 %), nearest to a view (see the module doc).
+pub fn choose_start(
+    scene: &Scene,
+    views: &[PlannedView],
+    target_m: &Point3<f64>,
+    mission: &Mission,
+) -> Result<Point3<f64>, PlanError> {
+    let z = mission
+        .trajectory
+        .min_altitude_m
+        .max(scene.target_ground_z_m + mission.vehicle.min_clearance_m);
+    let reach = views
+        .iter()
+        .map(|v| (v.position_m.xy() - target_m.xy()).norm())
+        .fold(0.0, f64::max);
+    let shapes: Vec<(Vector3<f64>, nalgebra::Matrix3<f64>)> = scene
+        .keep_outs
+        .iter()
+        .map(|k| (Vector3::from(k.ellipsoid.centre_m), k.ellipsoid.shape_inverse()))
+        .collect();
+    let clear = |q: &Point3<f64>| {
+        shapes.iter().all(|(c, qi)| {
+            let d = q.coords - c;
+            d.dot(&(qi * d)) > 1.2 * 1.2
+        })
+    };
+    let mut radius = reach + 2.0;
+    for _ in 0..20 {
+        let best = (0..72)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / 72.0;
+                Point3::new(
+                    target_m.x + radius * a.cos(),
+                    target_m.y + radius * a.sin(),
+                    z,
+                )
+            })
+            .filter(clear)
+            .map(|q| {
+                let d = views
+                    .iter()
+                    .map(|v| (v.position_m - q).norm())
+                    .fold(f64::INFINITY, f64::min);
+                (d, q)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, q)) = best {
+            return Ok(q);
+        }
+        radius += 2.0;
+    }
+    Err(PlanError::NoStart {
+        keep_outs: scene.keep_outs.len(),
+        radius_m: radius,
+    })
+}
+
+/// One SCvx iteration in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct IterationJson {
+    /// Iteration, from 0.
+    pub iteration: usize,
+    /// Merit (penalised cost) of the reference after the iteration.
+    pub merit: f64,
+    /// Scaled ‖ν‖₁ of the subproblem's virtual control.
+    pub virtual_control_l1: f64,
+    /// Trust-region weight used.
+    pub trust_weight: f64,
+    /// Largest scaled step.
+    pub step: f64,
+    /// Actual / predicted merit decrease.
+    pub rho: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+    /// Discretisation time, s.
+    pub discretise_s: f64,
+    /// Clarabel time, s.
+    pub solve_s: f64,
+    /// Clarabel interior-point iterations.
+    pub ipm_iterations: u32,
+}
+
+/// One constraint's worst sample in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct ViolationJson {
+    /// Constraint name.
+    pub constraint: String,
+    /// Value at the worst sample.
+    pub value: f64,
+    /// Limit.
+    pub limit: f64,
+    /// value − limit (positive: violated).
+    pub excess: f64,
+    /// Allowed excess.
+    pub tolerance: f64,
+    /// Time of the worst sample, s.
+    pub t_s: f64,
+    /// Whether the excess is within the tolerance.
+    pub ok: bool,
+}
+
+/// Why a plan was refused.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefusalJson {
+    /// The constraint with the largest excess relative to its tolerance.
+    pub constraint: String,
+    /// Time, s.
+    pub t_s: f64,
+    /// value − limit.
+    pub excess: f64,
+    /// Allowed excess.
+    pub tolerance: f64,
+}
+
+impl RefusalJson {
+    fn of(v: &Violation) -> Self {
+        Self {
+            constraint: v.constraint.clone(),
+            t_s: v.t_s,
+            excess: v.excess(),
+            tolerance: v.tolerance,
+        }
+    }
+}
+
+/// Flight figures in the style of the thesis' Table 5.2.
+#[derive(Debug, Clone, Serialize)]
+pub struct FlightFigures {
+    /// Final time, s.
+    pub time_s: f64,
+    /// Length of the integrated path, m.
+    pub distance_m: f64,
+    /// Energy proxy ∫‖T‖² dt, N²·s.
+    pub energy_n2_s: f64,
+    /// Views flown.
+    pub views: usize,
+    /// Tour length through the views (around keep-outs), m.
+    pub tour_m: f64,
+    /// Coverable surface cells covered by the planned views.
+    pub covered_cells: usize,
+    /// Coverable surface cells.
+    pub coverable_cells: usize,
+    /// covered / coverable.
+    pub coverage: f64,
+    /// Candidates left out of the cover (inside a keep-out ellipsoid or too low).
+    pub unreachable_candidates: usize,
+}
+
+/// `plan.json`: what the pipeline did and what it planned.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanReport {
+    /// Mission name.
+    pub mission: Option<String>,
+    /// Time, distance, energy, views, coverage.
+    pub flight: FlightFigures,
+    /// Stage wall times.
+    pub times: StageTimes,
+    /// SCvx convergence test met.
+    pub converged: bool,
+    /// SCvx iterations (the log has no per-iteration dynamics defect: the
+    /// final defects are the `defect_*` constraints of `verification`).
+    pub iterations: Vec<IterationJson>,
+    /// Every constraint's worst sample between nodes (≥ 100 Hz).
+    pub verification: Vec<ViolationJson>,
+    /// Samples the verification checked.
+    pub verification_samples: usize,
+    /// Set when the plan was refused.
+    pub refused: Option<RefusalJson>,
+    /// Nodes N.
+    pub nodes: usize,
+    /// Pass-through waypoints added around keep-outs.
+    pub detours: usize,
+    /// Take-off / hover start, ENU m.
+    pub start_enu_m: [f64; 3],
+    /// End, ENU m.
+    pub end_enu_m: [f64; 3],
+    /// Home (ground under the start), ENU m.
+    pub home_enu_m: [f64; 3],
+    /// Home, WGS84.
+    pub home: Geodetic,
+    /// Line-of-sight target, ENU m.
+    pub target_enu_m: [f64; 3],
+    /// Keep-out zones in the problem.
+    pub keep_outs: usize,
+    /// Set-cover method.
+    pub cover_method: String,
+    /// Chosen candidate ids (view i = selected[i]).
+    pub selected: Vec<usize>,
+    /// Candidate ids in flight order, with node and time.
+    pub view_order: Vec<ViewOrderJson>,
+    /// Scene summary.
+    pub scene: SceneSummary,
+}
+
+/// A view in flight order.
+#[derive(Debug, Clone, Serialize)]
+pub struct ViewOrderJson {
+    /// View index (into `selected`).
+    pub view: usize,
+    /// Candidate id.
+    pub candidate: usize,
+    /// Node.
+    pub node: usize,
+    /// Time, s.
+    pub t_s: f64,
+}
+
+impl PlanReport {
+    /// The report of an outcome.
+    pub fn of(o: &PlanOutcome, mission: &Mission) -> Self {
+        let t = &o.trajectory;
+        let r = &t.report;
+        let v = &o.views;
+        let frame = LocalFrame::from_origin(&mission.origin);
+        Self {
+            mission: mission.name.clone(),
+            flight: FlightFigures {
+                time_s: r.final_time_s,
+                distance_m: r.path_length_m,
+                energy_n2_s: r.energy_n2_s,
+                views: v.planned.len(),
+                tour_m: t.tour.cost_m,
+                covered_cells: v.covered_cells,
+                coverable_cells: v.coverable_cells,
+                coverage: v.covered_cells as f64 / v.coverable_cells.max(1) as f64,
+                unreachable_candidates: v.unreachable_candidates,
+            },
+            times: o.times,
+            converged: t.converged,
+            iterations: t
+                .history
+                .iter()
+                .enumerate()
+                .map(|(i, h)| IterationJson {
+                    iteration: i,
+                    merit: h.merit,
+                    virtual_control_l1: h.virtual_l1,
+                    trust_weight: h.w_trust,
+                    step: h.step,
+                    rho: h.rho,
+                    accepted: h.accepted,
+                    discretise_s: h.discretise_s,
+                    solve_s: h.solve_s,
+                    ipm_iterations: h.ipm_iterations,
+                })
+                .collect(),
+            verification: r
+                .constraints
+                .iter()
+                .map(|c| ViolationJson {
+                    constraint: c.constraint.clone(),
+                    value: c.value,
+                    limit: c.limit,
+                    excess: c.excess(),
+                    tolerance: c.tolerance,
+                    t_s: c.t_s,
+                    ok: c.excess() <= c.tolerance,
+                })
+                .collect(),
+            verification_samples: r.samples,
+            refused: None,
+            nodes: o.problem.nodes,
+            detours: o.problem.views.len() - v.planned.len(),
+            start_enu_m: o.problem.start_m.coords.into(),
+            end_enu_m: o.problem.end_m.coords.into(),
+            home_enu_m: o.home_enu_m.coords.into(),
+            home: frame.enu_to_geodetic(&o.home_enu_m),
+            target_enu_m: o.problem.target_centre_m.coords.into(),
+            keep_outs: o.problem.keep_outs.len(),
+            cover_method: v.selection.method.name().into(),
+            selected: v.selected.clone(),
+            view_order: t
+                .view_nodes
+                .iter()
+                .filter(|(_, i)| *i < v.selected.len())
+                .map(|&(k, i)| ViewOrderJson {
+                    view: i,
+                    candidate: v.selected[i],
+                    node: k,
+                    t_s: t.node_times_s[k],
+                })
+                .collect(),
+            scene: o.scene.clone(),
+        }
+    }
+}
+
+/// The files [`write`] wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanFiles {
+    /// The trajectory CSV (mission ENU frame).
+    pub trajectory_csv: PathBuf,
+    /// The report.
+    pub plan_json: PathBuf,
+    /// The MAVLink exports (home frame).
+    pub exports: crate::mavlink_out::export::ExportFiles,
+}
+
+/// Writes `trajectory.csv`, `plan.json` and the MAVLink exports
+/// (`flight::build` + `flight::export_all`) into `dir`, each atomically.
+pub fn write(
+    o: &PlanOutcome,
+    mission: &Mission,
+    dir: &Path,
+    mc: &MissionConfig,
+    sc: &SetpointConfig,
+) -> Result<PlanFiles, PlanError> {
+    let mission_frame = LocalFrame::from_origin(&mission.origin);
+    let home = home_frame(&mission_frame, &o.home_enu_m);
+    let flight_traj = shifted(&o.sampled, &o.home_enu_m);
+    let out = crate::flight::build(&flight_traj, home, mc, sc)?;
+    let trajectory_csv = dir.join("trajectory.csv");
+    let meta = crate::traj::csv::CsvMeta {
+        origin: Some(mission_frame.origin()),
+        home_enu_m: Some(o.home_enu_m),
+    };
+    crate::traj::csv::write(&trajectory_csv, &o.sampled, Some(&o.trajectory), &meta)?;
+    let plan_json = dir.join("plan.json");
+    crate::output::write_json(&plan_json, &PlanReport::of(o, mission))?;
+    let exports = crate::flight::export_all(dir, &flight_traj, &out)?;
+    Ok(PlanFiles {
+        trajectory_csv,
+        plan_json,
+        exports,
+    })
+}
+
+/// Writes the report of a refused plan to `dir/plan_refused.json` (nothing else).
+pub fn write_refusal(report: &PlanReport, dir: &Path) -> Result<PathBuf, PlanError> {
+    let p = dir.join("plan_refused.json");
+    crate::output::write_json(&p, report)?;
+    Ok(p)
+}
