@@ -6,6 +6,7 @@ use std::path::PathBuf;
 mod cli;
 mod cover;
 mod mavlink;
+mod plan;
 mod robustness;
 mod scene;
 mod scene_io;

@@ -830,6 +830,8 @@ fn cli_export_upload_and_bad_input() {
     let out = Command::new(bin)
         .args([
             "upload",
+            "--orbit",
+            "15,8,30,4",
             "--wait-s",
             "0.3",
             "--connect",

@@ -1,0 +1,254 @@
+//! The planning pipeline end to end: the built-in mission planned once per
+//! test binary, its CSV round trip and report; the CLI `plan`, a refused plan
+//! and a bad trajectory CSV.
+
+use std::process::Command;
+use std::sync::OnceLock;
+
+use scanplan::mission::Mission;
+use scanplan::plan::{self, PlanOutcome, PlanReport};
+use scanplan::traj::csv;
+
+fn builtin() -> &'static PlanOutcome {
+    static PLAN: OnceLock<PlanOutcome> = OnceLock::new();
+    PLAN.get_or_init(|| match plan::run(&Mission::builtin(), &plan::PlanOptions::default()) {
+        Ok(o) => o,
+        Err(e) => panic!("{e}"),
+    })
+}
+
+fn scanplan() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_scanplan"))
+}
+
+#[test]
+fn builtin_plan_converges_verifies_and_round_trips() {
+    let o = builtin();
+    let t = &o.trajectory;
+    assert!(t.converged, "{} iterations", t.iterations());
+    for v in &o.report().constraints {
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+    assert!(o.report().samples as f64 >= 100.0 * o.report().final_time_s);
+    // every selected view is a camera event, once, in flight order; detours are not
+    let n = o.views.selected.len();
+    assert!(n >= 3, "{n} views");
+    assert_eq!(o.sampled.views.len(), n);
+    let mut ids: Vec<usize> = o.sampled.views.iter().map(|v| v.view_id).collect();
+    assert!(o.sampled.views.windows(2).all(|w| w[0].t_s < w[1].t_s));
+    ids.sort();
+    assert_eq!(ids, (0..n).collect::<Vec<_>>());
+    for ev in &o.sampled.views {
+        let want = o.views.planned[ev.view_id].position_m;
+        assert!((ev.position_enu_m - want).norm() <= o.problem.view_tolerance_m + 0.01);
+    }
+    // the start is clear of every keep-out
+    assert!(o
+        .problem
+        .keep_outs
+        .iter()
+        .all(|e| !e.contains(&o.problem.start_m)));
+
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.csv");
+    let meta = csv::CsvMeta {
+        origin: None,
+        home_enu_m: Some(o.home_enu_m),
+    };
+    csv::write(&p, &o.sampled, Some(&o.trajectory), &meta).unwrap();
+    let back = csv::read(&p).unwrap();
+    assert_eq!(back.trajectory, o.sampled, "CSV round trip");
+    assert_eq!(back.meta.home_enu_m, Some(o.home_enu_m));
+    assert_eq!(back.nodes, o.trajectory.states.len());
+    // the ω column is the optimiser's body rate at the sample times
+    let text = std::fs::read_to_string(&p).unwrap();
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("node,5,"))
+        .expect("node row 5");
+    let f: Vec<&str> = row.split(',').collect();
+    let om: f64 = f[16].parse().unwrap();
+    assert_eq!(om, o.trajectory.states[5][10]);
+
+    // plan.json carries the figures of the thesis' Table 5.2 and the iterations
+    let mission = Mission::builtin();
+    let files = plan::write(
+        o,
+        &mission,
+        dir.path(),
+        &scanplan::mavlink_out::MissionConfig::new(scanplan::mavlink_out::Flavour::Px4),
+        &scanplan::mavlink_out::SetpointConfig::default(),
+    )
+    .unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&files.plan_json).unwrap()).unwrap();
+    for k in [
+        "time_s",
+        "distance_m",
+        "energy_n2_s",
+        "views",
+        "coverage",
+    ] {
+        assert!(j["flight"][k].is_number(), "flight.{k}: {}", j["flight"]);
+    }
+    assert_eq!(j["flight"]["views"].as_u64(), Some(n as u64));
+    assert_eq!(
+        j["iterations"].as_array().unwrap().len(),
+        o.trajectory.iterations()
+    );
+    assert!(j["iterations"][0]["virtual_control_l1"].is_number());
+    assert!(j["verification"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|v| v["constraint"] == "line_of_sight" && v["ok"] == true));
+    for k in ["scene_s", "views_s", "cover_s", "trajectory_s", "total_s"] {
+        assert!(j["times"][k].as_f64().unwrap() >= 0.0, "times.{k}");
+    }
+    // the MAVLink exports fly the planned trajectory: home is the take-off point
+    let plan_text = std::fs::read_to_string(&files.exports.plan).unwrap();
+    let qgc: serde_json::Value = serde_json::from_str(&plan_text).unwrap();
+    let home = &qgc["mission"]["plannedHomePosition"];
+    let rep = PlanReport::of(o, &mission);
+    assert!((home[0].as_f64().unwrap() - rep.home.lat_deg).abs() < 1e-7);
+    assert!((home[1].as_f64().unwrap() - rep.home.lon_deg).abs() < 1e-7);
+    let back = csv::read(&files.trajectory_csv).unwrap();
+    assert_eq!(back.trajectory, o.sampled);
+}
+
+#[test]
+fn cli_plan_writes_the_outputs_and_export_reads_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan");
+    let r = scanplan()
+        .args(["plan", "missions/builtin.toml", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for f in [
+        "trajectory.csv",
+        "plan.json",
+        "mission.plan",
+        "mission.waypoints",
+        "setpoints.csv",
+        "flight.geojson",
+        "flight.kml",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let exp = dir.path().join("export");
+    let r = scanplan()
+        .args(["export", "--trajectory"])
+        .arg(out.join("trajectory.csv"))
+        .arg("--out")
+        .arg(&exp)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(
+        std::fs::read_to_string(exp.join("mission.plan")).unwrap(),
+        std::fs::read_to_string(out.join("mission.plan")).unwrap(),
+        "export --trajectory rebuilds the same mission"
+    );
+}
+
+#[test]
+fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    // segments of at most 0.06 s: the tour cannot be flown at 5 m/s in time
+    let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
+        .unwrap()
+        .replace(
+            "[output]",
+            "[trajectory]\nsegment_time_min_s = 0.01\nsegment_time_max_s = 0.02\nmax_iterations = 8\n\n[output]",
+        );
+    let m = dir.path().join("fast.toml");
+    std::fs::write(&m, text).unwrap();
+    let out = dir.path().join("out");
+    let r = scanplan()
+        .arg("plan")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("refused by verification") || err.contains("infeasible") || err.contains("subproblem"),
+        "{err}"
+    );
+    assert!(!out.join("trajectory.csv").exists());
+    assert!(!out.join("plan.json").exists());
+    assert!(!out.join("mission.plan").exists());
+    if err.contains("refused by verification") {
+        assert!(err.contains(" at t = ") && err.contains("excess"), "{err}");
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("plan_refused.json")).unwrap())
+                .unwrap();
+        assert!(j["refused"]["constraint"].is_string());
+    }
+    // thrust below hover: refused before planning, naming the field
+    let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
+        .unwrap()
+        .replace("[output]", "[vehicle]\nthrust_max_n = 10.0\n\n[output]");
+    std::fs::write(&m, text).unwrap();
+    let r = scanplan()
+        .arg("plan")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("thrust_max_n") && err.contains("hover"), "{err}");
+    assert!(!out.join("trajectory.csv").exists());
+}
+
+#[test]
+fn bad_trajectory_csv_is_refused_naming_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.csv");
+    let o = builtin();
+    csv::write(&p, &o.sampled, None, &csv::CsvMeta::default()).unwrap();
+    let back = csv::read(&p).unwrap();
+    assert_eq!(back.trajectory, o.sampled, "round trip without the optimiser's nodes");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    // line 5 (1-based): the 3rd sample; column 5 is r_n_m
+    let mut f: Vec<String> = lines[4].split(',').map(String::from).collect();
+    f[4] = "north".into();
+    lines[4] = f.join(",");
+    std::fs::write(&p, lines.join("\n")).unwrap();
+    match csv::read(&p) {
+        Err(csv::CsvError::Parse {
+            line, column, name, ..
+        }) => {
+            assert_eq!((line, column, name.as_str()), (5, 5, "r_n_m"));
+        }
+        other => panic!("{other:?}"),
+    }
+    let out = dir.path().join("export");
+    let r = scanplan()
+        .args(["export", "--trajectory"])
+        .arg(&p)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("line 5") && err.contains("r_n_m"), "{err}");
+    assert!(!out.exists(), "no output");
+    // time going backwards
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut f: Vec<String> = lines[6].split(',').map(String::from).collect();
+    f[2] = "0".into();
+    lines[6] = f.join(",");
+    std::fs::write(&p, lines.join("\n")).unwrap();
+    let e = csv::read(&p).unwrap_err().to_string();
+    assert!(e.contains("line 7") && e.contains("t_s"), "{e}");
+}
