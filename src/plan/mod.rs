@@ -160,8 +160,9 @@ pub struct ViewsOutcome {
     pub covered_cells: usize,
     /// Cells seen by at least one candidate.
     pub coverable_cells: usize,
-    /// Candidates left out of the cover: inside a keep-out ellipsoid or
-    /// below `trajectory.min_altitude_m`.
+    /// Candidates left out of the cover: inside a keep-out ellipsoid, below
+    /// `trajectory.min_altitude_m`, pitched beyond max_tilt + view_look, or
+    /// looking more than los_max + view_look away from the target.
     pub unreachable_candidates: usize,
 }
 
@@ -360,12 +361,32 @@ fn run_views(
     // emptied so the cover does not pick them.
     let ellipsoids = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
     let tr = &mission.trajectory;
+    // The camera is fixed to the body: its pitch is the body's, within
+    // max_tilt + view_look (minus 2° of slack) of the horizon, and its axis
+    // within los_max + view_look of the direction to the target.
+    let pitch_max_rad = (mission.vehicle.max_tilt_deg + tr.view_look_deg - 2.0).to_radians();
+    let cone_rad = (tr.los_max_deg + tr.view_look_deg - 2.0).to_radians();
+    let target = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .map(|k| Point3::from(k.ellipsoid.centre_m))
+        .unwrap_or_else(|| Point3::from(plan.frame.centre_m));
     let reachable: Vec<bool> = plan
         .candidates
         .iter()
         .map(|c| {
             let q = Point3::from(c.pose.position_m);
-            q.z >= tr.min_altitude_m && !ellipsoids.iter().any(|e| e.contains(&q))
+            let look = (Point3::from(c.look_at_m) - q).try_normalize(1e-9);
+            let to_target = (target - q).try_normalize(1e-9);
+            let in_cone = match (look, to_target) {
+                (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos() <= cone_rad,
+                _ => false,
+            };
+            q.z >= tr.min_altitude_m
+                && c.pose.pitch_rad.abs() <= pitch_max_rad
+                && in_cone
+                && !ellipsoids.iter().any(|e| e.contains(&q))
         })
         .collect();
     let unreachable_candidates = reachable.iter().filter(|r| !**r).count();
