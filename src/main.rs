@@ -108,6 +108,9 @@ enum Command {
         /// Autopilot flavour of the exported mission.
         #[arg(long, default_value = "px4")]
         flavour: Flavour,
+        /// SCvx nodes per view (N = max(trajectory.nodes, this · waypoints + 2); default 10).
+        #[arg(long)]
+        nodes_per_view: Option<usize>,
     },
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
     Scene {
@@ -247,10 +250,11 @@ fn run_plan(
     out: &std::path::Path,
     flavour: Flavour,
     json: bool,
+    nodes_per_view: Option<usize>,
 ) -> Result<serde_json::Value> {
     use scanplan::plan::{self, PlanError, PlanOptions};
     let mut opts = PlanOptions::default();
-    if let Some(n) = std::env::var("SCANPLAN_NPV").ok().and_then(|v| v.parse().ok()) {
+    if let Some(n) = nodes_per_view {
         opts.nodes_per_view = n;
     }
     let r = match scene {
@@ -289,7 +293,10 @@ fn run_plan(
             "  stages: scene {:.2} s, views {:.2} s, cover {:.3} s, trajectory {:.2} s, verify {:.3} s, sampling {:.3} s, total {:.2} s",
             t.scene_s, t.views_s, t.cover_s, t.trajectory_s, t.verify_s, t.sampling_s, t.total_s
         );
-        println!("  verification: every constraint within tolerance ({} samples)", report.verification_samples);
+        println!(
+            "  verification: every constraint within tolerance ({} samples)",
+            report.verification_samples
+        );
         println!("  wrote {}", out.display());
         println!("{}", serde_json::to_string_pretty(&files)?);
     }
@@ -401,8 +408,15 @@ fn run(cli: Cli) -> Result<()> {
             let scene_s = t0.elapsed().as_secs_f64();
             let v = run_views(&mission, &scene, None, out.join("views"), json)
                 .context("demo: views stage")?;
-            let p = run_plan(&mission, Some((&scene, scene_s)), &out, Flavour::Px4, json)
-                .context("demo: plan")?;
+            let p = run_plan(
+                &mission,
+                Some((&scene, scene_s)),
+                &out,
+                Flavour::Px4,
+                json,
+                None,
+            )
+            .context("demo: plan")?;
             // Later demo stages (the emulator dry run of out/trajectory.csv) hook in here.
             if json {
                 print_json(&serde_json::json!({ "scene": s, "views": v, "plan": p }))?;
@@ -414,10 +428,11 @@ fn run(cli: Cli) -> Result<()> {
             out,
             json,
             flavour,
+            nodes_per_view,
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
-            let p = run_plan(&m, None, &out, flavour, json)?;
+            let p = run_plan(&m, None, &out, flavour, json, nodes_per_view)?;
             if json {
                 print_json(&p)?;
             }

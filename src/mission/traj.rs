@@ -306,7 +306,10 @@ impl TrajectorySection {
                 format!("is {}, expected 1..=1000", self.max_iterations),
             ));
         }
-        for (f, p) in [("trajectory.start_m", self.start_m), ("trajectory.end_m", self.end_m)] {
+        for (f, p) in [
+            ("trajectory.start_m", self.start_m),
+            ("trajectory.end_m", self.end_m),
+        ] {
             if let Some(p) = p {
                 if !p.iter().all(|x| x.is_finite()) {
                     return Err((f.into(), format!("is {p:?}, expected finite ENU metres")));

@@ -248,7 +248,6 @@ pub fn run_on_scene(
     mission: &Mission,
     opts: &PlanOptions,
 ) -> Result<PlanOutcome, PlanError> {
-    let scene = scene;
     let t_all = Instant::now();
     let mut times = StageTimes {
         scene_s,
@@ -400,8 +399,9 @@ fn run_views(
             }
         })
         .collect();
-    let instance = crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
-        .map_err(ViewsError::from)?;
+    let instance =
+        crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
+            .map_err(ViewsError::from)?;
     let options = crate::cover::CoverOptions {
         method,
         k,
@@ -580,7 +580,12 @@ pub fn choose_start(
     let shapes: Vec<(Vector3<f64>, nalgebra::Matrix3<f64>)> = scene
         .keep_outs
         .iter()
-        .map(|k| (Vector3::from(k.ellipsoid.centre_m), k.ellipsoid.shape_inverse()))
+        .map(|k| {
+            (
+                Vector3::from(k.ellipsoid.centre_m),
+                k.ellipsoid.shape_inverse(),
+            )
+        })
         .collect();
     let clear = |q: &Point3<f64>| {
         shapes.iter().all(|(c, qi)| {

@@ -215,10 +215,7 @@ pub fn write(
     let empty3 = ["", "", ""].map(String::from);
     for (i, s) in traj.samples.iter().enumerate() {
         let (om, tq) = match dense.as_ref().and_then(|d| d.at(s.t_s)) {
-            Some((x, u)) => (
-                [x[10], x[11], x[12]].map(num),
-                [u[1], u[2], u[3]].map(num),
-            ),
+            Some((x, u)) => ([x[10], x[11], x[12]].map(num), [u[1], u[2], u[3]].map(num)),
             None => (empty3.clone(), empty3.clone()),
         };
         let c = camera_axis(&s.attitude_wxyz);
@@ -317,7 +314,11 @@ impl Row<'_> {
     }
 
     fn v3(&self, col: usize) -> Result<Vector3<f64>, CsvError> {
-        Ok(Vector3::new(self.f(col)?, self.f(col + 1)?, self.f(col + 2)?))
+        Ok(Vector3::new(
+            self.f(col)?,
+            self.f(col + 1)?,
+            self.f(col + 2)?,
+        ))
     }
 
     fn index(&self) -> Result<usize, CsvError> {
@@ -368,11 +369,9 @@ fn parse_meta(path: &Path, line: usize, text: &str, meta: &mut CsvMeta) -> Resul
             .collect::<Result<Vec<_>, _>>()
             .map(Some)
     };
-    if let (Some(lat), Some(lon), Some(alt)) = (
-        value("lat_deg")?,
-        value("lon_deg")?,
-        value("alt_amsl_m")?,
-    ) {
+    if let (Some(lat), Some(lon), Some(alt)) =
+        (value("lat_deg")?, value("lon_deg")?, value("alt_amsl_m")?)
+    {
         meta.origin = Some(Geodetic {
             lat_deg: lat[0],
             lon_deg: lon[0],
@@ -438,7 +437,11 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
                     line,
                     column: COLUMNS.len() + 1,
                     name: "(end)".into(),
-                    message: format!("header has {} columns, expected {}", got.len(), COLUMNS.len()),
+                    message: format!(
+                        "header has {} columns, expected {}",
+                        got.len(),
+                        COLUMNS.len()
+                    ),
                 });
             }
             header_seen = true;
@@ -501,10 +504,9 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
                 }
                 if let Some(prev) = samples.last() {
                     if t_s <= prev.t_s {
-                        return Err(row.err(
-                            2,
-                            format!("t_s {t_s} does not increase from {}", prev.t_s),
-                        ));
+                        return Err(
+                            row.err(2, format!("t_s {t_s} does not increase from {}", prev.t_s))
+                        );
                     }
                 }
                 samples.push(TrajectorySample {
@@ -538,12 +540,7 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
                     look_at_enu_m: Point3::from(look),
                 });
             }
-            other => {
-                return Err(row.err(
-                    0,
-                    format!("{other:?}, expected sample, node or view"),
-                ))
-            }
+            other => return Err(row.err(0, format!("{other:?}, expected sample, node or view"))),
         }
     }
     if !header_seen {
@@ -569,7 +566,10 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
             line: view_lines[i],
             column: 3,
             name: "t_s".into(),
-            message: format!("view {} at {} s is after the last sample ({tf} s)", v.view_id, v.t_s),
+            message: format!(
+                "view {} at {} s is after the last sample ({tf} s)",
+                v.view_id, v.t_s
+            ),
         });
     }
     Ok(TrajectoryFile {

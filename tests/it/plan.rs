@@ -11,10 +11,12 @@ use scanplan::traj::csv;
 
 fn builtin() -> &'static PlanOutcome {
     static PLAN: OnceLock<PlanOutcome> = OnceLock::new();
-    PLAN.get_or_init(|| match plan::run(&Mission::builtin(), &plan::PlanOptions::default()) {
-        Ok(o) => o,
-        Err(e) => panic!("{e}"),
-    })
+    PLAN.get_or_init(
+        || match plan::run(&Mission::builtin(), &plan::PlanOptions::default()) {
+            Ok(o) => o,
+            Err(e) => panic!("{e}"),
+        },
+    )
 }
 
 fn scanplan() -> Command {
@@ -82,13 +84,7 @@ fn builtin_plan_converges_verifies_and_round_trips() {
     .unwrap();
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&files.plan_json).unwrap()).unwrap();
-    for k in [
-        "time_s",
-        "distance_m",
-        "energy_n2_s",
-        "views",
-        "coverage",
-    ] {
+    for k in ["time_s", "distance_m", "energy_n2_s", "views", "coverage"] {
         assert!(j["flight"][k].is_number(), "flight.{k}: {}", j["flight"]);
     }
     assert_eq!(j["flight"]["views"].as_u64(), Some(n as u64));
@@ -177,7 +173,9 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("refused by verification") || err.contains("infeasible") || err.contains("subproblem"),
+        err.contains("refused by verification")
+            || err.contains("infeasible")
+            || err.contains("subproblem"),
         "{err}"
     );
     assert!(!out.join("trajectory.csv").exists());
@@ -204,7 +202,10 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
         .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
-    assert!(err.contains("thrust_max_n") && err.contains("hover"), "{err}");
+    assert!(
+        err.contains("thrust_max_n") && err.contains("hover"),
+        "{err}"
+    );
     assert!(!out.join("trajectory.csv").exists());
 }
 
@@ -215,7 +216,10 @@ fn bad_trajectory_csv_is_refused_naming_line_and_column() {
     let o = builtin();
     csv::write(&p, &o.sampled, None, &csv::CsvMeta::default()).unwrap();
     let back = csv::read(&p).unwrap();
-    assert_eq!(back.trajectory, o.sampled, "round trip without the optimiser's nodes");
+    assert_eq!(
+        back.trajectory, o.sampled,
+        "round trip without the optimiser's nodes"
+    );
     let text = std::fs::read_to_string(&p).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     // line 5 (1-based): the 3rd sample; column 5 is r_n_m
