@@ -19,6 +19,7 @@ pub mod mavlink_out;
 pub mod mission;
 pub mod output;
 pub mod safety;
+pub mod plan;
 pub mod scene;
 pub mod spatial;
 pub mod traj;

@@ -25,6 +25,8 @@
 //! los_mode = "always"       # or "triggered": LoS + slow zone only near the views
 //! slow_zone_radius_m = 3.0  # trigger / slow zone radius around each view
 //! slow_zone_speed_m_s = 1.5 # speed limit inside a slow zone
+//! # start_m = [x, y, z]   # optional take-off / hover point, ENU m (default: chosen by `plan`)
+//! # end_m = [x, y, z]     # optional end point (default: the start)
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -218,6 +220,10 @@ pub struct TrajectorySection {
     pub slow_zone_radius_m: f64,
     /// Speed limit inside a slow zone, m/s.
     pub slow_zone_speed_m_s: f64,
+    /// Take-off (hover) point, ENU m; None: `scanplan plan` picks a clear one.
+    pub start_m: Option<[f64; 3]>,
+    /// End point, ENU m; None: the start.
+    pub end_m: Option<[f64; 3]>,
 }
 
 impl Default for TrajectorySection {
@@ -236,6 +242,8 @@ impl Default for TrajectorySection {
             los_mode: LosModeSetting::Always,
             slow_zone_radius_m: los.trigger_radius_m,
             slow_zone_speed_m_s: los.slow_speed_m_s,
+            start_m: None,
+            end_m: None,
         }
     }
 }
@@ -334,6 +342,16 @@ impl TrajectorySection {
         }
         positive("trajectory.slow_zone_radius_m", self.slow_zone_radius_m)?;
         positive("trajectory.slow_zone_speed_m_s", self.slow_zone_speed_m_s)?;
+        for (f, p) in [
+            ("trajectory.start_m", self.start_m),
+            ("trajectory.end_m", self.end_m),
+        ] {
+            if let Some(p) = p {
+                if !p.iter().all(|x| x.is_finite()) {
+                    return Err((f.into(), format!("is {p:?}, expected finite ENU metres")));
+                }
+            }
+        }
         positive("trajectory.sample_rate_hz", self.sample_rate_hz)
     }
 }

@@ -18,6 +18,7 @@
 //! `trigger_radius_m` around each view, as the state-triggered constraint
 //! h(x) = −min(g(x), 0) · c(x) ≤ 0 with the trigger g(x) = ‖r − p_v‖²/R² − 1.
 pub mod bench_problems;
+pub mod csv;
 pub mod discretize;
 pub mod model;
 pub mod sampled;

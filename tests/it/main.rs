@@ -7,6 +7,7 @@ mod catalogue;
 mod cli;
 mod cover;
 mod mavlink;
+mod plan;
 mod robustness;
 mod safety;
 mod scene;
