@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 pub mod cover;
+pub mod dryrun;
 pub mod flight;
 pub mod frames;
 pub mod link;

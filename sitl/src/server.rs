@@ -20,7 +20,7 @@ use mavlink::{
 
 use crate::error::SitlError;
 use crate::fault::{FaultConfig, FaultStats, FaultyPipe};
-use crate::log::FlightLogWriter;
+use crate::log::{FlightLogWriter, LogRecord};
 use crate::sim::{vehicle_header, Sim};
 
 /// Where the emulator listens.
@@ -121,6 +121,7 @@ pub struct Server {
     sim: Sim,
     transport: Option<Transport>,
     local: SocketAddr,
+    memory_log: Option<Vec<LogRecord>>,
 }
 
 fn configure(conn: &mut (dyn MavConnection<MavMessage> + Send + Sync)) {
@@ -159,6 +160,7 @@ impl Server {
             sim,
             transport: Some(transport),
             local,
+            memory_log: None,
         })
     }
 
@@ -178,6 +180,17 @@ impl Server {
     /// The vehicle.
     pub fn sim(&self) -> &Sim {
         &self.sim
+    }
+
+    /// Also keeps every flight-log record in memory (for an in-process caller,
+    /// e.g. scanplan's dry run); [`Server::take_log`] returns them.
+    pub fn keep_log_in_memory(&mut self) {
+        self.memory_log.get_or_insert_with(Vec::new);
+    }
+
+    /// The records kept since [`Server::keep_log_in_memory`] (empty if it was not called).
+    pub fn take_log(&mut self) -> Vec<LogRecord> {
+        self.memory_log.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     fn connect(&mut self, stop: &AtomicBool) -> Result<Option<Conn>, SitlError> {
@@ -312,14 +325,16 @@ impl Server {
             if peer_gone {
                 break Ok(());
             }
+            let records = self.sim.drain_log();
             if let Some(w) = &mut log {
-                w.write(&self.sim.drain_log())?;
+                w.write(&records)?;
                 if (now - last_flush).as_secs_f64() > 0.5 {
                     w.flush()?;
                     last_flush = now;
                 }
-            } else {
-                self.sim.drain_log();
+            }
+            if let Some(m) = &mut self.memory_log {
+                m.extend(records);
             }
             if self.cfg.max_sim_s.is_some_and(|m| self.sim.time_s() >= m) {
                 break Ok(());
@@ -336,9 +351,13 @@ impl Server {
         };
         stop.store(true, Ordering::Relaxed);
         let reader_result = reader.join();
+        let records = self.sim.drain_log();
         if let Some(w) = &mut log {
-            w.write(&self.sim.drain_log())?;
+            w.write(&records)?;
             w.flush()?;
+        }
+        if let Some(m) = &mut self.memory_log {
+            m.extend(records);
         }
         result?;
         match reader_result {

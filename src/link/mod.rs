@@ -313,6 +313,9 @@ pub struct Link {
     pub vehicle: Option<Vehicle>,
     /// The vehicle's latest state (updated by every receive).
     pub state: VehicleState,
+    /// When `Some`, every message from the discovered vehicle is also appended
+    /// here (the dry run records a connected vehicle's telemetry this way).
+    pub tap: Option<Vec<MavMessage>>,
 }
 
 impl Drop for Link {
@@ -462,6 +465,7 @@ impl Link {
             closed: None,
             vehicle: None,
             state: VehicleState::default(),
+            tap: None,
         })
     }
 
@@ -503,6 +507,9 @@ impl Link {
         };
         if !from_vehicle {
             return;
+        }
+        if let Some(t) = &mut self.tap {
+            t.push(m.clone());
         }
         match m {
             MavMessage::HEARTBEAT(hb)

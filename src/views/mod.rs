@@ -139,6 +139,24 @@ pub fn occluders(keep_outs: &[KeepOut]) -> Vec<Occluder> {
         .collect()
 }
 
+/// The visibility model `plan` was computed with (target points of `scene`,
+/// its surface, camera, thresholds and occluders), for recomputing coverage
+/// from other poses ([`visibility::VisibilityModel::cells_seen`]).
+pub fn visibility_model(scene: &Scene, plan: &ViewPlan) -> visibility::VisibilityModel {
+    visibility::VisibilityModel {
+        points_m: scene
+            .target
+            .cloud
+            .positions_m
+            .iter()
+            .map(|p| p.coords)
+            .collect(),
+        surface: plan.surface.clone(),
+        params: plan.visibility,
+        occluders: occluders(&scene.keep_outs),
+    }
+}
+
 /// Runs surface → candidates → visibility on a scene.
 pub fn plan(
     scene: &Scene,

@@ -42,7 +42,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::camera::{Camera, Frustum};
+use super::camera::{Camera, Frustum, Pose};
 use super::candidates::Candidate;
 use super::hpr::{self, HprOutcome, HprScratch};
 use super::surface::Surface;
@@ -246,26 +246,12 @@ pub fn viewability(
     params: &VisibilityParams,
     occluders: &[Occluder],
 ) -> Viewability {
-    // A ball around the target, for pruning occluders per candidate.
-    let centre = if surface.cells.is_empty() {
-        Vector3::zeros()
-    } else {
-        surface
-            .cells
-            .iter()
-            .fold(Vector3::zeros(), |a, c| a + Vector3::from(c.centroid_m))
-            / surface.cells.len() as f64
-    };
-    let radius = surface
-        .cells
-        .iter()
-        .map(|c| (Vector3::from(c.centroid_m) - centre).norm() + c.radius_m)
-        .fold(0.0, f64::max);
+    let (centre, radius) = target_ball(surface);
     let columns: Vec<Column> = candidates
         .par_iter()
         .map_init(Scratch::default, |s, cand| {
             column(
-                points_m, surface, cand, params, occluders, &centre, radius, s,
+                points_m, surface, &cand.pose, params, occluders, &centre, radius, s,
             )
         })
         .collect();
@@ -297,6 +283,62 @@ pub fn viewability(
     }
 }
 
+/// A ball around the target's cells (centre, radius), for pruning occluders per pose.
+fn target_ball(surface: &Surface) -> (Vector3<f64>, f64) {
+    let centre = if surface.cells.is_empty() {
+        Vector3::zeros()
+    } else {
+        surface
+            .cells
+            .iter()
+            .fold(Vector3::zeros(), |a, c| a + Vector3::from(c.centroid_m))
+            / surface.cells.len() as f64
+    };
+    let radius = surface
+        .cells
+        .iter()
+        .map(|c| (Vector3::from(c.centroid_m) - centre).norm() + c.radius_m)
+        .fold(0.0, f64::max);
+    (centre, radius)
+}
+
+/// Everything [`viewability`] judges a pose with, as one value: the target
+/// points, their surface cells, the camera and thresholds, and the occluders.
+/// [`VisibilityModel::cells_seen`] answers "which cells does a camera at this
+/// pose see" with exactly the test that built A, so coverage can be recomputed
+/// for poses that were actually flown (the dry run's captures).
+#[derive(Debug, Clone)]
+pub struct VisibilityModel {
+    /// Target points, local ENU metres (indexed by the surface cells).
+    pub points_m: Vec<Vector3<f64>>,
+    /// The surface cells.
+    pub surface: Surface,
+    /// Camera and thresholds.
+    pub params: VisibilityParams,
+    /// Line-of-sight blockers.
+    pub occluders: Vec<Occluder>,
+}
+
+impl VisibilityModel {
+    /// The cells (ascending ids) a camera at `pose` sees: column j of A when
+    /// `pose` is candidate j's pose.
+    pub fn cells_seen(&self, pose: &Pose) -> Vec<u32> {
+        let (centre, radius) = target_ball(&self.surface);
+        let mut s = Scratch::default();
+        column(
+            &self.points_m,
+            &self.surface,
+            pose,
+            &self.params,
+            &self.occluders,
+            &centre,
+            radius,
+            &mut s,
+        )
+        .rows
+    }
+}
+
 /// The stride that takes at most `hpr_points_per_cell` of cell `ci`'s points.
 fn stride(surface: &Surface, ci: usize, params: &VisibilityParams) -> usize {
     let n = surface.points_of(ci).len();
@@ -310,7 +352,7 @@ fn stride(surface: &Surface, ci: usize, params: &VisibilityParams) -> usize {
 fn column(
     points_m: &[Vector3<f64>],
     surface: &Surface,
-    cand: &Candidate,
+    pose: &Pose,
     params: &VisibilityParams,
     occluders: &[Occluder],
     target_centre: &Vector3<f64>,
@@ -318,8 +360,8 @@ fn column(
     s: &mut Scratch,
 ) -> Column {
     let mut stats = VisibilityStats::default();
-    let c = Vector3::from(cand.pose.position_m);
-    let fr = Frustum::new(&params.camera, &cand.pose);
+    let c = Vector3::from(pose.position_m);
+    let fr = Frustum::new(&params.camera, pose);
     s.pts.clear();
     s.cell_of.clear();
     for (ci, cell) in surface.cells.iter().enumerate() {

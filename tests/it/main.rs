@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 mod cli;
 mod cover;
+mod dryrun;
 mod mavlink;
 mod robustness;
 mod scene;
