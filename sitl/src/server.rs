@@ -190,7 +190,10 @@ impl Server {
 
     /// The records kept since [`Server::keep_log_in_memory`] (empty if it was not called).
     pub fn take_log(&mut self) -> Vec<LogRecord> {
-        self.memory_log.as_mut().map(std::mem::take).unwrap_or_default()
+        self.memory_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     fn connect(&mut self, stop: &AtomicBool) -> Result<Option<Conn>, SitlError> {

@@ -435,7 +435,8 @@ fn validate(input: &DryRunInput, cfg: &DryRunConfig) -> Result<(), DryRunError> 
             format!("is {}, expected a fraction 0..=1", cfg.coverage_margin),
         ));
     }
-    if !(cfg.offboard_wall_rate_hz.is_finite() && (2.0..=500.0).contains(&cfg.offboard_wall_rate_hz))
+    if !(cfg.offboard_wall_rate_hz.is_finite()
+        && (2.0..=500.0).contains(&cfg.offboard_wall_rate_hz))
     {
         return Err(invalid(
             "offboard_wall_rate_hz",
@@ -475,9 +476,10 @@ fn validate(input: &DryRunInput, cfg: &DryRunConfig) -> Result<(), DryRunError> 
 pub fn run(input: &DryRunInput, cfg: &DryRunConfig) -> Result<DryRunReport, DryRunError> {
     validate(input, cfg)?;
     let t_wall = Instant::now();
-    let timeout = Duration::from_secs_f64(cfg.timeout_s.unwrap_or_else(|| {
-        (input.trajectory.duration_s() + 180.0) / cfg.speedup + 30.0
-    }));
+    let timeout = Duration::from_secs_f64(
+        cfg.timeout_s
+            .unwrap_or_else(|| (input.trajectory.duration_s() + 180.0) / cfg.speedup + 30.0),
+    );
     let (log, outcome, vehicle) = match &cfg.vehicle {
         VehicleTarget::Emulator { personality, seed } => {
             fly_on_emulator(input, cfg, *personality, *seed, timeout)?
@@ -611,7 +613,8 @@ fn fly(
                 rate_hz: traj_rate,
                 ..input.setpoints
             };
-            let mut out = flight::build(traj, input.frame, &mission_cfg, &sp_cfg).map_err(FlightError::from)?;
+            let mut out = flight::build(traj, input.frame, &mission_cfg, &sp_cfg)
+                .map_err(FlightError::from)?;
             out.stream.rate_hz = traj_rate * cfg.speedup;
             let scfg = StreamConfig {
                 global: Some(AltitudeFrame::Relative),
@@ -640,7 +643,10 @@ fn wait_disarmed(link: &mut Link, within: Duration, t0: Instant) -> Result<(), D
         if Instant::now() >= end {
             return Err(DryRunError::Timeout {
                 state: if link.state.armed {
-                    format!("armed (HEARTBEAT custom_mode {:#x})", link.state.custom_mode)
+                    format!(
+                        "armed (HEARTBEAT custom_mode {:#x})",
+                        link.state.custom_mode
+                    )
                 } else {
                     "not reporting armed".into()
                 },
@@ -712,7 +718,10 @@ fn log_from_emulator(records: &[LogRecord], captures: &[Capture], frame: &LocalF
 /// A flight log from a connected vehicle's telemetry: GLOBAL_POSITION_INT
 /// (position, velocity, heading) and CAMERA_IMAGE_CAPTURED (position, camera
 /// attitude), stamped with the vehicle's time_boot_ms.
-fn log_from_telemetry(msgs: &[mavlink::dialects::common::MavMessage], frame: &LocalFrame) -> FlightLog {
+fn log_from_telemetry(
+    msgs: &[mavlink::dialects::common::MavMessage],
+    frame: &LocalFrame,
+) -> FlightLog {
     use mavlink::dialects::common::MavMessage;
     let mut log = FlightLog::default();
     let mut armed = false;
@@ -997,7 +1006,11 @@ pub fn covered_cells(model: &VisibilityModel, coverable: &[u32], poses: &[Pose])
 
 fn coverage(input: &DryRunInput, captures: &[FlownCapture], margin: f64) -> CoverageComparison {
     let n = input.coverable_cells.len();
-    let planned = covered_cells(&input.visibility, &input.coverable_cells, &input.planned_views);
+    let planned = covered_cells(
+        &input.visibility,
+        &input.coverable_cells,
+        &input.planned_views,
+    );
     let poses: Vec<Pose> = captures.iter().map(|c| c.pose).collect();
     let achieved = covered_cells(&input.visibility, &input.coverable_cells, &poses);
     let lost: Vec<u32> = planned
@@ -1028,12 +1041,7 @@ fn compare(
     vehicle: String,
     t_wall: Instant,
 ) -> DryRunReport {
-    let airborne: Vec<FlownState> = log
-        .states
-        .iter()
-        .filter(|s| s.armed)
-        .copied()
-        .collect();
+    let airborne: Vec<FlownState> = log.states.iter().filter(|s| s.armed).copied().collect();
     let (tracking, flown_s) = if airborne.is_empty() {
         (
             TrackingError {

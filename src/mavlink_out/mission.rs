@@ -10,7 +10,8 @@
 //!     [speed changed by > speed_step] DO_CHANGE_SPEED (leg k−1 → k)
 //!     [ArduPilot] CONDITION_YAW (heading at k, absolute, degrees 0..360)
 //!     [view at k] gimbal pitch/yaw toward the look-at point
-//!                 (DO_GIMBAL_MANAGER_PITCHYAW, or DO_MOUNT_CONTROL)
+//!                 (DO_GIMBAL_MANAGER_PITCHYAW with the yaw in the earth frame,
+//!                 or DO_MOUNT_CONTROL with the yaw relative to the vehicle)
 //!     NAV_WAYPOINT k (acceptance radius, pass-through; PX4: heading in param4)
 //!     [view at k] IMAGE_START_CAPTURE (one image, sequence = view index + 1)
 //! NAV_RETURN_TO_LAUNCH, or NAV_LAND at the last waypoint
@@ -27,7 +28,9 @@
 //! largest distance from any dense trajectory point to the mission polyline
 //! over its leg is reported in [`MissionPlan::max_deviation_m`] (≤ tolerance).
 
-use mavlink::dialects::common::{MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA};
+use mavlink::dialects::common::{
+    GimbalManagerFlags, MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA,
+};
 use nalgebra::Point3;
 
 use super::setpoints::{aim_gimbal, sample_at};
@@ -470,11 +473,29 @@ pub fn build_mission(
             items.push(match cfg.gimbal {
                 // param1 pitch, param2 yaw (relative to the vehicle), param3/4 rates NaN,
                 // param5 (x) flags 0, param7 (z) gimbal device 0 = all.
-                GimbalCommand::ManagerPitchYaw => MissionItem::command(
-                    MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                    [pitch_deg, yaw_deg, f32::NAN, f32::NAN],
-                    0.0,
-                ),
+                // The yaw is given in the earth frame (flags YAW_LOCK | YAW_IN_EARTH_FRAME,
+                // degrees from north, clockwise), so the picture's direction does not
+                // depend on how well the vehicle's heading has converged (ArduPilot's
+                // NAV_WAYPOINT turns the vehicle to face the next waypoint).
+                GimbalCommand::ManagerPitchYaw => {
+                    let d = v.look_at_enu_m - d.p;
+                    let cam_yaw_ned_deg = if d.x.hypot(d.y) < 1e-9 {
+                        frames::yaw_enu_to_ned(st.yaw_enu_rad).to_degrees()
+                    } else {
+                        frames::wrap_pi(frames::yaw_enu_to_ned(d.y.atan2(d.x))).to_degrees()
+                    };
+                    let _ = yaw_deg;
+                    let flags = GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK
+                        | GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME;
+                    MissionItem {
+                        x: flags.bits() as i32,
+                        ..MissionItem::command(
+                            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                            [pitch_deg, cam_yaw_ned_deg as f32, f32::NAN, f32::NAN],
+                            0.0,
+                        )
+                    }
+                }
                 // param1 pitch, param2 roll, param3 yaw; param7 (z) MAV_MOUNT_MODE_MAVLINK_TARGETING.
                 // Deprecated in the XML, still what older firmware understands.
                 #[allow(deprecated)]

@@ -53,7 +53,11 @@ fn plan() -> &'static DryRunInput {
         let start = (0..16)
             .map(|k| {
                 let a = std::f64::consts::PI + 0.4 * k as f64;
-                Point3::new(c.x + (reach + 5.0) * a.cos(), c.y + (reach + 5.0) * a.sin(), 2.0)
+                Point3::new(
+                    c.x + (reach + 5.0) * a.cos(),
+                    c.y + (reach + 5.0) * a.sin(),
+                    2.0,
+                )
             })
             .find(|p| zones.iter().all(|z| !z.contains(p)))
             .expect("a free start point");
@@ -151,7 +155,13 @@ fn plan() -> &'static DryRunInput {
         DryRunInput {
             trajectory,
             frame: LocalFrame::from_origin(&mission.origin),
-            mission: MissionConfig::new(Flavour::Px4),
+            // A 1 s hold at each view: the vehicle settles on the view point before
+            // the picture (with the 1 m pass-through acceptance alone the captures are
+            // up to 1.25 m off and the PX4 mission loses 1.3 % of the planned cells).
+            mission: MissionConfig {
+                hold_at_views_s: 1.0,
+                ..MissionConfig::new(Flavour::Px4)
+            },
             setpoints: SetpointConfig::default(),
             planned_views,
             visibility: views::visibility_model(&scene, &vp),
@@ -220,7 +230,11 @@ fn dry_run_mission_px4() {
     cfg.out_dir = Some(dir.path().to_path_buf());
     let r = dryrun::run(plan(), &cfg).expect("dry run");
     check_flight(&r);
-    assert!(r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M, "{:?}", r.tracking);
+    assert!(
+        r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M,
+        "{:?}",
+        r.tracking
+    );
     assert!(r.mission_items > 0);
     for f in ["flight_log.csv", "captures.json", "dryrun.json"] {
         assert!(dir.path().join(f).is_file(), "{f}");
@@ -228,7 +242,10 @@ fn dry_run_mission_px4() {
     let log = std::fs::read_to_string(dir.path().join("flight_log.csv")).unwrap();
     let n = log.lines().count() - 1;
     // ≥ 50 Hz of simulated time.
-    assert!(n as f64 >= 50.0 * 0.99 * r.flight_time_flown_s, "{n} states");
+    assert!(
+        n as f64 >= 50.0 * 0.99 * r.flight_time_flown_s,
+        "{n} states"
+    );
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("dryrun.json")).unwrap())
             .unwrap();
@@ -240,7 +257,11 @@ fn dry_run_mission_ardupilot() {
     let cfg = DryRunConfig::new(DryRunMode::Mission, Flavour::ArduPilot);
     let r = dryrun::run(plan(), &cfg).expect("dry run");
     check_flight(&r);
-    assert!(r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M, "{:?}", r.tracking);
+    assert!(
+        r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M,
+        "{:?}",
+        r.tracking
+    );
 }
 
 #[test]
