@@ -94,6 +94,38 @@ pub struct DryRunInput {
     pub coverable_cells: Vec<u32>,
 }
 
+impl DryRunInput {
+    /// The input for a plan made by the views stage on `scene`: the visibility
+    /// model and the coverable cells come from `view_plan`; `planned_views` are
+    /// the camera poses in the order of the trajectory problem's views (what
+    /// `ViewEvent::view_id` indexes); the mission and setpoint configs are the
+    /// defaults for `flavour` with a 1 s hold at each view.
+    pub fn from_plan(
+        trajectory: SampledTrajectory,
+        frame: LocalFrame,
+        scene: &crate::scene::pipeline::Scene,
+        view_plan: &crate::views::ViewPlan,
+        planned_views: Vec<Pose>,
+        flavour: Flavour,
+    ) -> Self {
+        let a = &view_plan.viewability;
+        Self {
+            trajectory,
+            frame,
+            mission: MissionConfig {
+                hold_at_views_s: 1.0,
+                ..MissionConfig::new(flavour)
+            },
+            setpoints: SetpointConfig::default(),
+            planned_views,
+            visibility: crate::views::visibility_model(scene, view_plan),
+            coverable_cells: (0..a.n_cells as u32)
+                .filter(|&i| a.views_per_cell[i as usize] > 0)
+                .collect(),
+        }
+    }
+}
+
 /// How the plan is flown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
