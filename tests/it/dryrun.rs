@@ -311,3 +311,16 @@ fn dry_run_refuses_bad_config() {
     let e = dryrun::run(plan(), &cfg).unwrap_err().to_string();
     assert!(e.contains("speedup"), "{e}");
 }
+
+#[test]
+fn dry_run_offboard_ardupilot() {
+    let mut cfg = DryRunConfig::new(DryRunMode::Offboard, Flavour::ArduPilot);
+    cfg.speedup = 20.0;
+    let r = dryrun::run(plan(), &cfg).expect("dry run");
+    check_flight(&r);
+    assert!(
+        r.tracking.time_aligned_max_m <= OFFBOARD_ALIGNED_MAX_M,
+        "{:?}",
+        r.tracking
+    );
+}
