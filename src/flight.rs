@@ -194,6 +194,18 @@ pub fn stream(
     stop: &AtomicBool,
 ) -> Result<StreamReport, FlightError> {
     gate(traj, guard)?;
+    stream_gated(link, out, arm_within, cfg, stop)
+}
+
+/// [`stream`] for a caller that has already run the safety gate on the
+/// trajectory `out` was built from (the dry run does, with its own report).
+pub fn stream_gated(
+    link: &mut Link,
+    out: &FlightOutputs,
+    arm_within: Duration,
+    cfg: &StreamConfig,
+    stop: &AtomicBool,
+) -> Result<StreamReport, FlightError> {
     let first = out
         .stream
         .setpoints

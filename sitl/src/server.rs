@@ -18,7 +18,7 @@ use mavlink::{Connectable, MavConnection, MavlinkVersion, TcpConfig, UdpConfig, 
 
 use crate::error::SitlError;
 use crate::fault::{FaultConfig, FaultStats, FaultyPipe};
-use crate::log::FlightLogWriter;
+use crate::log::{FlightLogWriter, LogRecord};
 use crate::signing::{RawFrame, Signing, SigningConfig, SigningStats};
 use crate::sim::{vehicle_header, Sim};
 
@@ -128,6 +128,7 @@ pub struct Server {
     transport: Option<Transport>,
     local: SocketAddr,
     link_cut: Arc<AtomicBool>,
+    memory_log: Option<Vec<LogRecord>>,
 }
 
 fn configure(conn: &mut (dyn MavConnection<MavMessage> + Send + Sync)) {
@@ -167,6 +168,7 @@ impl Server {
             transport: Some(transport),
             local,
             link_cut: Arc::new(AtomicBool::new(false)),
+            memory_log: None,
         })
     }
 
@@ -192,6 +194,20 @@ impl Server {
     /// The vehicle.
     pub fn sim(&self) -> &Sim {
         &self.sim
+    }
+
+    /// Also keeps every flight-log record in memory (for an in-process caller,
+    /// e.g. scanplan's dry run); [`Server::take_log`] returns them.
+    pub fn keep_log_in_memory(&mut self) {
+        self.memory_log.get_or_insert_with(Vec::new);
+    }
+
+    /// The records kept since [`Server::keep_log_in_memory`] (empty if it was not called).
+    pub fn take_log(&mut self) -> Vec<LogRecord> {
+        self.memory_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     fn connect(&mut self, stop: &AtomicBool) -> Result<Option<Conn>, SitlError> {
@@ -366,14 +382,16 @@ impl Server {
             if peer_gone {
                 break Ok(());
             }
+            let records = self.sim.drain_log();
             if let Some(w) = &mut log {
-                w.write(&self.sim.drain_log())?;
+                w.write(&records)?;
                 if (now - last_flush).as_secs_f64() > 0.5 {
                     w.flush()?;
                     last_flush = now;
                 }
-            } else {
-                self.sim.drain_log();
+            }
+            if let Some(m) = &mut self.memory_log {
+                m.extend(records);
             }
             if self.cfg.max_sim_s.is_some_and(|m| self.sim.time_s() >= m) {
                 break Ok(());
@@ -392,9 +410,13 @@ impl Server {
         };
         stop.store(true, Ordering::Relaxed);
         let reader_result = reader.join();
+        let records = self.sim.drain_log();
         if let Some(w) = &mut log {
-            w.write(&self.sim.drain_log())?;
+            w.write(&records)?;
             w.flush()?;
+        }
+        if let Some(m) = &mut self.memory_log {
+            m.extend(records);
         }
         result?;
         match reader_result {

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 mod catalogue;
 mod cli;
 mod cover;
+mod dryrun;
 mod mavlink;
 mod plan;
 mod robustness;
