@@ -11,6 +11,7 @@
 //! mission's geodetic origin.
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod cover;
 pub mod flight;
 pub mod frames;
@@ -18,6 +19,7 @@ pub mod link;
 pub mod mavlink_out;
 pub mod mission;
 pub mod output;
+pub mod report;
 pub mod scene;
 pub mod spatial;
 pub mod traj;

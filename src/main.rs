@@ -32,6 +32,9 @@ use scanplan::{scene, views};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// More log output on stderr (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
 }
 
 #[derive(Subcommand)]
@@ -92,6 +95,22 @@ enum Command {
         /// Send SET_POSITION_TARGET_GLOBAL_INT (relative altitude) instead of _LOCAL_NED.
         #[arg(long)]
         global: bool,
+    },
+    /// Our plan against a survey, orbits and a structure scan on the same scene: table + plots + report.html.
+    Compare {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir); files go to DIR/compare.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print compare.json to stdout instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
     },
     /// Scene stage: read the cloud, remove ground, cluster, pick the target, build keep-outs.
     Scene {
@@ -354,6 +373,16 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&r)?);
             Ok(())
         }
+        Command::Compare { mission, out, json } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir()).join("compare");
+            run_compare(&m, &out, json)
+        }
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            clap_complete::generate(shell, &mut Cli::command(), "scanplan", &mut std::io::stdout());
+            Ok(())
+        }
         Command::Scene { mission, out, json } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
@@ -366,8 +395,57 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// A spinner per stage on stderr (hidden when stderr is not a terminal).
+struct Bars(indicatif::ProgressBar);
+
+impl scanplan::compare::Progress for Bars {
+    fn stage(&self, name: &str) {
+        tracing::info!(stage = name, "compare");
+        self.0.set_message(name.to_string());
+        self.0.tick();
+    }
+}
+
+fn run_compare(m: &Mission, out: &std::path::Path, json: bool) -> Result<()> {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.enable_steady_tick(Duration::from_millis(120));
+    let bars = Bars(bar);
+    let c = scanplan::compare::run(m, &bars)?;
+    bars.0.set_message("plots + report");
+    let files = scanplan::report::write_all(&c, out)?;
+    bars.0.finish_and_clear();
+    if json {
+        print_json(&c.to_json())?;
+    } else {
+        print!("{}", scanplan::compare::table_text(&c.rows));
+        let aim = c.aim();
+        println!(
+            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}",
+            aim.best_baseline,
+            aim.baseline_coverage_pct,
+            aim.our_coverage_pct,
+            100.0 * aim.time_ratio,
+            if aim.met { "met" } else { "not met" }
+        );
+        for f in files {
+            println!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => tracing::Level::WARN,
+        1 => tracing::Level::INFO,
+        2 => tracing::Level::DEBUG,
+        _ => tracing::Level::TRACE,
+    };
+    tracing_subscriber::fmt()
+        .with_max_level(level)
+        .with_writer(std::io::stderr)
+        .init();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

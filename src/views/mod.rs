@@ -194,6 +194,28 @@ pub fn plan(
     })
 }
 
+/// Which of `plan`'s surface cells the camera `poses` see, with the same
+/// visibility model and settings as the candidates (frustum → HPR → glance →
+/// range → obstacle hulls of `scene`): column j lists the cells of `poses[j]`.
+/// Used to score plans that did not come from the candidates (baselines, the
+/// attitudes a trajectory reaches).
+pub fn seen_by(plan: &ViewPlan, scene: &Scene, poses: &[camera::Pose]) -> Viewability {
+    let pts: Vec<Vector3<f64>> = scene
+        .target
+        .cloud
+        .positions_m
+        .iter()
+        .map(|p| p.coords)
+        .collect();
+    visibility::viewability_of_poses(
+        &pts,
+        &plan.surface,
+        poses,
+        &plan.visibility,
+        &occluders(&scene.keep_outs),
+    )
+}
+
 /// The set cover of A with every view costing 1: the fewest candidates such
 /// that every coverable cell is seen by min(k, its candidate count) of them
 /// (thesis 3.4; the cells no candidate sees are δ, reported in

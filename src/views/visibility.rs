@@ -42,7 +42,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::camera::{Camera, Frustum};
+use super::camera::{Camera, Frustum, Pose};
 use super::candidates::Candidate;
 use super::hpr::{self, HprOutcome, HprScratch};
 use super::surface::Surface;
@@ -246,6 +246,22 @@ pub fn viewability(
     params: &VisibilityParams,
     occluders: &[Occluder],
 ) -> Viewability {
+    let poses: Vec<Pose> = candidates.iter().map(|c| c.pose).collect();
+    viewability_of_poses(points_m, surface, &poses, params, occluders)
+}
+
+/// The same visibility model (frustum → HPR → glance → range → occluders)
+/// for arbitrary camera poses, e.g. a baseline's images or the attitudes an
+/// optimised trajectory actually reaches at its views: column j of the result
+/// holds the cells `poses[j]` sees.
+pub fn viewability_of_poses(
+    points_m: &[Vector3<f64>],
+    surface: &Surface,
+    poses: &[Pose],
+    params: &VisibilityParams,
+    occluders: &[Occluder],
+) -> Viewability {
+    let candidates = poses;
     // A ball around the target, for pruning occluders per candidate.
     let centre = if surface.cells.is_empty() {
         Vector3::zeros()
@@ -310,7 +326,7 @@ fn stride(surface: &Surface, ci: usize, params: &VisibilityParams) -> usize {
 fn column(
     points_m: &[Vector3<f64>],
     surface: &Surface,
-    cand: &Candidate,
+    pose: &Pose,
     params: &VisibilityParams,
     occluders: &[Occluder],
     target_centre: &Vector3<f64>,
@@ -318,8 +334,8 @@ fn column(
     s: &mut Scratch,
 ) -> Column {
     let mut stats = VisibilityStats::default();
-    let c = Vector3::from(cand.pose.position_m);
-    let fr = Frustum::new(&params.camera, &cand.pose);
+    let c = Vector3::from(pose.position_m);
+    let fr = Frustum::new(&params.camera, pose);
     s.pts.clear();
     s.cell_of.clear();
     for (ci, cell) in surface.cells.iter().enumerate() {

@@ -1,0 +1,705 @@
+//! Our plan against the patterns a ground station already offers, on the same
+//! scene, camera and vehicle (issue 7).
+//!
+//! ```text
+//! Mission ─► Scene ─► ViewPlan (surface cells, candidates, A)
+//!        ├─► ours: cover ─► SCvx trajectory           ┐
+//!        └─► baselines: survey, orbits, structure scan │─► images + flown path
+//!               ─► waypoint speed profile (profile.rs) ┘
+//!        ─► metrics (same visibility model for every plan) ─► table
+//! ```
+//!
+//! The baselines are waypoint missions ([`baselines`]); they are flown with
+//! [`profile::fly`] — trapezoidal per leg at the vehicle's speed limit, with
+//! the acceleration limited to a = min(g tan θ_tilt, T_max/m − g), stopping at
+//! turns ≥ 45° and passing through gentler ones (orbits, the straight runs
+//! of a survey line). SCvx is not tractable for their hundreds of images
+//! (N ≥ images + 2 nodes), and a ground station flies them exactly this way.
+//!
+//! Our plan's images are the poses the optimised trajectory actually reaches
+//! at its view nodes (position and boresight of the state), not the planned
+//! look-at poses.
+
+pub mod baselines;
+pub mod metrics;
+pub mod profile;
+
+use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
+use serde::Serialize;
+
+use crate::mission::Mission;
+use crate::scene::keepout::KeepOutKind;
+use crate::scene::pipeline::Scene;
+use crate::traj::model::{rotation, G0};
+use crate::traj::{PlannedView, SampledTrajectory, Trajectory, TrajectoryError};
+use crate::views::camera::Pose;
+use crate::views::{ViewPlan, ViewsError};
+use baselines::{BaselineParams, Footprint};
+use metrics::{PathSample, PlanMetrics};
+use profile::{SpeedLimits, Waypoint};
+
+/// A failure of the comparison.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    /// The scene stage failed.
+    #[error("compare: scene: {0}")]
+    Scene(#[from] crate::scene::pipeline::SceneError),
+    /// The views stage failed.
+    #[error("compare: {0}")]
+    Views(#[from] ViewsError),
+    /// Our trajectory could not be planned.
+    #[error("compare: our trajectory: {0}")]
+    Trajectory(#[from] TrajectoryError),
+    /// The mission's set-cover method is unknown.
+    #[error("compare: views.method {0:?} is not greedy, sip, lagrangian or exact")]
+    Method(String),
+    /// The scene has no target keep-out zone.
+    #[error("compare: the scene has no target keep-out zone")]
+    NoTargetZone,
+    /// An output could not be written.
+    #[error("compare: {0}")]
+    Output(#[from] crate::output::OutputError),
+    /// JSON encoding failed.
+    #[error("compare: JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// One plan's images and flown path.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanRecord {
+    /// Plan name.
+    pub name: String,
+    /// One line on how it was made.
+    pub description: String,
+    /// Image poses, ENU.
+    pub images: Vec<Pose>,
+    /// The flown path.
+    #[serde(skip)]
+    pub samples: Vec<PathSample>,
+    /// Per surface cell, how many images see it.
+    #[serde(skip)]
+    pub cell_counts: Vec<u32>,
+    /// The waypoint mission (baselines only).
+    #[serde(skip)]
+    pub waypoints: Vec<Waypoint>,
+}
+
+/// Our plan: the views chosen by the cover and the trajectory through them.
+#[derive(Debug, Clone)]
+pub struct OurPlan {
+    /// Candidate ids chosen by the cover.
+    pub selected: Vec<usize>,
+    /// The optimised trajectory.
+    pub trajectory: Trajectory,
+    /// It resampled.
+    pub sampled: SampledTrajectory,
+    /// Which of the solver retries succeeded (0: the mission's settings).
+    pub attempt: usize,
+}
+
+/// Limits the dynamics plots draw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Limits {
+    /// Speed, m/s.
+    pub max_speed_m_s: f64,
+    /// Thrust interval, N.
+    pub thrust_n: [f64; 2],
+    /// Tilt, rad.
+    pub max_tilt_rad: f64,
+    /// Body rate, rad/s.
+    pub max_rate_rad_s: f64,
+    /// Line-of-sight cone half-angle, rad.
+    pub los_max_rad: f64,
+    /// Waypoint-mission acceleration, m/s².
+    pub accel_m_s2: f64,
+}
+
+/// Everything `scanplan compare` computes.
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// Mission name.
+    pub mission: String,
+    /// The scene.
+    pub scene: Scene,
+    /// The views stage's surface and candidates.
+    pub view_plan: ViewPlan,
+    /// The baselines' settings.
+    pub baseline_params: BaselineParams,
+    /// The footprint they were built on.
+    pub footprint: Footprint,
+    /// Home (start and end of every plan), ENU m.
+    pub home_m: Point3<f64>,
+    /// The line-of-sight aim point, ENU m.
+    pub target_centre_m: Point3<f64>,
+    /// Our plan.
+    pub ours: OurPlan,
+    /// Ours first, then survey, orbits, structure scan.
+    pub plans: Vec<PlanRecord>,
+    /// The table, same order as `plans`.
+    pub rows: Vec<PlanMetrics>,
+    /// Limits of the vehicle.
+    pub limits: Limits,
+}
+
+/// The verdict on the issue's aim: at least the coverage of the best baseline
+/// in at most 70 % of its flight time.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Aim {
+    /// The baseline with the highest ≥1 coverage (ties: shorter flight).
+    pub best_baseline: String,
+    /// Its ≥1 coverage, %.
+    pub baseline_coverage_pct: f64,
+    /// Our ≥1 coverage, %.
+    pub our_coverage_pct: f64,
+    /// Our flight time / its flight time.
+    pub time_ratio: f64,
+    /// Whether both parts of the aim hold.
+    pub met: bool,
+}
+
+impl Comparison {
+    /// The aim's verdict.
+    pub fn aim(&self) -> Aim {
+        let ours = &self.rows[0];
+        let best = self.rows[1..]
+            .iter()
+            .max_by(|a, b| {
+                a.coverage_1_pct
+                    .total_cmp(&b.coverage_1_pct)
+                    .then(b.flight_time_s.total_cmp(&a.flight_time_s))
+            })
+            .unwrap_or(ours);
+        let ratio = ours.flight_time_s / best.flight_time_s.max(1e-9);
+        Aim {
+            best_baseline: best.plan.clone(),
+            baseline_coverage_pct: best.coverage_1_pct,
+            our_coverage_pct: ours.coverage_1_pct,
+            time_ratio: ratio,
+            met: ours.coverage_1_pct + 1e-9 >= best.coverage_1_pct && ratio <= 0.7,
+        }
+    }
+
+    /// The JSON document of `compare.json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "mission": self.mission,
+            "cells": self.view_plan.surface.len(),
+            "coverable_cells": self.view_plan.viewability.coverable_cells(),
+            "home_m": [self.home_m.x, self.home_m.y, self.home_m.z],
+            "target_centre_m": [self.target_centre_m.x, self.target_centre_m.y, self.target_centre_m.z],
+            "baselines": self.baseline_params,
+            "limits": self.limits,
+            "rows": self.rows,
+            "plans": self.plans.iter().map(|p| serde_json::json!({
+                "name": p.name, "description": p.description, "images": p.images.len(),
+            })).collect::<Vec<_>>(),
+            "scvx_iterations": self.ours.trajectory.iterations(),
+            "scvx_converged": self.ours.trajectory.converged,
+            "aim": self.aim(),
+        })
+    }
+}
+
+/// Progress callbacks (the CLI draws bars; the library stays silent).
+pub trait Progress {
+    /// A stage begins.
+    fn stage(&self, _name: &str) {}
+}
+
+/// No progress output.
+pub struct Silent;
+impl Progress for Silent {}
+
+/// Runs the whole comparison for a mission.
+pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, CompareError> {
+    progress.stage("scene");
+    let scene = crate::scene::pipeline::process_mission(mission)?;
+    progress.stage("visibility");
+    let view_plan = crate::views::plan(&scene, &mission.views, &mission.vehicle)?;
+    compare_on(mission, scene, view_plan, progress)
+}
+
+/// The comparison on an already processed scene and view plan.
+pub fn compare_on(
+    mission: &Mission,
+    scene: Scene,
+    view_plan: ViewPlan,
+    progress: &dyn Progress,
+) -> Result<Comparison, CompareError> {
+    let zone = scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .ok_or(CompareError::NoTargetZone)?;
+    let footprint = Footprint::of(&view_plan.frame, &zone.hull_vertices_m);
+    let target_centre_m = Point3::from(view_plan.frame.centre_m);
+    let bp = BaselineParams::defaults(mission.views.standoff_m, mission.vehicle.min_clearance_m);
+    let home_m = home_point(&scene, &footprint, &bp, mission);
+    let vp = mission.vehicle.params();
+    let accel = (G0 * vp.max_tilt_rad.tan()).min(vp.thrust_max_n / vp.mass_kg - G0).max(0.5);
+    let limits = Limits {
+        max_speed_m_s: vp.max_speed_m_s,
+        thrust_n: [vp.thrust_min_n, vp.thrust_max_n],
+        max_tilt_rad: vp.max_tilt_rad,
+        max_rate_rad_s: vp.max_rate_rad_s,
+        los_max_rad: mission.trajectory.los_max_deg.to_radians(),
+        accel_m_s2: accel,
+    };
+    let k_report = (mission.views.k as u32).max(2);
+    let cos_los = limits.los_max_rad.cos();
+    let cam = view_plan.visibility.camera;
+
+    progress.stage("cover + trajectory (ours)");
+    let ours = our_plan(mission, &scene, &view_plan, home_m)?;
+    let our_samples = samples_of_trajectory(&ours.sampled);
+    let our_images: Vec<Pose> = ours
+        .trajectory
+        .view_nodes
+        .iter()
+        .filter_map(|&(node, _)| {
+            let x = &ours.trajectory.states[node];
+            let r = Point3::new(x[0], x[1], x[2]);
+            let c = rotation(&Vector4::new(x[6], x[7], x[8], x[9])) * Vector3::x();
+            Pose::look_at(r, r + c)
+        })
+        .collect();
+
+    let speed = SpeedLimits {
+        cruise_m_s: vp.max_speed_m_s,
+        accel_m_s2: accel,
+        stop_turn_rad: 45f64.to_radians(),
+        mass_kg: vp.mass_kg,
+    };
+    let mut plans = vec![PlanRecord {
+        name: "ours".into(),
+        description: format!(
+            "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations{})",
+            ours.selected.len(),
+            mission.views.method,
+            ours.trajectory.states.len(),
+            ours.trajectory.iterations(),
+            if ours.trajectory.converged { "" } else { ", not converged" }
+        ),
+        images: our_images,
+        samples: our_samples,
+        cell_counts: Vec::new(),
+        waypoints: Vec::new(),
+    }];
+    let (spacing, trigger) = baselines::survey_spacing_m(
+        footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
+        cam.hfov_rad,
+        cam.vfov_rad,
+        bp.survey_front_overlap,
+        bp.survey_side_overlap,
+    );
+    let (layers, layer_trigger) =
+        baselines::structure_layers(&footprint, &bp, cam.hfov_rad, cam.vfov_rad);
+    let alts = baselines::orbit_altitudes_m(&footprint, &bp);
+    let patterns = [
+        (
+            "survey",
+            format!(
+                "nadir lawnmower {:.1} m above ground, {:.0}/{:.0} % overlap: lines {:.2} m apart, trigger {:.2} m",
+                footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
+                100.0 * bp.survey_front_overlap,
+                100.0 * bp.survey_side_overlap,
+                spacing,
+                trigger
+            ),
+            baselines::survey(&footprint, &bp, cam.hfov_rad, cam.vfov_rad, home_m),
+        ),
+        (
+            "orbits",
+            format!(
+                "{} orbits r = {:.2} m at z = {}, image every {:.0}°, camera at the centre",
+                alts.len(),
+                baselines::orbit_radius_m(&footprint, &bp),
+                alts.iter().map(|z| format!("{z:.1}")).collect::<Vec<_>>().join("/"),
+                bp.orbit_step_rad.to_degrees()
+            ),
+            baselines::orbits(&footprint, &bp, home_m),
+        ),
+        (
+            "structure_scan",
+            format!(
+                "{} layers at {:.1} m standoff, {:.0}/{:.0} % overlap, trigger {:.2} m, camera horizontal",
+                layers.len(),
+                bp.standoff_m,
+                100.0 * bp.structure_front_overlap,
+                100.0 * bp.structure_side_overlap,
+                layer_trigger
+            ),
+            baselines::structure_scan(&footprint, &bp, cam.hfov_rad, cam.vfov_rad, home_m),
+        ),
+    ];
+    for (name, description, wps) in patterns {
+        let flown = profile::fly(&wps, &speed, mission.trajectory.sample_rate_hz);
+        let images: Vec<Pose> = flown
+            .waypoints
+            .iter()
+            .filter(|w| w.image)
+            .filter_map(|w| Pose::look_at(w.position_m, w.position_m + w.camera_dir))
+            .collect();
+        let samples = flown
+            .samples
+            .iter()
+            .map(|s| {
+                let t = s.accel_m_s2 + Vector3::new(0.0, 0.0, G0);
+                PathSample {
+                    t_s: s.t_s,
+                    position_m: s.position_m,
+                    velocity_m_s: s.velocity_m_s,
+                    camera_dir: s.camera_dir,
+                    thrust_n: s.thrust_n,
+                    tilt_rad: (t.z / t.norm()).clamp(-1.0, 1.0).acos(),
+                    rate_rad_s: 0.0,
+                }
+            })
+            .collect();
+        plans.push(PlanRecord {
+            name: name.into(),
+            description,
+            images,
+            samples,
+            cell_counts: Vec::new(),
+            waypoints: flown.waypoints,
+        });
+    }
+    progress.stage("visibility of every plan's images");
+    let n_cells = view_plan.surface.len();
+    for p in &mut plans {
+        let a = crate::views::seen_by(&view_plan, &scene, &p.images);
+        p.cell_counts = metrics::cell_counts(n_cells, a.columns());
+    }
+    let rows = plans
+        .iter()
+        .map(|p| {
+            metrics::score(
+                &p.name,
+                p.images.len(),
+                &p.cell_counts,
+                k_report,
+                &p.samples,
+                &target_centre_m,
+                cos_los,
+                &scene.keep_outs,
+            )
+        })
+        .collect();
+    Ok(Comparison {
+        mission: mission.name.clone().unwrap_or_else(|| "mission".into()),
+        scene,
+        view_plan,
+        baseline_params: bp,
+        footprint,
+        home_m,
+        target_centre_m,
+        ours,
+        plans,
+        rows,
+        limits,
+    })
+}
+
+/// Home: on the −x side of the target beyond the orbit radius, 2 m above its
+/// ground (at least the trajectory's minimum altitude + 1 m), pushed further
+/// out until it is outside every keep-out.
+fn home_point(scene: &Scene, fp: &Footprint, bp: &BaselineParams, mission: &Mission) -> Point3<f64> {
+    let z = (fp.ground_z_m + 2.0).max(mission.trajectory.min_altitude_m + 1.0);
+    let mut d = fp.radius_m + bp.standoff_m + 3.0;
+    for _ in 0..200 {
+        let p = Point3::new(fp.axis_xy_m[0] - d, fp.axis_xy_m[1], z);
+        let inside = scene
+            .keep_outs
+            .iter()
+            .any(|k| k.ellipsoid.contains(&p) || k.contains(&p));
+        if !inside {
+            return p;
+        }
+        d += 0.5;
+    }
+    Point3::new(fp.axis_xy_m[0] - d, fp.axis_xy_m[1], z)
+}
+
+/// OUR PLAN — the one function the lead swaps for `plan::run` at merge:
+/// cover of the view plan (the mission's method and k) → trajectory problem
+/// from home to home through the chosen views → SCvx.
+fn our_plan(
+    mission: &Mission,
+    scene: &Scene,
+    view_plan: &ViewPlan,
+    home_m: Point3<f64>,
+) -> Result<OurPlan, CompareError> {
+    let method: crate::cover::Method = mission
+        .views
+        .method
+        .parse()
+        .map_err(|_| CompareError::Method(mission.views.method.clone()))?;
+    // The trajectory keeps out of the zones' bounding ellipsoids, which are
+    // larger than the hulls the candidate filter uses: a view inside one
+    // cannot be reached, so those columns are emptied before the cover.
+    let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+    let a = &view_plan.viewability;
+    let columns: Vec<Vec<u32>> = (0..a.n_candidates)
+        .map(|j| {
+            let p = view_plan.candidates[j].pose.position();
+            let scale: f64 = std::env::var("DBG_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+            if zones.iter().any(|e| {
+                let d = p - Point3::from(e.centre_m);
+                d.dot(&(e.shape_inverse() * d)) <= scale * scale
+            }) {
+                Vec::new()
+            } else {
+                a.column(j).to_vec()
+            }
+        })
+        .collect();
+    let instance = crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
+        .map_err(ViewsError::from)?;
+    let options = crate::cover::CoverOptions {
+        method,
+        k: mission.views.k as u32,
+        ..crate::cover::CoverOptions::default()
+    };
+    let selection = crate::cover::solve(&instance, &options).map_err(ViewsError::from)?;
+    let selected: Vec<usize> = selection.columns.iter().map(|&c| c as usize).collect();
+    let views: Vec<PlannedView> = selected
+        .iter()
+        .map(|&j| {
+            let c = &view_plan.candidates[j];
+            PlannedView {
+                position_m: c.pose.position(),
+                look_at_m: Point3::from(c.look_at_m),
+            }
+        })
+        .collect();
+    // A few deterministic retries when a Clarabel subproblem fails
+    // numerically: the mission's settings first, then a firmer trust region,
+    // longer segments and more nodes.
+    let base_nodes = mission.trajectory.nodes.max(3 * (views.len() + 1) + 1);
+    let attempts: [(usize, f64, f64); 4] = [
+        (base_nodes, mission.trajectory.segment_time_max_s, 1e-2),
+        (base_nodes, mission.trajectory.segment_time_max_s.max(5.0), 1.0),
+        (base_nodes + base_nodes / 2, mission.trajectory.segment_time_max_s.max(5.0), 1.0),
+        (2 * base_nodes, mission.trajectory.segment_time_max_s.max(5.0), 10.0),
+    ];
+    let mut last_err = None;
+    let mut result = None;
+    for (attempt, &(nodes, seg_max, w_trust_min)) in attempts.iter().enumerate() {
+        let mut section = mission.trajectory.clone();
+        section.nodes = nodes;
+        section.segment_time_max_s = seg_max;
+        let problem = section.problem(
+            &mission.vehicle,
+            home_m,
+            home_m,
+            views.clone(),
+            Point3::from(view_plan.frame.centre_m),
+            zones.clone(),
+        );
+        let settings = crate::traj::ScvxSettings {
+            w_trust_min,
+            ..section.settings()
+        };
+        match crate::traj::solve(&problem, &settings) {
+            Ok(t) => {
+                tracing::info!(attempt, nodes, seg_max, w_trust_min, "our trajectory solved");
+                result = Some((t, attempt));
+                break;
+            }
+            Err(e) => {
+                tracing::warn!(attempt, nodes, seg_max, w_trust_min, error = %e, "our trajectory attempt failed");
+                last_err = Some(e);
+            }
+        }
+    }
+    let (trajectory, attempt) = match result {
+        Some(r) => r,
+        None => {
+            return Err(CompareError::Trajectory(last_err.unwrap_or(TrajectoryError::Invalid {
+                field: "trajectory".into(),
+                problem: "no attempt ran".into(),
+            })))
+        }
+    };
+    let sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
+    Ok(OurPlan {
+        selected,
+        trajectory,
+        sampled,
+        attempt,
+    })
+}
+
+/// The sampled trajectory as [`PathSample`]s (boresight = body x; body rate
+/// from consecutive attitudes).
+pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
+    let q_of = |a: &[f64; 4]| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(a[0], a[1], a[2], a[3]))
+    };
+    let n = s.samples.len();
+    (0..n)
+        .map(|i| {
+            let x = &s.samples[i];
+            let q = q_of(&x.attitude_wxyz);
+            let c = q * Vector3::x();
+            let zb = q * Vector3::z();
+            let rate = if n < 2 {
+                0.0
+            } else {
+                let (a, b) = if i + 1 < n { (i, i + 1) } else { (i - 1, i) };
+                let dt = s.samples[b].t_s - s.samples[a].t_s;
+                let dq = q_of(&s.samples[a].attitude_wxyz).inverse() * q_of(&s.samples[b].attitude_wxyz);
+                if dt > 0.0 {
+                    dq.angle() / dt
+                } else {
+                    0.0
+                }
+            };
+            PathSample {
+                t_s: x.t_s,
+                position_m: x.position_enu_m,
+                velocity_m_s: x.velocity_enu_m_s,
+                camera_dir: c,
+                thrust_n: x.thrust_n,
+                tilt_rad: zb.z.clamp(-1.0, 1.0).acos(),
+                rate_rad_s: rate,
+            }
+        })
+        .collect()
+}
+
+/// The table as fixed-width text (the terminal).
+pub fn table_text(rows: &[PlanMetrics]) -> String {
+    table(rows, false)
+}
+
+/// The table as GitHub markdown.
+pub fn table_markdown(rows: &[PlanMetrics]) -> String {
+    table(rows, true)
+}
+
+fn table(rows: &[PlanMetrics], md: bool) -> String {
+    let k = rows.first().map_or(2, |r| r.k);
+    let head = [
+        "plan".to_string(),
+        "images".into(),
+        "cov ≥1 %".into(),
+        format!("cov ≥{k} %"),
+        "path m".into(),
+        "time s".into(),
+        "∫‖T‖²dt kN²s".into(),
+        "max LoS g".into(),
+        "max LoS °".into(),
+        "LoS viol. % t".into(),
+        "min clear. m".into(),
+    ];
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.plan.clone(),
+                r.images.to_string(),
+                format!("{:.1}", r.coverage_1_pct),
+                format!("{:.1}", r.coverage_k_pct),
+                format!("{:.1}", r.path_length_m),
+                format!("{:.1}", r.flight_time_s),
+                format!("{:.1}", r.energy_n2_s / 1e3),
+                format!("{:.3}", r.max_los_value),
+                format!("{:.1}", r.max_los_angle_deg),
+                format!("{:.1}", r.los_violated_pct),
+                format!("{:.2}", r.min_clearance_m),
+            ]
+        })
+        .collect();
+    let widths: Vec<usize> = (0..head.len())
+        .map(|c| {
+            body.iter()
+                .map(|r| r[c].chars().count())
+                .chain([head[c].chars().count()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let pad = |s: &str, w: usize, left: bool| {
+        let n = s.chars().count();
+        let fill = " ".repeat(w.saturating_sub(n));
+        if left {
+            format!("{s}{fill}")
+        } else {
+            format!("{fill}{s}")
+        }
+    };
+    let line = |cells: &[String]| {
+        let parts: Vec<String> = cells
+            .iter()
+            .enumerate()
+            .map(|(c, s)| pad(s, widths[c], c == 0))
+            .collect();
+        if md {
+            format!("| {} |", parts.join(" | "))
+        } else {
+            parts.join("  ")
+        }
+    };
+    let mut out = String::new();
+    out.push_str(&line(&head));
+    out.push('\n');
+    if md {
+        let sep: Vec<String> = widths
+            .iter()
+            .enumerate()
+            .map(|(c, w)| {
+                if c == 0 {
+                    format!(":{}", "-".repeat((*w).max(2) - 1))
+                } else {
+                    format!("{}:", "-".repeat((*w).max(2) - 1))
+                }
+            })
+            .collect();
+        out.push_str(&format!("| {} |\n", sep.join(" | ")));
+    } else {
+        out.push_str(&"-".repeat(widths.iter().sum::<usize>() + 2 * (widths.len() - 1)));
+        out.push('\n');
+    }
+    for r in &body {
+        out.push_str(&line(r));
+        out.push('\n');
+    }
+    out
+}
+
+/// The markdown document of `compare.md`: the table, what each plan is, the aim.
+pub fn markdown(c: &Comparison) -> String {
+    let aim = c.aim();
+    let mut s = format!(
+        "# Plan comparison: {}\n\n{} surface cells ({} coverable by the candidates), k = {}; every plan starts and ends at home ({:.1}, {:.1}, {:.1}) m ENU.\n\n",
+        c.mission,
+        c.view_plan.surface.len(),
+        c.view_plan.viewability.coverable_cells(),
+        c.rows.first().map_or(2, |r| r.k),
+        c.home_m.x,
+        c.home_m.y,
+        c.home_m.z
+    );
+    s.push_str(&table_markdown(&c.rows));
+    s.push_str("\n| plan | how |\n|:--|:--|\n");
+    for p in &c.plans {
+        s.push_str(&format!("| {} | {} |\n", p.name, p.description));
+    }
+    s.push_str(&format!(
+        "\nBaselines flown as waypoint missions: trapezoidal speed per leg at {:.1} m/s, a = {:.2} m/s², stop at turns ≥ 45°, pass-through otherwise. Coverage: the views stage's visibility model on every plan's image poses. LoS g = cos ψ_max − c·û (ψ_max = {:.0}°, ≤ 0 holds). Clearance: to the inflated keep-out hulls (negative: inside).\n\n",
+        c.limits.max_speed_m_s,
+        c.limits.accel_m_s2,
+        c.limits.los_max_rad.to_degrees()
+    ));
+    s.push_str(&format!(
+        "**Aim** (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**.\n",
+        aim.best_baseline,
+        aim.baseline_coverage_pct,
+        aim.our_coverage_pct,
+        100.0 * aim.time_ratio,
+        if aim.met { "met" } else { "not met" }
+    ));
+    s
+}
