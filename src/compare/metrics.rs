@@ -170,7 +170,8 @@ pub fn score(
         .zip(g.windows(2))
         .filter(|(_, gg)| gg[0] > 0.0 || gg[1] > 0.0)
         .map(|(w, _)| w[1].t_s - w[0].t_s)
-        .sum();
+        .sum::<f64>()
+        + 0.0; // an empty f64 sum is −0
     PlanMetrics {
         plan: plan.into(),
         images,

@@ -89,10 +89,10 @@ pub struct PlanRecord {
 pub struct OurPlan {
     /// Candidate ids chosen by the cover.
     pub selected: Vec<usize>,
-    /// The optimised trajectory.
-    pub trajectory: Trajectory,
-    /// It resampled.
-    pub sampled: SampledTrajectory,
+    /// The chosen views (planned poses), in cover order.
+    pub views: Vec<PlannedView>,
+    /// The optimised trajectory and its resampling, or why SCvx failed.
+    pub flight: Result<(Trajectory, SampledTrajectory), TrajectoryError>,
     /// Which of the solver retries succeeded (0: the mission's settings).
     pub attempt: usize,
 }
@@ -193,8 +193,9 @@ impl Comparison {
             "plans": self.plans.iter().map(|p| serde_json::json!({
                 "name": p.name, "description": p.description, "images": p.images.len(),
             })).collect::<Vec<_>>(),
-            "scvx_iterations": self.ours.trajectory.iterations(),
-            "scvx_converged": self.ours.trajectory.converged,
+            "scvx_iterations": self.ours.flight.as_ref().map(|f| f.0.iterations()).ok(),
+            "scvx_converged": self.ours.flight.as_ref().map(|f| f.0.converged).ok(),
+            "scvx_error": self.ours.flight.as_ref().err().map(|e| e.to_string()),
             "aim": self.aim(),
         })
     }
@@ -251,35 +252,72 @@ pub fn compare_on(
 
     progress.stage("cover + trajectory (ours)");
     let ours = our_plan(mission, &scene, &view_plan, home_m)?;
-    let our_samples = samples_of_trajectory(&ours.sampled);
-    let our_images: Vec<Pose> = ours
-        .trajectory
-        .view_nodes
-        .iter()
-        .filter_map(|&(node, _)| {
-            let x = &ours.trajectory.states[node];
-            let r = Point3::new(x[0], x[1], x[2]);
-            let c = rotation(&Vector4::new(x[6], x[7], x[8], x[9])) * Vector3::x();
-            Pose::look_at(r, r + c)
-        })
-        .collect();
-
     let speed = SpeedLimits {
         cruise_m_s: vp.max_speed_m_s,
         accel_m_s2: accel,
         stop_turn_rad: 45f64.to_radians(),
         mass_kg: vp.mass_kg,
     };
+    let (our_samples, our_images, our_description) = match &ours.flight {
+        Ok((traj, sampled)) => {
+            let images: Vec<Pose> = traj
+                .view_nodes
+                .iter()
+                .filter_map(|&(node, _)| {
+                    let x = &traj.states[node];
+                    let r = Point3::new(x[0], x[1], x[2]);
+                    let c = rotation(&Vector4::new(x[6], x[7], x[8], x[9])) * Vector3::x();
+                    Pose::look_at(r, r + c)
+                })
+                .collect();
+            let d = format!(
+                "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations{}, solver attempt {})",
+                ours.selected.len(),
+                mission.views.method,
+                traj.states.len(),
+                traj.iterations(),
+                if traj.converged { "" } else { ", not converged" },
+                ours.attempt
+            );
+            (samples_of_trajectory(sampled), images, d)
+        }
+        Err(e) => {
+            // SCvx failed: fly the same views in the tour's order as a
+            // waypoint mission (the baselines' profile), and say so.
+            let pts: Vec<Point3<f64>> = ours.views.iter().map(|v| v.position_m).collect();
+            let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+            let tour = crate::traj::tour::plan(&home_m, &home_m, &pts, &zones);
+            let mut wps = vec![Waypoint {
+                position_m: home_m,
+                camera_dir: (target_centre_m - home_m).normalize(),
+                image: false,
+            }];
+            for &i in &tour.order {
+                let v = &ours.views[i];
+                wps.push(Waypoint {
+                    position_m: v.position_m,
+                    camera_dir: (v.look_at_m - v.position_m).normalize(),
+                    image: true,
+                });
+            }
+            wps.push(wps[0]);
+            let flown = profile::fly(&wps, &speed, mission.trajectory.sample_rate_hz);
+            let images = ours
+                .views
+                .iter()
+                .filter_map(|v| Pose::look_at(v.position_m, v.look_at_m))
+                .collect();
+            let d = format!(
+                "{} views by {} cover, flown as a waypoint mission in tour order because SCvx failed ({e})",
+                ours.selected.len(),
+                mission.views.method
+            );
+            (point_mass_samples(&flown), images, d)
+        }
+    };
     let mut plans = vec![PlanRecord {
         name: "ours".into(),
-        description: format!(
-            "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations{})",
-            ours.selected.len(),
-            mission.views.method,
-            ours.trajectory.states.len(),
-            ours.trajectory.iterations(),
-            if ours.trajectory.converged { "" } else { ", not converged" }
-        ),
+        description: our_description,
         images: our_images,
         samples: our_samples,
         cell_counts: Vec::new(),
@@ -340,22 +378,7 @@ pub fn compare_on(
             .filter(|w| w.image)
             .filter_map(|w| Pose::look_at(w.position_m, w.position_m + w.camera_dir))
             .collect();
-        let samples = flown
-            .samples
-            .iter()
-            .map(|s| {
-                let t = s.accel_m_s2 + Vector3::new(0.0, 0.0, G0);
-                PathSample {
-                    t_s: s.t_s,
-                    position_m: s.position_m,
-                    velocity_m_s: s.velocity_m_s,
-                    camera_dir: s.camera_dir,
-                    thrust_n: s.thrust_n,
-                    tilt_rad: (t.z / t.norm()).clamp(-1.0, 1.0).acos(),
-                    rate_rad_s: 0.0,
-                }
-            })
-            .collect();
+        let samples = point_mass_samples(&flown);
         plans.push(PlanRecord {
             name: name.into(),
             description,
@@ -443,11 +466,7 @@ fn our_plan(
     let columns: Vec<Vec<u32>> = (0..a.n_candidates)
         .map(|j| {
             let p = view_plan.candidates[j].pose.position();
-            let scale: f64 = std::env::var("DBG_SCALE").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
-            if zones.iter().any(|e| {
-                let d = p - Point3::from(e.centre_m);
-                d.dot(&(e.shape_inverse() * d)) <= scale * scale
-            }) {
+            if zones.iter().any(|e| e.contains(&p)) {
                 Vec::new()
             } else {
                 a.column(j).to_vec()
@@ -513,22 +532,46 @@ fn our_plan(
             }
         }
     }
-    let (trajectory, attempt) = match result {
-        Some(r) => r,
-        None => {
-            return Err(CompareError::Trajectory(last_err.unwrap_or(TrajectoryError::Invalid {
+    let (flight, attempt) = match result {
+        Some((t, attempt)) => {
+            let sampled = t.sampled(mission.trajectory.sample_rate_hz);
+            (Ok((t, sampled)), attempt)
+        }
+        None => (
+            Err(last_err.unwrap_or(TrajectoryError::Invalid {
                 field: "trajectory".into(),
                 problem: "no attempt ran".into(),
-            })))
-        }
+            })),
+            attempts.len(),
+        ),
     };
-    let sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
     Ok(OurPlan {
         selected,
-        trajectory,
-        sampled,
+        views,
+        flight,
         attempt,
     })
+}
+
+/// A flown waypoint mission as [`PathSample`]s (point mass: tilt of
+/// a + g ẑ, no body rate).
+pub fn point_mass_samples(flown: &profile::FlownMission) -> Vec<PathSample> {
+    flown
+        .samples
+        .iter()
+        .map(|s| {
+            let t = s.accel_m_s2 + Vector3::new(0.0, 0.0, G0);
+            PathSample {
+                t_s: s.t_s,
+                position_m: s.position_m,
+                velocity_m_s: s.velocity_m_s,
+                camera_dir: s.camera_dir,
+                thrust_n: s.thrust_n,
+                tilt_rad: (t.z / t.norm()).clamp(-1.0, 1.0).acos(),
+                rate_rad_s: 0.0,
+            }
+        })
+        .collect()
 }
 
 /// The sampled trajectory as [`PathSample`]s (boresight = body x; body rate

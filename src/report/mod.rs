@@ -682,7 +682,17 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let h = &c.ours.trajectory.history;
+    let h: &[crate::traj::scvx::IterationLog] = match &c.ours.flight {
+        Ok((t, _)) => &t.history,
+        Err(e) => {
+            root.draw(&Text::new(
+                format!("SCvx failed: {e}"),
+                (40, 60),
+                (FONT_FAMILY, 26).into_font(),
+            ))?;
+            return Ok(());
+        }
+    };
     let n = h.len().max(1) as f64;
     let panels = root.split_evenly((1, 3));
     type Getter = fn(&crate::traj::scvx::IterationLog) -> f64;

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 mod cli;
+mod compare;
 mod cover;
 mod mavlink;
 mod robustness;

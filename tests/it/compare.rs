@@ -1,0 +1,341 @@
+//! The comparison against the ground-station patterns (issue 7): baseline
+//! geometry, the speed profile, metrics on a known case, the built-in run,
+//! and the plots / HTML report.
+
+use std::sync::OnceLock;
+
+use nalgebra::{Point2, Point3, Vector3};
+use scanplan::compare::baselines::{self, BaselineParams, Footprint};
+use scanplan::compare::metrics::{self, PathSample};
+use scanplan::compare::profile::{self, SpeedLimits, Waypoint};
+use scanplan::compare::{Comparison, Silent};
+use scanplan::mission::Mission;
+use scanplan::views::camera::{Camera, Pose};
+use scanplan::views::surface::build_surface;
+use scanplan::views::visibility::{viewability_of_poses, VisibilityParams};
+
+fn square_footprint() -> Footprint {
+    // A 10 m × 6 m box standing on z = 0, 12 m tall.
+    Footprint {
+        polygon_xy_m: vec![[0.0, 0.0], [10.0, 0.0], [10.0, 6.0], [0.0, 6.0]],
+        ground_z_m: 0.0,
+        top_z_m: 12.0,
+        centre_m: [5.0, 3.0, 6.0],
+        radius_m: (25.0f64 + 9.0).sqrt(),
+        axis_xy_m: [5.0, 3.0],
+    }
+}
+
+#[test]
+fn survey_spacing_follows_overlap_and_fov() {
+    // h = 10 m, hfov 90° → 20 m across track; vfov with tan(v/2) = 0.5 → 10 m along.
+    let v = 2.0 * 0.5f64.atan();
+    let (spacing, trigger) =
+        baselines::survey_spacing_m(10.0, 90f64.to_radians(), v, 0.8, 0.7);
+    assert!((spacing - 6.0).abs() < 1e-9, "{spacing}");
+    assert!((trigger - 2.0).abs() < 1e-9, "{trigger}");
+
+    let fp = square_footprint();
+    let p = BaselineParams::defaults(5.0, 2.0);
+    let home = Point3::new(-10.0, 3.0, 2.0);
+    let wps = baselines::survey(&fp, &p, 84f64.to_radians(), 62f64.to_radians(), home);
+    let images: Vec<&Waypoint> = wps.iter().filter(|w| w.image).collect();
+    let alt = fp.top_z_m + p.survey_above_top_m;
+    let (sp, tr) = baselines::survey_spacing_m(
+        alt - fp.ground_z_m,
+        84f64.to_radians(),
+        62f64.to_radians(),
+        p.survey_front_overlap,
+        p.survey_side_overlap,
+    );
+    for w in &images {
+        assert!((w.position_m.z - alt).abs() < 1e-9);
+        assert!((w.camera_dir - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        // Over the footprint + margin.
+        assert!(w.position_m.x >= -5.0 - 1e-9 && w.position_m.x <= 15.0 + 1e-9);
+        assert!(w.position_m.y >= -5.0 - 1e-9 && w.position_m.y <= 11.0 + 1e-9);
+    }
+    // Line spacing and trigger distance never exceed the overlap-derived ones.
+    let mut ys: Vec<f64> = images.iter().map(|w| w.position_m.y).collect();
+    ys.sort_by(f64::total_cmp);
+    ys.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    assert!(ys.len() >= 2);
+    for w in ys.windows(2) {
+        assert!(w[1] - w[0] <= sp + 1e-9, "line spacing {} > {sp}", w[1] - w[0]);
+    }
+    for w in images.windows(2) {
+        if (w[0].position_m.y - w[1].position_m.y).abs() < 1e-9 {
+            let d = (w[1].position_m - w[0].position_m).norm();
+            assert!(d <= tr + 1e-9 && d > 0.5 * tr, "trigger {d} vs {tr}");
+        }
+    }
+    assert_eq!(wps.first().map(|w| w.position_m), Some(home));
+    assert_eq!(wps.last().map(|w| w.position_m), Some(home));
+}
+
+#[test]
+fn orbits_sit_on_their_radius_and_altitudes_aiming_at_the_centre() {
+    let fp = square_footprint();
+    let p = BaselineParams::defaults(5.0, 2.0);
+    let r = baselines::orbit_radius_m(&fp, &p);
+    assert!((r - (fp.radius_m + 5.0)).abs() < 1e-12);
+    let alts = baselines::orbit_altitudes_m(&fp, &p);
+    assert_eq!(alts.len(), p.orbit_fractions.len());
+    for (z, f) in alts.iter().zip(&p.orbit_fractions) {
+        assert!((z - (f * 12.0).max(2.0)).abs() < 1e-9);
+    }
+    let wps = baselines::orbits(&fp, &p, Point3::new(-10.0, 3.0, 2.0));
+    let images: Vec<&Waypoint> = wps.iter().filter(|w| w.image).collect();
+    let per = (std::f64::consts::TAU / p.orbit_step_rad).round() as usize;
+    assert_eq!(images.len(), per * alts.len());
+    let c = Point3::from(fp.centre_m);
+    for w in images {
+        let d = (w.position_m.x - 5.0).hypot(w.position_m.y - 3.0);
+        assert!((d - r).abs() < 1e-9);
+        assert!(alts.iter().any(|z| (z - w.position_m.z).abs() < 1e-9));
+        assert!((w.camera_dir - (c - w.position_m).normalize()).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn structure_scan_keeps_its_standoff_and_faces_the_walls() {
+    let fp = square_footprint();
+    let p = BaselineParams::defaults(4.0, 1.0);
+    let wps = baselines::structure_scan(
+        &fp,
+        &p,
+        84f64.to_radians(),
+        62f64.to_radians(),
+        Point3::new(-10.0, 3.0, 2.0),
+    );
+    let images: Vec<&Waypoint> = wps.iter().filter(|w| w.image).collect();
+    assert!(!images.is_empty());
+    let (layers, trigger) =
+        baselines::structure_layers(&fp, &p, 84f64.to_radians(), 62f64.to_radians());
+    // Layer spacing from the side overlap: 2 d tan(v/2) (1 − 0.6).
+    let step = 2.0 * 4.0 * (31f64.to_radians()).tan() * 0.4;
+    assert!(layers.windows(2).all(|w| w[1] - w[0] <= step + 1e-9));
+    assert!((layers.last().copied().unwrap_or(0.0) - 12.0).abs() < 1e-9);
+    assert!((trigger - 2.0 * 4.0 * 42f64.to_radians().tan() * 0.3).abs() < 1e-9);
+    for w in images {
+        // Distance to the box footprint (outside it) is the standoff along
+        // the edges and at least the standoff at the mitred corners.
+        let (x, y) = (w.position_m.x, w.position_m.y);
+        let dx = (0.0 - x).max(x - 10.0).max(0.0);
+        let dy = (0.0 - y).max(y - 6.0).max(0.0);
+        let d = dx.hypot(dy);
+        assert!(d >= 4.0 - 1e-9 && d <= 4.0 * 2f64.sqrt() + 1e-9, "standoff {d}");
+        assert!(w.camera_dir.z.abs() < 1e-12, "camera horizontal");
+        // Facing the structure: the box centre is in front.
+        let to_c = Vector3::new(5.0 - x, 3.0 - y, 0.0);
+        assert!(w.camera_dir.dot(&to_c) > 0.0);
+        assert!(layers.iter().any(|z| (z - w.position_m.z).abs() < 1e-9));
+    }
+}
+
+#[test]
+fn offset_polygon_and_hull() {
+    let pts: Vec<Point2<f64>> = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [1.0, 1.0], [1.0, 0.0]]
+        .iter()
+        .map(|p| Point2::new(p[0], p[1]))
+        .collect();
+    let hull = baselines::convex_hull_2d(&pts);
+    assert_eq!(hull.len(), 4, "interior and collinear points dropped: {hull:?}");
+    let poly: Vec<[f64; 2]> = hull.iter().map(|p| [p.x, p.y]).collect();
+    let off = baselines::offset_polygon(&poly, 1.0);
+    for q in off {
+        assert!((q[0] - 1.0).abs() - 2.0 < 1e-9 && ((q[0] - 1.0).abs() - 2.0).abs() < 1e-9);
+        assert!(((q[1] - 1.0).abs() - 2.0).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn speed_profile_is_trapezoidal_within_limits() {
+    let lim = SpeedLimits {
+        cruise_m_s: 5.0,
+        accel_m_s2: 2.0,
+        stop_turn_rad: 45f64.to_radians(),
+        mass_kg: 1.5,
+    };
+    let wp = |x: f64, y: f64| Waypoint {
+        position_m: Point3::new(x, y, 10.0),
+        camera_dir: Vector3::new(0.0, 0.0, -1.0),
+        image: true,
+    };
+    // 100 m straight: 2.5 s up, 2.5 s down (6.25 m each), 87.5 m at 5 m/s.
+    let f = profile::fly(&[wp(0.0, 0.0), wp(50.0, 0.0), wp(100.0, 0.0)], &lim, 50.0);
+    assert!((f.duration_s - (5.0 + 87.5 / 5.0)).abs() < 1e-9, "{}", f.duration_s);
+    assert!((profile::rest_to_rest_time_s(100.0, 5.0, 2.0) - f.duration_s).abs() < 1e-9);
+    // Short leg: a triangle 2 √(l / a).
+    assert!((profile::rest_to_rest_time_s(2.0, 5.0, 2.0) - 2.0).abs() < 1e-9);
+    for s in &f.samples {
+        assert!(s.velocity_m_s.norm() <= 5.0 + 1e-9);
+        assert!(s.accel_m_s2.norm() <= 2.0 + 1e-9);
+    }
+    // A right-angle corner stops; a gentle one does not.
+    let sharp = profile::fly(&[wp(0.0, 0.0), wp(20.0, 0.0), wp(20.0, 20.0)], &lim, 10.0);
+    assert!(sharp.waypoint_speeds_m_s[1].abs() < 1e-12);
+    let gentle = profile::fly(&[wp(0.0, 0.0), wp(20.0, 0.0), wp(40.0, 3.0)], &lim, 10.0);
+    assert!(gentle.waypoint_speeds_m_s[1] > 2.0);
+    assert!(gentle.duration_s < sharp.duration_s);
+    // Hover energy: a still vehicle ∫‖T‖² = (m g)² t.
+    let hover: Vec<PathSample> = (0..=10)
+        .map(|i| PathSample {
+            t_s: i as f64,
+            position_m: Point3::new(0.0, 0.0, 5.0),
+            velocity_m_s: Vector3::zeros(),
+            camera_dir: Vector3::x(),
+            thrust_n: 1.5 * 9.80665,
+            tilt_rad: 0.0,
+            rate_rad_s: 0.0,
+        })
+        .collect();
+    assert!((metrics::energy_n2_s(&hover) - (1.5f64 * 9.80665).powi(2) * 10.0).abs() < 1e-6);
+    assert_eq!(metrics::path_length_m(&hover), 0.0);
+}
+
+#[test]
+fn metrics_on_a_plate_seen_by_known_cameras() {
+    // A 4 m × 4 m plate at z = 0, points every 0.1 m, normals up, 1 m cells.
+    let mut pts = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            pts.push(Point3::new(0.05 + 0.1 * i as f64, 0.05 + 0.1 * j as f64, 0.0));
+        }
+    }
+    let normals = vec![Vector3::z(); pts.len()];
+    let surface = build_surface(&pts, &normals, 1.0);
+    assert!(surface.len() >= 16);
+    let params = VisibilityParams {
+        camera: Camera {
+            // Half-width 1 m at 3 m below: x in [0.5, 2.5] for a camera at x = 1.5.
+            hfov_rad: 2.0 * (1.0f64 / 3.0).atan(),
+            vfov_rad: 170f64.to_radians(),
+            min_range_m: 0.5,
+            max_range_m: 50.0,
+        },
+        glance_max_rad: 80f64.to_radians(),
+        hpr_gamma: 3.0,
+        min_visible_fraction: 0.5,
+        hpr_points_per_cell: 0,
+    };
+    let nadir = |x: f64, y: f64, z: f64| {
+        Pose::look_at(Point3::new(x, y, z), Point3::new(x, y, 0.0)).expect("pose")
+    };
+    let strip = Pose {
+        yaw_rad: std::f64::consts::FRAC_PI_2, // image width along x
+        ..nadir(1.5, 2.0, 3.0)
+    };
+    let up = Pose::look_at(Point3::new(2.0, 2.0, 3.0), Point3::new(2.0, 2.0, 10.0)).expect("pose");
+    let v: Vec<nalgebra::Vector3<f64>> = pts.iter().map(|p| p.coords).collect();
+    let a = viewability_of_poses(&v, &surface, &[strip, up], &params, &[]);
+    // Expected: the cells with at least half their points in x ∈ [0.5, 2.5].
+    let expected: Vec<u32> = (0..surface.len())
+        .filter(|&c| {
+            let idx = surface.points_of(c);
+            let inside = idx
+                .iter()
+                .filter(|&&i| (0.5..=2.5).contains(&pts[i as usize].x))
+                .count();
+            2 * inside >= idx.len()
+        })
+        .map(|c| c as u32)
+        .collect();
+    assert!(!expected.is_empty() && expected.len() < surface.len());
+    assert_eq!(a.column(0), expected.as_slice(), "the strip camera");
+    assert!(a.column(1).is_empty(), "looking up sees nothing");
+    // Counts and coverage figures over the two cameras plus a second strip.
+    let counts = metrics::cell_counts(surface.len(), vec![a.column(0).to_vec(), a.column(0).to_vec(), a.column(1).to_vec()]);
+    assert_eq!(metrics::covered(&counts, 1), expected.len());
+    assert_eq!(metrics::covered(&counts, 2), expected.len());
+    assert_eq!(metrics::covered(&counts, 3), 0);
+    // Line of sight: facing the target is −(1 − cos ψ); facing away 1 + cos ψ.
+    let s = PathSample {
+        t_s: 0.0,
+        position_m: Point3::new(0.0, 0.0, 0.0),
+        velocity_m_s: Vector3::zeros(),
+        camera_dir: Vector3::x(),
+        thrust_n: 0.0,
+        tilt_rad: 0.0,
+        rate_rad_s: 0.0,
+    };
+    let cos = 45f64.to_radians().cos();
+    let t = Point3::new(10.0, 0.0, 0.0);
+    assert!((metrics::los_value(cos, &t, &s) - (cos - 1.0)).abs() < 1e-12);
+    let back = Point3::new(-10.0, 0.0, 0.0);
+    assert!((metrics::los_value(cos, &back, &s) - (cos + 1.0)).abs() < 1e-12);
+}
+
+fn builtin() -> &'static Comparison {
+    static C: OnceLock<Comparison> = OnceLock::new();
+    C.get_or_init(|| match scanplan::compare::run(&Mission::builtin(), &Silent) {
+        Ok(c) => c,
+        Err(e) => panic!("compare on the built-in scene: {e}"),
+    })
+}
+
+#[test]
+fn builtin_comparison_has_ours_and_three_baselines() {
+    let c = builtin();
+    let names: Vec<&str> = c.rows.iter().map(|r| r.plan.as_str()).collect();
+    assert_eq!(names, ["ours", "survey", "orbits", "structure_scan"]);
+    eprintln!("{}", scanplan::compare::table_text(&c.rows));
+    for r in &c.rows {
+        for v in [
+            r.coverage_1_pct,
+            r.coverage_k_pct,
+            r.path_length_m,
+            r.flight_time_s,
+            r.energy_n2_s,
+            r.max_los_value,
+            r.max_los_angle_deg,
+            r.min_clearance_m,
+        ] {
+            assert!(v.is_finite(), "{r:?}");
+        }
+        assert!(r.images > 0 && r.flight_time_s > 0.0 && r.path_length_m > 0.0, "{r:?}");
+        assert!(r.coverage_k_pct <= r.coverage_1_pct);
+        assert!(r.cells == c.view_plan.surface.len());
+        // A flight of t seconds costs at least hover thrust² × t… minus the
+        // time spent accelerating downward; half of it is a safe floor.
+        assert!(r.energy_n2_s > 0.5 * (1.5f64 * 9.8).powi(2) * r.flight_time_s, "{r:?}");
+    }
+    // Ours keeps the line of sight (SCvx constraint, verified) and its keep-outs.
+    let ours = &c.rows[0];
+    assert!(ours.max_los_value <= 1e-2, "{ours:?}");
+    assert!(ours.min_clearance_m >= -1e-6, "{ours:?}");
+    // Nadir survey images cannot keep the target centre in a 45° cone from far away.
+    assert!(c.rows[1].max_los_value > 0.0);
+    let md = scanplan::compare::markdown(c);
+    assert!(md.contains("| ours") && md.contains("| structure_scan"));
+    let j = c.to_json();
+    assert_eq!(j["rows"].as_array().map(|a| a.len()), Some(4));
+}
+
+#[test]
+fn builtin_report_files_are_real() {
+    let c = builtin();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let files = match scanplan::report::write_all(c, dir.path()) {
+        Ok(f) => f,
+        Err(e) => panic!("{e}"),
+    };
+    let html = std::fs::read_to_string(dir.path().join("report.html")).expect("html");
+    assert!(html.contains("<table id=\"metrics\"") && html.contains("structure_scan"));
+    for stem in ["scene_top", "scene_side", "line_of_sight", "dynamics", "coverage", "convergence"] {
+        let png = dir.path().join(format!("{stem}.png"));
+        let bytes = std::fs::read(&png).expect("png");
+        assert!(bytes.len() > 20_000, "{stem}.png is {} bytes", bytes.len());
+        let img = image::load_from_memory(&bytes).expect("PNG decodes");
+        assert!(img.width() >= 1000 && img.height() >= 700);
+        let svg = std::fs::read_to_string(dir.path().join(format!("{stem}.svg"))).expect("svg");
+        assert!(svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")), "{stem}.svg");
+        assert!(svg.contains("<text"), "{stem}.svg has labels");
+        assert!(html.contains(&format!("<figure id=\"{stem}\">\n<svg")), "{stem} embedded");
+    }
+    assert!(files.iter().any(|f| f.ends_with("compare.json")));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("compare.json")).expect("json"))
+            .expect("valid json");
+    assert_eq!(j["rows"][0]["plan"], "ours");
+}
