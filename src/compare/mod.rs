@@ -11,7 +11,8 @@
 //!
 //! The baselines are waypoint missions ([`baselines`]); they are flown with
 //! [`profile::fly`] — trapezoidal per leg at the vehicle's speed limit, with
-//! the acceleration limited to a = min(g tan θ_tilt, T_max/m − g), stopping at
+//! the acceleration limited to a = min(g sin θ_tilt, T_max/m − g) (so the tilt of
+//! a + g ẑ stays within θ_tilt in any direction), stopping at
 //! turns ≥ 45° and passing through gentler ones (orbits, the straight runs
 //! of a survey line). SCvx is not tractable for their hundreds of images
 //! (N ≥ images + 2 nodes), and a ground station flies them exactly this way.
@@ -237,7 +238,9 @@ pub fn compare_on(
     let bp = BaselineParams::defaults(mission.views.standoff_m, mission.vehicle.min_clearance_m);
     let home_m = home_point(&scene, &footprint, &bp, mission);
     let vp = mission.vehicle.params();
-    let accel = (G0 * vp.max_tilt_rad.tan()).min(vp.thrust_max_n / vp.mass_kg - G0).max(0.5);
+    // g sin θ keeps the tilt of a + g ẑ within θ for an acceleration in any
+    // direction (a climb that decelerates too).
+    let accel = (G0 * vp.max_tilt_rad.sin()).min(vp.thrust_max_n / vp.mass_kg - G0).max(0.5);
     let limits = Limits {
         max_speed_m_s: vp.max_speed_m_s,
         thrust_n: [vp.thrust_min_n, vp.thrust_max_n],

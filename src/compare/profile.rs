@@ -242,7 +242,10 @@ pub fn fly(waypoints: &[Waypoint], limits: &SpeedLimits, rate_hz: f64) -> FlownM
         // Centripetal part of the nearer junction's turn.
         let j = if frac < 0.5 { i } else { i + 1 };
         let ac = normal[j] * (speed * speed * kappa[j]).min(a);
+        // Tangential and centripetal parts together are held to a (the
+        // corner is an approximation of the rounded turn).
         let acc = leg.d * at + ac;
+        let acc = if acc.norm() > a { acc * (a / acc.norm()) } else { acc };
         let cam = (wps[i].camera_dir * (1.0 - frac) + wps[i + 1].camera_dir * frac)
             .try_normalize(1e-9)
             .unwrap_or(wps[i + 1].camera_dir);

@@ -568,6 +568,11 @@ where
         ("body rate", "deg/s", |x| x.rate_rad_s.to_degrees(), vec![l.max_rate_rad_s.to_degrees()]),
     ];
     let red = plan_colour(0);
+    let how = if c.ours.flight.is_ok() {
+        "SCvx"
+    } else {
+        "waypoint fallback, point mass"
+    };
     for (panel, (name, unit, get, limits)) in panels.iter().zip(specs) {
         let vals: Vec<(f64, f64)> = s.iter().map(|x| (x.t_s, get(x))).collect();
         let vmax = vals
@@ -577,7 +582,7 @@ where
             .fold(0.0, f64::max)
             * 1.08;
         let mut chart = ChartBuilder::on(panel)
-            .caption(format!("{name} (limit dashed)"), (FONT_FAMILY, 20))
+            .caption(format!("ours ({how}): {name}, limit dashed"), (FONT_FAMILY, 20))
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(55)

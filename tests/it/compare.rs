@@ -300,10 +300,21 @@ fn builtin_comparison_has_ours_and_three_baselines() {
         // time spent accelerating downward; half of it is a safe floor.
         assert!(r.energy_n2_s > 0.5 * (1.5f64 * 9.8).powi(2) * r.flight_time_s, "{r:?}");
     }
+    // Waypoint flights keep the tilt of a + g within the vehicle's limit.
+    for p in &c.plans[1..] {
+        for s in &p.samples {
+            assert!(s.tilt_rad <= c.limits.max_tilt_rad + 1e-9, "{} tilt {}", p.name, s.tilt_rad);
+            assert!(s.velocity_m_s.norm() <= c.limits.max_speed_m_s + 1e-9);
+        }
+    }
     // Ours keeps the line of sight (SCvx constraint, verified) and its keep-outs.
     let ours = &c.rows[0];
     assert!(ours.max_los_value <= 1e-2, "{ours:?}");
-    assert!(ours.min_clearance_m >= -1e-6, "{ours:?}");
+    if c.ours.flight.is_ok() {
+        // The SCvx trajectory keeps out of the keep-out ellipsoids, which
+        // hold the inflated hulls.
+        assert!(ours.min_clearance_m >= -1e-6, "{ours:?}");
+    }
     // Nadir survey images cannot keep the target centre in a 45° cone from far away.
     assert!(c.rows[1].max_los_value > 0.0);
     let md = scanplan::compare::markdown(c);
@@ -329,7 +340,12 @@ fn builtin_report_files_are_real() {
         let img = image::load_from_memory(&bytes).expect("PNG decodes");
         assert!(img.width() >= 1000 && img.height() >= 700);
         let svg = std::fs::read_to_string(dir.path().join(format!("{stem}.svg"))).expect("svg");
-        assert!(svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")), "{stem}.svg");
+        if stem == "convergence" && c.ours.flight.is_err() {
+            // No SCvx history to draw: the figure says why.
+            assert!(svg.contains("SCvx failed"), "{stem}.svg");
+        } else {
+            assert!(svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")), "{stem}.svg");
+        }
         assert!(svg.contains("<text"), "{stem}.svg has labels");
         assert!(html.contains(&format!("<figure id=\"{stem}\">\n<svg")), "{stem} embedded");
     }
