@@ -380,7 +380,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Completions { shell } => {
             use clap::CommandFactory;
-            clap_complete::generate(shell, &mut Cli::command(), "scanplan", &mut std::io::stdout());
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "scanplan",
+                &mut std::io::stdout(),
+            );
             Ok(())
         }
         Command::Scene { mission, out, json } => {

@@ -126,7 +126,11 @@ impl Footprint {
 
 /// Andrew's monotone chain; counter-clockwise, no collinear points.
 pub fn convex_hull_2d(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
-    let mut p: Vec<Point2<f64>> = points.iter().copied().filter(|q| q.x.is_finite() && q.y.is_finite()).collect();
+    let mut p: Vec<Point2<f64>> = points
+        .iter()
+        .copied()
+        .filter(|q| q.x.is_finite() && q.y.is_finite())
+        .collect();
     p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     p.dedup_by(|a, b| (*a - *b).norm() < 1e-9);
     if p.len() < 3 {
@@ -137,14 +141,18 @@ pub fn convex_hull_2d(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
     };
     let mut lower: Vec<Point2<f64>> = Vec::new();
     for q in &p {
-        while lower.len() >= 2 && cross(&lower[lower.len() - 2], &lower[lower.len() - 1], q) <= 1e-12 {
+        while lower.len() >= 2
+            && cross(&lower[lower.len() - 2], &lower[lower.len() - 1], q) <= 1e-12
+        {
             lower.pop();
         }
         lower.push(*q);
     }
     let mut upper: Vec<Point2<f64>> = Vec::new();
     for q in p.iter().rev() {
-        while upper.len() >= 2 && cross(&upper[upper.len() - 2], &upper[upper.len() - 1], q) <= 1e-12 {
+        while upper.len() >= 2
+            && cross(&upper[upper.len() - 2], &upper[upper.len() - 1], q) <= 1e-12
+        {
             upper.pop();
         }
         upper.push(*q);

@@ -163,7 +163,10 @@ pub fn score(
             100.0 * c as f64 / cells as f64
         }
     };
-    let g: Vec<f64> = samples.iter().map(|s| los_value(cos_los, target_m, s)).collect();
+    let g: Vec<f64> = samples
+        .iter()
+        .map(|s| los_value(cos_los, target_m, s))
+        .collect();
     let tf = samples.last().map_or(0.0, |s| s.t_s);
     let violated: f64 = samples
         .windows(2)

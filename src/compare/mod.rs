@@ -240,7 +240,9 @@ pub fn compare_on(
     let vp = mission.vehicle.params();
     // g sin θ keeps the tilt of a + g ẑ within θ for an acceleration in any
     // direction (a climb that decelerates too).
-    let accel = (G0 * vp.max_tilt_rad.sin()).min(vp.thrust_max_n / vp.mass_kg - G0).max(0.5);
+    let accel = (G0 * vp.max_tilt_rad.sin())
+        .min(vp.thrust_max_n / vp.mass_kg - G0)
+        .max(0.5);
     let limits = Limits {
         max_speed_m_s: vp.max_speed_m_s,
         thrust_n: [vp.thrust_min_n, vp.thrust_max_n],
@@ -430,7 +432,12 @@ pub fn compare_on(
 /// Home: on the −x side of the target beyond the orbit radius, 2 m above its
 /// ground (at least the trajectory's minimum altitude + 1 m), pushed further
 /// out until it is outside every keep-out.
-fn home_point(scene: &Scene, fp: &Footprint, bp: &BaselineParams, mission: &Mission) -> Point3<f64> {
+fn home_point(
+    scene: &Scene,
+    fp: &Footprint,
+    bp: &BaselineParams,
+    mission: &Mission,
+) -> Point3<f64> {
     let z = (fp.ground_z_m + 2.0).max(mission.trajectory.min_altitude_m + 1.0);
     let mut d = fp.radius_m + bp.standoff_m + 3.0;
     for _ in 0..200 {
@@ -476,8 +483,9 @@ fn our_plan(
             }
         })
         .collect();
-    let instance = crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
-        .map_err(ViewsError::from)?;
+    let instance =
+        crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
+            .map_err(ViewsError::from)?;
     let options = crate::cover::CoverOptions {
         method,
         k: mission.views.k as u32,
@@ -501,9 +509,21 @@ fn our_plan(
     let base_nodes = mission.trajectory.nodes.max(3 * (views.len() + 1) + 1);
     let attempts: [(usize, f64, f64); 4] = [
         (base_nodes, mission.trajectory.segment_time_max_s, 1e-2),
-        (base_nodes, mission.trajectory.segment_time_max_s.max(5.0), 1.0),
-        (base_nodes + base_nodes / 2, mission.trajectory.segment_time_max_s.max(5.0), 1.0),
-        (2 * base_nodes, mission.trajectory.segment_time_max_s.max(5.0), 10.0),
+        (
+            base_nodes,
+            mission.trajectory.segment_time_max_s.max(5.0),
+            1.0,
+        ),
+        (
+            base_nodes + base_nodes / 2,
+            mission.trajectory.segment_time_max_s.max(5.0),
+            1.0,
+        ),
+        (
+            2 * base_nodes,
+            mission.trajectory.segment_time_max_s.max(5.0),
+            10.0,
+        ),
     ];
     let mut last_err = None;
     let mut result = None;
@@ -525,7 +545,13 @@ fn our_plan(
         };
         match crate::traj::solve(&problem, &settings) {
             Ok(t) => {
-                tracing::info!(attempt, nodes, seg_max, w_trust_min, "our trajectory solved");
+                tracing::info!(
+                    attempt,
+                    nodes,
+                    seg_max,
+                    w_trust_min,
+                    "our trajectory solved"
+                );
                 result = Some((t, attempt));
                 break;
             }
@@ -595,7 +621,8 @@ pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
             } else {
                 let (a, b) = if i + 1 < n { (i, i + 1) } else { (i - 1, i) };
                 let dt = s.samples[b].t_s - s.samples[a].t_s;
-                let dq = q_of(&s.samples[a].attitude_wxyz).inverse() * q_of(&s.samples[b].attitude_wxyz);
+                let dq =
+                    q_of(&s.samples[a].attitude_wxyz).inverse() * q_of(&s.samples[b].attitude_wxyz);
                 if dt > 0.0 {
                     dq.angle() / dt
                 } else {

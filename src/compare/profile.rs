@@ -117,7 +117,9 @@ impl Leg {
 }
 
 fn trapezoid(l: f64, v0: f64, v1: f64, vmax: f64, a: f64) -> (f64, f64, f64, f64) {
-    let vp = vmax.min(((2.0 * a * l + v0 * v0 + v1 * v1) / 2.0).sqrt()).max(v0.max(v1));
+    let vp = vmax
+        .min(((2.0 * a * l + v0 * v0 + v1 * v1) / 2.0).sqrt())
+        .max(v0.max(v1));
     let t_acc = (vp - v0) / a;
     let t_dec = (vp - v1) / a;
     let d_acc = (vp * vp - v0 * v0) / (2.0 * a);
@@ -191,7 +193,9 @@ pub fn fly(waypoints: &[Waypoint], limits: &SpeedLimits, rate_hz: f64) -> FlownM
             let rho = 0.5 * lens[i - 1].min(lens[i]) / (theta / 2.0).tan();
             v[i] = vmax.min((a * rho).sqrt());
             kappa[i] = theta / (0.5 * (lens[i - 1] + lens[i]));
-            normal[i] = (d1 - d0).try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
+            normal[i] = (d1 - d0)
+                .try_normalize(1e-12)
+                .unwrap_or_else(Vector3::zeros);
         }
     }
     for i in 0..n - 1 {
@@ -245,7 +249,11 @@ pub fn fly(waypoints: &[Waypoint], limits: &SpeedLimits, rate_hz: f64) -> FlownM
         // Tangential and centripetal parts together are held to a (the
         // corner is an approximation of the rounded turn).
         let acc = leg.d * at + ac;
-        let acc = if acc.norm() > a { acc * (a / acc.norm()) } else { acc };
+        let acc = if acc.norm() > a {
+            acc * (a / acc.norm())
+        } else {
+            acc
+        };
         let cam = (wps[i].camera_dir * (1.0 - frac) + wps[i + 1].camera_dir * frac)
             .try_normalize(1e-9)
             .unwrap_or(wps[i + 1].camera_dir);

@@ -215,7 +215,10 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
     let aim = c.aim();
     let mut s = String::new();
     s.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">");
-    s.push_str(&format!("<title>scanplan compare: {}</title>", esc(&c.mission)));
+    s.push_str(&format!(
+        "<title>scanplan compare: {}</title>",
+        esc(&c.mission)
+    ));
     s.push_str("<style>body{font-family:sans-serif;max-width:1450px;margin:auto;padding:1em;color:#222}table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}td:first-child,th:first-child{text-align:left}th{background:#eee}figure{margin:2em 0}figure svg{max-width:100%;height:auto}figcaption{color:#444}</style></head><body>\n");
     s.push_str(&format!("<h1>Plan comparison: {}</h1>\n", esc(&c.mission)));
     s.push_str(&format!(
@@ -322,9 +325,15 @@ struct ScenePts {
 
 fn scene_points(c: &Comparison) -> ScenePts {
     let cloud = &c.scene.cloud;
-    let ground: Vec<Point3<f64>> = c.scene.ground.iter().map(|&i| cloud.positions_m[i]).collect();
+    let ground: Vec<Point3<f64>> = c
+        .scene
+        .ground
+        .iter()
+        .map(|&i| cloud.positions_m[i])
+        .collect();
     let target = c.scene.target.cloud.positions_m.clone();
-    let tset: std::collections::BTreeSet<usize> = c.scene.target.cluster_ids.iter().copied().collect();
+    let tset: std::collections::BTreeSet<usize> =
+        c.scene.target.cluster_ids.iter().copied().collect();
     let obstacles: Vec<Point3<f64>> = c
         .scene
         .clusters
@@ -430,13 +439,18 @@ where
             let mut hull: Vec<(f64, f64)> = convex_hull_2d(&v).iter().map(|p| (p.x, p.y)).collect();
             if let Some(&f) = hull.first() {
                 hull.push(f);
-                if hull.iter().all(|&(x, y)| x >= xr.0 && x <= xr.1 && y >= yr.0 && y <= yr.1) {
+                if hull
+                    .iter()
+                    .all(|&(x, y)| x >= xr.0 && x <= xr.1 && y >= yr.0 && y <= yr.1)
+                {
                     chart.draw_series(LineSeries::new(hull, purple.stroke_width(1)))?;
                 }
             }
         }
         chart.draw_series(LineSeries::new(
-            plan.samples.iter().map(|s| (s.position_m[a], s.position_m[b])),
+            plan.samples
+                .iter()
+                .map(|s| (s.position_m[a], s.position_m[b])),
             col.stroke_width(2),
         ))?;
         let tick = 0.04 * (xr.1 - xr.0);
@@ -513,7 +527,10 @@ where
         let pad = 0.05 * (g1 - g0).max(0.05);
         let (g0, g1) = ((g0 - pad).min(-pad), (g1 + pad).max(pad));
         let title = if pi == 0 {
-            format!("ours: line of sight g(t), ψ_max = {:.0}°", c.limits.los_max_rad.to_degrees())
+            format!(
+                "ours: line of sight g(t), ψ_max = {:.0}°",
+                c.limits.los_max_rad.to_degrees()
+            )
         } else {
             "every plan".to_string()
         };
@@ -538,7 +555,9 @@ where
             chart
                 .draw_series(LineSeries::new(series[i].clone(), col.stroke_width(2)))?
                 .label(c.plans[i].name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -562,10 +581,30 @@ where
     type Getter = fn(&crate::compare::metrics::PathSample) -> f64;
     let panels = root.split_evenly((2, 2));
     let specs: [(&str, &str, Getter, Vec<f64>); 4] = [
-        ("speed", "m/s", |x| x.velocity_m_s.norm(), vec![l.max_speed_m_s]),
-        ("thrust", "N", |x| x.thrust_n, vec![l.thrust_n[0], l.thrust_n[1]]),
-        ("tilt", "deg", |x| x.tilt_rad.to_degrees(), vec![l.max_tilt_rad.to_degrees()]),
-        ("body rate", "deg/s", |x| x.rate_rad_s.to_degrees(), vec![l.max_rate_rad_s.to_degrees()]),
+        (
+            "speed",
+            "m/s",
+            |x| x.velocity_m_s.norm(),
+            vec![l.max_speed_m_s],
+        ),
+        (
+            "thrust",
+            "N",
+            |x| x.thrust_n,
+            vec![l.thrust_n[0], l.thrust_n[1]],
+        ),
+        (
+            "tilt",
+            "deg",
+            |x| x.tilt_rad.to_degrees(),
+            vec![l.max_tilt_rad.to_degrees()],
+        ),
+        (
+            "body rate",
+            "deg/s",
+            |x| x.rate_rad_s.to_degrees(),
+            vec![l.max_rate_rad_s.to_degrees()],
+        ),
     ];
     let red = plan_colour(0);
     let how = if c.ours.flight.is_ok() {
@@ -582,7 +621,10 @@ where
             .fold(0.0, f64::max)
             * 1.08;
         let mut chart = ChartBuilder::on(panel)
-            .caption(format!("ours ({how}): {name}, limit dashed"), (FONT_FAMILY, 20))
+            .caption(
+                format!("ours ({how}): {name}, limit dashed"),
+                (FONT_FAMILY, 20),
+            )
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(55)
@@ -632,7 +674,9 @@ where
         .collect();
     let (z0, z1) = unrolled
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
     let pad = 0.05 * (z1 - z0).max(0.5);
     let panels = root.split_evenly((2, 2));
     for (i, (panel, plan)) in panels.iter().zip(&c.plans).enumerate() {
@@ -703,7 +747,10 @@ where
     type Getter = fn(&crate::traj::scvx::IterationLog) -> f64;
     let specs: [(&str, Vec<(&str, Getter)>); 3] = [
         ("merit (cost + penalties)", vec![("merit", |x| x.merit)]),
-        ("defect: virtual control ℓ1", vec![("‖ν‖₁", |x| x.virtual_l1)]),
+        (
+            "defect: virtual control ℓ1",
+            vec![("‖ν‖₁", |x| x.virtual_l1)],
+        ),
         (
             "trust region",
             vec![("weight", |x| x.w_trust), ("largest step", |x| x.step)],
@@ -735,7 +782,11 @@ where
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()?;
         for (li, (label, g)) in lines.into_iter().enumerate() {
-            let col = if li == 0 { plan_colour(0) } else { plan_colour(1) };
+            let col = if li == 0 {
+                plan_colour(0)
+            } else {
+                plan_colour(1)
+            };
             let pts: Vec<(f64, f64)> = h
                 .iter()
                 .enumerate()
@@ -744,7 +795,9 @@ where
             chart
                 .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
             chart.draw_series(pts.iter().zip(h).map(|(&p, x)| {
                 if x.accepted {
                     Circle::new(p, 4, col.filled())

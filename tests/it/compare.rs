@@ -30,8 +30,7 @@ fn square_footprint() -> Footprint {
 fn survey_spacing_follows_overlap_and_fov() {
     // h = 10 m, hfov 90° → 20 m across track; vfov with tan(v/2) = 0.5 → 10 m along.
     let v = 2.0 * 0.5f64.atan();
-    let (spacing, trigger) =
-        baselines::survey_spacing_m(10.0, 90f64.to_radians(), v, 0.8, 0.7);
+    let (spacing, trigger) = baselines::survey_spacing_m(10.0, 90f64.to_radians(), v, 0.8, 0.7);
     assert!((spacing - 6.0).abs() < 1e-9, "{spacing}");
     assert!((trigger - 2.0).abs() < 1e-9, "{trigger}");
 
@@ -61,7 +60,11 @@ fn survey_spacing_follows_overlap_and_fov() {
     ys.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     assert!(ys.len() >= 2);
     for w in ys.windows(2) {
-        assert!(w[1] - w[0] <= sp + 1e-9, "line spacing {} > {sp}", w[1] - w[0]);
+        assert!(
+            w[1] - w[0] <= sp + 1e-9,
+            "line spacing {} > {sp}",
+            w[1] - w[0]
+        );
     }
     for w in images.windows(2) {
         if (w[0].position_m.y - w[1].position_m.y).abs() < 1e-9 {
@@ -124,7 +127,10 @@ fn structure_scan_keeps_its_standoff_and_faces_the_walls() {
         let dx = (0.0 - x).max(x - 10.0).max(0.0);
         let dy = (0.0 - y).max(y - 6.0).max(0.0);
         let d = dx.hypot(dy);
-        assert!(d >= 4.0 - 1e-9 && d <= 4.0 * 2f64.sqrt() + 1e-9, "standoff {d}");
+        assert!(
+            d >= 4.0 - 1e-9 && d <= 4.0 * 2f64.sqrt() + 1e-9,
+            "standoff {d}"
+        );
         assert!(w.camera_dir.z.abs() < 1e-12, "camera horizontal");
         // Facing the structure: the box centre is in front.
         let to_c = Vector3::new(5.0 - x, 3.0 - y, 0.0);
@@ -135,12 +141,23 @@ fn structure_scan_keeps_its_standoff_and_faces_the_walls() {
 
 #[test]
 fn offset_polygon_and_hull() {
-    let pts: Vec<Point2<f64>> = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [1.0, 1.0], [1.0, 0.0]]
-        .iter()
-        .map(|p| Point2::new(p[0], p[1]))
-        .collect();
+    let pts: Vec<Point2<f64>> = [
+        [0.0, 0.0],
+        [2.0, 0.0],
+        [2.0, 2.0],
+        [0.0, 2.0],
+        [1.0, 1.0],
+        [1.0, 0.0],
+    ]
+    .iter()
+    .map(|p| Point2::new(p[0], p[1]))
+    .collect();
     let hull = baselines::convex_hull_2d(&pts);
-    assert_eq!(hull.len(), 4, "interior and collinear points dropped: {hull:?}");
+    assert_eq!(
+        hull.len(),
+        4,
+        "interior and collinear points dropped: {hull:?}"
+    );
     let poly: Vec<[f64; 2]> = hull.iter().map(|p| [p.x, p.y]).collect();
     let off = baselines::offset_polygon(&poly, 1.0);
     for q in off {
@@ -164,7 +181,11 @@ fn speed_profile_is_trapezoidal_within_limits() {
     };
     // 100 m straight: 2.5 s up, 2.5 s down (6.25 m each), 87.5 m at 5 m/s.
     let f = profile::fly(&[wp(0.0, 0.0), wp(50.0, 0.0), wp(100.0, 0.0)], &lim, 50.0);
-    assert!((f.duration_s - (5.0 + 87.5 / 5.0)).abs() < 1e-9, "{}", f.duration_s);
+    assert!(
+        (f.duration_s - (5.0 + 87.5 / 5.0)).abs() < 1e-9,
+        "{}",
+        f.duration_s
+    );
     assert!((profile::rest_to_rest_time_s(100.0, 5.0, 2.0) - f.duration_s).abs() < 1e-9);
     // Short leg: a triangle 2 √(l / a).
     assert!((profile::rest_to_rest_time_s(2.0, 5.0, 2.0) - 2.0).abs() < 1e-9);
@@ -200,7 +221,11 @@ fn metrics_on_a_plate_seen_by_known_cameras() {
     let mut pts = Vec::new();
     for i in 0..40 {
         for j in 0..40 {
-            pts.push(Point3::new(0.05 + 0.1 * i as f64, 0.05 + 0.1 * j as f64, 0.0));
+            pts.push(Point3::new(
+                0.05 + 0.1 * i as f64,
+                0.05 + 0.1 * j as f64,
+                0.0,
+            ));
         }
     }
     let normals = vec![Vector3::z(); pts.len()];
@@ -245,7 +270,14 @@ fn metrics_on_a_plate_seen_by_known_cameras() {
     assert_eq!(a.column(0), expected.as_slice(), "the strip camera");
     assert!(a.column(1).is_empty(), "looking up sees nothing");
     // Counts and coverage figures over the two cameras plus a second strip.
-    let counts = metrics::cell_counts(surface.len(), vec![a.column(0).to_vec(), a.column(0).to_vec(), a.column(1).to_vec()]);
+    let counts = metrics::cell_counts(
+        surface.len(),
+        vec![
+            a.column(0).to_vec(),
+            a.column(0).to_vec(),
+            a.column(1).to_vec(),
+        ],
+    );
     assert_eq!(metrics::covered(&counts, 1), expected.len());
     assert_eq!(metrics::covered(&counts, 2), expected.len());
     assert_eq!(metrics::covered(&counts, 3), 0);
@@ -268,10 +300,12 @@ fn metrics_on_a_plate_seen_by_known_cameras() {
 
 fn builtin() -> &'static Comparison {
     static C: OnceLock<Comparison> = OnceLock::new();
-    C.get_or_init(|| match scanplan::compare::run(&Mission::builtin(), &Silent) {
-        Ok(c) => c,
-        Err(e) => panic!("compare on the built-in scene: {e}"),
-    })
+    C.get_or_init(
+        || match scanplan::compare::run(&Mission::builtin(), &Silent) {
+            Ok(c) => c,
+            Err(e) => panic!("compare on the built-in scene: {e}"),
+        },
+    )
 }
 
 #[test]
@@ -293,17 +327,28 @@ fn builtin_comparison_has_ours_and_three_baselines() {
         ] {
             assert!(v.is_finite(), "{r:?}");
         }
-        assert!(r.images > 0 && r.flight_time_s > 0.0 && r.path_length_m > 0.0, "{r:?}");
+        assert!(
+            r.images > 0 && r.flight_time_s > 0.0 && r.path_length_m > 0.0,
+            "{r:?}"
+        );
         assert!(r.coverage_k_pct <= r.coverage_1_pct);
         assert!(r.cells == c.view_plan.surface.len());
         // A flight of t seconds costs at least hover thrust² × t… minus the
         // time spent accelerating downward; half of it is a safe floor.
-        assert!(r.energy_n2_s > 0.5 * (1.5f64 * 9.8).powi(2) * r.flight_time_s, "{r:?}");
+        assert!(
+            r.energy_n2_s > 0.5 * (1.5f64 * 9.8).powi(2) * r.flight_time_s,
+            "{r:?}"
+        );
     }
     // Waypoint flights keep the tilt of a + g within the vehicle's limit.
     for p in &c.plans[1..] {
         for s in &p.samples {
-            assert!(s.tilt_rad <= c.limits.max_tilt_rad + 1e-9, "{} tilt {}", p.name, s.tilt_rad);
+            assert!(
+                s.tilt_rad <= c.limits.max_tilt_rad + 1e-9,
+                "{} tilt {}",
+                p.name,
+                s.tilt_rad
+            );
             assert!(s.velocity_m_s.norm() <= c.limits.max_speed_m_s + 1e-9);
         }
     }
@@ -333,7 +378,14 @@ fn builtin_report_files_are_real() {
     };
     let html = std::fs::read_to_string(dir.path().join("report.html")).expect("html");
     assert!(html.contains("<table id=\"metrics\"") && html.contains("structure_scan"));
-    for stem in ["scene_top", "scene_side", "line_of_sight", "dynamics", "coverage", "convergence"] {
+    for stem in [
+        "scene_top",
+        "scene_side",
+        "line_of_sight",
+        "dynamics",
+        "coverage",
+        "convergence",
+    ] {
         let png = dir.path().join(format!("{stem}.png"));
         let bytes = std::fs::read(&png).expect("png");
         assert!(bytes.len() > 20_000, "{stem}.png is {} bytes", bytes.len());
@@ -344,14 +396,21 @@ fn builtin_report_files_are_real() {
             // No SCvx history to draw: the figure says why.
             assert!(svg.contains("SCvx failed"), "{stem}.svg");
         } else {
-            assert!(svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")), "{stem}.svg");
+            assert!(
+                svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")),
+                "{stem}.svg"
+            );
         }
         assert!(svg.contains("<text"), "{stem}.svg has labels");
-        assert!(html.contains(&format!("<figure id=\"{stem}\">\n<svg")), "{stem} embedded");
+        assert!(
+            html.contains(&format!("<figure id=\"{stem}\">\n<svg")),
+            "{stem} embedded"
+        );
     }
     assert!(files.iter().any(|f| f.ends_with("compare.json")));
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("compare.json")).expect("json"))
-            .expect("valid json");
+    let j: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("compare.json")).expect("json"),
+    )
+    .expect("valid json");
     assert_eq!(j["rows"][0]["plan"], "ours");
 }
