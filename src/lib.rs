@@ -11,6 +11,7 @@
 //! mission's geodetic origin.
 #![warn(missing_docs)]
 
+pub mod compare;
 pub mod cover;
 pub mod dryrun;
 pub mod flight;
@@ -21,6 +22,7 @@ pub mod mission;
 pub mod output;
 pub mod safety;
 pub mod plan;
+pub mod report;
 pub mod scene;
 pub mod spatial;
 pub mod traj;

@@ -246,12 +246,28 @@ pub fn viewability(
     params: &VisibilityParams,
     occluders: &[Occluder],
 ) -> Viewability {
+    let poses: Vec<Pose> = candidates.iter().map(|c| c.pose).collect();
+    viewability_of_poses(points_m, surface, &poses, params, occluders)
+}
+
+/// The same visibility model (frustum → HPR → glance → range → occluders)
+/// for arbitrary camera poses, e.g. a baseline's images or the attitudes an
+/// optimised trajectory actually reaches at its views: column j of the result
+/// holds the cells `poses[j]` sees.
+pub fn viewability_of_poses(
+    points_m: &[Vector3<f64>],
+    surface: &Surface,
+    poses: &[Pose],
+    params: &VisibilityParams,
+    occluders: &[Occluder],
+) -> Viewability {
+    let candidates = poses;
     let (centre, radius) = target_ball(surface);
     let columns: Vec<Column> = candidates
         .par_iter()
-        .map_init(Scratch::default, |s, cand| {
+        .map_init(Scratch::default, |s, pose| {
             column(
-                points_m, surface, &cand.pose, params, occluders, &centre, radius, s,
+                points_m, surface, pose, params, occluders, &centre, radius, s,
             )
         })
         .collect();
