@@ -172,22 +172,21 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
         .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
+    // the dynamics cannot keep up: refused by the between-node verification
     assert!(
         err.contains("refused by verification")
-            || err.contains("infeasible")
-            || err.contains("subproblem"),
+            && err.contains(" at t = ")
+            && err.contains("excess"),
         "{err}"
     );
     assert!(!out.join("trajectory.csv").exists());
     assert!(!out.join("plan.json").exists());
     assert!(!out.join("mission.plan").exists());
-    if err.contains("refused by verification") {
-        assert!(err.contains(" at t = ") && err.contains("excess"), "{err}");
-        let j: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("plan_refused.json")).unwrap())
-                .unwrap();
-        assert!(j["refused"]["constraint"].is_string());
-    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan_refused.json")).unwrap())
+            .unwrap();
+    let c = j["refused"]["constraint"].as_str().unwrap().to_string();
+    assert!(err.contains(&c), "{err} vs {c}");
     // thrust below hover: refused before planning, naming the field
     let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
         .unwrap()
