@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::common::*;
 use mavlink::{MavConnection, MavHeader};
 
+#[path = "it/soak.rs"]
 mod soak;
 
 /// A running emulator, killed on drop.
@@ -538,6 +539,73 @@ fn pymavlink_dropped_first_item_request_is_re_requested() {
             (1.3..2.5).contains(&d),
             "re-request after {d} s (timeout 1.5 s)"
         );
+    }
+}
+
+#[test]
+fn pymavlink_fetches_and_sets_parameters() {
+    if !pymavlink_available() {
+        return;
+    }
+    for personality in ["px4", "ardupilot"] {
+        let emu = spawn(&[
+            "--personality",
+            personality,
+            "--listen",
+            "udpin:127.0.0.1:0",
+        ]);
+        let r = run_gcs("params", &emu, personality);
+        let count = r["count"].as_u64().unwrap();
+        assert!(count >= 8, "{r}");
+        assert_eq!(
+            r["received"].as_u64(),
+            Some(count),
+            "param_fetch_all got all: {r}"
+        );
+        let names: Vec<&str> = r["names"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        let want: &[&str] = if personality == "px4" {
+            &[
+                "COM_OF_LOSS_T",
+                "GF_ACTION",
+                "GF_MAX_HOR_DIST",
+                "GF_MAX_VER_DIST",
+                "MIS_TAKEOFF_ALT",
+                "MPC_XY_CRUISE",
+                "NAV_ACC_RAD",
+            ]
+        } else {
+            &[
+                "FENCE_ACTION",
+                "FENCE_ALT_MAX",
+                "FENCE_ENABLE",
+                "FENCE_RADIUS",
+                "WPNAV_RADIUS",
+                "WPNAV_SPEED",
+            ]
+        };
+        for w in want {
+            assert!(names.contains(w), "{w} missing: {r}");
+        }
+        let (good, action) = if personality == "px4" {
+            (8.0, 2.0)
+        } else {
+            (800.0, 1.0)
+        };
+        assert_eq!(r["fence_action"].as_f64(), Some(action), "{r}");
+        assert_eq!(r["after_good"].as_f64(), Some(good), "{r}");
+        assert_eq!(
+            r["after_bad"].as_f64(),
+            Some(good),
+            "out of range refused, value kept: {r}"
+        );
+        if personality == "px4" {
+            assert_eq!(r["unknown_reply"], "STATUSTEXT", "{r}");
+        }
     }
 }
 

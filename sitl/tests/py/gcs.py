@@ -301,10 +301,52 @@ def scenario_cancel(g, personality):
     }
 
 
+def scenario_params(g, personality):
+    """param_fetch_all, then param_set_send: accepted, out of range, unknown."""
+    import struct
+    g.connect()
+    g.m.param_fetch_all()
+    end = time.time() + 5
+    count = None
+    while time.time() < end:
+        msg = g.recv(0.2)
+        if msg is not None and msg.get_type() == "PARAM_VALUE":
+            count = msg.param_count
+        if count is not None and len(g.m.params) >= count:
+            break
+    names = sorted(g.m.params.keys())
+    if personality == "px4":
+        name, good, bad, ptype = "MPC_XY_CRUISE", 8.0, 99.0, M.MAV_PARAM_TYPE_REAL32
+        # INT32 parameters travel bytewise: reinterpret the float's bits.
+        gf = struct.unpack("<i", struct.pack("<f", g.m.params["GF_ACTION"]))[0]
+    else:
+        name, good, bad, ptype = "WPNAV_SPEED", 800.0, 5000.0, M.MAV_PARAM_TYPE_REAL32
+        gf = g.m.params.get("FENCE_ACTION")
+
+    def set_and_wait(value):
+        g.m.param_set_send(name, value, ptype)
+        msg = g.wait(lambda x: x.get_type() == "PARAM_VALUE" and x.param_id == name, 3, "PARAM_VALUE " + name)
+        return msg.param_value
+
+    after_good = set_and_wait(good)
+    after_bad = set_and_wait(bad)
+    g.m.param_set_send("NO_SUCH_PARAM", 1.0, M.MAV_PARAM_TYPE_REAL32)
+    unknown_echo = g.wait(lambda x: x.get_type() == "PARAM_VALUE" or x.get_type() == "STATUSTEXT", 1.0, "x") if personality == "px4" else None
+    return {
+        "count": count,
+        "received": len(g.m.params),
+        "names": names,
+        "fence_action": gf,
+        "after_good": after_good,
+        "after_bad": after_bad,
+        "unknown_reply": None if unknown_echo is None else unknown_echo.get_type(),
+    }
+
+
 def main():
     scenario, port, personality = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     g = Gcs(port, personality)
-    fn = {"flight": scenario_flight, "drop_first": scenario_drop_first, "cancel": scenario_cancel}[scenario]
+    fn = {"flight": scenario_flight, "drop_first": scenario_drop_first, "cancel": scenario_cancel, "params": scenario_params}[scenario]
     try:
         res = fn(g, personality)
     except Fail as e:
