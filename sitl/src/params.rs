@@ -401,28 +401,27 @@ impl Params {
         Ok(self.value_msg(i))
     }
 
-    /// PARAM_SET: `Ok((index, old, new))` when stored; `Err((reply, error))` otherwise, where
-    /// `reply` is the PARAM_VALUE with the unchanged value if the personality answers a
-    /// refused write.
-    #[allow(clippy::type_complexity)]
+    /// PARAM_SET: `Ok((index, old, new))` when stored; `Err((echo, error))` otherwise, where
+    /// `echo` is the index of the parameter whose unchanged value the personality answers a
+    /// refused write with ([`Params::value_msg`]), if it does.
     pub fn on_set(
         &mut self,
         d: &mavlink::dialects::common::PARAM_SET_DATA,
-    ) -> Result<(usize, f64, f64), (Option<MavMessage>, ParamSetError)> {
+    ) -> Result<(usize, f64, f64), (Option<usize>, ParamSetError)> {
         let name = name_of(&d.param_id);
         let px4 = self.personality == Personality::Px4;
         let Some(i) = self.index_of(&name) else {
             return Err((None, ParamSetError::Unknown(name)));
         };
         if px4 && d.param_type != self.defs[i].kind.mav_type() {
-            return Err((Some(self.value_msg(i)), ParamSetError::TypeMismatch(name)));
+            return Err((Some(i), ParamSetError::TypeMismatch(name)));
         }
         let value = self.decode(i, d.param_value);
         let old = self.values[i];
         match self.set(&name, value) {
             Ok(v) => Ok((i, old, v)),
             Err(e @ ParamSetError::NotFinite(_)) if !px4 => Err((None, e)),
-            Err(e) => Err((Some(self.value_msg(i)), e)),
+            Err(e) => Err((Some(i), e)),
         }
     }
 }
@@ -492,8 +491,11 @@ mod tests {
             5.0,
             MavParamType::MAV_PARAM_TYPE_REAL32,
         ));
-        let Err((Some(MavMessage::PARAM_VALUE(v)), ParamSetError::TypeMismatch(_))) = r else {
+        let Err((Some(j), ParamSetError::TypeMismatch(_))) = r else {
             panic!("{r:?}")
+        };
+        let MavMessage::PARAM_VALUE(v) = t.value_msg(j) else {
+            unreachable!()
         };
         assert_eq!(v.param_value.to_bits(), 3);
         // Out of range.

@@ -41,7 +41,10 @@ impl Sim {
                 if !silent {
                     self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &e.to_string());
                 }
-                reply.into_iter().collect()
+                reply
+                    .map(|i| self.params.value_msg(i))
+                    .into_iter()
+                    .collect()
             }
         }
     }

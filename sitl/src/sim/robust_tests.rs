@@ -265,10 +265,9 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(p in personality(), bytes in proptest::collection::vec(any::<u8>(), 0..2048)) {
         let mut sim = booted(p);
-        let (replies, parsed) = feed_bytes(&mut sim, &bytes);
-        for m in &parsed {
-            check_command_answer(&sim, m, &replies).or_else(|_| Ok::<(), TestCaseError>(()))?;
-        }
+        // Random bytes rarely form a CRC-valid frame: this checks that the parser, and whatever
+        // it lets through, never bring the vehicle down.
+        let _ = feed_bytes(&mut sim, &bytes);
         sim.step(0.5);
         prop_assert!(state_is_sane(&sim));
     }
