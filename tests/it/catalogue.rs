@@ -163,6 +163,14 @@ fn cases() -> Vec<Case> {
             b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n".to_vec(),
             &["bunny.pcd", "ply"],
         ),
+        // Found by `scripts/fuzz.sh` (cloud_las): a header whose 64 KiB point records
+        // made the reader ask for 4 GiB per batch.
+        cloud(
+            "fuzz regression: LAZ with 64 KiB records",
+            "fuzz.laz",
+            include_bytes!("fuzz_regressions/cloud_las_oom_huge_record_length.bin")[1..].to_vec(),
+            &["fuzz.laz", "LAS/LAZ"],
+        ),
         cloud("las bad header", "bad.las", las_header, &["bad.las", "inside the header"]),
         cloud(
             "truncated laz",

@@ -53,12 +53,20 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
         });
     }
     let has_color = reader.header().point_format().has_color;
-    let cap = usize::try_from(n).unwrap_or(usize::MAX).min(1 << 24);
+    // The header's counts are untrusted: read in batches of at most 16 MiB of
+    // records (a record may be up to 64 KiB long), and reserve no more points
+    // than the file could hold (a LAZ point takes at least one byte).
+    let record_len = u64::from(reader.header().point_format().len()).max(1);
+    let batch = BATCH.min(((16u64 << 20) / record_len).max(1));
+    let file_len = std::fs::metadata(path).map_or(u64::MAX, |m| m.len());
+    let cap = usize::try_from(n.min(file_len))
+        .unwrap_or(usize::MAX)
+        .min(1 << 24);
     let mut positions = Vec::with_capacity(cap);
     let mut colors16: Vec<[u16; 3]> = Vec::with_capacity(if has_color { cap } else { 0 });
     let mut done = 0u64;
     while done < n {
-        let pd = reader.read_points(BATCH.min(n - done)).map_err(|e| {
+        let pd = reader.read_points(batch.min(n - done)).map_err(|e| {
             las_error(
                 path,
                 e,
