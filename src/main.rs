@@ -44,9 +44,28 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        /// Print one JSON object {scene, views} instead of text.
+        /// Print one JSON object {scene, views, plan, dry_run} instead of text.
         #[arg(long)]
         json: bool,
+        /// How the plan is flown on the emulator.
+        #[command(flatten)]
+        dry: DryRunArgs,
+    },
+    /// Plan MISSION, then fly it on the in-process emulator (or --connect) and
+    /// compare the flight with the plan: tracking, captures, recomputed coverage
+    /// (exit 3 when the flight misses the planned coverage by more than the margin).
+    DryRun {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir + /plan); the flight goes to DIR/dryrun.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print one JSON object {plan, dry_run} instead of text.
+        #[arg(long)]
+        json: bool,
+        /// How the plan is flown.
+        #[command(flatten)]
+        dry: DryRunArgs,
     },
     /// Views stage: surface cells, candidate views, visibility (matrix A) and the set cover.
     Views {
@@ -315,7 +334,7 @@ fn run_plan(
     flavour: Flavour,
     json: bool,
     nodes_per_view: Option<usize>,
-) -> Result<serde_json::Value> {
+) -> Result<(scanplan::plan::PlanOutcome, serde_json::Value)> {
     use scanplan::plan::{self, PlanError, PlanOptions};
     let mut opts = PlanOptions::default();
     if let Some(n) = nodes_per_view {
@@ -364,7 +383,105 @@ fn run_plan(
         println!("  wrote {}", out.display());
         println!("{}", serde_json::to_string_pretty(&files)?);
     }
-    Ok(serde_json::to_value(&report)?)
+    let v = serde_json::to_value(&report)?;
+    Ok((o, v))
+}
+
+/// How `demo` and `dry-run` fly the plan.
+#[derive(clap::Args, Debug, Clone)]
+struct DryRunArgs {
+    /// mission (upload, verify, fly in AUTO) or offboard (stream setpoints).
+    #[arg(long, value_enum, default_value = "mission")]
+    mode: DryMode,
+    /// Emulator personality (ignored with --connect).
+    #[arg(long, default_value = "px4")]
+    personality: Flavour,
+    /// Simulated seconds per wall second of the in-process emulator.
+    #[arg(long, default_value_t = 10.0)]
+    speedup: f64,
+    /// Largest allowed coverage loss, fraction of the coverable cells.
+    #[arg(long, default_value_t = 0.01)]
+    coverage_margin: f64,
+    /// Emulator seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Fly a vehicle already running at this address (e.g. udpout:127.0.0.1:14540)
+    /// instead of the in-process emulator (give its speed-up with --speedup).
+    #[arg(long)]
+    connect: Option<String>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum DryMode {
+    Mission,
+    Offboard,
+}
+
+/// The dry run of a plan: safety gate, then the flight on the emulator (or a
+/// connected vehicle) and the comparison with the plan; writes DIR/dryrun/.
+/// A flight that misses the planned coverage by more than the margin is an
+/// error (`DryRunError::CoverageShortfall`, exit code 3).
+fn run_dry_run(
+    mission: &Mission,
+    scene: &scene::pipeline::Scene,
+    o: &scanplan::plan::PlanOutcome,
+    args: &DryRunArgs,
+    out: &std::path::Path,
+    json: bool,
+) -> Result<serde_json::Value> {
+    use scanplan::dryrun::{self, DryRunConfig, DryRunInput, DryRunMode, VehicleTarget};
+    let ctx =
+        scanplan::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(scene));
+    let gate = scanplan::safety::check(&o.sampled, &ctx)?;
+    if !json {
+        print!("{gate}");
+    }
+    let poses = o
+        .views
+        .planned
+        .iter()
+        .map(|v| {
+            scanplan::views::camera::Pose::look_at(v.position_m, v.look_at_m).ok_or_else(|| {
+                anyhow::anyhow!("planned view at {:?} looks at itself", v.position_m)
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let input = DryRunInput::from_plan(
+        o.sampled.clone(),
+        scanplan::frames::LocalFrame::from_origin(&mission.origin),
+        scene,
+        &o.views.plan,
+        poses,
+        args.personality,
+    );
+    let mode = match args.mode {
+        DryMode::Mission => DryRunMode::Mission,
+        DryMode::Offboard => DryRunMode::Offboard,
+    };
+    let mut cfg = DryRunConfig::new(mode, args.personality);
+    if let Some(address) = &args.connect {
+        cfg.vehicle = VehicleTarget::Connect {
+            address: address.clone(),
+            sysid: None,
+        };
+    } else {
+        cfg.vehicle = VehicleTarget::Emulator {
+            personality: args.personality,
+            seed: args.seed,
+        };
+    }
+    cfg.speedup = args.speedup;
+    cfg.coverage_margin = args.coverage_margin;
+    let dir = out.join("dryrun");
+    cfg.out_dir = Some(dir.clone());
+    let report = dryrun::run(&input, &cfg)?;
+    if !json {
+        println!("{report}");
+        println!("  wrote {}", dir.display());
+    }
+    let v = serde_json::json!({ "safety": gate, "dryrun": report });
+    report.check()?;
+    Ok(v)
 }
 
 fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
@@ -470,7 +587,7 @@ fn print_json(v: &serde_json::Value) -> Result<()> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Demo { out, json } => {
+        Command::Demo { out, json, dry } => {
             let mission = Mission::builtin();
             let t0 = std::time::Instant::now();
             let (scene, s) =
@@ -478,18 +595,49 @@ fn run(cli: Cli) -> Result<()> {
             let scene_s = t0.elapsed().as_secs_f64();
             let v = run_views(&mission, &scene, None, out.join("views"), json)
                 .context("demo: views stage")?;
-            let p = run_plan(
+            let (o, p) = run_plan(
                 &mission,
                 Some((&scene, scene_s)),
                 &out,
-                Flavour::Px4,
+                dry.personality,
                 json,
                 None,
             )
             .context("demo: plan")?;
-            // Later demo stages (the emulator dry run of out/trajectory.csv) hook in here.
+            let d = run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
             if json {
-                print_json(&serde_json::json!({ "scene": s, "views": v, "plan": p }))?;
+                print_json(
+                    &serde_json::json!({ "scene": s, "views": v, "plan": p, "dry_run": d }),
+                )?;
+            } else {
+                println!(
+                    "demo: scene → views → plan → dry run in {:.1} s wall",
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+            Ok(())
+        }
+        Command::DryRun {
+            mission,
+            out,
+            json,
+            dry,
+        } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
+            let t0 = std::time::Instant::now();
+            let scene = scene::pipeline::process_mission(&m)?;
+            let (o, p) = run_plan(
+                &m,
+                Some((&scene, t0.elapsed().as_secs_f64())),
+                &out,
+                dry.personality,
+                json,
+                None,
+            )?;
+            let d = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
+            if json {
+                print_json(&serde_json::json!({ "plan": p, "dry_run": d }))?;
             }
             Ok(())
         }
@@ -502,7 +650,7 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
-            let p = run_plan(&m, None, &out, flavour, json, nodes_per_view)?;
+            let (_, p) = run_plan(&m, None, &out, flavour, json, nodes_per_view)?;
             if json {
                 print_json(&p)?;
             }
@@ -669,7 +817,14 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::from(2)
+            // A plan that flew but missed its coverage is not bad input.
+            let shortfall = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<scanplan::dryrun::DryRunError>(),
+                    Some(scanplan::dryrun::DryRunError::CoverageShortfall { .. })
+                )
+            });
+            ExitCode::from(if shortfall { 3 } else { 2 })
         }
     }
 }
