@@ -7,7 +7,7 @@ fn scanplan() -> Command {
 }
 
 #[test]
-fn demo_writes_the_scene_outputs() {
+fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let r = scanplan()
@@ -75,6 +75,24 @@ fn demo_writes_the_scene_outputs() {
     )
     .unwrap();
     assert!(t.normals.is_some() && t.len() as u64 == summary["target_points"].as_u64().unwrap());
+    // The plan: a verified trajectory and its exports.
+    for f in ["trajectory.csv", "plan.json", "mission.plan", "mission.waypoints"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(plan["converged"], true, "{plan}");
+    let views = plan["flight"]["views"].as_u64().unwrap();
+    // The dry run flew it: every view captured, coverage within the margin.
+    let d: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("dryrun/dryrun.json")).unwrap()).unwrap();
+    assert_eq!(d["passed"], true, "{d}");
+    assert_eq!(d["captures"]["captured"].as_u64(), Some(views), "{d}");
+    let planned = d["coverage"]["planned_fraction"].as_f64().unwrap();
+    let achieved = d["coverage"]["achieved_fraction"].as_f64().unwrap();
+    assert!(planned - achieved <= 0.01 && achieved > 0.9, "{d}");
+    assert!(out.join("dryrun/flight_log.csv").is_file());
+    assert!(text.contains("→ PASS"), "{text}");
 }
 
 // The bad-input cases that lived here (bad missions, an empty cloud, a zero
