@@ -303,7 +303,7 @@ mod tests {
             .contains("zero area"));
         // A bow tie.
         assert!(
-            validate_polygon(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+            validate_polygon(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.2]])
                 .unwrap_err()
                 .contains("cross")
         );
