@@ -324,6 +324,9 @@ impl MissionServer {
         now_s: f64,
     ) -> (Vec<MavMessage>, Option<MissionEvent>) {
         let t = d.mission_type;
+        // A new COUNT ends whatever came before: a repeated final item of an earlier upload
+        // must not be re-acknowledged as ACCEPTED after it (found by the property tests).
+        self.last_done = None;
         if t == MavMissionType::MAV_MISSION_TYPE_ALL {
             let ack = Self::ack(peer, t, MavMissionResult::MAV_MISSION_UNSUPPORTED, 0);
             return (vec![ack], None);
