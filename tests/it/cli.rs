@@ -76,7 +76,12 @@ fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
     .unwrap();
     assert!(t.normals.is_some() && t.len() as u64 == summary["target_points"].as_u64().unwrap());
     // The plan: a verified trajectory and its exports.
-    for f in ["trajectory.csv", "plan.json", "mission.plan", "mission.waypoints"] {
+    for f in [
+        "trajectory.csv",
+        "plan.json",
+        "mission.plan",
+        "mission.waypoints",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let plan: serde_json::Value =
