@@ -485,11 +485,14 @@ fn run_dry_run(
 }
 
 fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
+    // The link settings (a signing key file) first: cheap, and a bad key
+    // should not wait for a plan.
+    let link_cfg = link.link_config()?;
     let (traj, out, mc) = plan.build()?;
     let guard = plan.guard()?;
     let (l, p, summary) = flight::upload_with(
         &link.connect,
-        link.link_config()?,
+        link_cfg,
         link.sysid,
         Duration::from_secs_f64(link.wait_s),
         &traj,
@@ -710,10 +713,11 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Stream { plan, link, global } => {
+            let link_cfg = link.link_config()?;
             let (traj, o, _) = plan.build()?;
             let guard = plan.guard()?;
             print!("{}", flight::gate(&traj, &guard)?);
-            let mut l = scanplan::link::Link::connect_with(&link.connect, link.link_config()?)?;
+            let mut l = scanplan::link::Link::connect_with(&link.connect, link_cfg)?;
             l.discover(link.sysid, Duration::from_secs_f64(link.wait_s))?;
             let cfg = StreamConfig {
                 global: global.then_some(AltitudeFrame::Relative),
