@@ -73,6 +73,30 @@ impl BaselineParams {
     }
 }
 
+impl BaselineParams {
+    /// The settings of a mission's `[compare]` section (standoff and survey
+    /// height default to `views_standoff_m`; see [`crate::mission::CompareSection`]).
+    pub fn from_section(
+        c: &crate::mission::CompareSection,
+        views_standoff_m: f64,
+        min_clearance_m: f64,
+    ) -> Self {
+        let standoff_m = c.standoff_m.unwrap_or(views_standoff_m);
+        Self {
+            survey_front_overlap: c.survey_front_overlap_pct / 100.0,
+            survey_side_overlap: c.survey_side_overlap_pct / 100.0,
+            survey_above_top_m: c.survey_above_top_m.unwrap_or(views_standoff_m),
+            survey_margin_m: standoff_m,
+            orbit_fractions: c.orbit_height_fractions.clone(),
+            orbit_step_rad: c.orbit_step_deg.to_radians(),
+            standoff_m,
+            structure_front_overlap: c.structure_front_overlap_pct / 100.0,
+            structure_side_overlap: c.structure_side_overlap_pct / 100.0,
+            min_clearance_m,
+        }
+    }
+}
+
 /// The target geometry the baselines are built on.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Footprint {

@@ -7,9 +7,12 @@
 //! - line of sight: g(t) = cos ψ_max − c(t) · (r_t − r)/‖r_t − r‖ (eq. 4.12;
 //!   ≤ 0 when the target centre r_t is within ψ_max of the boresight c), the
 //!   largest value and angle;
-//! - clearance: min over samples and keep-outs of max_k (n_k · r − d_k), the
-//!   signed distance bound to the *inflated* keep-out polytope (negative:
-//!   inside a keep-out zone).
+//! - clearance: min over samples and keep-outs of max_k (n_k · r − d_k) with
+//!   d_k the face offsets of the *raw* keep-out hull (the zone's margin taken
+//!   back off): the signed distance bound to the hull of the obstacle itself,
+//!   exact inside (negative) and a lower bound outside — the same definition
+//!   as the safety gate's `keep_out` check ([`crate::safety`]), for every
+//!   plan alike. A value ≥ the zone's margin means outside the inflated zone.
 
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
@@ -87,8 +90,8 @@ pub fn los_angle_rad(target_m: &Point3<f64>, s: &PathSample) -> f64 {
     }
 }
 
-/// Smallest signed clearance to the inflated keep-out polytopes, m
-/// (negative inside), and the time where it occurs.
+/// Smallest signed clearance to the raw keep-out hulls, m (negative
+/// inside; see the module doc), and the time where it occurs.
 pub fn min_clearance_m(samples: &[PathSample], keep_outs: &[KeepOut]) -> (f64, f64) {
     let mut best = (f64::INFINITY, 0.0);
     for s in samples {
@@ -96,7 +99,7 @@ pub fn min_clearance_m(samples: &[PathSample], keep_outs: &[KeepOut]) -> (f64, f
             if k.half_spaces.is_empty() {
                 continue;
             }
-            let m = k.half_space_margin_m(&s.position_m);
+            let m = k.half_space_margin_m(&s.position_m) + k.margin_m;
             if m < best.0 {
                 best = (m, s.t_s);
             }
@@ -136,7 +139,7 @@ pub struct PlanMetrics {
     pub max_los_angle_deg: f64,
     /// Share of the flight time with g > 0, %.
     pub los_violated_pct: f64,
-    /// Smallest clearance to the inflated keep-outs, m (negative: inside).
+    /// Smallest clearance to the raw keep-out hulls, m (negative: inside).
     pub min_clearance_m: f64,
     /// Largest speed, m/s.
     pub max_speed_m_s: f64,

@@ -2,8 +2,8 @@
 //! scene, camera and vehicle (issue 7).
 //!
 //! ```text
-//! Mission ─► Scene ─► ViewPlan (surface cells, candidates, A)
-//!        ├─► ours: cover ─► SCvx trajectory           ┐
+//! Mission ─► Scene ─► plan::run_on_scene: views, cover, SCvx, verification
+//!        ├─► ours: the verified SCvx trajectory        ┐
 //!        └─► baselines: survey, orbits, structure scan │─► images + flown path
 //!               ─► waypoint speed profile (profile.rs) ┘
 //!        ─► metrics (same visibility model for every plan) ─► table
@@ -17,9 +17,15 @@
 //! of a survey line). SCvx is not tractable for their hundreds of images
 //! (N ≥ images + 2 nodes), and a ground station flies them exactly this way.
 //!
-//! Our plan's images are the poses the optimised trajectory actually reaches
-//! at its view nodes (position and boresight of the state), not the planned
-//! look-at poses.
+//! Our plan is [`crate::plan::run_on_scene`]'s (the scene is processed once
+//! and shared). Its images are the poses the optimised trajectory actually
+//! reaches at its view nodes (position and body-x boresight of the state),
+//! not the planned look-at poses; its samples are the SCvx states and
+//! controls propagated between the nodes (thrust from the optimised control,
+//! body rate ω and attitude from the state). When the pipeline gives no
+//! trajectory (SCvx fails, or verification refuses the converged plan), our
+//! views are flown as a waypoint mission like the baselines and the row is
+//! named `ours (fallback)`.
 
 pub mod baselines;
 pub mod metrics;
@@ -28,11 +34,14 @@ pub mod profile;
 use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 use serde::Serialize;
 
+use std::sync::Arc;
+
 use crate::mission::Mission;
+use crate::plan::{PlanError, PlanOptions};
 use crate::scene::keepout::KeepOutKind;
 use crate::scene::pipeline::Scene;
 use crate::traj::model::{rotation, G0};
-use crate::traj::{PlannedView, SampledTrajectory, Trajectory, TrajectoryError};
+use crate::traj::{PlannedView, SampledTrajectory, Trajectory};
 use crate::views::camera::Pose;
 use crate::views::{ViewPlan, ViewsError};
 use baselines::{BaselineParams, Footprint};
@@ -48,12 +57,9 @@ pub enum CompareError {
     /// The views stage failed.
     #[error("compare: {0}")]
     Views(#[from] ViewsError),
-    /// Our trajectory could not be planned.
-    #[error("compare: our trajectory: {0}")]
-    Trajectory(#[from] TrajectoryError),
-    /// The mission's set-cover method is unknown.
-    #[error("compare: views.method {0:?} is not greedy, sip, lagrangian or exact")]
-    Method(String),
+    /// Our plan failed before its trajectory stage (scene, views, cover).
+    #[error("compare: our plan: {0}")]
+    Plan(#[from] PlanError),
     /// The scene has no target keep-out zone.
     #[error("compare: the scene has no target keep-out zone")]
     NoTargetZone,
@@ -85,17 +91,20 @@ pub struct PlanRecord {
     pub waypoints: Vec<Waypoint>,
 }
 
-/// Our plan: the views chosen by the cover and the trajectory through them.
+/// Our plan: the views chosen by the cover and the trajectory through them,
+/// as [`crate::plan::run_on_scene`] made it.
 #[derive(Debug, Clone)]
 pub struct OurPlan {
     /// Candidate ids chosen by the cover.
     pub selected: Vec<usize>,
     /// The chosen views (planned poses), in cover order.
     pub views: Vec<PlannedView>,
-    /// The optimised trajectory and its resampling, or why SCvx failed.
-    pub flight: Result<(Trajectory, SampledTrajectory), TrajectoryError>,
-    /// Which of the solver retries succeeded (0: the mission's settings).
-    pub attempt: usize,
+    /// The optimiser's waypoints: `views`, then the detours around the
+    /// keep-outs (no images).
+    pub route: Vec<PlannedView>,
+    /// The converged, verified trajectory and its resampling, or why the
+    /// pipeline gave none (then ours is flown as a waypoint mission).
+    pub flight: Result<(Trajectory, SampledTrajectory), Arc<PlanError>>,
 }
 
 /// Limits the dynamics plots draw.
@@ -197,6 +206,7 @@ impl Comparison {
             "scvx_iterations": self.ours.flight.as_ref().map(|f| f.0.iterations()).ok(),
             "scvx_converged": self.ours.flight.as_ref().map(|f| f.0.converged).ok(),
             "scvx_error": self.ours.flight.as_ref().err().map(|e| e.to_string()),
+            "ours_from_scvx": self.ours.flight.is_ok(),
             "aim": self.aim(),
         })
     }
@@ -212,31 +222,100 @@ pub trait Progress {
 pub struct Silent;
 impl Progress for Silent {}
 
-/// Runs the whole comparison for a mission.
+/// Runs the whole comparison for a mission: the scene once, then our plan by
+/// [`crate::plan::run_on_scene`] (views, cover, SCvx, verification) and the
+/// baselines on that scene and view plan.
+///
+/// When the pipeline fails in its trajectory stage (SCvx fails, no take-off
+/// point, or the converged plan is refused by verification), our views are
+/// flown as a waypoint mission in tour order like the baselines, and the
+/// table says so; any other failure is an error.
 pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, CompareError> {
     progress.stage("scene");
+    let t = std::time::Instant::now();
     let scene = crate::scene::pipeline::process_mission(mission)?;
-    progress.stage("visibility");
-    let view_plan = crate::views::plan(&scene, &mission.views, &mission.vehicle)?;
-    compare_on(mission, scene, view_plan, progress)
+    let scene_s = t.elapsed().as_secs_f64();
+    progress.stage("views, cover, SCvx, verification (ours)");
+    let opts = PlanOptions::default();
+    let (ours, view_plan, home_m) = match crate::plan::run_on_scene(&scene, scene_s, mission, &opts)
+    {
+        Ok(o) => {
+            let home_m = o.problem.start_m;
+            (
+                OurPlan {
+                    selected: o.views.selected,
+                    views: o.views.planned,
+                    route: o.problem.views,
+                    flight: Ok((o.trajectory, o.sampled)),
+                },
+                o.views.plan,
+                home_m,
+            )
+        }
+        Err(
+            e @ (PlanError::Trajectory(_) | PlanError::Refused { .. } | PlanError::NoStart { .. }),
+        ) => {
+            tracing::warn!(error = %e, "our plan failed in its trajectory stage: waypoint fallback");
+            progress.stage("views + cover (ours, waypoint fallback)");
+            let (views, _, _) = crate::plan::run_views(&scene, mission, &opts)?;
+            // The same start and detours around the keep-outs the optimiser
+            // was given (a home of our own when no start was found).
+            let (home_m, route) = match crate::plan::trajectory_problem(&scene, &views, mission, &opts) {
+                Ok(p) => (p.start_m, p.views),
+                Err(_) => {
+                    let zone = target_zone(&scene)?;
+                    let fp = Footprint::of(&views.plan.frame, &zone.hull_vertices_m);
+                    let bp = baseline_params(mission);
+                    (home_point(&scene, &fp, &bp, mission), views.planned.clone())
+                }
+            };
+            (
+                OurPlan {
+                    selected: views.selected,
+                    views: views.planned,
+                    route,
+                    flight: Err(std::sync::Arc::new(e)),
+                },
+                views.plan,
+                home_m,
+            )
+        }
+        Err(e) => return Err(CompareError::Plan(e)),
+    };
+    compare_on(mission, scene, view_plan, ours, home_m, progress)
 }
 
-/// The comparison on an already processed scene and view plan.
+fn target_zone(scene: &Scene) -> Result<&crate::scene::keepout::KeepOut, CompareError> {
+    scene
+        .keep_outs
+        .iter()
+        .find(|k| k.kind == KeepOutKind::Target)
+        .ok_or(CompareError::NoTargetZone)
+}
+
+fn baseline_params(mission: &Mission) -> BaselineParams {
+    BaselineParams::from_section(
+        &mission.compare,
+        mission.views.standoff_m,
+        mission.vehicle.min_clearance_m,
+    )
+}
+
+/// The comparison on an already processed scene, view plan and our plan;
+/// every plan starts and ends at `home_m`.
 pub fn compare_on(
     mission: &Mission,
     scene: Scene,
     view_plan: ViewPlan,
+    ours: OurPlan,
+    home_m: Point3<f64>,
     progress: &dyn Progress,
 ) -> Result<Comparison, CompareError> {
-    let zone = scene
-        .keep_outs
-        .iter()
-        .find(|k| k.kind == KeepOutKind::Target)
-        .ok_or(CompareError::NoTargetZone)?;
+    let zone = target_zone(&scene)?;
     let footprint = Footprint::of(&view_plan.frame, &zone.hull_vertices_m);
-    let target_centre_m = Point3::from(view_plan.frame.centre_m);
-    let bp = BaselineParams::defaults(mission.views.standoff_m, mission.vehicle.min_clearance_m);
-    let home_m = home_point(&scene, &footprint, &bp, mission);
+    // The optimiser's line-of-sight aim point (plan::trajectory_problem).
+    let target_centre_m = Point3::from(zone.ellipsoid.centre_m);
+    let bp = baseline_params(mission);
     let vp = mission.vehicle.params();
     // g sin θ keeps the tilt of a + g ẑ within θ for an acceleration in any
     // direction (a climb that decelerates too).
@@ -254,20 +333,23 @@ pub fn compare_on(
     let k_report = (mission.views.k as u32).max(2);
     let cos_los = limits.los_max_rad.cos();
     let cam = view_plan.visibility.camera;
+    let rate_hz = mission.trajectory.sample_rate_hz;
 
-    progress.stage("cover + trajectory (ours)");
-    let ours = our_plan(mission, &scene, &view_plan, home_m)?;
     let speed = SpeedLimits {
         cruise_m_s: vp.max_speed_m_s,
         accel_m_s2: accel,
         stop_turn_rad: 45f64.to_radians(),
         mass_kg: vp.mass_kg,
     };
+    let n_views = ours.views.len();
     let (our_samples, our_images, our_description) = match &ours.flight {
-        Ok((traj, sampled)) => {
+        Ok((traj, _)) => {
+            // The poses the optimised trajectory reaches at its view nodes
+            // (position and body-x boresight of the state), detours excluded.
             let images: Vec<Pose> = traj
                 .view_nodes
                 .iter()
+                .filter(|&&(_, v)| v < n_views)
                 .filter_map(|&(node, _)| {
                     let x = &traj.states[node];
                     let r = Point3::new(x[0], x[1], x[2]);
@@ -276,20 +358,20 @@ pub fn compare_on(
                 })
                 .collect();
             let d = format!(
-                "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations{}, solver attempt {})",
-                ours.selected.len(),
+                "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations, {}, verified); images at the poses the trajectory reaches",
+                n_views,
                 mission.views.method,
                 traj.states.len(),
                 traj.iterations(),
-                if traj.converged { "" } else { ", not converged" },
-                ours.attempt
+                if traj.converged { "converged" } else { "not converged" },
             );
-            (samples_of_trajectory(sampled), images, d)
+            (samples_of_scvx(traj, rate_hz), images, d)
         }
         Err(e) => {
-            // SCvx failed: fly the same views in the tour's order as a
-            // waypoint mission (the baselines' profile), and say so.
-            let pts: Vec<Point3<f64>> = ours.views.iter().map(|v| v.position_m).collect();
+            // No SCvx plan: fly the same views (and the optimiser's detours,
+            // without images) in the tour's order as a waypoint mission (the
+            // baselines' profile), and say so.
+            let pts: Vec<Point3<f64>> = ours.route.iter().map(|v| v.position_m).collect();
             let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
             let tour = crate::traj::tour::plan(&home_m, &home_m, &pts, &zones);
             let mut wps = vec![Waypoint {
@@ -298,30 +380,33 @@ pub fn compare_on(
                 image: false,
             }];
             for &i in &tour.order {
-                let v = &ours.views[i];
+                let v = &ours.route[i];
                 wps.push(Waypoint {
                     position_m: v.position_m,
                     camera_dir: (v.look_at_m - v.position_m).normalize(),
-                    image: true,
+                    image: i < n_views,
                 });
             }
             wps.push(wps[0]);
-            let flown = profile::fly(&wps, &speed, mission.trajectory.sample_rate_hz);
+            let flown = profile::fly(&wps, &speed, rate_hz);
             let images = ours
                 .views
                 .iter()
                 .filter_map(|v| Pose::look_at(v.position_m, v.look_at_m))
                 .collect();
             let d = format!(
-                "{} views by {} cover, flown as a waypoint mission in tour order because SCvx failed ({e})",
-                ours.selected.len(),
-                mission.views.method
+                "NOT SCvx: {} views by {} cover flown as a waypoint mission in tour order, because the pipeline gave no trajectory ({e})",
+                n_views, mission.views.method
             );
             (point_mass_samples(&flown), images, d)
         }
     };
     let mut plans = vec![PlanRecord {
-        name: "ours".into(),
+        name: if ours.flight.is_ok() {
+            "ours".into()
+        } else {
+            "ours (fallback)".into()
+        },
         description: our_description,
         images: our_images,
         samples: our_samples,
@@ -454,134 +539,6 @@ fn home_point(
     Point3::new(fp.axis_xy_m[0] - d, fp.axis_xy_m[1], z)
 }
 
-/// OUR PLAN — the one function the lead swaps for `plan::run` at merge:
-/// cover of the view plan (the mission's method and k) → trajectory problem
-/// from home to home through the chosen views → SCvx.
-fn our_plan(
-    mission: &Mission,
-    scene: &Scene,
-    view_plan: &ViewPlan,
-    home_m: Point3<f64>,
-) -> Result<OurPlan, CompareError> {
-    let method: crate::cover::Method = mission
-        .views
-        .method
-        .parse()
-        .map_err(|_| CompareError::Method(mission.views.method.clone()))?;
-    // The trajectory keeps out of the zones' bounding ellipsoids, which are
-    // larger than the hulls the candidate filter uses: a view inside one
-    // cannot be reached, so those columns are emptied before the cover.
-    let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
-    let a = &view_plan.viewability;
-    let columns: Vec<Vec<u32>> = (0..a.n_candidates)
-        .map(|j| {
-            let p = view_plan.candidates[j].pose.position();
-            if zones.iter().any(|e| e.contains(&p)) {
-                Vec::new()
-            } else {
-                a.column(j).to_vec()
-            }
-        })
-        .collect();
-    let instance =
-        crate::cover::SetCoverInstance::new(a.n_cells, vec![1.0; a.n_candidates], columns)
-            .map_err(ViewsError::from)?;
-    let options = crate::cover::CoverOptions {
-        method,
-        k: mission.views.k as u32,
-        ..crate::cover::CoverOptions::default()
-    };
-    let selection = crate::cover::solve(&instance, &options).map_err(ViewsError::from)?;
-    let selected: Vec<usize> = selection.columns.iter().map(|&c| c as usize).collect();
-    let views: Vec<PlannedView> = selected
-        .iter()
-        .map(|&j| {
-            let c = &view_plan.candidates[j];
-            PlannedView {
-                position_m: c.pose.position(),
-                look_at_m: Point3::from(c.look_at_m),
-            }
-        })
-        .collect();
-    // A few deterministic retries when a Clarabel subproblem fails
-    // numerically: the mission's settings first, then a firmer trust region,
-    // longer segments and more nodes.
-    let base_nodes = mission.trajectory.nodes.max(3 * (views.len() + 1) + 1);
-    let attempts: [(usize, f64, f64); 4] = [
-        (base_nodes, mission.trajectory.segment_time_max_s, 1e-2),
-        (
-            base_nodes,
-            mission.trajectory.segment_time_max_s.max(5.0),
-            1.0,
-        ),
-        (
-            base_nodes + base_nodes / 2,
-            mission.trajectory.segment_time_max_s.max(5.0),
-            1.0,
-        ),
-        (
-            2 * base_nodes,
-            mission.trajectory.segment_time_max_s.max(5.0),
-            10.0,
-        ),
-    ];
-    let mut last_err = None;
-    let mut result = None;
-    for (attempt, &(nodes, seg_max, w_trust_min)) in attempts.iter().enumerate() {
-        let mut section = mission.trajectory.clone();
-        section.nodes = nodes;
-        section.segment_time_max_s = seg_max;
-        let problem = section.problem(
-            &mission.vehicle,
-            home_m,
-            home_m,
-            views.clone(),
-            Point3::from(view_plan.frame.centre_m),
-            zones.clone(),
-        );
-        let settings = crate::traj::ScvxSettings {
-            w_trust_min,
-            ..section.settings()
-        };
-        match crate::traj::solve(&problem, &settings) {
-            Ok(t) => {
-                tracing::info!(
-                    attempt,
-                    nodes,
-                    seg_max,
-                    w_trust_min,
-                    "our trajectory solved"
-                );
-                result = Some((t, attempt));
-                break;
-            }
-            Err(e) => {
-                tracing::warn!(attempt, nodes, seg_max, w_trust_min, error = %e, "our trajectory attempt failed");
-                last_err = Some(e);
-            }
-        }
-    }
-    let (flight, attempt) = match result {
-        Some((t, attempt)) => {
-            let sampled = t.sampled(mission.trajectory.sample_rate_hz);
-            (Ok((t, sampled)), attempt)
-        }
-        None => (
-            Err(last_err.unwrap_or(TrajectoryError::Invalid {
-                field: "trajectory".into(),
-                problem: "no attempt ran".into(),
-            })),
-            attempts.len(),
-        ),
-    };
-    Ok(OurPlan {
-        selected,
-        views,
-        flight,
-        attempt,
-    })
-}
-
 /// A flown waypoint mission as [`PathSample`]s (point mass: tilt of
 /// a + g ẑ, no body rate).
 pub fn point_mass_samples(flown: &profile::FlownMission) -> Vec<PathSample> {
@@ -640,6 +597,57 @@ pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
             }
         })
         .collect()
+}
+
+/// The SCvx trajectory as [`PathSample`]s at about `rate_hz`: each segment's
+/// node state propagated (RK4, ≤ 5 ms steps) under the first-order-hold
+/// control, as [`Trajectory::sampled`] does, keeping the whole state — thrust
+/// T = u₀ of the optimised control, tilt of body z from the attitude, body
+/// rate ‖ω‖ of the state, boresight body x.
+pub fn samples_of_scvx(traj: &Trajectory, rate_hz: f64) -> Vec<PathSample> {
+    let rate = if rate_hz.is_finite() && rate_hz > 0.0 {
+        rate_hz
+    } else {
+        10.0
+    };
+    let mut out: Vec<PathSample> = Vec::new();
+    let mut next_t = 0.0;
+    let n_seg = traj.segment_dt_s.len();
+    for k in 0..n_seg {
+        let dt = traj.segment_dt_s[k];
+        let t0 = traj.node_times_s[k];
+        let steps = (dt / 0.005).ceil().max(1.0) as usize;
+        let last = k + 1 == n_seg;
+        crate::traj::discretize::propagate(
+            &traj.model,
+            &traj.states[k],
+            &traj.controls[k],
+            &traj.controls[k + 1],
+            dt,
+            steps,
+            |t, x, u| {
+                let ts = t0 + t;
+                let end = last && (dt - t).abs() < 1e-9;
+                if ts + 1e-9 < next_t && !end {
+                    return;
+                }
+                next_t = ts + 1.0 / rate;
+                let qv = Vector4::new(x[6], x[7], x[8], x[9]);
+                let r = rotation(&(qv / qv.norm()));
+                let zb = r * Vector3::z();
+                out.push(PathSample {
+                    t_s: ts,
+                    position_m: Point3::new(x[0], x[1], x[2]),
+                    velocity_m_s: Vector3::new(x[3], x[4], x[5]),
+                    camera_dir: r * Vector3::x(),
+                    thrust_n: u[0],
+                    tilt_rad: zb.z.clamp(-1.0, 1.0).acos(),
+                    rate_rad_s: Vector3::new(x[10], x[11], x[12]).norm(),
+                });
+            },
+        );
+    }
+    out
 }
 
 /// The table as fixed-width text (the terminal).

@@ -27,11 +27,13 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub mod compare;
 pub mod geofence;
 pub mod scene;
 pub mod traj;
 pub mod views;
 
+pub use compare::CompareSection;
 pub use geofence::{FenceAction, GeofenceSection, Inclusion, KeepOutFence};
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
@@ -147,6 +149,9 @@ pub struct Mission {
     /// Geofence, altitude ceiling and keep-out clearance for the safety gate.
     #[serde(default)]
     pub geofence: GeofenceSection,
+    /// Settings of the baselines `scanplan compare` flies against our plan.
+    #[serde(default)]
+    pub compare: CompareSection,
     /// Folder the mission came from; relative paths resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -239,6 +244,7 @@ impl Mission {
             .and_then(|()| self.vehicle.validate())
             .and_then(|()| self.trajectory.validate())
             .and_then(|()| self.geofence.validate())
+            .and_then(|()| self.compare.validate())
             .map_err(|(field, problem)| invalid(&field, problem))
     }
 

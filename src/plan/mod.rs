@@ -336,7 +336,9 @@ pub fn run_on_scene(
     Ok(outcome)
 }
 
-fn run_views(
+/// The views stage and set cover of [`run_on_scene`] alone: (views, views
+/// stage seconds, cover seconds).
+pub fn run_views(
     scene: &Scene,
     mission: &Mission,
     opts: &PlanOptions,
