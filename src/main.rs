@@ -639,12 +639,17 @@ fn run_compare(m: &Mission, out: &std::path::Path, json: bool) -> Result<()> {
         print!("{}", scanplan::compare::table_text(&c.rows));
         let aim = c.aim();
         println!(
-            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}",
+            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}{}",
             aim.best_baseline,
             aim.baseline_coverage_pct,
             aim.our_coverage_pct,
             100.0 * aim.time_ratio,
-            if aim.met { "met" } else { "not met" }
+            if aim.met { "met" } else { "not met" },
+            if aim.ours_from_scvx {
+                ""
+            } else {
+                " (ours is the waypoint fallback, not SCvx)"
+            }
         );
         for f in files {
             println!("wrote {}", f.display());

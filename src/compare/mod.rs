@@ -165,6 +165,9 @@ pub struct Aim {
     pub time_ratio: f64,
     /// Whether both parts of the aim hold.
     pub met: bool,
+    /// Whether ours is the SCvx trajectory (false: the waypoint fallback,
+    /// so the verdict is not about the optimised plan).
+    pub ours_from_scvx: bool,
 }
 
 impl Comparison {
@@ -186,6 +189,7 @@ impl Comparison {
             our_coverage_pct: ours.coverage_1_pct,
             time_ratio: ratio,
             met: ours.coverage_1_pct + 1e-9 >= best.coverage_1_pct && ratio <= 0.7,
+            ours_from_scvx: self.ours.flight.is_ok(),
         }
     }
 
@@ -260,15 +264,16 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
             let (views, _, _) = crate::plan::run_views(&scene, mission, &opts)?;
             // The same start and detours around the keep-outs the optimiser
             // was given (a home of our own when no start was found).
-            let (home_m, route) = match crate::plan::trajectory_problem(&scene, &views, mission, &opts) {
-                Ok(p) => (p.start_m, p.views),
-                Err(_) => {
-                    let zone = target_zone(&scene)?;
-                    let fp = Footprint::of(&views.plan.frame, &zone.hull_vertices_m);
-                    let bp = baseline_params(mission);
-                    (home_point(&scene, &fp, &bp, mission), views.planned.clone())
-                }
-            };
+            let (home_m, route) =
+                match crate::plan::trajectory_problem(&scene, &views, mission, &opts) {
+                    Ok(p) => (p.start_m, p.views),
+                    Err(_) => {
+                        let zone = target_zone(&scene)?;
+                        let fp = Footprint::of(&views.plan.frame, &zone.hull_vertices_m);
+                        let bp = baseline_params(mission);
+                        (home_point(&scene, &fp, &bp, mission), views.planned.clone())
+                    }
+                };
             (
                 OurPlan {
                     selected: views.selected,
@@ -769,18 +774,23 @@ pub fn markdown(c: &Comparison) -> String {
         s.push_str(&format!("| {} | {} |\n", p.name, p.description));
     }
     s.push_str(&format!(
-        "\nBaselines flown as waypoint missions: trapezoidal speed per leg at {:.1} m/s, a = {:.2} m/s², stop at turns ≥ 45°, pass-through otherwise. Coverage: the views stage's visibility model on every plan's image poses. LoS g = cos ψ_max − c·û (ψ_max = {:.0}°, ≤ 0 holds). Clearance: to the inflated keep-out hulls (negative: inside).\n\n",
+        "\nBaselines flown as waypoint missions: trapezoidal speed per leg at {:.1} m/s, a = {:.2} m/s², stop at turns ≥ 45°, pass-through otherwise. Coverage: the views stage's visibility model on every plan's image poses (ours from SCvx: the poses the trajectory reaches at its view nodes). LoS g = cos ψ_max − c·û (ψ_max = {:.0}°, ≤ 0 holds). Clearance, the same for every plan and as the safety gate: max over faces of n·p − d of the raw keep-out hull (not inflated; negative: inside; outside a lower bound on the distance), least over the flight and the zones.\n\n",
         c.limits.max_speed_m_s,
         c.limits.accel_m_s2,
         c.limits.los_max_rad.to_degrees()
     ));
     s.push_str(&format!(
-        "**Aim** (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**.\n",
+        "**Aim** (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**{}.\n",
         aim.best_baseline,
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,
         100.0 * aim.time_ratio,
-        if aim.met { "met" } else { "not met" }
+        if aim.met { "met" } else { "not met" },
+        if aim.ours_from_scvx {
+            ""
+        } else {
+            " — but ours is the waypoint fallback, not the SCvx plan"
+        }
     ));
     s
 }

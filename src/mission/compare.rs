@@ -64,8 +64,14 @@ impl CompareSection {
         for (f, v) in [
             ("survey_front_overlap_pct", self.survey_front_overlap_pct),
             ("survey_side_overlap_pct", self.survey_side_overlap_pct),
-            ("structure_front_overlap_pct", self.structure_front_overlap_pct),
-            ("structure_side_overlap_pct", self.structure_side_overlap_pct),
+            (
+                "structure_front_overlap_pct",
+                self.structure_front_overlap_pct,
+            ),
+            (
+                "structure_side_overlap_pct",
+                self.structure_side_overlap_pct,
+            ),
         ] {
             if !(v.is_finite() && (0.0..=95.0).contains(&v)) {
                 return bad(f, format!("is {v}, expected 0..=95 %"));
@@ -101,7 +107,10 @@ impl CompareSection {
         }
         let s = self.orbit_step_deg;
         if !(s.is_finite() && (1.0..=120.0).contains(&s)) {
-            return bad("orbit_step_deg", format!("is {s}, expected 1..=120 degrees"));
+            return bad(
+                "orbit_step_deg",
+                format!("is {s}, expected 1..=120 degrees"),
+            );
         }
         Ok(())
     }

@@ -267,7 +267,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
     }
     s.push_str("</table>\n");
     s.push_str(&format!(
-        "<p>Baselines are flown as waypoint missions: trapezoidal speed per leg at {:.1} m/s with a = {:.2} m/s², stopping at turns ≥ 45° and passing through gentler ones. Coverage uses the views stage's visibility model on every plan's image poses (ours: the poses the trajectory reaches).</p>\n",
+        "<p>Baselines are flown as waypoint missions: trapezoidal speed per leg at {:.1} m/s with a = {:.2} m/s², stopping at turns ≥ 45° and passing through gentler ones. Coverage uses the views stage's visibility model on every plan's image poses (ours from SCvx: the poses the trajectory reaches at its view nodes). Clearance, the same for every plan and as the safety gate: max over faces of n·p − d of the raw keep-out hull (not inflated; negative inside; outside a lower bound on the distance).</p>\n",
         c.limits.max_speed_m_s, c.limits.accel_m_s2
     ));
     s.push_str(&format!(
@@ -278,6 +278,9 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         100.0 * aim.time_ratio,
         if aim.met { "met" } else { "not met" }
     ));
+    if !aim.ours_from_scvx {
+        s.push_str("<p><b>Ours is the waypoint fallback, not the SCvx plan</b> (see its row's description).</p>\n");
+    }
     for f in figs {
         s.push_str(&format!("<figure id=\"{}\">\n", f.name));
         // Drop the XML prolog if any; the SVG element itself goes inline.
@@ -643,7 +646,16 @@ where
                 BLACK.stroke_width(2),
             ))?;
         }
-        chart.draw_series(LineSeries::new(vals, red.stroke_width(2)))?;
+        if name == "body rate" && c.ours.flight.is_err() {
+            // A point mass has no attitude: a zero line would claim one.
+            chart.draw_series(std::iter::once(Text::new(
+                "not modelled: the waypoint fallback is a point mass".to_string(),
+                (0.05 * t1, 0.5 * vmax),
+                (FONT_FAMILY, 20).into_font(),
+            )))?;
+        } else {
+            chart.draw_series(LineSeries::new(vals, red.stroke_width(2)))?;
+        }
     }
     Ok(())
 }
@@ -678,6 +690,17 @@ where
             (a.min(p.1), b.max(p.1))
         });
     let pad = 0.05 * (z1 - z0).max(0.5);
+    // The azimuths the cells occupy (the axis may sit off a concave target).
+    let (a0, a1) = unrolled
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let (a0, a1) = if a0 < a1 {
+        ((a0 - 5.0).max(-180.0), (a1 + 5.0).min(180.0))
+    } else {
+        (-180.0, 180.0)
+    };
     let panels = root.split_evenly((2, 2));
     for (i, (panel, plan)) in panels.iter().zip(&c.plans).enumerate() {
         let row = &c.rows[i];
@@ -692,7 +715,7 @@ where
             .margin(8)
             .x_label_area_size(35)
             .y_label_area_size(50)
-            .build_cartesian_2d(-180.0..180.0, (z0 - pad)..(z1 + pad))?;
+            .build_cartesian_2d(a0..a1, (z0 - pad)..(z1 + pad))?;
         chart
             .configure_mesh()
             .x_desc("azimuth about the target axis, deg (ENU, from east)")
@@ -734,11 +757,27 @@ where
     let h: &[crate::traj::scvx::IterationLog] = match &c.ours.flight {
         Ok((t, _)) => &t.history,
         Err(e) => {
-            root.draw(&Text::new(
-                format!("SCvx failed: {e}"),
-                (40, 60),
-                (FONT_FAMILY, 26).into_font(),
-            ))?;
+            // No iteration log to draw: say why, wrapped to the figure.
+            let msg = format!("No SCvx plan (ours is the waypoint fallback): {e}");
+            let mut lines: Vec<String> = vec![String::new()];
+            for w in msg.split(' ') {
+                let cur = lines.last_mut().expect("one line");
+                if !cur.is_empty() && cur.chars().count() + w.chars().count() > 80 {
+                    lines.push(w.to_string());
+                } else {
+                    if !cur.is_empty() {
+                        cur.push(' ');
+                    }
+                    cur.push_str(w);
+                }
+            }
+            for (i, l) in lines.iter().enumerate() {
+                root.draw(&Text::new(
+                    l.clone(),
+                    (40, 60 + 36 * i as i32),
+                    (FONT_FAMILY, 26).into_font(),
+                ))?;
+            }
             return Ok(());
         }
     };
@@ -779,6 +818,7 @@ where
             .configure_mesh()
             .x_desc("SCvx iteration")
             .label_style((FONT_FAMILY, 13))
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()?;
         for (li, (label, g)) in lines.into_iter().enumerate() {

@@ -355,17 +355,178 @@ fn builtin_comparison_has_ours_and_three_baselines() {
     // Ours keeps the line of sight (SCvx constraint, verified) and its keep-outs.
     let ours = &c.rows[0];
     assert!(ours.max_los_value <= 1e-2, "{ours:?}");
-    if c.ours.flight.is_ok() {
-        // The SCvx trajectory keeps out of the keep-out ellipsoids, which
-        // hold the inflated hulls.
-        assert!(ours.min_clearance_m >= -1e-6, "{ours:?}");
-    }
+    // The SCvx trajectory keeps out of the keep-out ellipsoids, which hold
+    // the hulls inflated by their margin: its clearance to the raw hulls is
+    // at least the smallest margin.
+    let margin = c
+        .scene
+        .keep_outs
+        .iter()
+        .map(|k| k.margin_m)
+        .fold(f64::INFINITY, f64::min);
+    assert!(ours.min_clearance_m >= margin - 1e-3, "{ours:?}");
     // Nadir survey images cannot keep the target centre in a 45° cone from far away.
     assert!(c.rows[1].max_los_value > 0.0);
     let md = scanplan::compare::markdown(c);
     assert!(md.contains("| ours") && md.contains("| structure_scan"));
     let j = c.to_json();
     assert_eq!(j["rows"].as_array().map(|a| a.len()), Some(4));
+    assert_eq!(j["ours_from_scvx"], true);
+}
+
+#[test]
+fn builtin_ours_is_the_verified_scvx_plan() {
+    let c = builtin();
+    // plan::run converges and verifies on the built-in mission: ours is its
+    // trajectory, not the waypoint fallback.
+    let (traj, sampled) = match &c.ours.flight {
+        Ok(f) => f,
+        Err(e) => panic!("ours fell back to waypoints: {e}"),
+    };
+    assert!(traj.converged);
+    assert!(c.aim().ours_from_scvx);
+    assert_eq!(c.rows[0].plan, "ours");
+    assert!(c.plans[0].description.contains("SCvx trajectory"));
+    assert!(
+        c.plans[0].waypoints.is_empty(),
+        "no waypoint mission for ours"
+    );
+    // The convergence figure draws the real iteration log.
+    assert_eq!(traj.history.len(), traj.iterations());
+    assert!(traj.history.len() >= 2);
+    // Flight time and energy are the optimised trajectory's: ∫ u₀² dt by the
+    // trapezoid rule over its own nodes agrees with the samples' figure.
+    let tf = traj.final_time_s();
+    let ours = &c.rows[0];
+    assert!(
+        (ours.flight_time_s - tf).abs() < 1e-6,
+        "{} vs {tf}",
+        ours.flight_time_s
+    );
+    assert!((sampled.duration_s() - tf).abs() < 1e-6);
+    let nodes_energy: f64 = (0..traj.segment_dt_s.len())
+        .map(|k| {
+            let (a, b) = (traj.controls[k][0], traj.controls[k + 1][0]);
+            // FOH: ∫ (a + (b − a)s)² ds over [0, 1]
+            traj.segment_dt_s[k] * (a * a + a * b + b * b) / 3.0
+        })
+        .sum();
+    let rel = (ours.energy_n2_s - nodes_energy).abs() / nodes_energy;
+    assert!(rel < 0.02, "energy {} vs {nodes_energy}", ours.energy_n2_s);
+    // Body rates come from the state ω (not zero as for the point mass), and
+    // stay within the vehicle's limit.
+    let s = &c.plans[0].samples;
+    let max_rate = s.iter().map(|x| x.rate_rad_s).fold(0.0, f64::max);
+    assert!(
+        max_rate > 1e-3 && max_rate <= c.limits.max_rate_rad_s * 1.02,
+        "{max_rate}"
+    );
+    // Images: one per selected view, at the state the trajectory reaches at
+    // its view node (position and body-x boresight), not the planned pose.
+    assert_eq!(c.plans[0].images.len(), c.ours.views.len());
+    let mut reached: Vec<(usize, usize)> = traj
+        .view_nodes
+        .iter()
+        .copied()
+        .filter(|&(_, v)| v < c.ours.views.len())
+        .collect();
+    reached.sort();
+    for (img, &(node, _)) in c.plans[0].images.iter().zip(&reached) {
+        let x = &traj.states[node];
+        let p = img.position();
+        assert!((p - Point3::new(x[0], x[1], x[2])).norm() < 1e-9);
+    }
+    // Coverage is recomputed from those poses with the views stage's model.
+    let a = scanplan::views::seen_by(&c.view_plan, &c.scene, &c.plans[0].images);
+    let counts = metrics::cell_counts(c.view_plan.surface.len(), a.columns());
+    assert_eq!(counts, c.plans[0].cell_counts);
+    let planned: Vec<Pose> = c
+        .ours
+        .views
+        .iter()
+        .filter_map(|v| Pose::look_at(v.position_m, v.look_at_m))
+        .collect();
+    assert!(c.plans[0]
+        .images
+        .iter()
+        .zip(&planned)
+        .any(|(r, p)| (r.position() - p.position()).norm() > 1e-6
+            || (r.yaw_rad - p.yaw_rad).abs() > 1e-6
+            || (r.pitch_rad - p.pitch_rad).abs() > 1e-6));
+}
+
+fn mission_with(compare: &str) -> Result<Mission, scanplan::mission::MissionError> {
+    let text = format!("name = \"t\"\n[scene]\nsource = \"builtin\"\n{compare}");
+    Mission::from_toml_str(
+        &text,
+        std::path::Path::new("t.toml"),
+        std::path::Path::new("."),
+    )
+}
+
+#[test]
+fn compare_section_is_strict_validated_and_used() {
+    // Defaults when absent: QGC-like, standoff from the views section.
+    let m = mission_with("").expect("mission");
+    let d = BaselineParams::from_section(&m.compare, m.views.standoff_m, 2.0);
+    assert_eq!(d, BaselineParams::defaults(m.views.standoff_m, 2.0));
+    let m = mission_with(
+        "[compare]\nsurvey_side_overlap_pct = 50.0\norbit_height_fractions = [0.5]\nstandoff_m = 3.0\norbit_step_deg = 30.0\n",
+    )
+    .expect("mission");
+    let p = BaselineParams::from_section(&m.compare, m.views.standoff_m, 2.0);
+    assert_eq!(p.survey_side_overlap, 0.5);
+    assert_eq!(p.orbit_fractions, vec![0.5]);
+    assert_eq!(p.standoff_m, 3.0);
+    let wps = baselines::orbits(&square_footprint(), &p, Point3::new(-10.0, 3.0, 2.0));
+    assert_eq!(wps.iter().filter(|w| w.image).count(), 12);
+    for (body, field) in [
+        (
+            "survey_front_overlap_pct = 99.0",
+            "compare.survey_front_overlap_pct",
+        ),
+        (
+            "orbit_height_fractions = []",
+            "compare.orbit_height_fractions",
+        ),
+        (
+            "orbit_height_fractions = [0.5, -1.0]",
+            "compare.orbit_height_fractions",
+        ),
+        ("orbit_step_deg = 0.0", "compare.orbit_step_deg"),
+        ("standoff_m = 0.0", "compare.standoff_m"),
+        ("survey_above_top_m = nan", "compare.survey_above_top_m"),
+    ] {
+        match mission_with(&format!("[compare]\n{body}\n")) {
+            Err(e @ scanplan::mission::MissionError::Invalid { .. }) => {
+                assert!(e.to_string().contains(field), "{body}: {e}")
+            }
+            other => panic!("{body}: {other:?}"),
+        }
+    }
+    match mission_with("[compare]\nsurvey_overlap = 70.0\n") {
+        Err(e @ scanplan::mission::MissionError::Parse { .. }) => {
+            assert!(e.to_string().contains("survey_overlap"), "{e}")
+        }
+        other => panic!("unknown key accepted: {other:?}"),
+    }
+}
+
+#[test]
+fn cli_prints_an_error_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let m = dir.path().join("m.toml");
+    std::fs::write(&m, "name = \"x\"\n[scene]\nsource = \"nope.ply\"\n").expect("write");
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_scanplan"))
+        .arg("compare")
+        .arg(&m)
+        .output()
+        .expect("run");
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("nope.ply"), "{err}");
+    assert_eq!(err.matches("nope.ply").count(), 1, "{err}");
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
 }
 
 #[test]
@@ -392,10 +553,7 @@ fn builtin_report_files_are_real() {
         let img = image::load_from_memory(&bytes).expect("PNG decodes");
         assert!(img.width() >= 1000 && img.height() >= 700);
         let svg = std::fs::read_to_string(dir.path().join(format!("{stem}.svg"))).expect("svg");
-        if stem == "convergence" && c.ours.flight.is_err() {
-            // No SCvx history to draw: the figure says why.
-            assert!(svg.contains("SCvx failed"), "{stem}.svg");
-        } else {
+        {
             assert!(
                 svg.contains("<svg") && (svg.contains("<polyline") || svg.contains("<path")),
                 "{stem}.svg"
