@@ -791,12 +791,17 @@ fn run_compare(m: &Mission, out: &std::path::Path, json: bool) -> Result<()> {
         print!("{}", scanplan::compare::table_text(&c.rows));
         let aim = c.aim();
         println!(
-            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}",
+            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}{}",
             aim.best_baseline,
             aim.baseline_coverage_pct,
             aim.our_coverage_pct,
             100.0 * aim.time_ratio,
-            if aim.met { "met" } else { "not met" }
+            if aim.met { "met" } else { "not met" },
+            if aim.ours_from_scvx {
+                ""
+            } else {
+                " (ours is the waypoint fallback, not SCvx)"
+            }
         );
         for f in files {
             println!("wrote {}", f.display());
@@ -820,7 +825,17 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // The typed errors embed their source in their own message, so
+            // `{:#}` would print it twice: add a cause only when it is new.
+            let mut msg = e.to_string();
+            for cause in e.chain().skip(1) {
+                let c = cause.to_string();
+                if !msg.contains(&c) {
+                    msg.push_str(": ");
+                    msg.push_str(&c);
+                }
+            }
+            eprintln!("error: {msg}");
             // A plan that flew but missed its coverage is not bad input.
             let shortfall = e.chain().any(|c| {
                 matches!(
