@@ -279,7 +279,9 @@ pub fn run_on_scene(
         ..tolerances
     };
     let t = Instant::now();
-    let mut trajectory = crate::traj::solve(&problem, &settings)?;
+    // unchecked: a plan that did not converge is refused below, after the
+    // verification (whose report says where and by how much)
+    let mut trajectory = crate::traj::scvx::solve_unchecked(&problem, &settings)?;
     times.trajectory_s = t.elapsed().as_secs_f64();
     settings.tolerances = tolerances;
     let t = Instant::now();
@@ -332,6 +334,14 @@ pub fn run_on_scene(
             others: exceeded.len() - 1,
             report: Box::new(report),
         });
+    }
+    if let Some(nc) = &outcome.trajectory.not_converged {
+        return Err(PlanError::Trajectory(TrajectoryError::NotConverged {
+            constraint: nc.constraint.clone(),
+            value: nc.value,
+            tolerance: nc.tolerance,
+            iterations: nc.iterations,
+        }));
     }
     Ok(outcome)
 }

@@ -228,6 +228,20 @@ pub enum TrajectoryError {
         /// Why it cannot be met, with the numbers.
         detail: String,
     },
+    /// SCvx stopped at `max_iterations` without converging: a buffer on a
+    /// linearised constraint (or the virtual control, or the step) is still
+    /// above its tolerance.
+    #[error("SCvx did not converge in {iterations} iterations: {constraint} is {value:.3e}, tolerance {tolerance:.3e}")]
+    NotConverged {
+        /// The constraint with slack, or `virtual_control` / `trust_region_step`.
+        constraint: String,
+        /// Its buffer (or norm) at the last iteration.
+        value: f64,
+        /// The convergence tolerance.
+        tolerance: f64,
+        /// Iterations run.
+        iterations: usize,
+    },
     /// The convex solver failed on a subproblem.
     #[error("convex subproblem failed at SCvx iteration {iteration}: {status}")]
     Solver {

@@ -56,6 +56,9 @@ use super::tour::{self, Tour};
 use super::verify::{self, Tolerances, VerificationReport};
 use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
+/// Fewest segments between consecutive waypoints of the initial guess.
+const MIN_WAYPOINT_GAP: usize = 6;
+
 /// SCvx weights and tolerances.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScvxSettings {
@@ -83,6 +86,15 @@ pub struct ScvxSettings {
     pub tol_step: f64,
     /// Convergence: largest scaled virtual-control L1 norm.
     pub tol_virtual: f64,
+    /// Convergence: largest virtual buffer on a linearised keep-out, line of
+    /// sight, view look-angle or slow-zone row (units of the constraint g).
+    pub tol_buffer: f64,
+    /// Convergence: largest CTCS buffer, as a fraction of `ctcs_epsilon`.
+    pub tol_buffer_ctcs: f64,
+    /// Factor on a buffer group's weight when its slack persists at a small step.
+    pub w_buffer_growth: f64,
+    /// Largest buffer weight.
+    pub w_buffer_max: f64,
     /// Verification tolerances.
     pub tolerances: Tolerances,
     /// How the trust-region weight evolves.
@@ -120,6 +132,10 @@ impl Default for ScvxSettings {
             ctcs_scale: 1e-4,
             tol_step: 1e-3,
             tol_virtual: 1e-6,
+            tol_buffer: 1e-5,
+            tol_buffer_ctcs: 1e-2,
+            w_buffer_growth: 10.0,
+            w_buffer_max: 1e8,
             tolerances: Tolerances::default(),
             trust: TrustUpdate::Ratio,
             w_trust_growth: 1.4,
@@ -174,6 +190,8 @@ pub struct Trajectory {
     /// Whether SCvx met its convergence test (otherwise the last accepted
     /// iterate passed verification anyway).
     pub converged: bool,
+    /// When SCvx stopped without converging: the constraint with slack.
+    pub not_converged: Option<NotConverged>,
     /// The between-node verification.
     pub report: VerificationReport,
     /// The model the plan was made with.
@@ -271,6 +289,16 @@ impl Layout {
     fn b_slow(&self, k: usize) -> usize {
         self.ib + (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + k
     }
+    /// Start column and length of each buffer group.
+    fn groups(&self) -> [(usize, usize); 5] {
+        [
+            (self.b_ctcs(0), self.n - 1),
+            (self.ib + (self.n - 1), self.n * self.n_ko),
+            (self.b_los(0), self.n),
+            (self.b_view(0), self.n_views),
+            (self.b_slow(0), self.n_slow),
+        ]
+    }
     fn n_buffers(&self) -> usize {
         (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + self.n_slow
     }
@@ -311,6 +339,28 @@ struct Ctx<'a> {
     /// (node, view index) in flight order.
     view_nodes: Vec<(usize, usize)>,
     look_cos: f64,
+    /// Buffer weight of each group ([`BUFFER_GROUPS`]); raised while slack persists.
+    w_buf: [f64; 5],
+}
+
+/// The groups of virtual buffers, in layout order.
+pub const BUFFER_GROUPS: [&str; 5] = [
+    "ctcs",
+    "keep_out",
+    "line_of_sight",
+    "view_look",
+    "slow_zone",
+];
+
+/// Largest buffer of one group in a subproblem solution.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BufferMax {
+    /// Largest buffer value.
+    pub value: f64,
+    /// Its index within the group (segment, node·zones + zone, node, view).
+    pub index: usize,
+    /// Sum of the group's buffers.
+    pub sum: f64,
 }
 
 impl Ctx<'_> {
@@ -514,7 +564,9 @@ impl Ctx<'_> {
             q[lay.s(k)] = -2.0 * w_tr * re.s[k] / self.ds + self.set.w_time * self.ds * self.dtau;
         }
         q[lay.ivp..lay.ib].fill(self.set.w_virtual);
-        q[lay.ib..lay.nvar].fill(self.set.w_buffer);
+        for (g, (c0, len)) in lay.groups().iter().enumerate() {
+            q[*c0..c0 + len].fill(self.w_buf[g]);
+        }
         (pd, q)
     }
 
@@ -555,27 +607,71 @@ impl Ctx<'_> {
                 .abs()
                 .sum();
         }
-        let mut excess = 0.0;
+        let mut excess = [0.0; 5];
         let eps = self.set.ctcs_epsilon;
         for k in 0..self.lay.n - 1 {
-            excess += ((it.x[k + 1][13] - it.x[k][13] - eps) / eps).max(0.0);
+            excess[0] += ((it.x[k + 1][13] - it.x[k][13] - eps) / eps).max(0.0);
         }
         for k in 0..self.lay.n {
             let pcs = self.model.path_constraints(&it.x[k]);
-            for (g, _) in pcs.iter().take(self.lay.n_ko + 1) {
-                excess += g.max(0.0);
+            for (g, _) in pcs.iter().take(self.lay.n_ko) {
+                excess[1] += g.max(0.0);
             }
+            excess[2] += pcs[self.lay.n_ko].0.max(0.0);
             if self.lay.n_slow > 0 {
-                excess += pcs[self.lay.n_ko + SLOW_ZONE].0.max(0.0);
+                excess[4] += pcs[self.lay.n_ko + SLOW_ZONE].0.max(0.0);
             }
         }
         for &(k, v) in &self.view_nodes {
-            excess += self.view_look(v, &it.x[k]).0.max(0.0);
+            excess[3] += self.view_look(v, &it.x[k]).0.max(0.0);
         }
+        let pen: f64 = (0..5).map(|g| self.w_buf[g] * excess[g]).sum();
         (
-            self.base_cost(it) + self.set.w_virtual * defect + self.set.w_buffer * excess,
+            self.base_cost(it) + self.set.w_virtual * defect + pen,
             defect,
         )
+    }
+
+    /// Largest buffer of each group in a subproblem solution.
+    fn buffers(&self, sol: &[f64]) -> [BufferMax; 5] {
+        let mut out = [BufferMax::default(); 5];
+        for (g, (c0, len)) in self.lay.groups().iter().enumerate() {
+            for (i, b) in sol[*c0..c0 + len].iter().enumerate() {
+                let b = b.max(0.0);
+                out[g].sum += b;
+                if b > out[g].value {
+                    out[g].value = b;
+                    out[g].index = i;
+                }
+            }
+        }
+        out
+    }
+
+    /// Tolerance of a buffer group.
+    fn buffer_tol(&self, g: usize) -> f64 {
+        if g == 0 {
+            self.set.tol_buffer_ctcs
+        } else {
+            self.set.tol_buffer
+        }
+    }
+
+    /// Names the constraint behind buffer `index` of group `g`.
+    fn buffer_name(&self, g: usize, index: usize) -> String {
+        match g {
+            0 => format!("ctcs (segment {index})"),
+            1 => {
+                let (k, e) = (index / self.lay.n_ko.max(1), index % self.lay.n_ko.max(1));
+                format!("keep_out[{e}] (node {k})")
+            }
+            2 => format!("line_of_sight (node {index})"),
+            3 => {
+                let (k, v) = self.view_nodes[index];
+                format!("view_look[{v}] (node {k})")
+            }
+            _ => format!("slow_zone (node {index})"),
+        }
     }
 
     fn unpack(&self, sol: &[f64]) -> (Iterate, f64, f64) {
@@ -849,7 +945,44 @@ fn check_leg_times(
 }
 
 /// Orders the views, optimises the trajectory and verifies it between nodes.
+///
+/// A plan that verifies but did not converge (step, virtual control or a
+/// buffer on a linearised constraint above tolerance at `max_iterations`) is
+/// refused with [`TrajectoryError::NotConverged`] naming the constraint.
 pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+    let t = solve_unchecked(p, set)?;
+    match &t.not_converged {
+        Some(nc) => Err(TrajectoryError::NotConverged {
+            constraint: nc.constraint.clone(),
+            value: nc.value,
+            tolerance: nc.tolerance,
+            iterations: nc.iterations,
+        }),
+        None => Ok(t),
+    }
+}
+
+/// Why SCvx stopped without converging: the worst offender at the last iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotConverged {
+    /// The constraint with slack (`view_look[3] (node 40)`, …), or
+    /// `virtual_control` / `trust_region_step`.
+    pub constraint: String,
+    /// Its buffer (or norm) at the last iteration.
+    pub value: f64,
+    /// The convergence tolerance it exceeds.
+    pub tolerance: f64,
+    /// SCvx iterations run.
+    pub iterations: usize,
+}
+
+/// [`solve`] without the convergence check: the last accepted iterate,
+/// verified against `set.tolerances`, with [`Trajectory::not_converged`] set
+/// when SCvx did not converge (for callers that verify and refuse themselves).
+pub fn solve_unchecked(
+    p: &TrajectoryProblem,
+    set: &ScvxSettings,
+) -> Result<Trajectory, TrajectoryError> {
     let t_total = Instant::now();
     check_problem(p)?;
     let model = model_of(p);
@@ -889,10 +1022,15 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     wp_nodes[0] = 0;
     let m = wp_nodes.len();
     wp_nodes[m - 1] = n - 1;
+    // at least `gap` segments between consecutive waypoints (when the nodes
+    // allow it): two close views with different camera attitudes need
+    // segments to turn between them (the lion's views 19 and 11, 0.5 m apart,
+    // had 2 segments and left a 20° look-angle slack)
+    let gap = ((n - 1) / (m - 1)).clamp(1, MIN_WAYPOINT_GAP);
     for i in 1..m {
-        let lo = wp_nodes[i - 1] + 1;
-        let hi = n - 1 - (m - 1 - i);
-        wp_nodes[i] = wp_nodes[i].clamp(lo, hi);
+        let lo = wp_nodes[i - 1] + gap;
+        let hi = n - 1 - (m - 1 - i) * gap;
+        wp_nodes[i] = wp_nodes[i].clamp(lo, hi.max(lo));
     }
     check_leg_times(p, &wps, &wp_nodes)?;
     let view_nodes: Vec<(usize, usize)> = tour
@@ -1009,6 +1147,7 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         x_start,
         view_nodes: view_nodes.clone(),
         look_cos: p.los.view_psi_rad.cos(),
+        w_buf: [set.w_buffer; 5],
     };
 
     // y of the guess: integrate the CTCS rate along it (f does not depend on y)
@@ -1023,8 +1162,20 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     if y_end > ctx.dx[13] {
         ctx.dx[13] = y_end;
     }
-    let ctx = ctx;
+    let mut ctx = ctx;
     let mut re = init;
+    if trace_views() {
+        for &(k, v) in &ctx.view_nodes {
+            let d = p.views[v].look_at_m - p.views[v].position_m;
+            let el = d.z.atan2(d.xy().norm()).to_degrees();
+            let prev = if k > 0 {
+                (re.x[k].fixed_rows::<3>(0) - re.x[k - 1].fixed_rows::<3>(0)).norm()
+            } else {
+                0.0
+            };
+            eprintln!("view {v} node {k}: elevation {el:.1} deg, pos {:?}, look_at {:?}, node spacing {prev:.2} m", p.views[v].position_m, p.views[v].look_at_m);
+        }
+    }
     let (mut j_ref, _) = ctx.merit(&re, &disc);
     let mut w_tr = set.w_trust;
     let guess_s = t_total.elapsed().as_secs_f64();
@@ -1078,6 +1229,8 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     let t_iters = Instant::now();
     let mut history = Vec::new();
     let mut converged = false;
+    let mut last_slack: Option<(usize, BufferMax)> = None;
+    let mut last_state = (f64::INFINITY, f64::INFINITY);
     // SCANPLAN_SCVX_TRACE=1 prints one line per iteration to stderr
     let trace = std::env::var_os("SCANPLAN_SCVX_TRACE").is_some();
     for it in 0..set.max_iterations {
@@ -1110,7 +1263,10 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             });
         }
         let (cand, nu_l1, b_sum) = ctx.unpack(&solver.solution.x);
-        let l_cand = ctx.base_cost(&cand) + set.w_virtual * nu_l1 + set.w_buffer * b_sum;
+        let bufs = ctx.buffers(&solver.solution.x);
+        let l_cand = ctx.base_cost(&cand)
+            + set.w_virtual * nu_l1
+            + (0..5).map(|g| ctx.w_buf[g] * bufs[g].sum).sum::<f64>();
         let t_disc = Instant::now();
         let disc_cand = ctx.discretise(&cand);
         let discretise_s = t_disc.elapsed().as_secs_f64();
@@ -1180,6 +1336,16 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
                 "scvx {it}: w_tr {w_used:.3e} rho {rho:.3} step {step:.2e} nu {nu_l1:.2e} b {b_sum:.2e} J {j_cand:.4e} (ref {j_ref:.4e}) acc {accepted} tf {:.2}",
                 re.s.iter().sum::<f64>() * dtau
             );
+            eprintln!(
+                "   buffers max {:?}",
+                (0..5)
+                    .map(|g| format!(
+                        "{} {:.1e}",
+                        ctx.buffer_name(g, bufs[g].index),
+                        bufs[g].value
+                    ))
+                    .collect::<Vec<_>>()
+            );
         }
         history.push(IterationLog {
             w_trust: w_used,
@@ -1193,9 +1359,29 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
             update_s,
             ipm_iterations: solver.solution.iterations,
         });
-        if accepted && step < set.tol_step && nu_l1 < set.tol_virtual {
+        // honest convergence: the step, the virtual control and every
+        // buffer on a linearised constraint below tolerance
+        let slack: Vec<usize> = (0..5)
+            .filter(|&g| bufs[g].value > ctx.buffer_tol(g))
+            .collect();
+        last_slack = slack.iter().map(|&g| (g, bufs[g])).max_by(|a, b| {
+            (a.1.value / ctx.buffer_tol(a.0)).total_cmp(&(b.1.value / ctx.buffer_tol(b.0)))
+        });
+        last_state = (step, nu_l1);
+        if accepted && step < set.tol_step && nu_l1 < set.tol_virtual && slack.is_empty() {
             converged = true;
             break;
+        }
+        // slack that persists once the steps are small: the exact-penalty
+        // weight is below the constraint's multiplier, so raise it
+        if accepted && step < 10.0 * set.tol_step && nu_l1 < set.tol_virtual && !slack.is_empty() {
+            for &g in &slack {
+                ctx.w_buf[g] = (ctx.w_buf[g] * set.w_buffer_growth).min(set.w_buffer_max);
+            }
+            j_ref = ctx.merit(&re, &disc).0;
+            if trace {
+                eprintln!("   raised buffer weights {:?}", ctx.w_buf);
+            }
         }
     }
     let segment_dt_s: Vec<f64> = re.s.iter().map(|s| s * dtau).collect();
@@ -1217,6 +1403,31 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
     );
     let verify_s = t_verify.elapsed().as_secs_f64();
     verify::check(&report, &set.tolerances)?;
+    let not_converged = if converged {
+        None
+    } else {
+        let (step, nu) = last_state;
+        Some(match last_slack {
+            Some((g, b)) => NotConverged {
+                constraint: ctx.buffer_name(g, b.index),
+                value: b.value,
+                tolerance: ctx.buffer_tol(g),
+                iterations: history.len(),
+            },
+            None if nu >= set.tol_virtual => NotConverged {
+                constraint: "virtual_control".into(),
+                value: nu,
+                tolerance: set.tol_virtual,
+                iterations: history.len(),
+            },
+            None => NotConverged {
+                constraint: "trust_region_step".into(),
+                value: step,
+                tolerance: set.tol_step,
+                iterations: history.len(),
+            },
+        })
+    };
     let timing = SolveTiming {
         guess_s,
         setup_s,
@@ -1236,11 +1447,16 @@ pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, Tr
         tour,
         history,
         converged,
+        not_converged,
         report,
         model,
         look_at_m,
         timing,
     })
+}
+
+fn trace_views() -> bool {
+    std::env::var_os("SCANPLAN_SCVX_TRACE").is_some()
 }
 
 fn lay_nvar(ctx: &Ctx<'_>) -> usize {
