@@ -153,13 +153,12 @@ fn cli_plan_writes_the_outputs_and_export_reads_them() {
 fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
     let dir = tempfile::tempdir().unwrap();
     let root = env!("CARGO_MANIFEST_DIR");
-    // segments of at most 0.06 s: the tour cannot be flown at 5 m/s in time
+    // one SCvx iteration (rejected: the reference stays the initial guess,
+    // which does not satisfy the dynamics). Segments too short for the tour
+    // (the former case here) are now refused before SCvx, as Unreachable.
     let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
         .unwrap()
-        .replace(
-            "[output]",
-            "[trajectory]\nsegment_time_min_s = 0.01\nsegment_time_max_s = 0.02\nmax_iterations = 8\n\n[output]",
-        );
+        .replace("[output]", "[trajectory]\nmax_iterations = 1\n\n[output]");
     let m = dir.path().join("fast.toml");
     std::fs::write(&m, text).unwrap();
     let out = dir.path().join("out");
@@ -172,7 +171,7 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
         .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{err}");
-    // the dynamics cannot keep up: refused by the between-node verification
+    // not converged and infeasible: refused by the between-node verification
     assert!(
         err.contains("refused by verification")
             && err.contains(" at t = ")

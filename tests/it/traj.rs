@@ -228,6 +228,7 @@ fn four_views_around_a_keep_out_converge_and_verify() {
     }
     eprintln!("{:#?}", t.report);
     assert!(t.converged, "{} iterations", t.iterations());
+    assert!(t.not_converged.is_none());
     let rep = &t.report;
     for v in &rep.constraints {
         assert!(v.excess() <= v.tolerance, "{v:?}");
@@ -655,4 +656,54 @@ fn mission_los_mode_and_slow_zone() {
         Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")),
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.slow_zone_speed_m_s"
     ));
+}
+
+/// SCvx stopped early is not "converged": with the verification switched off
+/// (infinite tolerances) three iterations give a typed `NotConverged` naming
+/// what is still above tolerance, and `solve_unchecked` marks the iterate.
+#[test]
+fn stopped_early_is_not_converged_and_names_the_slack() {
+    use scanplan::traj::scvx::solve_unchecked;
+    use scanplan::traj::Tolerances;
+    let p = problem(4, 20);
+    let inf = f64::INFINITY;
+    let set = ScvxSettings {
+        max_iterations: 3,
+        tolerances: Tolerances {
+            keep_out: inf,
+            line_of_sight: inf,
+            speed_m_s: inf,
+            rate_rad_s: inf,
+            tilt_rad: inf,
+            altitude_m: inf,
+            defect_m: inf,
+            defect_q: inf,
+            view_m: inf,
+            view_rad: inf,
+            control_rel: inf,
+            ..Tolerances::default()
+        },
+        ..ScvxSettings::default()
+    };
+    match solve(&p, &set) {
+        Err(TrajectoryError::NotConverged {
+            constraint,
+            value,
+            tolerance,
+            iterations,
+        }) => {
+            eprintln!("{constraint}: {value:.3e} > {tolerance:.3e} after {iterations}");
+            assert_eq!(iterations, 3);
+            assert!(value > tolerance, "{value} vs {tolerance}");
+            assert!(!constraint.is_empty());
+        }
+        other => panic!(
+            "expected NotConverged, got {:?}",
+            other.map(|t| t.converged)
+        ),
+    }
+    let t = solve_unchecked(&p, &set).unwrap();
+    assert!(!t.converged);
+    let nc = t.not_converged.as_ref().unwrap();
+    assert_eq!(nc.iterations, 3);
 }
