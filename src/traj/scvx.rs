@@ -1162,7 +1162,6 @@ pub fn solve_unchecked(
     if y_end > ctx.dx[13] {
         ctx.dx[13] = y_end;
     }
-    let mut ctx = ctx;
     let mut re = init;
     if trace_views() {
         for &(k, v) in &ctx.view_nodes {
