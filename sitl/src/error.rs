@@ -4,7 +4,8 @@ use std::path::PathBuf;
 /// Everything that can go wrong in the emulator library.
 #[derive(Debug, thiserror::Error)]
 pub enum SitlError {
-    /// The `--listen` address is not of the form `udpin:HOST:PORT` or `tcpin:HOST:PORT`.
+    /// The `--listen` address is not of the form `udpin:HOST:PORT`, `tcpin:HOST:PORT` or
+    /// `serial:PATH:BAUD`.
     #[error("invalid listen address {address:?}: {reason}")]
     InvalidAddress {
         /// The address as given.
@@ -17,6 +18,16 @@ pub enum SitlError {
     Listen {
         /// The address as given.
         address: String,
+        /// The underlying I/O error.
+        source: std::io::Error,
+    },
+    /// The serial device of `--listen serial:PATH:BAUD` could not be opened.
+    #[error("cannot open serial port {path} at {baud} baud: {source}")]
+    Serial {
+        /// The device path.
+        path: PathBuf,
+        /// The baud rate asked for.
+        baud: u32,
         /// The underlying I/O error.
         source: std::io::Error,
     },

@@ -18,6 +18,7 @@ pub mod log;
 pub mod mission;
 pub mod params;
 pub mod personality;
+pub mod serial;
 pub mod server;
 pub mod signing;
 pub mod sim;

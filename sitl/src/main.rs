@@ -29,7 +29,8 @@ struct Args {
     /// Firmware personality.
     #[arg(long, value_enum, default_value = "px4")]
     personality: PersonalityArg,
-    /// Listen address: udpin:HOST:PORT or tcpin:HOST:PORT (port 0 = any free port).
+    /// Listen address: udpin:HOST:PORT, tcpin:HOST:PORT (port 0 = any free port) or
+    /// serial:PATH:BAUD (a serial device or pty).
     #[arg(long, default_value = "udpin:127.0.0.1:14540")]
     listen: String,
     /// MAVLink system id.

@@ -3,7 +3,8 @@
 //! writes the flight log.
 //!
 //! `udpin` answers the last sender (the mavlink crate's behaviour); `tcpin` serves the first
-//! client that connects. MAVLink 2 is sent; MAVLink 1 and 2 are both accepted. Frames that fail
+//! client that connects; `serial:PATH:BAUD` opens a serial port (or a pty) and talks to whatever
+//! is on its other end. MAVLink 2 is sent; MAVLink 1 and 2 are both accepted. Frames that fail
 //! to parse (unknown messages, unknown enum values) are skipped.
 use std::net::{SocketAddr, TcpListener, UdpSocket};
 use std::path::PathBuf;
@@ -23,12 +24,19 @@ use crate::signing::{RawFrame, Signing, SigningConfig, SigningStats};
 use crate::sim::{vehicle_header, Sim};
 
 /// Where the emulator listens.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum ListenAddr {
     /// `udpin:HOST:PORT`
     UdpIn(SocketAddr),
     /// `tcpin:HOST:PORT`
     TcpIn(SocketAddr),
+    /// `serial:PATH:BAUD` (a serial device or a pty; 8N1, no flow control).
+    Serial {
+        /// Device path, e.g. `/dev/ttyUSB0` or `/dev/pts/3`.
+        path: String,
+        /// Baud rate, bit/s.
+        baud: u32,
+    },
 }
 
 impl FromStr for ListenAddr {
@@ -38,16 +46,33 @@ impl FromStr for ListenAddr {
             address: s.to_string(),
             reason,
         };
-        let (kind, rest) = s
-            .split_once(':')
-            .ok_or(bad("expected udpin:HOST:PORT or tcpin:HOST:PORT"))?;
+        let (kind, rest) = s.split_once(':').ok_or(bad(
+            "expected udpin:HOST:PORT, tcpin:HOST:PORT or serial:PATH:BAUD",
+        ))?;
+        if kind == "serial" {
+            let (path, baud) = rest
+                .rsplit_once(':')
+                .ok_or(bad("expected serial:PATH:BAUD"))?;
+            let baud: u32 = baud
+                .parse()
+                .map_err(|_| bad("BAUD must be a positive integer (bit/s)"))?;
+            if path.is_empty() || baud == 0 {
+                return Err(bad(
+                    "serial:PATH:BAUD needs a device path and a baud rate > 0",
+                ));
+            }
+            return Ok(ListenAddr::Serial {
+                path: path.to_string(),
+                baud,
+            });
+        }
         let addr: SocketAddr = rest
             .parse()
             .map_err(|_| bad("HOST:PORT must be a numeric IP address and port"))?;
         match kind {
             "udpin" => Ok(ListenAddr::UdpIn(addr)),
             "tcpin" => Ok(ListenAddr::TcpIn(addr)),
-            _ => Err(bad("only udpin: and tcpin: are supported")),
+            _ => Err(bad("only udpin:, tcpin: and serial: are supported")),
         }
     }
 }
@@ -57,6 +82,7 @@ impl std::fmt::Display for ListenAddr {
         match self {
             ListenAddr::UdpIn(a) => write!(f, "udpin:{a}"),
             ListenAddr::TcpIn(a) => write!(f, "tcpin:{a}"),
+            ListenAddr::Serial { path, baud } => write!(f, "serial:{path}:{baud}"),
         }
     }
 }
@@ -98,7 +124,8 @@ impl ServerConfig {
 type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
 
 enum Transport {
-    Udp(Conn),
+    /// A connection to talk on (UDP socket, serial port).
+    Ready(Conn),
     TcpPending(TcpListener),
 }
 
@@ -145,7 +172,7 @@ impl Server {
             address: cfg.listen.to_string(),
             source,
         };
-        let (transport, local) = match cfg.listen {
+        let (transport, local) = match &cfg.listen {
             ListenAddr::UdpIn(a) => {
                 let sock = UdpSocket::bind(a).map_err(listen_err)?;
                 let local = sock.local_addr().map_err(listen_err)?;
@@ -154,12 +181,24 @@ impl Server {
                     .read_timeout(Duration::from_millis(50));
                 let mut conn = udp.connect::<MavMessage>().map_err(listen_err)?;
                 configure(&mut conn);
-                (Transport::Udp(Arc::new(conn)), local)
+                (Transport::Ready(Arc::new(conn)), local)
             }
             ListenAddr::TcpIn(a) => {
                 let l = TcpListener::bind(a).map_err(listen_err)?;
                 let local = l.local_addr().map_err(listen_err)?;
                 (Transport::TcpPending(l), local)
+            }
+            ListenAddr::Serial { path, baud } => {
+                let mut conn =
+                    crate::serial::SerialLink::open(path, *baud, Duration::from_millis(50))
+                        .map_err(|source| SitlError::Serial {
+                            path: PathBuf::from(path),
+                            baud: *baud,
+                            source,
+                        })?;
+                configure(&mut conn);
+                let none = SocketAddr::from(([0, 0, 0, 0], 0));
+                (Transport::Ready(Arc::new(conn)), none)
             }
         };
         Ok(Self {
@@ -172,16 +211,17 @@ impl Server {
         })
     }
 
-    /// The bound address (with the real port).
+    /// The bound address (with the real port); `0.0.0.0:0` for a serial port.
     pub fn local_addr(&self) -> SocketAddr {
         self.local
     }
 
-    /// The bound address in `udpin:`/`tcpin:` form.
+    /// The bound address in `udpin:`/`tcpin:`/`serial:` form.
     pub fn local_url(&self) -> String {
-        match self.cfg.listen {
+        match &self.cfg.listen {
             ListenAddr::UdpIn(_) => format!("udpin:{}", self.local),
             ListenAddr::TcpIn(_) => format!("tcpin:{}", self.local),
+            s @ ListenAddr::Serial { .. } => s.to_string(),
         }
     }
 
@@ -216,7 +256,7 @@ impl Server {
             source,
         };
         match self.transport.take() {
-            Some(Transport::Udp(c)) => Ok(Some(c)),
+            Some(Transport::Ready(c)) => Ok(Some(c)),
             Some(Transport::TcpPending(l)) => {
                 l.set_nonblocking(true).map_err(listen_err)?;
                 loop {
@@ -452,5 +492,46 @@ mod tests {
         ));
         assert!("udpout:127.0.0.1:1".parse::<ListenAddr>().is_err());
         assert!("udpin:localhost".parse::<ListenAddr>().is_err());
+        assert_eq!(
+            "serial:/dev/ttyUSB0:57600".parse::<ListenAddr>().unwrap(),
+            ListenAddr::Serial {
+                path: "/dev/ttyUSB0".into(),
+                baud: 57600
+            }
+        );
+        assert_eq!(
+            "serial:/dev/ttyUSB0:57600"
+                .parse::<ListenAddr>()
+                .unwrap()
+                .to_string(),
+            "serial:/dev/ttyUSB0:57600"
+        );
+        for bad in [
+            "serial:/dev/ttyUSB0",
+            "serial:/dev/ttyUSB0:fast",
+            "serial::57600",
+            "serial:/dev/x:0",
+        ] {
+            assert!(
+                matches!(
+                    bad.parse::<ListenAddr>(),
+                    Err(SitlError::InvalidAddress { .. })
+                ),
+                "{bad}"
+            );
+        }
+    }
+
+    #[test]
+    fn missing_serial_device_is_a_typed_error_naming_the_path() {
+        let cfg = ServerConfig::new("serial:/dev/scanplan-no-such-tty:57600".parse().unwrap());
+        let sim = Sim::new(crate::sim::SimConfig::new(crate::Personality::Px4));
+        match Server::bind(cfg, sim) {
+            Err(e @ SitlError::Serial { .. }) => {
+                assert!(e.to_string().contains("/dev/scanplan-no-such-tty"), "{e}");
+            }
+            Err(e) => panic!("wrong error {e}"),
+            Ok(_) => panic!("opened a device that does not exist"),
+        }
     }
 }

@@ -725,3 +725,102 @@ fn px4_offboard_stream_over_udp_at_speedup() {
         "fell back after {modes:?}"
     );
 }
+
+#[test]
+fn serial_pty_serves_heartbeat_and_command_ack() {
+    use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
+    use scanplan_sitl::sim::{Sim, SimConfig};
+    use serialport::SerialPort;
+    use std::io::Write;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    // The emulator opens the slave end by its path; this test talks on the master end with the
+    // mavlink crate's reader and writer (no MAVLink connection object of ours on this side).
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+    let name = slave.name().expect("slave name");
+    master.set_timeout(Duration::from_millis(20)).unwrap();
+    let listen: ListenAddr = format!("serial:{name}:57600").parse().unwrap();
+    assert_eq!(listen.to_string(), format!("serial:{name}:57600"));
+    let mut cfg = ServerConfig::new(listen);
+    cfg.max_sim_s = Some(120.0);
+    let server = Server::bind(
+        cfg,
+        Sim::new(SimConfig::new(scanplan_sitl::Personality::Px4)),
+    )
+    .expect("open the pty slave");
+    assert_eq!(server.local_url(), format!("serial:{name}:57600"));
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let vehicle = std::thread::spawn(move || {
+        let mut server = server;
+        server.run(s)
+    });
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut reader_port = master.try_clone_native().unwrap();
+    let s = stop.clone();
+    let reader = std::thread::spawn(move || {
+        let mut r = mavlink::MavlinkReader::new(&mut reader_port);
+        while !s.load(Ordering::Relaxed) {
+            if let Ok((h, m)) = r.read_any_message::<MavMessage>() {
+                let _ = tx.send((h, m));
+            }
+        }
+    });
+    let mut send = |m: &MavMessage| {
+        let mut buf = Vec::new();
+        mavlink::write_versioned_msg(&mut buf, mavlink::MavlinkVersion::V2, GCS, m).unwrap();
+        master.write_all(&buf).unwrap();
+    };
+    let recv = |timeout: Duration, pred: &mut dyn FnMut(&MavHeader, &MavMessage) -> bool| {
+        let end = Instant::now() + timeout;
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            match rx.recv_timeout(left) {
+                Ok((h, m)) if pred(&h, &m) => return Some(m),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
+    };
+    send(&gcs_heartbeat());
+    let hb = recv(Duration::from_secs(5), &mut |h, m| {
+        h.system_id == 1 && matches!(m, MavMessage::HEARTBEAT(_))
+    })
+    .expect("HEARTBEAT over the pty");
+    let MavMessage::HEARTBEAT(hb) = hb else {
+        unreachable!()
+    };
+    assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    send(&command(
+        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+    ));
+    let ack = recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_REQUEST_MESSAGE)
+    })
+    .expect("COMMAND_ACK over the pty");
+    let MavMessage::COMMAND_ACK(ack) = ack else {
+        unreachable!()
+    };
+    assert_eq!(ack.result, MavResult::MAV_RESULT_ACCEPTED);
+    recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::AUTOPILOT_VERSION(_))
+    })
+    .expect("AUTOPILOT_VERSION over the pty");
+    // An unsupported command is answered too, not ignored.
+    send(&command([0.0; 7], MavCmd::MAV_CMD_DO_SET_ROI_NONE));
+    let ack = recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_DO_SET_ROI_NONE)
+    })
+    .expect("COMMAND_ACK of an unsupported command");
+    let MavMessage::COMMAND_ACK(ack) = ack else {
+        unreachable!()
+    };
+    assert_ne!(ack.result, MavResult::MAV_RESULT_ACCEPTED, "{ack:?}");
+    stop.store(true, Ordering::Relaxed);
+    let summary = vehicle.join().unwrap().expect("server run");
+    assert!(summary.received >= 3 && summary.sent > 0, "{summary:?}");
+    reader.join().unwrap();
+    drop(slave);
+}
