@@ -824,3 +824,69 @@ fn serial_pty_serves_heartbeat_and_command_ack() {
     reader.join().unwrap();
     drop(slave);
 }
+
+/// pymavlink streams setpoints: PX4 OFFBOARD (stream first, then mode 6 and arm; the first
+/// setpoint's altitude is the take-off) and ArduPilot GUIDED (mode 4, arm, NAV_TAKEOFF, then
+/// LOCAL_NED and GLOBAL_INT targets); each setpoint is reached, then LAND disarms.
+fn offboard(personality: &str) {
+    if !pymavlink_available() {
+        return;
+    }
+    let emu = spawn(&[
+        "--personality",
+        personality,
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--speedup",
+        "10",
+        "--prearm-s",
+        "1",
+        "--seed",
+        "5",
+    ]);
+    let r = run_gcs("offboard", &emu, personality);
+    for k in ["mode_ack", "arm_ack", "land_ack"] {
+        assert_eq!(r[k], ACCEPTED, "{k}: {r}");
+    }
+    if personality == "px4" {
+        assert_eq!(r["custom_mode"], 6u64 << 16, "OFFBOARD: {r}");
+        let refused = r["mode_ack_without_stream"].as_u64().expect("an ACK");
+        assert_ne!(refused, ACCEPTED, "OFFBOARD without a stream: {r}");
+        assert!(r["streamed_s"].as_f64().unwrap() >= 1.0, "{r}");
+    } else {
+        assert_eq!(r["custom_mode"], 4, "GUIDED: {r}");
+    }
+    let n = 3;
+    let v3 = |v: &serde_json::Value| -> [f64; 3] {
+        let a = v.as_array().expect("array");
+        [0, 1, 2].map(|i| a[i].as_f64().expect("number"))
+    };
+    let reached = r["reached"].as_array().unwrap();
+    let expected = r["expected"].as_array().unwrap();
+    assert_eq!(reached.len(), n, "{r}");
+    assert_eq!(expected.len(), n, "{r}");
+    let tol = r["tol_m"].as_f64().unwrap();
+    for (got, want) in reached.iter().zip(expected) {
+        let (g, w) = (v3(got), v3(want));
+        let d = ((g[0] - w[0]).powi(2) + (g[1] - w[1]).powi(2) + (g[2] - w[2]).powi(2)).sqrt();
+        assert!(d < tol, "reached {g:?} for {w:?}: {r}");
+    }
+    // Landed under the last setpoint.
+    let fin = v3(&r["final_ned"]);
+    let last = v3(expected.last().unwrap());
+    assert!(fin[2].abs() < 0.3, "{r}");
+    assert!(
+        ((fin[0] - last[0]).powi(2) + (fin[1] - last[1]).powi(2)).sqrt() < 1.0,
+        "{r}"
+    );
+}
+
+#[test]
+fn pymavlink_px4_offboard_streams_setpoints() {
+    offboard("px4");
+}
+
+#[test]
+fn pymavlink_ardupilot_guided_setpoints() {
+    offboard("ardupilot");
+}

@@ -2,7 +2,7 @@
 """A small pymavlink ground station used by sitl/tests/it.rs against scanplan-sitl.
 
 Usage: gcs.py SCENARIO PORT PERSONALITY
-  SCENARIO     flight | drop_first | cancel
+  SCENARIO     flight | drop_first | cancel | params | offboard
   PORT         UDP port the emulator listens on (udpin:127.0.0.1:PORT)
   PERSONALITY  px4 | ardupilot
 
@@ -342,11 +342,115 @@ def scenario_params(g, personality):
         "unknown_reply": None if unknown_echo is None else unknown_echo.get_type(),
     }
 
+# Position only: ignore velocity, acceleration, yaw and yaw rate.
+POS_ONLY = (
+    M.POSITION_TARGET_TYPEMASK_VX_IGNORE | M.POSITION_TARGET_TYPEMASK_VY_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_VZ_IGNORE | M.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_AY_IGNORE | M.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_YAW_IGNORE | M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+TOL_M = 0.5
+
+
+def scenario_offboard(g, personality):
+    """PX4: stream SET_POSITION_TARGET_LOCAL_NED at 10 Hz for >= 1 s, OFFBOARD, arm, fly to
+    setpoints (the first one's altitude is the take-off). ArduPilot: GUIDED, arm, NAV_TAKEOFF,
+    then one LOCAL_NED and one GLOBAL_INT target, each sent once. Both: land, disarm."""
+    g.connect()
+    g.wait(lambda x: x.get_type() == "HOME_POSITION" or (x.get_type() == "GPS_RAW_INT" and x.fix_type >= 3),
+           10, "position estimate")
+    state = {"target": None, "last_sent": 0.0, "pos": None}
+    boot = time.time()
+
+    def send_local(ned):
+        g.m.mav.set_position_target_local_ned_send(
+            int((time.time() - boot) * 1000), 1, 1, M.MAV_FRAME_LOCAL_NED, POS_ONLY,
+            ned[0], ned[1], ned[2], 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def pump(timeout=0.05):
+        """Receive; on PX4 keep streaming the current setpoint at 10 Hz."""
+        if personality == "px4" and state["target"] is not None and time.time() - state["last_sent"] >= 0.1:
+            send_local(state["target"])
+            state["last_sent"] = time.time()
+        msg = g.recv(timeout)
+        if msg is not None and msg.get_type() == "LOCAL_POSITION_NED":
+            state["pos"] = (msg.x, msg.y, msg.z)
+        return msg
+
+    def command(cmd, p, tries=40):
+        res = None
+        for _ in range(tries):
+            g.m.mav.command_long_send(1, 1, cmd, 0, *p)
+            end = time.time() + 1.0
+            while time.time() < end:
+                msg = pump()
+                if msg is not None and msg.get_type() == "COMMAND_ACK" and msg.command == cmd:
+                    res = msg.result
+                    break
+            if res == M.MAV_RESULT_ACCEPTED:
+                return res
+            time.sleep(0.2)
+        return res
+
+    def arrive(ned, timeout=30):
+        end = time.time() + timeout
+        while time.time() < end:
+            pump()
+            p = state["pos"]
+            if p is not None and math.dist(p, ned) < TOL_M:
+                return [round(v, 3) for v in p]
+        raise Fail("never reached %s (at %s)" % (ned, state["pos"]))
+
+    res = {}
+    if personality == "px4":
+        targets = [(0.0, 0.0, -5.0), (8.0, -4.0, -6.0), (-3.0, 6.0, -4.0)]
+        # OFFBOARD before any setpoint stream must be refused.
+        res["mode_ack_without_stream"] = command(M.MAV_CMD_DO_SET_MODE, [1, 6, 0, 0, 0, 0, 0], tries=1)
+        state["target"] = targets[0]
+        t0 = time.time()
+        while time.time() - t0 < 1.2:
+            pump()
+        res["streamed_s"] = round(time.time() - t0, 2)
+        res["mode_ack"] = command(M.MAV_CMD_DO_SET_MODE, [1, 6, 0, 0, 0, 0, 0])
+        res["arm_ack"] = command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
+        hb = g.wait(lambda x: x.get_type() == "HEARTBEAT" and x.get_srcSystem() == 1, 3, "heartbeat")
+        res["custom_mode"] = hb.custom_mode
+        res["reached"] = []
+        for t in targets:
+            state["target"] = t
+            res["reached"].append(arrive(t))
+        res["expected"] = [list(t) for t in targets]
+        res["land_ack"] = command(M.MAV_CMD_NAV_LAND, [0, 0, 0, 0, float("nan"), float("nan"), 0])
+        state["target"] = None  # stop streaming once LAND has taken over
+    else:
+        res["mode_ack"] = command(M.MAV_CMD_DO_SET_MODE, [1, 4, 0, 0, 0, 0, 0])
+        res["arm_ack"] = command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0])
+        res["takeoff_ack"] = command(M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, 10])
+        hb = g.wait(lambda x: x.get_type() == "HEARTBEAT" and x.get_srcSystem() == 1, 3, "heartbeat")
+        res["custom_mode"] = hb.custom_mode
+        res["reached"] = [arrive((0.0, 0.0, -10.0))]
+        local = (8.0, -4.0, -10.0)
+        send_local(local)
+        res["reached"].append(arrive(local))
+        lat, lon = offset(-3.0, 6.0)
+        g.m.mav.set_position_target_global_int_send(
+            int((time.time() - boot) * 1000), 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POS_ONLY,
+            lat, lon, 12.0, 0, 0, 0, 0, 0, 0, 0, 0)
+        res["reached"].append(arrive((-3.0, 6.0, -12.0)))
+        res["expected"] = [[0.0, 0.0, -10.0], list(local), [-3.0, 6.0, -12.0]]
+        res["land_ack"] = command(M.MAV_CMD_NAV_LAND, [0, 0, 0, 0, 0, 0, 0])
+    g.wait(lambda x: x.get_type() == "HEARTBEAT" and x.get_srcSystem() == 1
+           and not (x.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), 60, "landing and disarm")
+    pos = g.wait(lambda x: x.get_type() == "LOCAL_POSITION_NED", 3, "position")
+    res["final_ned"] = [pos.x, pos.y, pos.z]
+    res["tol_m"] = TOL_M
+    return res
+
 
 def main():
     scenario, port, personality = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     g = Gcs(port, personality)
-    fn = {"flight": scenario_flight, "drop_first": scenario_drop_first, "cancel": scenario_cancel, "params": scenario_params}[scenario]
+    fn = {"flight": scenario_flight, "drop_first": scenario_drop_first, "cancel": scenario_cancel, "params": scenario_params, "offboard": scenario_offboard}[scenario]
     try:
         res = fn(g, personality)
     except Fail as e:
