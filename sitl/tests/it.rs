@@ -325,6 +325,16 @@ fn bad_arguments_fail_cleanly() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("0..=100"));
+    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(["--listen", "serial:/dev/scanplan-no-such-tty:57600"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot open serial port /dev/scanplan-no-such-tty"),
+        "{err}"
+    );
 }
 
 // ----- pymavlink --------------------------------------------------------------------------
