@@ -325,6 +325,16 @@ fn bad_arguments_fail_cleanly() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("0..=100"));
+    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(["--listen", "serial:/dev/scanplan-no-such-tty:57600"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot open serial port /dev/scanplan-no-such-tty"),
+        "{err}"
+    );
 }
 
 // ----- pymavlink --------------------------------------------------------------------------
@@ -724,4 +734,169 @@ fn px4_offboard_stream_over_udp_at_speedup() {
         modes > Duration::from_millis(800),
         "fell back after {modes:?}"
     );
+}
+
+#[test]
+fn serial_pty_serves_heartbeat_and_command_ack() {
+    use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
+    use scanplan_sitl::sim::{Sim, SimConfig};
+    use serialport::SerialPort;
+    use std::io::Write;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    // The emulator opens the slave end by its path; this test talks on the master end with the
+    // mavlink crate's reader and writer (no MAVLink connection object of ours on this side).
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+    let name = slave.name().expect("slave name");
+    master.set_timeout(Duration::from_millis(20)).unwrap();
+    let listen: ListenAddr = format!("serial:{name}:57600").parse().unwrap();
+    assert_eq!(listen.to_string(), format!("serial:{name}:57600"));
+    let mut cfg = ServerConfig::new(listen);
+    cfg.max_sim_s = Some(120.0);
+    let server = Server::bind(
+        cfg,
+        Sim::new(SimConfig::new(scanplan_sitl::Personality::Px4)),
+    )
+    .expect("open the pty slave");
+    assert_eq!(server.local_url(), format!("serial:{name}:57600"));
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    let vehicle = std::thread::spawn(move || {
+        let mut server = server;
+        server.run(s)
+    });
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut reader_port = master.try_clone_native().unwrap();
+    let s = stop.clone();
+    let reader = std::thread::spawn(move || {
+        let mut r = mavlink::MavlinkReader::new(&mut reader_port);
+        while !s.load(Ordering::Relaxed) {
+            if let Ok((h, m)) = r.read_any_message::<MavMessage>() {
+                let _ = tx.send((h, m));
+            }
+        }
+    });
+    let mut send = |m: &MavMessage| {
+        let mut buf = Vec::new();
+        mavlink::write_versioned_msg(&mut buf, mavlink::MavlinkVersion::V2, GCS, m).unwrap();
+        master.write_all(&buf).unwrap();
+    };
+    let recv = |timeout: Duration, pred: &mut dyn FnMut(&MavHeader, &MavMessage) -> bool| {
+        let end = Instant::now() + timeout;
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            match rx.recv_timeout(left) {
+                Ok((h, m)) if pred(&h, &m) => return Some(m),
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
+    };
+    send(&gcs_heartbeat());
+    let hb = recv(Duration::from_secs(5), &mut |h, m| {
+        h.system_id == 1 && matches!(m, MavMessage::HEARTBEAT(_))
+    })
+    .expect("HEARTBEAT over the pty");
+    let MavMessage::HEARTBEAT(hb) = hb else {
+        unreachable!()
+    };
+    assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    send(&command(
+        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+    ));
+    let ack = recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_REQUEST_MESSAGE)
+    })
+    .expect("COMMAND_ACK over the pty");
+    let MavMessage::COMMAND_ACK(ack) = ack else {
+        unreachable!()
+    };
+    assert_eq!(ack.result, MavResult::MAV_RESULT_ACCEPTED);
+    recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::AUTOPILOT_VERSION(_))
+    })
+    .expect("AUTOPILOT_VERSION over the pty");
+    // An unsupported command is answered too, not ignored.
+    send(&command([0.0; 7], MavCmd::MAV_CMD_DO_SET_ROI_NONE));
+    let ack = recv(Duration::from_secs(5), &mut |_, m| {
+        matches!(m, MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_DO_SET_ROI_NONE)
+    })
+    .expect("COMMAND_ACK of an unsupported command");
+    let MavMessage::COMMAND_ACK(ack) = ack else {
+        unreachable!()
+    };
+    assert_ne!(ack.result, MavResult::MAV_RESULT_ACCEPTED, "{ack:?}");
+    stop.store(true, Ordering::Relaxed);
+    let summary = vehicle.join().unwrap().expect("server run");
+    assert!(summary.received >= 3 && summary.sent > 0, "{summary:?}");
+    reader.join().unwrap();
+    drop(slave);
+}
+
+/// pymavlink streams setpoints: PX4 OFFBOARD (stream first, then mode 6 and arm; the first
+/// setpoint's altitude is the take-off) and ArduPilot GUIDED (mode 4, arm, NAV_TAKEOFF, then
+/// LOCAL_NED and GLOBAL_INT targets); each setpoint is reached, then LAND disarms.
+fn offboard(personality: &str) {
+    if !pymavlink_available() {
+        return;
+    }
+    let emu = spawn(&[
+        "--personality",
+        personality,
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--speedup",
+        "10",
+        "--prearm-s",
+        "1",
+        "--seed",
+        "5",
+    ]);
+    let r = run_gcs("offboard", &emu, personality);
+    for k in ["mode_ack", "arm_ack", "land_ack"] {
+        assert_eq!(r[k], ACCEPTED, "{k}: {r}");
+    }
+    if personality == "px4" {
+        assert_eq!(r["custom_mode"], 6u64 << 16, "OFFBOARD: {r}");
+        let refused = r["mode_ack_without_stream"].as_u64().expect("an ACK");
+        assert_ne!(refused, ACCEPTED, "OFFBOARD without a stream: {r}");
+        assert!(r["streamed_s"].as_f64().unwrap() >= 1.0, "{r}");
+    } else {
+        assert_eq!(r["custom_mode"], 4, "GUIDED: {r}");
+    }
+    let n = 3;
+    let v3 = |v: &serde_json::Value| -> [f64; 3] {
+        let a = v.as_array().expect("array");
+        [0, 1, 2].map(|i| a[i].as_f64().expect("number"))
+    };
+    let reached = r["reached"].as_array().unwrap();
+    let expected = r["expected"].as_array().unwrap();
+    assert_eq!(reached.len(), n, "{r}");
+    assert_eq!(expected.len(), n, "{r}");
+    let tol = r["tol_m"].as_f64().unwrap();
+    for (got, want) in reached.iter().zip(expected) {
+        let (g, w) = (v3(got), v3(want));
+        let d = ((g[0] - w[0]).powi(2) + (g[1] - w[1]).powi(2) + (g[2] - w[2]).powi(2)).sqrt();
+        assert!(d < tol, "reached {g:?} for {w:?}: {r}");
+    }
+    // Landed under the last setpoint.
+    let fin = v3(&r["final_ned"]);
+    let last = v3(expected.last().unwrap());
+    assert!(fin[2].abs() < 0.3, "{r}");
+    assert!(
+        ((fin[0] - last[0]).powi(2) + (fin[1] - last[1]).powi(2)).sqrt() < 1.0,
+        "{r}"
+    );
+}
+
+#[test]
+fn pymavlink_px4_offboard_streams_setpoints() {
+    offboard("px4");
+}
+
+#[test]
+fn pymavlink_ardupilot_guided_setpoints() {
+    offboard("ardupilot");
 }
