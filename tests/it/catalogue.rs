@@ -355,19 +355,19 @@ fn cases() -> Vec<Case> {
         case(
             "bad connection address",
             vec![],
-            &["upload", "--connect", "carrier-pigeon:coop", "--wait-s", "0.2"],
+            &["upload", "--orbit", "15,8,30,4", "--connect", "carrier-pigeon:coop", "--wait-s", "0.2"],
             &["carrier-pigeon:coop"],
         ),
         case(
             "no vehicle",
             vec![],
-            &["upload", "--connect", "udpout:127.0.0.1:9", "--wait-s", "0.3"],
+            &["upload", "--orbit", "15,8,30,4", "--connect", "udpout:127.0.0.1:9", "--wait-s", "0.3"],
             &["no vehicle HEARTBEAT within 0.3 s"],
         ),
         case(
             "mission file for export with a bad field",
             vec![("m.toml", b"[origin]\nlat_deg = 47.0\nlon_deg = 222.0\nalt_m = 0.0\n".to_vec())],
-            &["export", "--mission", "{dir}/m.toml", "--out", "{out}"],
+            &["export", "--orbit", "15,8,30,4", "--mission", "{dir}/m.toml", "--out", "{out}"],
             &["m.toml", "origin.lon_deg", "222"],
         ),
     ]
