@@ -185,9 +185,76 @@ pub struct StageTimes {
     pub total_s: f64,
 }
 
+/// The fallback initial-guess speed, as a fraction of the speed limit.
+pub const FALLBACK_GUESS_SPEED_FRACTION: f64 = 0.5;
+
+/// One SCvx run of [`run_on_scene`] from one initial-guess speed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GuessAttempt {
+    /// Guess speed as a fraction of `vehicle.max_speed_m_s`.
+    pub guess_speed_fraction: f64,
+    /// SCvx met its convergence test.
+    pub converged: bool,
+    /// Every constraint within tolerance at the ≥ 100 Hz verification.
+    pub verified: bool,
+    /// SCvx iterations.
+    pub iterations: usize,
+    /// Final time, s (None when the solver failed).
+    pub final_time_s: Option<f64>,
+    /// Why it was not taken (the solver's error, the worst excess, or what
+    /// did not converge); None for a run that converged and verified.
+    pub failure: Option<String>,
+}
+
+impl GuessAttempt {
+    fn of(f: f64, t: &Trajectory) -> Self {
+        let worst = t
+            .report
+            .constraints
+            .iter()
+            .filter(|v| v.excess() > v.tolerance)
+            .max_by(|a, b| (a.excess() / a.tolerance).total_cmp(&(b.excess() / b.tolerance)));
+        let failure = match (worst, &t.not_converged) {
+            (Some(v), _) => Some(format!(
+                "verification: {} exceeds its limit by {:.3e} (tolerance {:.1e})",
+                v.constraint,
+                v.excess(),
+                v.tolerance
+            )),
+            (None, Some(nc)) => Some(format!(
+                "not converged: {} is {:.3e}, tolerance {:.1e}",
+                nc.constraint, nc.value, nc.tolerance
+            )),
+            (None, None) => None,
+        };
+        Self {
+            guess_speed_fraction: f,
+            converged: t.converged,
+            verified: worst.is_none(),
+            iterations: t.iterations(),
+            final_time_s: Some(t.final_time_s()),
+            failure,
+        }
+    }
+
+    fn failed(f: f64, why: String) -> Self {
+        Self {
+            guess_speed_fraction: f,
+            converged: false,
+            verified: false,
+            iterations: 0,
+            final_time_s: None,
+            failure: Some(why),
+        }
+    }
+}
+
 /// Everything the pipeline produced (mission ENU frame throughout).
 #[derive(Debug, Clone)]
 pub struct PlanOutcome {
+    /// The SCvx runs, one per initial-guess speed tried (the last one is
+    /// `trajectory`).
+    pub guess_attempts: Vec<GuessAttempt>,
     /// The scene stage in numbers.
     pub scene: SceneSummary,
     /// The views.
@@ -281,20 +348,51 @@ pub fn run_on_scene(
     let t = Instant::now();
     // unchecked: a plan that did not converge is refused below, after the
     // verification (whose report says where and by how much)
-    let mut trajectory = crate::traj::scvx::solve_unchecked(&problem, &settings)?;
-    times.trajectory_s = t.elapsed().as_secs_f64();
+    // A guess near the speed limit ends near a fast local optimum (the trust
+    // region moves the final time slowly); when SCvx does not converge from
+    // it, or the result fails the verification, once more from half the limit.
+    let mut fractions = vec![settings.guess_speed_fraction];
+    if settings.guess_speed_fraction > FALLBACK_GUESS_SPEED_FRACTION {
+        fractions.push(FALLBACK_GUESS_SPEED_FRACTION);
+    }
+    let mut attempts = Vec::new();
+    let mut verify_s = 0.0;
+    let mut i = 0;
+    let trajectory = loop {
+        let f = fractions[i];
+        let last = i + 1 == fractions.len();
+        i += 1;
+        settings.guess_speed_fraction = f;
+        let mut t_try = match crate::traj::scvx::solve_unchecked(&problem, &settings) {
+            Ok(t) => t,
+            // only the solver can fare differently from another guess
+            Err(e @ TrajectoryError::Solver { .. }) if !last => {
+                attempts.push(GuessAttempt::failed(f, e.to_string()));
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let tv = Instant::now();
+        t_try.report = verify::verify(
+            &problem,
+            &t_try.model,
+            &t_try.states,
+            &t_try.controls,
+            &t_try.segment_dt_s,
+            &t_try.view_nodes,
+            &tolerances,
+        );
+        verify_s += tv.elapsed().as_secs_f64();
+        let attempt = GuessAttempt::of(f, &t_try);
+        let ok = attempt.converged && attempt.verified;
+        attempts.push(attempt);
+        if ok || last {
+            break t_try;
+        }
+    };
+    times.trajectory_s = t.elapsed().as_secs_f64() - verify_s;
+    times.verify_s = verify_s;
     settings.tolerances = tolerances;
-    let t = Instant::now();
-    trajectory.report = verify::verify(
-        &problem,
-        &trajectory.model,
-        &trajectory.states,
-        &trajectory.controls,
-        &trajectory.segment_dt_s,
-        &trajectory.view_nodes,
-        &tolerances,
-    );
-    times.verify_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
     // detour waypoints (view ids past the selection) trigger no camera
@@ -303,6 +401,7 @@ pub fn run_on_scene(
     times.sampling_s = t.elapsed().as_secs_f64();
     times.total_s = scene_s + t_all.elapsed().as_secs_f64();
     let outcome = PlanOutcome {
+        guess_attempts: attempts,
         scene: SceneSummary::of(scene),
         views,
         problem,
@@ -747,6 +846,8 @@ pub struct PlanReport {
     pub verification_samples: usize,
     /// Set when the plan was refused.
     pub refused: Option<RefusalJson>,
+    /// The SCvx runs, one per initial-guess speed tried.
+    pub guess_attempts: Vec<GuessAttempt>,
     /// Nodes N.
     pub nodes: usize,
     /// Pass-through waypoints added around keep-outs.
@@ -840,6 +941,7 @@ impl PlanReport {
                 .collect(),
             verification_samples: r.samples,
             refused: None,
+            guess_attempts: o.guess_attempts.clone(),
             nodes: o.problem.nodes,
             detours: o.problem.views.len() - v.planned.len(),
             start_enu_m: o.problem.start_m.coords.into(),

@@ -159,8 +159,8 @@ pub fn look_quaternion(dir: &Vector3<f64>) -> Vector4<f64> {
     Vector4::new(cy * cp, -sy * sp, cy * sp, sy * cp)
 }
 
-/// Line-of-sight value cos ψ_max − cᵀ d/‖d‖ (d = target − r) and its
-/// gradients in r and q.
+/// Line-of-sight value cos ψ_max − cᵀ d/‖d‖ (d = target − r, c the camera
+/// axis of q/‖q‖) and its gradients in r and q.
 pub fn los_value(
     cos_max: f64,
     target: &Vector3<f64>,
@@ -170,11 +170,18 @@ pub fn los_value(
     let d = target - r;
     let n = d.norm().max(1e-6);
     let u = d / n;
-    let (c, dc) = boresight(q);
+    // the camera axis of the attitude q/‖q‖ (as the dynamics use): a convex
+    // step may leave ‖q‖ ≠ 1 by ~1e-4, and near a 10° look cone the raw
+    // quadratic form would then be off by ~0.5°
+    let qn = q.norm().max(1e-9);
+    let qh = q / qn;
+    let (c, dc) = boresight(&qh);
     let g = cos_max - c.dot(&u);
-    // ∂(cᵀu)/∂d = (I − u uᵀ) c / n and ∂d/∂r = −I.
+    // ∂(cᵀu)/∂d = (I − u uᵀ) c / n and ∂d/∂r = −I;
+    // ∂q̂/∂q = (I − q̂ q̂ᵀ) / ‖q‖.
     let gr = (c - u * u.dot(&c)) / n;
-    let gq = -(dc.transpose() * u);
+    let gqh = -(dc.transpose() * u);
+    let gq = (gqh - qh * qh.dot(&gqh)) / qn;
     (g, gr, gq)
 }
 

@@ -19,7 +19,12 @@
 //!      keep-out, line of sight at every node, look-at at view nodes:
 //!        g(x̄_k) + ∇g(x̄_k)ᵀ (x_k − x̄_k) ≤ b                           (4.9, 4.12)
 //!      ‖r_k − p_view‖ ≤ tol at each view's node
+//!      |q̄̂_kᵀ q_k − 1| ≤ 1e-4                                  (unit quaternion)
 //! ```
+//!
+//! Every attitude constraint evaluates the rotation of q/‖q‖, as the dynamics
+//! do: near a 10° look cone the quadratic form of a q with ‖q‖ = 1 + 4e-4
+//! is already half a degree off, which the verifier (which normalises) saw.
 //!
 //! The thrust-rate row is linear in (T, s) because the segment length s_k Δτ is
 //! itself a variable. The tilt cone is exact: for a unit quaternion
@@ -34,7 +39,9 @@
 //! quadruples w_tr, ρ < 0.25 doubles it, ρ > 0.7 halves it (not below
 //! `w_trust_min`). The initial guess: positions piecewise linear through the
 //! tour with the views at nodes spread by distance, velocities by central
-//! differences at half the speed limit, the camera (body x) aimed at the
+//! differences at `guess_speed_fraction` (0.8) of the speed limit (the
+//! trust region moves the final time only slowly: a guess at half the limit
+//! converged to a flight ~40 % slower on the built-in scene), the camera (body x) aimed at the
 //! target (elevation clipped to 0.8 θ_max, level at the ends, sign-continuous
 //! quaternions), hover thrust, zero torque and rate; y integrated along it.
 //! After SCvx stops (converged or at `max_iterations`) the last accepted
@@ -58,6 +65,9 @@ use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
 /// Fewest segments between consecutive waypoints of the initial guess.
 const MIN_WAYPOINT_GAP: usize = 6;
+
+/// Allowed |q̄̂ᵀq − 1| at a node in the subproblem.
+const QUAT_NORM_TOL: f64 = 1e-4;
 
 /// SCvx weights and tolerances.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +109,9 @@ pub struct ScvxSettings {
     pub tolerances: Tolerances,
     /// How the trust-region weight evolves.
     pub trust: TrustUpdate,
+    /// Speed of the initial guess (line of sight everywhere) as a fraction
+    /// of the speed limit.
+    pub guess_speed_fraction: f64,
     /// [`TrustUpdate::Geometric`]: factor per iteration.
     pub w_trust_growth: f64,
     /// [`TrustUpdate::Geometric`]: largest weight as a multiple of `w_trust`.
@@ -121,7 +134,7 @@ impl Default for ScvxSettings {
     fn default() -> Self {
         Self {
             max_iterations: 40,
-            substeps: 4,
+            substeps: 8,
             w_time: 1.0,
             w_effort: 0.1,
             w_virtual: 1e4,
@@ -138,6 +151,7 @@ impl Default for ScvxSettings {
             w_buffer_max: 1e8,
             tolerances: Tolerances::default(),
             trust: TrustUpdate::Ratio,
+            guess_speed_fraction: 0.8,
             w_trust_growth: 1.4,
             w_trust_max_factor: 100.0,
         }
@@ -499,6 +513,19 @@ impl Ctx<'_> {
                 out.put(row, lay.x(k, 6 + i), gq[i] * self.dx[6 + i]);
             }
             out.put(row, lay.b_view(vi), -1.0);
+        }
+        // unit quaternions to first order: |q̄̂_kᵀ q_k − 1| ≤ tol (the
+        // constraints evaluate q/‖q‖, so this only keeps the subproblem from
+        // drifting along ‖q‖, which its linearisation cannot see)
+        for k in 1..n {
+            let q = re.x[k].fixed_rows::<4>(6).into_owned();
+            let qh = q / q.norm().max(1e-9);
+            for sign in [1.0, -1.0] {
+                let row = out.row(sign + QUAT_NORM_TOL);
+                for i in 0..4 {
+                    out.put(row, lay.x(k, 6 + i), sign * qh[i] * self.dx[6 + i]);
+                }
+            }
         }
         for col in lay.ivp..lay.nvar {
             let row = out.row(0.0);
@@ -1045,7 +1072,7 @@ pub fn solve_unchecked(
     // the guess flies at half the speed limit, or (triggered mode) below the
     // slow-zone limit so that it does not start deep in CTCS violation
     let guess_speed = match p.los.mode {
-        LosMode::Always => 0.5 * veh.max_speed_m_s,
+        LosMode::Always => set.guess_speed_fraction * veh.max_speed_m_s,
         LosMode::Triggered => (0.5 * veh.max_speed_m_s).min(0.9 * p.los.slow_speed_m_s),
     };
     let t0 = (total / guess_speed)
@@ -1302,7 +1329,15 @@ pub fn solve_unchecked(
                     }
                 }
             }
-            eprintln!("   worst step {} ; worst defect {dmax:?}", worst.1);
+            let qn = cand
+                .x
+                .iter()
+                .map(|x| (x.fixed_rows::<4>(6).norm() - 1.0).abs())
+                .fold(0.0f64, f64::max);
+            eprintln!(
+                "   worst step {} ; worst defect {dmax:?} ; max |‖q‖-1| {qn:.2e}",
+                worst.1
+            );
         }
         let pred = j_ref - l_cand;
         let rho = if pred.abs() < 1e-9 {
@@ -1389,6 +1424,20 @@ pub fn solve_unchecked(
         node_times_s.push(node_times_s.last().copied().unwrap_or(0.0) + dt);
     }
     let iterations_s = t_iters.elapsed().as_secs_f64();
+    if trace {
+        for &(k, v) in &view_nodes {
+            let (g, _, _) = ctx.view_look(v, &re.x[k]);
+            let q = re.x[k].fixed_rows::<4>(6).into_owned();
+            let (c, _) = super::model::boresight(&(q / q.norm()));
+            let r = re.x[k].fixed_rows::<3>(0).into_owned();
+            let dir = (p.views[v].look_at_m.coords - r).normalize();
+            eprintln!(
+                "VIEW {v} node {k}: g {g:.3e} ang {:.3} deg qn {:.2e}",
+                c.dot(&dir).clamp(-1.0, 1.0).acos().to_degrees(),
+                q.norm() - 1.0
+            );
+        }
+    }
     let look_at_m = p.views.iter().map(|v| v.look_at_m).collect();
     let t_verify = Instant::now();
     let report = verify::verify(
