@@ -324,26 +324,18 @@ impl PlanArgs {
     }
 }
 
-/// `scanplan plan` (and the plan part of `demo`): plan, write the outputs
+/// `scanplan plan` (and the plan part of `demo` and `dry-run`): `r` is the
+/// plan of `mission` (`plan::run` or a later entry point); write the outputs
 /// into `out`, print a summary (or the report as JSON). A refused plan writes
 /// only `plan_refused.json`.
 fn run_plan(
     mission: &Mission,
-    scene: Option<(&scene::pipeline::Scene, f64)>,
+    r: Result<scanplan::plan::PlanOutcome, scanplan::plan::PlanError>,
     out: &std::path::Path,
     flavour: Flavour,
     json: bool,
-    nodes_per_view: Option<usize>,
 ) -> Result<(scanplan::plan::PlanOutcome, serde_json::Value)> {
-    use scanplan::plan::{self, PlanError, PlanOptions};
-    let mut opts = PlanOptions::default();
-    if let Some(n) = nodes_per_view {
-        opts.nodes_per_view = n;
-    }
-    let r = match scene {
-        Some((s, scene_s)) => plan::run_on_scene(s, scene_s, mission, &opts),
-        None => plan::run(mission, &opts),
-    };
+    use scanplan::plan::{self, PlanError};
     let o = match r {
         Ok(o) => o,
         Err(e) => {
@@ -559,15 +551,24 @@ fn run_scene(
     Ok((scene, serde_json::to_value(&summary)?))
 }
 
+/// Runs the views stage (or, given `done` = a view plan and its seconds,
+/// only its set covers and outputs); prints the report unless `json`, and
+/// returns it as JSON.
 fn run_views(
     mission: &Mission,
     scene: &scene::pipeline::Scene,
+    done: Option<(&views::ViewPlan, f64)>,
     method: Option<String>,
     out: PathBuf,
     json: bool,
 ) -> Result<serde_json::Value> {
     let method: Method = method.as_deref().unwrap_or(&mission.views.method).parse()?;
-    let (report, files) = views::run(scene, &mission.views, &mission.vehicle, method, &out)?;
+    let (report, files) = match done {
+        Some((plan, views_s)) => {
+            views::write_report(plan, views_s, mission.views.k as u32, method, &out)?
+        }
+        None => views::run(scene, &mission.views, &mission.vehicle, method, &out)?,
+    };
     if !json {
         println!("{report}");
         println!("  wrote {}", out.display());
@@ -596,17 +597,22 @@ fn run(cli: Cli) -> Result<()> {
             let (scene, s) =
                 run_scene(&mission, out.join("scene"), json).context("demo: scene stage")?;
             let scene_s = t0.elapsed().as_secs_f64();
-            let v = run_views(&mission, &scene, None, out.join("views"), json)
-                .context("demo: views stage")?;
-            let (o, p) = run_plan(
+            // The views stage once: its outputs and the plan both come from it.
+            let opts = scanplan::plan::PlanOptions::default();
+            let vo =
+                scanplan::plan::run_views(&scene, &mission, &opts).context("demo: views stage")?;
+            let v = run_views(
                 &mission,
-                Some((&scene, scene_s)),
-                &out,
-                dry.personality,
-                json,
+                &scene,
+                Some((&vo.0.plan, vo.1)),
                 None,
+                out.join("views"),
+                json,
             )
-            .context("demo: plan")?;
+            .context("demo: views stage")?;
+            let r = scanplan::plan::run_on_views(&scene, scene_s, vo, &mission, &opts);
+            let (o, p) =
+                run_plan(&mission, r, &out, dry.personality, json).context("demo: plan")?;
             let d = run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
             if json {
                 print_json(
@@ -630,14 +636,9 @@ fn run(cli: Cli) -> Result<()> {
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
             let t0 = std::time::Instant::now();
             let scene = scene::pipeline::process_mission(&m)?;
-            let (o, p) = run_plan(
-                &m,
-                Some((&scene, t0.elapsed().as_secs_f64())),
-                &out,
-                dry.personality,
-                json,
-                None,
-            )?;
+            let opts = scanplan::plan::PlanOptions::default();
+            let r = scanplan::plan::run_on_scene(&scene, t0.elapsed().as_secs_f64(), &m, &opts);
+            let (o, p) = run_plan(&m, r, &out, dry.personality, json)?;
             let d = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
             if json {
                 print_json(&serde_json::json!({ "plan": p, "dry_run": d }))?;
@@ -653,7 +654,11 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
-            let (_, p) = run_plan(&m, None, &out, flavour, json, nodes_per_view)?;
+            let mut opts = scanplan::plan::PlanOptions::default();
+            if let Some(n) = nodes_per_view {
+                opts.nodes_per_view = n;
+            }
+            let (_, p) = run_plan(&m, scanplan::plan::run(&m, &opts), &out, flavour, json)?;
             if json {
                 print_json(&p)?;
             }
@@ -668,7 +673,7 @@ fn run(cli: Cli) -> Result<()> {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir());
             let scene = scene::pipeline::process_mission(&m)?;
-            let v = run_views(&m, &scene, method, out.join("views"), json)?;
+            let v = run_views(&m, &scene, None, method, out.join("views"), json)?;
             if json {
                 print_json(&v)?;
             }

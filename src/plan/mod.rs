@@ -248,14 +248,29 @@ pub fn run_on_scene(
     mission: &Mission,
     opts: &PlanOptions,
 ) -> Result<PlanOutcome, PlanError> {
+    let (views, views_s, cover_s) = run_views(scene, mission, opts)?;
+    run_on_views(scene, scene_s, (views, views_s, cover_s), mission, opts)
+}
+
+/// [`run_on_scene`] after the views stage: `views` is what [`run_views`]
+/// returned for this scene, mission and `opts` (the outcome, views stage
+/// seconds, cover seconds), so a caller that also writes the views stage's
+/// outputs runs it once.
+pub fn run_on_views(
+    scene: &Scene,
+    scene_s: f64,
+    views: (ViewsOutcome, f64, f64),
+    mission: &Mission,
+    opts: &PlanOptions,
+) -> Result<PlanOutcome, PlanError> {
     let t_all = Instant::now();
+    let (views, views_s, cover_s) = views;
     let mut times = StageTimes {
         scene_s,
+        views_s,
+        cover_s,
         ..StageTimes::default()
     };
-    let (views, views_s, cover_s) = run_views(scene, mission, opts)?;
-    times.views_s = views_s;
-    times.cover_s = cover_s;
     let problem = trajectory_problem(scene, &views, mission, opts)?;
     let home_enu_m = Point3::new(
         problem.start_m.x,
@@ -301,7 +316,7 @@ pub fn run_on_scene(
     let n_views = views.planned.len();
     sampled.views.retain(|v| v.view_id < n_views);
     times.sampling_s = t.elapsed().as_secs_f64();
-    times.total_s = scene_s + t_all.elapsed().as_secs_f64();
+    times.total_s = scene_s + views_s + cover_s + t_all.elapsed().as_secs_f64();
     let outcome = PlanOutcome {
         scene: SceneSummary::of(scene),
         views,

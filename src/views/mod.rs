@@ -342,12 +342,25 @@ pub fn run(
     method: crate::cover::Method,
     dir: &std::path::Path,
 ) -> Result<(ViewsReport, export::ViewsFiles), ViewsError> {
-    use crate::cover::Method;
     let t0 = std::time::Instant::now();
     let plan = plan(scene, views, vehicle)?;
     let views_elapsed_s = t0.elapsed().as_secs_f64();
-    let k = views.k as u32;
-    let sel = select(&plan, method, k)?;
+    write_report(&plan, views_elapsed_s, views.k as u32, method, dir)
+}
+
+/// The second half of [`run`], for a `plan` already made (`views_elapsed_s`:
+/// the seconds it took): set cover with greedy, SIP and `method` (once each,
+/// each view costing 1, coverage `k`), the files of `method`'s selection and
+/// `views.json` into `dir`.
+pub fn write_report(
+    plan: &ViewPlan,
+    views_elapsed_s: f64,
+    k: u32,
+    method: crate::cover::Method,
+    dir: &std::path::Path,
+) -> Result<(ViewsReport, export::ViewsFiles), ViewsError> {
+    use crate::cover::Method;
+    let sel = select(plan, method, k)?;
     let result = |m: Method, sel: &crate::cover::Selection| MethodResult {
         method: m.name().into(),
         views: sel.columns.len(),
@@ -357,19 +370,19 @@ pub fn run(
     let mut comparison = Vec::new();
     for m in [Method::Greedy, Method::Sip] {
         if m != method {
-            comparison.push(result(m, &select(&plan, m, k)?));
+            comparison.push(result(m, &select(plan, m, k)?));
         }
     }
     comparison.push(result(method, &sel));
     let selected: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
-    let counts = export::coverage_counts(&plan, &selected);
+    let counts = export::coverage_counts(plan, &selected);
     let a = &plan.viewability;
     let covered_cells = (0..a.n_cells)
         .filter(|&i| a.views_per_cell[i] > 0 && counts[i] >= a.views_per_cell[i].min(k))
         .count();
-    let files = export::write_views(&plan, &selected, dir)?;
+    let files = export::write_views(plan, &selected, dir)?;
     let report = ViewsReport {
-        summary: ViewsSummary::of(&plan),
+        summary: ViewsSummary::of(plan),
         method: method.name().into(),
         selected: sel.columns.clone(),
         covered_cells,
