@@ -422,9 +422,16 @@ fn run_dry_run(
     json: bool,
 ) -> Result<serde_json::Value> {
     use scanplan::dryrun::{self, DryRunConfig, DryRunInput, DryRunMode, VehicleTarget};
-    let ctx =
-        scanplan::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(scene));
-    let gate = scanplan::safety::check(&o.sampled, &ctx)?;
+    // The gate of `upload` and `stream`; the dry run uploads no fence.
+    let guard = flight::Guard {
+        safety: scanplan::safety::SafetyContext::new(
+            &mission.geofence,
+            &mission.vehicle,
+            Some(scene),
+        ),
+        fence: None,
+    };
+    let gate = flight::gate(&o.sampled, &guard)?;
     if !json {
         print!("{gate}");
     }
