@@ -218,51 +218,22 @@ impl Link {
         mission_type: MavMissionType,
     ) -> Result<Vec<MissionItem>, LinkError> {
         let target = self.target()?;
-        let (timeout, retries) = (self.config().timeout, self.config().retries);
         self.drain()?;
         let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
             target_system: target.0,
             target_component: target.1,
             mission_type,
         });
-        let mut count = None;
-        for _ in 0..=retries {
-            self.send(&list)?;
-            count = self.recv_until(timeout, |_, m| match m {
-                MavMessage::MISSION_COUNT(c) if c.mission_type == mission_type => Some(Ok(c.count)),
-                // An ACCEPTED here is a late duplicate of an earlier exchange's ACK.
-                MavMessage::MISSION_ACK(a)
-                    if a.mission_type == mission_type
-                        && a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
-                {
-                    Some(Err(a.mavtype))
-                }
+        let n = self.download_step(
+            &list,
+            mission_type,
+            None,
+            format!("{mission_type:?} download: MISSION_COUNT after MISSION_REQUEST_LIST"),
+            |m| match m {
+                MavMessage::MISSION_COUNT(c) if c.mission_type == mission_type => Some(c.count),
                 _ => None,
-            })?;
-            if count.is_some() {
-                break;
-            }
-        }
-        let n = match count {
-            None => {
-                return Err(LinkError::Timeout {
-                    what: format!(
-                        "{mission_type:?} download: MISSION_COUNT after MISSION_REQUEST_LIST"
-                    ),
-                    attempts: retries + 1,
-                    timeout_ms: timeout.as_millis() as u64,
-                })
-            }
-            Some(Err(result)) => {
-                return Err(LinkError::MissionRejected {
-                    mission_type,
-                    operation: "download",
-                    result,
-                    at: None,
-                })
-            }
-            Some(Ok(n)) => n,
-        };
+            },
+        )?;
         let mut items = Vec::with_capacity(usize::from(n));
         for seq in 0..n {
             let req = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
@@ -271,50 +242,26 @@ impl Link {
                 target_component: target.1,
                 mission_type,
             });
-            let mut got = None;
-            for _ in 0..=retries {
-                self.send(&req)?;
-                got = self.recv_until(timeout, |_, m| match m {
+            let i = self.download_step(
+                &req,
+                mission_type,
+                Some(seq),
+                format!("{mission_type:?} download: MISSION_ITEM_INT {seq} of {n}"),
+                |m| match m {
                     MavMessage::MISSION_ITEM_INT(i)
                         if i.mission_type == mission_type && i.seq == seq =>
                     {
-                        Some(Ok(i.clone()))
+                        Some(i.clone())
                     }
                     MavMessage::MISSION_ITEM(i)
                         if i.mission_type == mission_type && i.seq == seq =>
                     {
-                        Some(Ok(item_from_float(i)))
-                    }
-                    MavMessage::MISSION_ACK(a)
-                        if a.mission_type == mission_type
-                            && a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
-                    {
-                        Some(Err(a.mavtype))
+                        Some(item_from_float(i))
                     }
                     _ => None,
-                })?;
-                if got.is_some() {
-                    break;
-                }
-            }
-            match got {
-                None => {
-                    return Err(LinkError::Timeout {
-                        what: format!("{mission_type:?} download: MISSION_ITEM_INT {seq} of {n}"),
-                        attempts: retries + 1,
-                        timeout_ms: timeout.as_millis() as u64,
-                    })
-                }
-                Some(Err(result)) => {
-                    return Err(LinkError::MissionRejected {
-                        mission_type,
-                        operation: "download",
-                        result,
-                        at: Some(seq),
-                    })
-                }
-                Some(Ok(i)) => items.push(MissionItem::from_mavlink(&i)),
-            }
+                },
+            )?;
+            items.push(MissionItem::from_mavlink(&i));
         }
         self.send(&ack(
             target,
@@ -322,6 +269,51 @@ impl Link {
             MavMissionResult::MAV_MISSION_ACCEPTED,
         ))?;
         Ok(items)
+    }
+
+    /// One request of a download: sends `req` (again after each silent
+    /// timeout, at most `retries` + 1 times) until `answer` picks the reply.
+    /// A MISSION_ACK of the list that is not ACCEPTED ends the transfer
+    /// (`MissionRejected` at item `at`); an ACCEPTED is a late duplicate of an
+    /// earlier exchange's ACK. Silence is a timeout awaiting `what`.
+    fn download_step<T>(
+        &mut self,
+        req: &MavMessage,
+        mission_type: MavMissionType,
+        at: Option<u16>,
+        what: String,
+        mut answer: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Result<T, LinkError> {
+        let (timeout, retries) = (self.config().timeout, self.config().retries);
+        for _ in 0..=retries {
+            self.send(req)?;
+            let got = self.recv_until(timeout, |_, m| match m {
+                MavMessage::MISSION_ACK(a)
+                    if a.mission_type == mission_type
+                        && a.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED =>
+                {
+                    Some(Err(a.mavtype))
+                }
+                m => answer(m).map(Ok),
+            })?;
+            match got {
+                Some(Ok(v)) => return Ok(v),
+                Some(Err(result)) => {
+                    return Err(LinkError::MissionRejected {
+                        mission_type,
+                        operation: "download",
+                        result,
+                        at,
+                    })
+                }
+                None => {}
+            }
+        }
+        Err(LinkError::Timeout {
+            what,
+            attempts: retries + 1,
+            timeout_ms: timeout.as_millis() as u64,
+        })
     }
 
     /// Downloads list `mission_type` and compares it item by item with
