@@ -1,10 +1,6 @@
 //! The `scanplan` binary as a user runs it: exit codes, messages, outputs.
 
-use std::process::Command;
-
-fn scanplan() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_scanplan"))
-}
+use crate::common::scanplan;
 
 #[test]
 fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {

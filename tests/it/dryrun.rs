@@ -9,10 +9,11 @@ use scanplan::dryrun::{self, DryRunConfig, DryRunError, DryRunInput, DryRunMode}
 use scanplan::frames::LocalFrame;
 use scanplan::mavlink_out::{Flavour, MissionConfig, SetpointConfig};
 use scanplan::mission::Mission;
-use scanplan::scene::keepout::KeepOutKind;
 use scanplan::scene::pipeline::process_mission;
 use scanplan::traj::{keep_out_ellipsoids, solve, PlannedView};
 use scanplan::views;
+
+use crate::common::{ring_of_four_views, target_zone};
 
 /// Nearest-path tracking bound of the mission flights (waypoints 0.5 m from the
 /// trajectory, 1 m acceptance radius, corners cut), m.
@@ -36,18 +37,7 @@ fn plan() -> &'static DryRunInput {
             .iter()
             .map(|&j| &vp.candidates[j as usize])
             .collect();
-        let target = scene
-            .keep_outs
-            .iter()
-            .find(|k| k.kind == KeepOutKind::Target)
-            .expect("a target zone");
-        let c = Point3::from(target.ellipsoid.centre_m);
-        let reach = target
-            .ellipsoid
-            .semi_axes_m
-            .iter()
-            .copied()
-            .fold(0.0, f64::max);
+        let (c, reach) = target_zone(&scene);
         let zones = keep_out_ellipsoids(&scene.keep_outs);
         // A start on the ground-clearance level outside every zone, west of the target.
         let start = (0..16)
@@ -122,17 +112,7 @@ fn plan() -> &'static DryRunInput {
         // SCvx does not converge on every selection yet (traj stage): then fly a
         // ring of 4 views around the target as in tests/it/traj.rs.
         let (t, planned_views) = solved.unwrap_or_else(|| {
-            let radius = reach + 6.0;
-            let z = c.z.max(4.0);
-            let ring: Vec<PlannedView> = (0..4)
-                .map(|i| {
-                    let a = std::f64::consts::FRAC_PI_2 * i as f64 + 0.3;
-                    PlannedView {
-                        position_m: Point3::new(c.x + radius * a.cos(), c.y + radius * a.sin(), z),
-                        look_at_m: c,
-                    }
-                })
-                .collect();
+            let ring = ring_of_four_views(c, reach + 6.0);
             section.nodes = 40;
             let poses = ring
                 .iter()

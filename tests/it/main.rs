@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 mod catalogue;
 mod cli;
+mod common;
 mod compare;
 mod cover;
 mod dryrun;

@@ -6,17 +6,16 @@
 #![allow(deprecated)] // MISSION_REQUEST and friends: still on the wire.
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
-use std::thread::JoinHandle;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType};
-use mavlink::{MAVLinkV2MessageRaw, MavHeader};
+use mavlink::MavHeader;
 use nalgebra::Point3;
-use scanplan::frames::{Geodetic, LocalFrame};
+use scanplan::frames::Geodetic;
 use scanplan::link::command::FlightMode;
 use scanplan::link::{Link, LinkConfig, LinkError};
 use scanplan::mavlink_out::mission::MissionItem;
@@ -29,57 +28,10 @@ use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
 use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
-/// The sitl vehicle's home: the origin of every plan here.
-fn frame() -> LocalFrame {
-    LocalFrame::new(Geodetic {
-        lat_deg: 47.655,
-        lon_deg: -122.308,
-        alt_amsl_m: 30.0,
-    })
-}
+use crate::common::{frame, frame_bytes, py_script, pymavlink, raw_vehicle, scanplan, Emulator};
 
-/// An in-process sitl vehicle on 127.0.0.1 (port 0), stopped on drop.
-struct Vehicle {
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-    port: u16,
-}
-
-impl Drop for Vehicle {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Vehicle {
-    sitl_with(personality, tweak, |_| {})
-}
-
-fn sitl_with(
-    personality: Personality,
-    tweak: impl FnOnce(&mut SimConfig),
-    tweak_server: impl FnOnce(&mut ServerConfig),
-) -> Vehicle {
-    let mut cfg = SimConfig::new(personality);
-    tweak(&mut cfg);
-    let listen = ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap());
-    let mut scfg = ServerConfig::new(listen);
-    tweak_server(&mut scfg);
-    let mut server = Server::bind(scfg, Sim::new(cfg)).expect("bind sitl");
-    let port = server.local_addr().port();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    let thread = std::thread::spawn(move || {
-        server.run(s).expect("sitl run");
-    });
-    Vehicle {
-        stop,
-        thread: Some(thread),
-        port,
-    }
+fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Emulator {
+    Emulator::new_with(personality, tweak, |_| {})
 }
 
 fn link_to(port: u16) -> Link {
@@ -109,19 +61,6 @@ fn crc_x25(bytes: &[u8], extra: u8) -> u16 {
         crc = (crc >> 8) ^ (u16::from(tmp) << 8) ^ (u16::from(tmp) << 3) ^ (u16::from(tmp) >> 4);
     }
     crc
-}
-
-fn frame_bytes(msg: &MavMessage) -> Vec<u8> {
-    let mut raw = MAVLinkV2MessageRaw::new();
-    raw.serialize_message(
-        MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 7,
-        },
-        msg,
-    );
-    raw.raw_bytes().to_vec()
 }
 
 fn golden_messages() -> Vec<(&'static str, MavMessage, u8)> {
@@ -181,11 +120,11 @@ fn golden_frames_carry_a_hand_computed_crc() {
 
 #[test]
 fn golden_frames_match_pymavlink_byte_for_byte() {
-    if !pymavlink_available() {
+    if !pymavlink() {
         return;
     }
     let out = Command::new("python3")
-        .arg(script())
+        .arg(py_script("vehicle.py"))
         .arg("golden")
         .output()
         .expect("python3");
@@ -442,33 +381,6 @@ fn upload_over_tcp() {
 
 // ----- pymavlink as the vehicle --------------------------------------------------------
 
-fn pymavlink_available() -> bool {
-    static OK: OnceLock<bool> = OnceLock::new();
-    *OK.get_or_init(|| {
-        let has = || {
-            Command::new("python3")
-                .args(["-c", "import pymavlink"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        if has() {
-            return true;
-        }
-        let _ = Command::new("python3")
-            .args(["-m", "pip", "install", "--quiet", "pymavlink>=2.4.41"])
-            .status();
-        if has() {
-            return true;
-        }
-        eprintln!("\n!! SKIPPING pymavlink interop tests: python3 cannot import pymavlink !!\n");
-        false
-    })
-}
-
-fn script() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/it/py/vehicle.py")
-}
-
 struct PyVehicle {
     child: Child,
     out: BufReader<std::process::ChildStdout>,
@@ -478,7 +390,7 @@ struct PyVehicle {
 impl PyVehicle {
     fn spawn(scenario: &str) -> Self {
         let mut child = Command::new("python3")
-            .arg(script())
+            .arg(py_script("vehicle.py"))
             .arg(scenario)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -515,7 +427,7 @@ impl PyVehicle {
 
 #[test]
 fn pymavlink_vehicle_with_legacy_requests_gets_the_whole_mission() {
-    if !pymavlink_available() {
+    if !pymavlink() {
         return;
     }
     let py = PyVehicle::spawn("ok");
@@ -545,7 +457,7 @@ fn pymavlink_vehicle_with_legacy_requests_gets_the_whole_mission() {
 
 #[test]
 fn pymavlink_vehicle_that_denies_is_an_error_not_a_success() {
-    if !pymavlink_available() {
+    if !pymavlink() {
         return;
     }
     let py = PyVehicle::spawn("deny");
@@ -574,58 +486,9 @@ fn pymavlink_vehicle_that_denies_is_an_error_not_a_success() {
 #[test]
 fn a_vehicle_that_never_requests_times_out_after_bounded_retries() {
     // A silent UDP "vehicle": answers discovery by hand, then ignores MISSION_COUNT.
-    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    let port = sock.local_addr().unwrap().port();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    let counts = Arc::new(std::sync::atomic::AtomicU32::new(0));
-    let c2 = counts.clone();
-    let th = std::thread::spawn(move || {
-        let conn = mavlink::UdpConfig::from_socket(sock, mavlink::UdpMode::Udpin)
-            .unwrap()
-            .read_timeout(Duration::from_millis(20));
-        let conn = mavlink::Connectable::connect::<MavMessage>(&conn).unwrap();
-        use mavlink::dialects::common::*;
-        use mavlink::MavConnection;
-        let h = MavHeader {
-            system_id: 1,
-            component_id: 1,
-            sequence: 0,
-        };
-        let mut last_hb = Instant::now() - Duration::from_secs(1);
-        while !s2.load(Ordering::Relaxed) {
-            if last_hb.elapsed() > Duration::from_millis(300) {
-                let _ = conn.send(
-                    &h,
-                    &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                        custom_mode: 0,
-                        mavtype: MavType::MAV_TYPE_QUADROTOR,
-                        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-                        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                        system_status: MavState::MAV_STATE_STANDBY,
-                        mavlink_version: 3,
-                    }),
-                );
-                last_hb = Instant::now();
-            }
-            match conn.recv() {
-                Ok((_, MavMessage::COMMAND_LONG(c)))
-                    if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE =>
-                {
-                    let _ = conn.send(
-                        &h,
-                        &MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-                            capabilities:
-                                MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
-                            ..AUTOPILOT_VERSION_DATA::DEFAULT
-                        }),
-                    );
-                }
-                Ok((_, MavMessage::MISSION_COUNT(_))) => {
-                    c2.fetch_add(1, Ordering::Relaxed);
-                }
-                _ => {}
-            }
+    let (port, stop, th) = raw_vehicle(0u32, |counts, m, _| {
+        if matches!(m, MavMessage::MISSION_COUNT(_)) {
+            *counts += 1;
         }
     });
     let mut link = Link::connect_with(
@@ -644,9 +507,8 @@ fn a_vehicle_that_never_requests_times_out_after_bounded_retries() {
     assert!(matches!(e, LinkError::Timeout { attempts: 6, .. }), "{e}");
     assert!(e.to_string().contains("MISSION_REQUEST"), "{e}");
     stop.store(true, Ordering::Relaxed);
-    th.join().unwrap();
     // The first COUNT plus 5 resends.
-    assert_eq!(counts.load(Ordering::Relaxed), 6);
+    assert_eq!(th.join().unwrap(), 6);
 }
 
 // ----- exports --------------------------------------------------------------------------
@@ -705,7 +567,7 @@ fn exports_parse_back() {
         for (i, (a, b)) in plan.items.iter().zip(&back.items[skip..]).enumerate() {
             a.same_as(b).unwrap_or_else(|e| panic!("WPL item {i}: {e}"));
         }
-        if pymavlink_available() {
+        if pymavlink() {
             let out = Command::new("python3")
                 .args([
                     "-c",
@@ -919,7 +781,7 @@ fn sitl_ardupilot_flies_the_orbit_mission_and_captures_every_view() {
 
 #[test]
 fn upload_and_verify_survive_a_lossy_duplicating_link() {
-    let v = sitl_with(
+    let v = Emulator::new_with(
         Personality::ArduPilot,
         |c| c.seed = 11,
         |s| {
@@ -979,7 +841,7 @@ fn offboard_stream_stops_when_telemetry_stops() {
 #[test]
 fn cli_stream_stops_cleanly_on_ctrl_c() {
     let v = sitl(Personality::Px4, |c| c.prearm_settle_s = 0.5);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scanplan"))
+    let mut child = scanplan()
         .args([
             "stream",
             "--orbit",

@@ -2,12 +2,13 @@
 //! test binary, its CSV round trip and report; the CLI `plan`, a refused plan
 //! and a bad trajectory CSV.
 
-use std::process::Command;
 use std::sync::OnceLock;
 
 use scanplan::mission::Mission;
 use scanplan::plan::{self, PlanOutcome, PlanReport};
 use scanplan::traj::csv;
+
+use crate::common::{builtin_toml_with, scanplan};
 
 fn builtin() -> &'static PlanOutcome {
     static PLAN: OnceLock<PlanOutcome> = OnceLock::new();
@@ -17,10 +18,6 @@ fn builtin() -> &'static PlanOutcome {
             Err(e) => panic!("{e}"),
         },
     )
-}
-
-fn scanplan() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_scanplan"))
 }
 
 #[test]
@@ -152,13 +149,10 @@ fn cli_plan_writes_the_outputs_and_export_reads_them() {
 #[test]
 fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
     let dir = tempfile::tempdir().unwrap();
-    let root = env!("CARGO_MANIFEST_DIR");
     // one SCvx iteration (rejected: the reference stays the initial guess,
     // which does not satisfy the dynamics). Segments too short for the tour
     // (the former case here) are now refused before SCvx, as Unreachable.
-    let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
-        .unwrap()
-        .replace("[output]", "[trajectory]\nmax_iterations = 1\n\n[output]");
+    let text = builtin_toml_with("[trajectory]\nmax_iterations = 1");
     let m = dir.path().join("fast.toml");
     std::fs::write(&m, text).unwrap();
     let out = dir.path().join("out");
@@ -187,9 +181,7 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
     let c = j["refused"]["constraint"].as_str().unwrap().to_string();
     assert!(err.contains(&c), "{err} vs {c}");
     // thrust below hover: refused before planning, naming the field
-    let text = std::fs::read_to_string(format!("{root}/missions/builtin.toml"))
-        .unwrap()
-        .replace("[output]", "[vehicle]\nthrust_max_n = 10.0\n\n[output]");
+    let text = builtin_toml_with("[vehicle]\nthrust_max_n = 10.0");
     std::fs::write(&m, text).unwrap();
     let r = scanplan()
         .arg("plan")

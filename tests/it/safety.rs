@@ -4,15 +4,12 @@
 //! `flight::upload` against the emulator).
 
 use std::process::Command;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
 use mavlink::dialects::common::{MavCmd, MavFrame, MavMessage, MavMissionType};
-use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use nalgebra::{Point3, Vector3};
 use scanplan::flight::{self, FlightError, Guard};
-use scanplan::frames::{e7_to_deg, Geodetic, LocalFrame};
+use scanplan::frames::{e7_to_deg, Geodetic};
 use scanplan::link::Link;
 use scanplan::mavlink_out::fence::build_fence;
 use scanplan::mavlink_out::synthetic::orbit;
@@ -21,17 +18,9 @@ use scanplan::mission::{FenceAction, GeofenceSection, Inclusion, KeepOutFence, V
 use scanplan::safety::{check, GroundGrid, SafetyContext, SafetyError, SafetyReport};
 use scanplan::scene::keepout::{keep_out_zone, KeepOut, KeepOutKind};
 use scanplan::traj::{SampledTrajectory, TrajectorySample};
-use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
-use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
-fn frame() -> LocalFrame {
-    LocalFrame::new(Geodetic {
-        lat_deg: 47.655,
-        lon_deg: -122.308,
-        alt_amsl_m: 30.0,
-    })
-}
+use crate::common::{frame, frame_bytes, pymavlink, Emulator};
 
 /// A box of points [lo, hi] (5 per side) as a keep-out with `margin_m`.
 fn box_zone(id: usize, lo: [f64; 3], hi: [f64; 3], margin_m: f64) -> KeepOut {
@@ -376,27 +365,9 @@ fn an_overflown_keep_out_gets_no_exclusion() {
     assert_eq!(f.overflown_keep_outs, vec![3]);
 }
 
-fn frame_bytes(msg: &MavMessage) -> Vec<u8> {
-    let mut raw = MAVLinkV2MessageRaw::new();
-    raw.serialize_message(
-        MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 0,
-        },
-        msg,
-    );
-    raw.raw_bytes().to_vec()
-}
-
 #[test]
 fn fence_items_decode_identically_in_pymavlink() {
-    if Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .output()
-        .map_or(true, |o| !o.status.success())
-    {
-        eprintln!("!! SKIPPING: python3 cannot import pymavlink");
+    if !pymavlink() {
         return;
     }
     let zones = vec![box_zone(5, [20.0, 30.0, 0.0], [24.0, 32.0, 6.0], 1.0)];
@@ -473,42 +444,10 @@ print(json.dumps(out))
     assert_eq!(&cmds[12..], &[5004]); // CIRCLE_EXCLUSION
 }
 
-/// An emulator on 127.0.0.1:0, stopped on drop.
-struct Vehicle {
-    stop: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-    port: u16,
-}
-
-impl Drop for Vehicle {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-fn sitl(p: Personality) -> Vehicle {
-    let listen = ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap());
-    let mut server = Server::bind(ServerConfig::new(listen), Sim::new(SimConfig::new(p))).unwrap();
-    let port = server.local_addr().port();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    let thread = std::thread::spawn(move || {
-        server.run(s).expect("sitl run");
-    });
-    Vehicle {
-        stop,
-        thread: Some(thread),
-        port,
-    }
-}
-
 #[test]
 fn flight_upload_gates_then_uploads_mission_and_fence() {
     for p in [Personality::Px4, Personality::ArduPilot] {
-        let v = sitl(p);
+        let v = Emulator::new(p);
         let traj = orbit(20.0, 10.0, 60.0, 4);
         let guard = Guard {
             safety: ctx(),
@@ -545,7 +484,7 @@ fn flight_upload_gates_then_uploads_mission_and_fence() {
 
 #[test]
 fn a_refused_plan_never_reaches_the_vehicle() {
-    let v = sitl(Personality::Px4);
+    let v = Emulator::new(Personality::Px4);
     let mut c = ctx();
     c.keep_outs
         .push(box_zone(4, [-2.0, 18.0, 0.0], [2.0, 22.0, 15.0], 2.0));

@@ -5,7 +5,6 @@
 
 use std::io::Write;
 use std::net::UdpSocket;
-use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -18,7 +17,6 @@ use mavlink::dialects::common::{
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use num_traits::FromPrimitive;
-use scanplan::frames::{Geodetic, LocalFrame};
 use scanplan::link::command::FlightMode;
 use scanplan::link::offboard::StreamConfig;
 use scanplan::link::signing::{LinkSigning, SigningKey};
@@ -26,10 +24,12 @@ use scanplan::link::{Link, LinkConfig, LinkError};
 use scanplan::mavlink_out::mission::MissionItem;
 use scanplan::mavlink_out::synthetic::orbit;
 use scanplan::mavlink_out::{build_mission, resample, Flavour, MissionConfig, SetpointConfig};
-use scanplan_sitl::server::{ListenAddr, RunSummary, Server, ServerConfig};
+use scanplan_sitl::server::{RunSummary, ServerConfig};
 use scanplan_sitl::signing::{sign_frame, timestamp_now, SigningConfig, STALE_LIMIT};
-use scanplan_sitl::sim::{Sim, SimConfig};
+use scanplan_sitl::sim::SimConfig;
 use scanplan_sitl::{FlightMode as SimMode, Personality};
+
+use crate::common::{frame, py_script, pymavlink, raw_vehicle, scanplan, Emulator};
 
 #[path = "../../examples/fault_matrix/matrix.rs"]
 mod matrix;
@@ -43,14 +43,6 @@ fn hex(k: &[u8; 32]) -> String {
     k.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn frame() -> LocalFrame {
-    LocalFrame::new(Geodetic {
-        lat_deg: 47.655,
-        lon_deg: -122.308,
-        alt_amsl_m: 30.0,
-    })
-}
-
 fn plan(flavour: Flavour, radius_m: f64, views: usize) -> Vec<MissionItem> {
     let mut c = MissionConfig::new(flavour);
     c.max_deviation_m = 3.0;
@@ -59,39 +51,19 @@ fn plan(flavour: Flavour, radius_m: f64, views: usize) -> Vec<MissionItem> {
         .items
 }
 
-/// An in-process emulator whose thread hands back the run summary and the active mission.
-struct Emu {
-    stop: Arc<AtomicBool>,
-    cut: Arc<AtomicBool>,
-    port: u16,
-    thread: Option<JoinHandle<(RunSummary, Vec<MISSION_ITEM_INT_DATA>, SimMode)>>,
-}
+/// What an emulator's thread hands back: its run summary, active mission and mode.
+type Finished = (RunSummary, Vec<MISSION_ITEM_INT_DATA>, SimMode);
+type Emu = Emulator<Finished>;
 
-impl Emu {
+impl Emulator<Finished> {
     fn start(
         personality: Personality,
         sim: impl FnOnce(&mut SimConfig),
         server: impl FnOnce(&mut ServerConfig),
     ) -> Self {
-        let mut cfg = SimConfig::new(personality);
-        sim(&mut cfg);
-        let mut scfg = ServerConfig::new(ListenAddr::UdpIn("127.0.0.1:0".parse().unwrap()));
-        server(&mut scfg);
-        let mut s = Server::bind(scfg, Sim::new(cfg)).expect("bind emulator");
-        let port = s.local_addr().port();
-        let cut = s.link_cut();
-        let stop = Arc::new(AtomicBool::new(false));
-        let s2 = stop.clone();
-        let thread = std::thread::spawn(move || {
-            let r = s.run(s2).expect("emulator run");
+        Self::spawn(personality, sim, server, |r, s| {
             (r, s.sim().missions().mission().to_vec(), s.sim().mode())
-        });
-        Self {
-            stop,
-            cut,
-            port,
-            thread: Some(thread),
-        }
+        })
     }
 
     fn signed(require: bool) -> Self {
@@ -105,20 +77,6 @@ impl Emu {
                 }
             },
         )
-    }
-
-    fn finish(mut self) -> (RunSummary, Vec<MISSION_ITEM_INT_DATA>, SimMode) {
-        self.stop.store(true, Ordering::Relaxed);
-        self.thread.take().unwrap().join().expect("emulator thread")
-    }
-}
-
-impl Drop for Emu {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
     }
 }
 
@@ -299,7 +257,7 @@ fn cli_bad_signing_key_file_exits_2_naming_the_file() {
         .unwrap()
         .write_all(b"not a key")
         .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_scanplan"))
+    let out = scanplan()
         .args(["upload", "--connect", "udpout:127.0.0.1:9", "--signing-key"])
         .arg(&key)
         .output()
@@ -318,7 +276,7 @@ fn cli_upload_with_a_signing_key_to_a_vehicle_that_requires_it() {
     let key = dir.path().join("gcs.key");
     std::fs::write(&key, format!("{}\n", hex(&KEY))).unwrap();
     let emu = Emu::signed(true);
-    let out = Command::new(env!("CARGO_BIN_EXE_scanplan"))
+    let out = scanplan()
         .args(["upload", "--orbit", "15,8,30,2", "--wait-s", "5"])
         .arg("--connect")
         .arg(format!("udpout:127.0.0.1:{}", emu.port))
@@ -339,19 +297,8 @@ fn cli_upload_with_a_signing_key_to_a_vehicle_that_requires_it() {
 
 // ----- pymavlink as the signing GCS ------------------------------------------------------
 
-fn pymavlink() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("\n!! SKIPPING pymavlink signing tests: python3 cannot import pymavlink !!\n");
-    }
-    ok
-}
-
 fn py_gcs(port: u16, mode: &str, key: &[u8; 32]) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/it/py/signing_gcs.py");
+    let script = py_script("signing_gcs.py");
     let out = Command::new("python3")
         .arg(script)
         .arg(port.to_string())
@@ -619,102 +566,52 @@ fn monitor_follows_a_mission_to_its_end() {
 // ----- bad links --------------------------------------------------------------------------
 
 /// A scripted vehicle on a raw UDP socket: answers discovery, requests items in order and,
-/// at item `at`, either answers MISSION_ACK `result` or (None) falls silent.
+/// at item `at`, either answers MISSION_ACK `result` or (None) falls silent. Its thread
+/// returns (frames received after falling silent, whether it fell silent).
 fn scripted_vehicle(
     at: u16,
     result: Option<MavMissionResult>,
-) -> (u16, Arc<AtomicBool>, JoinHandle<u32>) {
+) -> (u16, Arc<AtomicBool>, JoinHandle<(u32, bool)>) {
     use mavlink::dialects::common::*;
-    use mavlink::MavConnection;
-    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let port = sock.local_addr().unwrap().port();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    let th = std::thread::spawn(move || {
-        let conn = mavlink::UdpConfig::from_socket(sock, mavlink::UdpMode::Udpin)
-            .unwrap()
-            .read_timeout(Duration::from_millis(20));
-        let conn = mavlink::Connectable::connect::<MavMessage>(&conn).unwrap();
-        let h = MavHeader {
-            system_id: 1,
-            component_id: 1,
-            sequence: 0,
-        };
-        let mut last_hb = Instant::now() - Duration::from_secs(1);
-        let mut after_silence = 0u32;
-        let mut silent = false;
-        let req = |seq| {
-            MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
-                seq,
-                target_system: 255,
-                target_component: 190,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            })
-        };
-        while !s2.load(Ordering::Relaxed) {
-            if last_hb.elapsed() > Duration::from_millis(300) {
-                let _ = conn.send(
-                    &h,
-                    &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                        custom_mode: 0,
-                        mavtype: MavType::MAV_TYPE_QUADROTOR,
-                        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-                        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                        system_status: MavState::MAV_STATE_STANDBY,
-                        mavlink_version: 3,
-                    }),
-                );
-                last_hb = Instant::now();
+    let req = |seq| {
+        MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: 255,
+            target_component: 190,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        })
+    };
+    // (frames received after falling silent, silent)
+    let (port, stop, th) = raw_vehicle((0u32, false), move |(after_silence, silent), m, send| {
+        if *silent {
+            if matches!(
+                m,
+                MavMessage::MISSION_ITEM_INT(_) | MavMessage::MISSION_COUNT(_)
+            ) {
+                *after_silence += 1;
             }
-            let Ok((_, m)) = conn.recv() else { continue };
-            if silent {
-                if matches!(
-                    m,
-                    MavMessage::MISSION_ITEM_INT(_) | MavMessage::MISSION_COUNT(_)
-                ) {
-                    after_silence += 1;
-                }
-                continue;
-            }
-            match m {
-                MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                    let _ = conn.send(
-                        &h,
-                        &MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-                            capabilities:
-                                MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
-                            ..AUTOPILOT_VERSION_DATA::DEFAULT
-                        }),
-                    );
-                }
-                MavMessage::MISSION_COUNT(_) => {
-                    let _ = conn.send(&h, &req(0));
-                }
-                MavMessage::MISSION_ITEM_INT(i) => {
-                    if i.seq + 1 == at {
-                        match result {
-                            Some(r) => {
-                                let _ = conn.send(
-                                    &h,
-                                    &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                                        target_system: 255,
-                                        target_component: 190,
-                                        mavtype: r,
-                                        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                                        opaque_id: 0,
-                                    }),
-                                );
-                            }
-                            None => silent = true,
-                        }
-                    } else {
-                        let _ = conn.send(&h, &req(i.seq + 1));
-                    }
-                }
-                _ => {}
-            }
+            return;
         }
-        after_silence
+        match m {
+            MavMessage::MISSION_COUNT(_) => send(&req(0)),
+            MavMessage::MISSION_ITEM_INT(i) => {
+                if i.seq + 1 == at {
+                    match result {
+                        Some(r) => send(&MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                            target_system: 255,
+                            target_component: 190,
+                            mavtype: r,
+                            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                            opaque_id: 0,
+                        })),
+                        None => *silent = true,
+                    }
+                } else {
+                    send(&req(i.seq + 1));
+                }
+            }
+            _ => {}
+        }
     });
     (port, stop, th)
 }
@@ -760,7 +657,7 @@ fn a_vehicle_that_falls_silent_mid_upload_is_a_timeout_not_success() {
     assert!(e.to_string().contains("after item 4"), "{e}");
     stop.store(true, Ordering::Relaxed);
     // Items are not resent unasked (the vehicle must re-request), except the final-ACK case.
-    assert_eq!(th.join().unwrap(), 0);
+    assert_eq!(th.join().unwrap().0, 0);
 }
 
 #[test]

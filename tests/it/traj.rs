@@ -427,34 +427,14 @@ fn active_keep_out_holds_between_nodes() {
 /// target zone was entered by 1.2e-3; the default 1e-7 keeps it within 1e-3).
 #[test]
 fn builtin_scene_ring_of_views_converges() {
+    use crate::common::{ring_of_four_views, target_zone};
     use scanplan::mission::Mission;
-    use scanplan::scene::keepout::KeepOutKind;
     use scanplan::scene::pipeline::process_mission;
     use scanplan::traj::keep_out_ellipsoids;
     let scene = process_mission(&Mission::builtin()).expect("builtin scene");
-    let target = scene
-        .keep_outs
-        .iter()
-        .find(|k| k.kind == KeepOutKind::Target)
-        .expect("a target zone");
-    let c = Point3::from(target.ellipsoid.centre_m);
-    let reach = target
-        .ellipsoid
-        .semi_axes_m
-        .iter()
-        .copied()
-        .fold(0.0, f64::max);
+    let (c, reach) = target_zone(&scene);
     let radius = reach + 6.0;
-    let z = c.z.max(4.0);
-    let views: Vec<PlannedView> = (0..4)
-        .map(|i| {
-            let a = std::f64::consts::FRAC_PI_2 * i as f64 + 0.3;
-            PlannedView {
-                position_m: Point3::new(c.x + radius * a.cos(), c.y + radius * a.sin(), z),
-                look_at_m: c,
-            }
-        })
-        .collect();
+    let views = ring_of_four_views(c, radius);
     let start = Point3::new(c.x - radius - 4.0, c.y, 2.0);
     let zones = keep_out_ellipsoids(&scene.keep_outs);
     eprintln!("target {c:?} reach {reach:.1} m, {} zones", zones.len());
