@@ -283,6 +283,19 @@ impl VoxelKnn {
     }
 }
 
+/// Distance from `p` to the segment [a, b] (to `a` when the segment is a
+/// point), in the points' unit.
+pub fn point_segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let d = b - a;
+    let l2 = d.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&d) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t - p).norm()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -69,6 +69,7 @@ use crate::link::offboard::StreamConfig;
 use crate::link::{Link, LinkError};
 use crate::mavlink_out::{Flavour, MissionConfig, SetpointConfig};
 use crate::output::{write_atomic, write_json, OutputError};
+use crate::spatial::point_segment_distance;
 use crate::traj::SampledTrajectory;
 use crate::views::camera::Pose;
 use crate::views::visibility::VisibilityModel;
@@ -822,17 +823,6 @@ fn log_from_telemetry(
 }
 
 // ----- comparison ---------------------------------------------------------------------
-
-fn point_segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let d = b - a;
-    let l2 = d.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).norm()
-}
 
 fn polyline_distance(p: &Point3<f64>, line: &[Point3<f64>]) -> f64 {
     match line.len() {

@@ -36,6 +36,7 @@ use nalgebra::Point3;
 use super::setpoints::{aim_gimbal, sample_at};
 use super::{validate_trajectory, ExportError, Flavour};
 use crate::frames::{self, AltitudeFrame, Geodetic, LocalFrame};
+use crate::spatial::point_segment_distance;
 use crate::traj::SampledTrajectory;
 
 /// How the mission ends.
@@ -239,16 +240,6 @@ pub struct MissionPlan {
     pub cruise_speed_m_s: f64,
     /// Take-off height above home, metres.
     pub takeoff_alt_m: f64,
-}
-
-fn point_segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    if l2 < 1e-18 {
-        return (p - a).norm();
-    }
-    let s = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
-    (p - (a + ab * s)).norm()
 }
 
 /// Douglas–Peucker in 3-D: indices of the points kept (sorted, first and last

@@ -38,7 +38,7 @@
 //! buffers, and the output order is the candidate order, so the result is
 //! deterministic.
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -130,14 +130,7 @@ impl Occluder {
 }
 
 fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
-    let d = b - a;
-    let l2 = d.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).norm()
+    crate::spatial::point_segment_distance(&Point3::from(*p), &Point3::from(*a), &Point3::from(*b))
 }
 
 /// Counters summed over all candidates.
