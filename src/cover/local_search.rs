@@ -211,6 +211,17 @@ impl<'a> State<'a> {
         self.score[j] / self.inst.costs()[j].max(1e-9)
     }
 
+    /// Of columns `j` and `b`, the one with the higher score/cost; ties: older
+    /// first, then the lower index.
+    fn better(&self, j: usize, b: usize) -> usize {
+        let (rj, rb) = (self.ratio(j), self.ratio(b));
+        if rj > rb || (rj == rb && (self.time[j], j) < (self.time[b], b)) {
+            j
+        } else {
+            b
+        }
+    }
+
     /// Member with the best score/cost, excluding `tabu`; ties: older first, then index.
     fn pick_remove(&self, tabu: u32) -> Option<usize> {
         let mut best: Option<usize> = None;
@@ -219,17 +230,7 @@ impl<'a> State<'a> {
                 continue;
             }
             let j = j as usize;
-            best = match best {
-                None => Some(j),
-                Some(b) => {
-                    let (rj, rb) = (self.ratio(j), self.ratio(b));
-                    if rj > rb || (rj == rb && (self.time[j], j) < (self.time[b], b)) {
-                        Some(j)
-                    } else {
-                        Some(b)
-                    }
-                }
-            };
+            best = Some(best.map_or(j, |b| self.better(j, b)));
         }
         best
     }
@@ -241,17 +242,7 @@ impl<'a> State<'a> {
             if self.in_s[j] || (respect_cc && !self.can_add[j]) || allowed.is_some_and(|a| !a[j]) {
                 continue;
             }
-            best = match best {
-                None => Some(j),
-                Some(b) => {
-                    let (rj, rb) = (self.ratio(j), self.ratio(b));
-                    if rj > rb || (rj == rb && (self.time[j], j) < (self.time[b], b)) {
-                        Some(j)
-                    } else {
-                        Some(b)
-                    }
-                }
-            };
+            best = Some(best.map_or(j, |b| self.better(j, b)));
         }
         best
     }
