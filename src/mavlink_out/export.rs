@@ -243,17 +243,26 @@ pub fn read_plan(text: &str, path: &Path) -> Result<ReadMission, ExportError> {
             z: pf(6),
             autocontinue: it["autoContinue"].as_bool().unwrap_or(true),
         };
-        let (a, b) = (p[4].as_f64().unwrap_or(0.0), p[5].as_f64().unwrap_or(0.0));
-        if item.is_global() {
-            item.x = frames::deg_to_e7(a);
-            item.y = frames::deg_to_e7(b);
-        } else {
-            item.x = a.round() as i32;
-            item.y = b.round() as i32;
-        }
+        set_xy(
+            &mut item,
+            p[4].as_f64().unwrap_or(0.0),
+            p[5].as_f64().unwrap_or(0.0),
+        );
         items.push(item);
     }
     Ok(ReadMission { flavour, items })
+}
+
+/// x, y of a read item: latitude, longitude (degrees) in a global frame, else
+/// the file's numbers rounded.
+fn set_xy(item: &mut MissionItem, a: f64, b: f64) {
+    if item.is_global() {
+        item.x = frames::deg_to_e7(a);
+        item.y = frames::deg_to_e7(b);
+    } else {
+        item.x = a.round() as i32;
+        item.y = b.round() as i32;
+    }
 }
 
 fn wpl_num(v: f32) -> String {
@@ -367,14 +376,7 @@ pub fn read_wpl(text: &str, path: &Path) -> Result<ReadMission, ExportError> {
             z: num(10, "alt")? as f32,
             autocontinue: num(11, "autocontinue")? != 0.0,
         };
-        let (a, b) = (num(8, "lat")?, num(9, "lon")?);
-        if it.is_global() {
-            it.x = frames::deg_to_e7(a);
-            it.y = frames::deg_to_e7(b);
-        } else {
-            it.x = a.round() as i32;
-            it.y = b.round() as i32;
-        }
+        set_xy(&mut it, num(8, "lat")?, num(9, "lon")?);
         items.push(it);
     }
     Ok(ReadMission {
