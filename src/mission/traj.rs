@@ -25,6 +25,7 @@
 //! los_mode = "always"       # or "triggered": LoS + slow zone only near the views
 //! slow_zone_radius_m = 3.0  # trigger / slow zone radius around each view
 //! slow_zone_speed_m_s = 1.5 # speed limit inside a slow zone
+//! slow_zone_max_tilt_deg = 5.0 # triggered: largest body tilt a view may need (camera pitch beyond view_look_deg)
 //! # start_m = [x, y, z]   # optional take-off / hover point, ENU m (default: chosen by `plan`)
 //! # end_m = [x, y, z]     # optional end point (default: the start)
 //! ```
@@ -220,6 +221,15 @@ pub struct TrajectorySection {
     pub slow_zone_radius_m: f64,
     /// Speed limit inside a slow zone, m/s.
     pub slow_zone_speed_m_s: f64,
+    /// Triggered mode: the largest body tilt, degrees, that a view inside a
+    /// slow zone may require. The camera is fixed to the body (boresight =
+    /// body x), so a view whose camera points |e| below (or above) the horizon
+    /// needs the body pitched by at least |e| − `view_look_deg`; near hover a
+    /// tilt θ accelerates the vehicle horizontally at g·tan θ (5° ≈ 0.86 m/s²),
+    /// which the slow-zone speed limit absorbs only briefly. `plan` leaves out
+    /// the candidates that would need more (reason
+    /// `pitched_beyond_slow_zone_tilt` in plan.json). Unused in `always` mode.
+    pub slow_zone_max_tilt_deg: f64,
     /// Take-off (hover) point, ENU m; None: `scanplan plan` picks a clear one.
     pub start_m: Option<[f64; 3]>,
     /// End point, ENU m; None: the start.
@@ -242,6 +252,7 @@ impl Default for TrajectorySection {
             los_mode: LosModeSetting::Always,
             slow_zone_radius_m: los.trigger_radius_m,
             slow_zone_speed_m_s: los.slow_speed_m_s,
+            slow_zone_max_tilt_deg: 5.0,
             start_m: None,
             end_m: None,
         }
@@ -342,6 +353,13 @@ impl TrajectorySection {
         }
         positive("trajectory.slow_zone_radius_m", self.slow_zone_radius_m)?;
         positive("trajectory.slow_zone_speed_m_s", self.slow_zone_speed_m_s)?;
+        let t = self.slow_zone_max_tilt_deg;
+        if !(t.is_finite() && (0.0..90.0).contains(&t)) {
+            return Err((
+                "trajectory.slow_zone_max_tilt_deg".into(),
+                format!("is {t}, expected 0 <= slow_zone_max_tilt_deg < 90"),
+            ));
+        }
         for (f, p) in [
             ("trajectory.start_m", self.start_m),
             ("trajectory.end_m", self.end_m),

@@ -162,8 +162,139 @@ pub struct ViewsOutcome {
     pub coverable_cells: usize,
     /// Candidates left out of the cover: inside a keep-out ellipsoid, below
     /// `trajectory.min_altitude_m`, pitched beyond max_tilt + view_look, or
-    /// looking more than los_max + view_look away from the target.
+    /// looking more than los_max + view_look away from the target (and, in
+    /// the triggered mode, pitched beyond slow_zone_max_tilt + view_look).
     pub unreachable_candidates: usize,
+    /// The same candidates by reason (the first that applies).
+    pub unflyable: UnflyableCounts,
+}
+
+/// Why a candidate cannot be flown as a view (the first reason that applies,
+/// in this order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unflyable {
+    /// Inside a keep-out's bounding ellipsoid (the optimiser's keep-out,
+    /// larger than the hull the views stage filtered with).
+    InsideKeepOut,
+    /// Below `trajectory.min_altitude_m`.
+    BelowMinAltitude,
+    /// The camera is fixed to the body: its pitch is the body's, so it must be
+    /// within max_tilt + view_look (minus 2° of slack) of the horizon.
+    PitchedBeyondTilt,
+    /// Its camera axis is more than los_max + view_look (minus 2°) away from
+    /// the direction to the line-of-sight target.
+    OutsideLosCone,
+    /// Triggered mode: the view lies in a slow zone, where the vehicle flies
+    /// near hover and cannot hold a large tilt (a tilt θ accelerates it at
+    /// g·tan θ); its camera pitch must be within
+    /// `trajectory.slow_zone_max_tilt_deg` + view_look of the horizon.
+    PitchedBeyondSlowZoneTilt,
+}
+
+/// Candidates left out of the cover, by [`Unflyable`] reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct UnflyableCounts {
+    /// [`Unflyable::InsideKeepOut`].
+    pub inside_keep_out: usize,
+    /// [`Unflyable::BelowMinAltitude`].
+    pub below_min_altitude: usize,
+    /// [`Unflyable::PitchedBeyondTilt`].
+    pub pitched_beyond_tilt: usize,
+    /// [`Unflyable::OutsideLosCone`].
+    pub outside_los_cone: usize,
+    /// [`Unflyable::PitchedBeyondSlowZoneTilt`].
+    pub pitched_beyond_slow_zone_tilt: usize,
+}
+
+impl UnflyableCounts {
+    /// Counts the reasons (None: flyable).
+    pub fn of(reasons: &[Option<Unflyable>]) -> Self {
+        let mut c = Self::default();
+        for r in reasons.iter().flatten() {
+            match r {
+                Unflyable::InsideKeepOut => c.inside_keep_out += 1,
+                Unflyable::BelowMinAltitude => c.below_min_altitude += 1,
+                Unflyable::PitchedBeyondTilt => c.pitched_beyond_tilt += 1,
+                Unflyable::OutsideLosCone => c.outside_los_cone += 1,
+                Unflyable::PitchedBeyondSlowZoneTilt => c.pitched_beyond_slow_zone_tilt += 1,
+            }
+        }
+        c
+    }
+
+    /// All reasons together.
+    pub fn total(&self) -> usize {
+        self.inside_keep_out
+            + self.below_min_altitude
+            + self.pitched_beyond_tilt
+            + self.outside_los_cone
+            + self.pitched_beyond_slow_zone_tilt
+    }
+}
+
+/// The limits a candidate must meet to be flown as a view (see [`Unflyable`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlyableLimits {
+    /// Lowest altitude, ENU z m.
+    pub min_altitude_m: f64,
+    /// Largest |camera pitch|, rad.
+    pub pitch_max_rad: f64,
+    /// Largest angle between the camera axis and the direction to the target, rad.
+    pub cone_rad: f64,
+    /// Triggered mode: largest |camera pitch| in a slow zone, rad (None: always mode).
+    pub slow_zone_pitch_max_rad: Option<f64>,
+}
+
+impl FlyableLimits {
+    /// The limits of a mission.
+    pub fn of(mission: &Mission) -> Self {
+        let tr = &mission.trajectory;
+        Self {
+            min_altitude_m: tr.min_altitude_m,
+            pitch_max_rad: (mission.vehicle.max_tilt_deg + tr.view_look_deg - 2.0).to_radians(),
+            cone_rad: (tr.los_max_deg + tr.view_look_deg - 2.0).to_radians(),
+            slow_zone_pitch_max_rad: match tr.los_mode {
+                crate::mission::traj::LosModeSetting::Always => None,
+                crate::mission::traj::LosModeSetting::Triggered => Some(
+                    (tr.slow_zone_max_tilt_deg.min(mission.vehicle.max_tilt_deg)
+                        + tr.view_look_deg)
+                        .to_radians(),
+                ),
+            },
+        }
+    }
+
+    /// Why `c` cannot be flown (None: it can), for the line-of-sight target
+    /// `target` and the optimiser's keep-out ellipsoids.
+    pub fn check(
+        &self,
+        c: &crate::views::candidates::Candidate,
+        target: &Point3<f64>,
+        ellipsoids: &[crate::scene::keepout::Ellipsoid],
+    ) -> Option<Unflyable> {
+        let q = Point3::from(c.pose.position_m);
+        let look = (Point3::from(c.look_at_m) - q).try_normalize(1e-9);
+        let to_target = (target - q).try_normalize(1e-9);
+        let in_cone = match (look, to_target) {
+            (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos() <= self.cone_rad,
+            _ => false,
+        };
+        let pitch = c.pose.pitch_rad.abs();
+        if ellipsoids.iter().any(|e| e.contains(&q)) {
+            Some(Unflyable::InsideKeepOut)
+        } else if q.z < self.min_altitude_m {
+            Some(Unflyable::BelowMinAltitude)
+        } else if pitch > self.pitch_max_rad {
+            Some(Unflyable::PitchedBeyondTilt)
+        } else if !in_cone {
+            Some(Unflyable::OutsideLosCone)
+        } else if self.slow_zone_pitch_max_rad.is_some_and(|m| pitch > m) {
+            Some(Unflyable::PitchedBeyondSlowZoneTilt)
+        } else {
+            None
+        }
+    }
 }
 
 /// Wall time of each stage, seconds.
@@ -369,37 +500,22 @@ pub fn run_views(
     // Candidates inside a keep-out's bounding ellipsoid (the optimiser's
     // keep-out, larger than the hull the views stage filtered with) or below
     // the trajectory's lowest altitude cannot be flown to: their columns are
-    // emptied so the cover does not pick them.
+    // emptied so the cover does not pick them (reasons: [`Unflyable`]).
     let ellipsoids = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
-    let tr = &mission.trajectory;
-    // The camera is fixed to the body: its pitch is the body's, within
-    // max_tilt + view_look (minus 2° of slack) of the horizon, and its axis
-    // within los_max + view_look of the direction to the target.
-    let pitch_max_rad = (mission.vehicle.max_tilt_deg + tr.view_look_deg - 2.0).to_radians();
-    let cone_rad = (tr.los_max_deg + tr.view_look_deg - 2.0).to_radians();
     let target = scene
         .keep_outs
         .iter()
         .find(|k| k.kind == KeepOutKind::Target)
         .map(|k| Point3::from(k.ellipsoid.centre_m))
         .unwrap_or_else(|| Point3::from(plan.frame.centre_m));
-    let reachable: Vec<bool> = plan
+    let limits = FlyableLimits::of(mission);
+    let reasons: Vec<Option<Unflyable>> = plan
         .candidates
         .iter()
-        .map(|c| {
-            let q = Point3::from(c.pose.position_m);
-            let look = (Point3::from(c.look_at_m) - q).try_normalize(1e-9);
-            let to_target = (target - q).try_normalize(1e-9);
-            let in_cone = match (look, to_target) {
-                (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos() <= cone_rad,
-                _ => false,
-            };
-            q.z >= tr.min_altitude_m
-                && c.pose.pitch_rad.abs() <= pitch_max_rad
-                && in_cone
-                && !ellipsoids.iter().any(|e| e.contains(&q))
-        })
+        .map(|c| limits.check(c, &target, &ellipsoids))
         .collect();
+    let unflyable = UnflyableCounts::of(&reasons);
+    let reachable: Vec<bool> = reasons.iter().map(Option::is_none).collect();
     let unreachable_candidates = reachable.iter().filter(|r| !**r).count();
     let a = &plan.viewability;
     let columns: Vec<Vec<u32>> = (0..a.n_candidates)
@@ -447,6 +563,7 @@ pub fn run_views(
     Ok((
         ViewsOutcome {
             unreachable_candidates,
+            unflyable,
             plan,
             selection,
             selected,
@@ -725,6 +842,8 @@ pub struct FlightFigures {
     pub coverage: f64,
     /// Candidates left out of the cover (inside a keep-out ellipsoid or too low).
     pub unreachable_candidates: usize,
+    /// The same by reason.
+    pub unflyable: UnflyableCounts,
 }
 
 /// `plan.json`: what the pipeline did and what it planned.
@@ -805,6 +924,7 @@ impl PlanReport {
                 coverable_cells: v.coverable_cells,
                 coverage: v.covered_cells as f64 / v.coverable_cells.max(1) as f64,
                 unreachable_candidates: v.unreachable_candidates,
+                unflyable: v.unflyable,
             },
             times: o.times,
             converged: t.converged,

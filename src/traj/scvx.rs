@@ -37,6 +37,14 @@
 //! differences at half the speed limit, the camera (body x) aimed at the
 //! target (elevation clipped to 0.8 θ_max, level at the ends, sign-continuous
 //! quaternions), hover thrust, zero torque and rate; y integrated along it.
+//! In the triggered mode (Problem 2) the guess instead flies at 0.8 × the
+//! slow-zone speed inside the trigger zones and 0.5 × the speed limit between
+//! them (per-segment times; nodes spread along the tour by that flight time,
+//! so the slow parts get more nodes), and pitches the camera only as far as
+//! its constraints need (to half the view tolerance of a view's look-at at its
+//! node, to 0.8 ψ_max of the target inside a zone, level outside): a tilt at
+//! hover thrust accelerates the vehicle, and the guess's pitched camera at the
+//! slow speed started SCvx deep in slow-zone violation between the nodes.
 //! After SCvx stops (converged or at `max_iterations`) the last accepted
 //! iterate is verified and refused if any tolerance is exceeded.
 //! Converged when the accepted step (∞-norm, scaled) and the virtual control
@@ -733,6 +741,93 @@ pub fn model_of(p: &TrajectoryProblem) -> Model {
     }
 }
 
+/// Triggered mode: the guess's speed inside a trigger zone, as a fraction of
+/// the slow-zone limit.
+const TRIGGERED_GUESS_SLOW: f64 = 0.8;
+/// Triggered mode: the guess's speed between the zones, as a fraction of the
+/// speed limit.
+const TRIGGERED_GUESS_FAST: f64 = 0.5;
+
+/// Triggered mode: the guess's speed at a point (slow inside a trigger zone).
+fn triggered_guess_speed_m_s(model: &Model, p: &TrajectoryProblem, r: &Vector3<f64>) -> f64 {
+    let fast = TRIGGERED_GUESS_FAST * p.vehicle.max_speed_m_s;
+    let slow = (TRIGGERED_GUESS_SLOW * p.los.slow_speed_m_s).min(fast);
+    if model.trigger(r).0 > 0.0 {
+        slow
+    } else {
+        fast
+    }
+}
+
+/// Triggered mode: the time the guess takes along the straight leg a → b,
+/// slow inside the trigger zones and fast between them (the leg sampled every
+/// ≤ 5 cm).
+fn triggered_leg_time_s(
+    model: &Model,
+    p: &TrajectoryProblem,
+    a: &Point3<f64>,
+    b: &Point3<f64>,
+) -> f64 {
+    let len = (b - a).norm();
+    let steps = ((len / 0.05).ceil() as usize).clamp(1, 10_000);
+    let dl = len / steps as f64;
+    (0..steps)
+        .map(|i| {
+            let t = (i as f64 + 0.5) / steps as f64;
+            let r = a.coords * (1.0 - t) + b.coords * t;
+            dl / triggered_guess_speed_m_s(model, p, &r)
+        })
+        .sum()
+}
+
+/// Triggered mode: the guess's segment times (positions in `xs`): each
+/// segment's length at the speed of its slower end or midpoint, within the
+/// segment-time bounds.
+fn triggered_segment_times_s(model: &Model, p: &TrajectoryProblem, xs: &[State]) -> Vec<f64> {
+    let (smin, smax) = p.segment_time_bounds_s;
+    xs.windows(2)
+        .map(|w| {
+            let a = w[0].fixed_rows::<3>(0).into_owned();
+            let b = w[1].fixed_rows::<3>(0).into_owned();
+            let speed = [a, (a + b) / 2.0, b]
+                .iter()
+                .map(|r| triggered_guess_speed_m_s(model, p, r))
+                .fold(f64::INFINITY, f64::min);
+            // a zero-length segment (two waypoints at one point) still takes
+            // a little time, so that the controls can turn the camera
+            ((b - a).norm() / speed).max(0.2).clamp(smin, smax)
+        })
+        .collect()
+}
+
+/// Triggered mode: the guess's attitude at node `k` (position `r`). A tilt
+/// accelerates the vehicle (with hover thrust, g·tan θ horizontally), and the
+/// guess flies at constant speed inside the zones, so the camera is pitched no
+/// more than its constraint needs: at a view's node, to within half the view
+/// tolerance of the view's look-at; inside a zone, to within 0.8 ψ_max of the
+/// target; level outside the zones. The yaw points at the look-at (view node)
+/// or the target.
+fn triggered_guess_attitude(
+    model: &Model,
+    p: &TrajectoryProblem,
+    view_nodes: &[(usize, usize)],
+    k: usize,
+    r: &Vector3<f64>,
+) -> Vector4<f64> {
+    let (d, slack) = match view_nodes.iter().find(|(kv, _)| *kv == k) {
+        Some(&(_, v)) => (p.views[v].look_at_m.coords - r, 0.5 * p.los.view_psi_rad),
+        None if model.trigger(r).0 > 0.0 => (model.target_m - r, 0.8 * p.los.psi_max_rad),
+        None => (model.target_m - r, std::f64::consts::FRAC_PI_2),
+    };
+    let el = d.z.atan2(d.xy().norm());
+    let el_max = 0.8 * p.vehicle.max_tilt_rad;
+    let pitch = (el.abs() - slack).clamp(0.0, el_max).copysign(el);
+    let h = Vector3::new(d.x, d.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    look_quaternion(&(h * pitch.cos() + Vector3::z() * pitch.sin()))
+}
+
 /// The optimiser's trigger zones are this much larger than the zones the
 /// verification checks, so that the product form σ · c of the state-triggered
 /// constraint is not weak where verification starts to require c ≤ 0.
@@ -1011,7 +1106,12 @@ pub fn solve_unchecked(
     wps.push(p.end_m);
     let mut cum = vec![0.0];
     for w in wps.windows(2) {
-        let l = (w[1] - w[0]).norm().max(1e-3);
+        let l = match p.los.mode {
+            LosMode::Always => (w[1] - w[0]).norm().max(1e-3),
+            // nodes spread by the guess's flight time: slow legs (inside the
+            // zones) get more nodes
+            LosMode::Triggered => triggered_leg_time_s(&model, p, &w[0], &w[1]).max(1e-3),
+        };
         cum.push(cum.last().copied().unwrap_or(0.0) + l);
     }
     let total = cum.last().copied().unwrap_or(1.0);
@@ -1048,9 +1148,15 @@ pub fn solve_unchecked(
         LosMode::Always => 0.5 * veh.max_speed_m_s,
         LosMode::Triggered => (0.5 * veh.max_speed_m_s).min(0.9 * p.los.slow_speed_m_s),
     };
-    let t0 = (total / guess_speed)
-        .max(2.0)
-        .clamp(smin * (n - 1) as f64, smax * (n - 1) as f64);
+    let t0 = match p.los.mode {
+        LosMode::Always => (total / guess_speed)
+            .max(2.0)
+            .clamp(smin * (n - 1) as f64, smax * (n - 1) as f64),
+        // `total` is already the guess's flight time
+        LosMode::Triggered => total
+            .max(2.0)
+            .clamp(smin * (n - 1) as f64, smax * (n - 1) as f64),
+    };
     let dt0 = t0 / (n - 1) as f64;
     let mut xs = vec![State::zeros(); n];
     for w in 0..m - 1 {
@@ -1062,15 +1168,24 @@ pub fn solve_unchecked(
         }
     }
     let yaw_only = |d: Vector3<f64>| look_quaternion(&Vector3::new(d.x, d.y, 0.0));
+    // segment times of the guess: uniform, or (triggered) slow inside the
+    // zones and fast between them
+    let seg_dt: Vec<f64> = match p.los.mode {
+        LosMode::Always => vec![dt0; n - 1],
+        LosMode::Triggered => triggered_segment_times_s(&model, p, &xs),
+    };
     for k in 0..n {
         let r = xs[k].fixed_rows::<3>(0).into_owned();
         if k > 0 && k < n - 1 {
-            let v = (xs[k + 1].fixed_rows::<3>(0) - xs[k - 1].fixed_rows::<3>(0)) / (2.0 * dt0);
+            let v = (xs[k + 1].fixed_rows::<3>(0) - xs[k - 1].fixed_rows::<3>(0))
+                / (seg_dt[k - 1] + seg_dt[k]);
             xs[k].fixed_rows_mut::<3>(3).copy_from(&v);
         }
         let d = model.target_m - r;
         let q = if k == 0 || k == n - 1 {
             yaw_only(d)
+        } else if p.los.mode == LosMode::Triggered {
+            triggered_guess_attitude(&model, p, &view_nodes, k, &r)
         } else {
             let el_max = 0.8 * veh.max_tilt_rad;
             let el = d.z.atan2(d.xy().norm()).clamp(-el_max, el_max);
@@ -1089,7 +1204,10 @@ pub fn solve_unchecked(
     let mut init = Iterate {
         x: xs,
         u: vec![Control::new(hover, 0.0, 0.0, 0.0); n],
-        s: vec![t0; n - 1],
+        s: match p.los.mode {
+            LosMode::Always => vec![t0; n - 1],
+            LosMode::Triggered => seg_dt.iter().map(|dt| dt / dtau).collect(),
+        },
     };
     let x_start = init.x[0];
 

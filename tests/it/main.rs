@@ -10,6 +10,7 @@ mod cover;
 mod dryrun;
 mod mavlink;
 mod plan;
+mod plan_triggered;
 mod robustness;
 mod safety;
 mod scene;
