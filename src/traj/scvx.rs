@@ -38,7 +38,7 @@
 //! target (elevation clipped to 0.8 θ_max, level at the ends, sign-continuous
 //! quaternions), hover thrust, zero torque and rate; y integrated along it.
 //! In the triggered mode (Problem 2) the guess instead flies at 0.8 × the
-//! slow-zone speed inside the trigger zones and 0.5 × the speed limit between
+//! slow-zone speed inside the trigger zones and 0.4 × the speed limit between
 //! them (per-segment times; nodes spread along the tour by that flight time,
 //! so the slow parts get more nodes), and pitches the camera only as far as
 //! its constraints need (to half the view tolerance of a view's look-at at its
@@ -745,8 +745,11 @@ pub fn model_of(p: &TrajectoryProblem) -> Model {
 /// the slow-zone limit.
 const TRIGGERED_GUESS_SLOW: f64 = 0.8;
 /// Triggered mode: the guess's speed between the zones, as a fraction of the
-/// speed limit.
-const TRIGGERED_GUESS_FAST: f64 = 0.5;
+/// speed limit. 0.4 (2 m/s for 5 m/s) converges on the 4-view test ring
+/// (12 iterations), the built-in scene (23) and the lion (13); 0.5 left the
+/// ring's virtual control at 4e-2 and 0.3 the built-in's at 2e-3 after 40
+/// iterations.
+const TRIGGERED_GUESS_FAST: f64 = 0.4;
 
 /// Triggered mode: the guess's speed at a point (slow inside a trigger zone).
 fn triggered_guess_speed_m_s(model: &Model, p: &TrajectoryProblem, r: &Vector3<f64>) -> f64 {
