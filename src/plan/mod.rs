@@ -24,11 +24,11 @@
 //! consecutive views the FOH controls cannot both turn the camera to the next
 //! view and keep the line of sight in between.
 //!
-//! **Verification.** `traj::solve` verifies and refuses on its own but then
-//! drops the report; here SCvx runs with the verifier's check disabled
-//! (infinite allowed excess) and the plan is verified again with the mission's
-//! tolerances, so that a refusal ([`PlanError::Refused`]) carries the whole
-//! report (every constraint's worst sample), not only the worst one.
+//! **Verification.** `traj::solve` refuses on the worst violation alone;
+//! here `traj::scvx::solve_unchecked` returns the verified iterate (after its
+//! fallback to a slower initial guess, listed in `guess_attempts`) and the
+//! plan is refused here, so that a refusal ([`PlanError::Refused`]) carries the
+//! whole report (every constraint's worst sample), not only the worst one.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -44,7 +44,6 @@ use crate::output::OutputError;
 use crate::scene::export::SceneSummary;
 use crate::scene::keepout::KeepOutKind;
 use crate::scene::pipeline::{Scene, SceneError};
-use crate::traj::verify::{self, Tolerances};
 use crate::traj::{
     PlannedView, SampledTrajectory, ScvxSettings, Trajectory, TrajectoryError, TrajectoryProblem,
     VerificationReport, Violation,
@@ -316,76 +315,9 @@ pub struct StageTimes {
     pub total_s: f64,
 }
 
-/// The fallback initial-guess speed, as a fraction of the speed limit.
-pub const FALLBACK_GUESS_SPEED_FRACTION: f64 = 0.5;
-
-/// One SCvx run of [`run_on_scene`] from one initial-guess speed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct GuessAttempt {
-    /// Guess speed as a fraction of `vehicle.max_speed_m_s`.
-    pub guess_speed_fraction: f64,
-    /// SCvx met its convergence test.
-    pub converged: bool,
-    /// Every constraint within tolerance at the ≥ 100 Hz verification.
-    pub verified: bool,
-    /// SCvx iterations.
-    pub iterations: usize,
-    /// Final time, s (None when the solver failed).
-    pub final_time_s: Option<f64>,
-    /// Why it was not taken (the solver's error, the worst excess, or what
-    /// did not converge); None for a run that converged and verified.
-    pub failure: Option<String>,
-}
-
-impl GuessAttempt {
-    fn of(f: f64, t: &Trajectory) -> Self {
-        let worst = t
-            .report
-            .constraints
-            .iter()
-            .filter(|v| v.excess() > v.tolerance)
-            .max_by(|a, b| (a.excess() / a.tolerance).total_cmp(&(b.excess() / b.tolerance)));
-        let failure = match (worst, &t.not_converged) {
-            (Some(v), _) => Some(format!(
-                "verification: {} exceeds its limit by {:.3e} (tolerance {:.1e})",
-                v.constraint,
-                v.excess(),
-                v.tolerance
-            )),
-            (None, Some(nc)) => Some(format!(
-                "not converged: {} is {:.3e}, tolerance {:.1e}",
-                nc.constraint, nc.value, nc.tolerance
-            )),
-            (None, None) => None,
-        };
-        Self {
-            guess_speed_fraction: f,
-            converged: t.converged,
-            verified: worst.is_none(),
-            iterations: t.iterations(),
-            final_time_s: Some(t.final_time_s()),
-            failure,
-        }
-    }
-
-    fn failed(f: f64, why: String) -> Self {
-        Self {
-            guess_speed_fraction: f,
-            converged: false,
-            verified: false,
-            iterations: 0,
-            final_time_s: None,
-            failure: Some(why),
-        }
-    }
-}
-
 /// Everything the pipeline produced (mission ENU frame throughout).
 #[derive(Debug, Clone)]
 pub struct PlanOutcome {
-    /// The SCvx runs, one per initial-guess speed tried (the last one is
-    /// `trajectory`).
-    pub guess_attempts: Vec<GuessAttempt>,
     /// The scene stage in numbers.
     pub scene: SceneSummary,
     /// The views.
@@ -475,70 +407,13 @@ pub fn run_on_views(
         problem.start_m.y,
         scene.target_ground_z_m.min(problem.start_m.z),
     );
-    let tolerances = Tolerances::default();
-    let mut settings = mission.trajectory.settings();
-    settings.tolerances = Tolerances {
-        keep_out: f64::INFINITY,
-        line_of_sight: f64::INFINITY,
-        speed_m_s: f64::INFINITY,
-        rate_rad_s: f64::INFINITY,
-        tilt_rad: f64::INFINITY,
-        altitude_m: f64::INFINITY,
-        defect_m: f64::INFINITY,
-        defect_q: f64::INFINITY,
-        view_m: f64::INFINITY,
-        view_rad: f64::INFINITY,
-        control_rel: f64::INFINITY,
-        ..tolerances
-    };
+    let settings = mission.trajectory.settings();
     let t = Instant::now();
-    // unchecked: a plan that did not converge is refused below, after the
-    // verification (whose report says where and by how much)
-    // A guess near the speed limit ends near a fast local optimum (the trust
-    // region moves the final time slowly); when SCvx does not converge from
-    // it, or the result fails the verification, once more from half the limit.
-    let mut fractions = vec![settings.guess_speed_fraction];
-    if settings.guess_speed_fraction > FALLBACK_GUESS_SPEED_FRACTION {
-        fractions.push(FALLBACK_GUESS_SPEED_FRACTION);
-    }
-    let mut attempts = Vec::new();
-    let mut verify_s = 0.0;
-    let mut i = 0;
-    let trajectory = loop {
-        let f = fractions[i];
-        let last = i + 1 == fractions.len();
-        i += 1;
-        settings.guess_speed_fraction = f;
-        let mut t_try = match crate::traj::scvx::solve_unchecked(&problem, &settings) {
-            Ok(t) => t,
-            // only the solver can fare differently from another guess
-            Err(e @ TrajectoryError::Solver { .. }) if !last => {
-                attempts.push(GuessAttempt::failed(f, e.to_string()));
-                continue;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        let tv = Instant::now();
-        t_try.report = verify::verify(
-            &problem,
-            &t_try.model,
-            &t_try.states,
-            &t_try.controls,
-            &t_try.segment_dt_s,
-            &t_try.view_nodes,
-            &tolerances,
-        );
-        verify_s += tv.elapsed().as_secs_f64();
-        let attempt = GuessAttempt::of(f, &t_try);
-        let ok = attempt.converged && attempt.verified;
-        attempts.push(attempt);
-        if ok || last {
-            break t_try;
-        }
-    };
-    times.trajectory_s = t.elapsed().as_secs_f64() - verify_s;
-    times.verify_s = verify_s;
-    settings.tolerances = tolerances;
+    // unchecked: a plan that did not converge or fails the verification is
+    // refused below, with the whole verification report
+    let trajectory = crate::traj::scvx::solve_unchecked(&problem, &settings)?;
+    times.verify_s = trajectory.timing.verify_s;
+    times.trajectory_s = t.elapsed().as_secs_f64() - times.verify_s;
     let t = Instant::now();
     let mut sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
     // detour waypoints (view ids past the selection) trigger no camera
@@ -547,7 +422,6 @@ pub fn run_on_views(
     times.sampling_s = t.elapsed().as_secs_f64();
     times.total_s = scene_s + views_s + cover_s + t_all.elapsed().as_secs_f64();
     let outcome = PlanOutcome {
-        guess_attempts: attempts,
         scene: SceneSummary::of(scene),
         views,
         problem,
@@ -981,7 +855,7 @@ pub struct PlanReport {
     /// Set when the plan was refused.
     pub refused: Option<RefusalJson>,
     /// The SCvx runs, one per initial-guess speed tried.
-    pub guess_attempts: Vec<GuessAttempt>,
+    pub guess_attempts: Vec<crate::traj::scvx::GuessAttempt>,
     /// Nodes N.
     pub nodes: usize,
     /// Pass-through waypoints added around keep-outs.
@@ -1076,7 +950,7 @@ impl PlanReport {
                 .collect(),
             verification_samples: r.samples,
             refused: None,
-            guess_attempts: o.guess_attempts.clone(),
+            guess_attempts: o.trajectory.guess_attempts.clone(),
             nodes: o.problem.nodes,
             detours: o.problem.views.len() - v.planned.len(),
             start_enu_m: o.problem.start_m.coords.into(),

@@ -222,6 +222,9 @@ pub struct Trajectory {
     pub look_at_m: Vec<Point3<f64>>,
     /// Wall-clock split of the solve.
     pub timing: SolveTiming,
+    /// The SCvx runs, one per initial-guess speed tried (this trajectory is
+    /// the last).
+    pub guess_attempts: Vec<GuessAttempt>,
 }
 
 /// Where the time of one [`solve`] went, seconds (wall clock).
@@ -1076,6 +1079,7 @@ fn check_leg_times(
 /// refused with [`TrajectoryError::NotConverged`] naming the constraint.
 pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
     let t = solve_unchecked(p, set)?;
+    verify::check(&t.report, &set.tolerances)?;
     match &t.not_converged {
         Some(nc) => Err(TrajectoryError::NotConverged {
             constraint: nc.constraint.clone(),
@@ -1101,13 +1105,112 @@ pub struct NotConverged {
     pub iterations: usize,
 }
 
-/// [`solve`] without the convergence check: the last accepted iterate,
-/// verified against `set.tolerances`, with [`Trajectory::not_converged`] set
-/// when SCvx did not converge (for callers that verify and refuse themselves).
+/// The fallback initial-guess speed, as a fraction of the speed limit.
+pub const FALLBACK_GUESS_SPEED_FRACTION: f64 = 0.5;
+
+/// One SCvx run from one initial-guess speed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GuessAttempt {
+    /// Guess speed as a fraction of the speed limit.
+    pub guess_speed_fraction: f64,
+    /// SCvx met its convergence test.
+    pub converged: bool,
+    /// Every constraint within `ScvxSettings::tolerances` between nodes.
+    pub verified: bool,
+    /// SCvx iterations.
+    pub iterations: usize,
+    /// Final time, s (None when the solver failed).
+    pub final_time_s: Option<f64>,
+    /// Why it was not taken (the solver's error, the worst excess, or what
+    /// did not converge); None for a run that converged and verified.
+    pub failure: Option<String>,
+}
+
+impl GuessAttempt {
+    fn of(f: f64, t: &Trajectory, tol: &Tolerances) -> Self {
+        let failure = match (verify::check(&t.report, tol), &t.not_converged) {
+            (Err(e), _) => Some(format!("verification: {e}")),
+            (Ok(()), Some(nc)) => Some(format!(
+                "not converged: {} is {:.3e}, tolerance {:.1e}",
+                nc.constraint, nc.value, nc.tolerance
+            )),
+            (Ok(()), None) => None,
+        };
+        Self {
+            guess_speed_fraction: f,
+            converged: t.converged,
+            verified: verify::check(&t.report, tol).is_ok(),
+            iterations: t.iterations(),
+            final_time_s: Some(t.final_time_s()),
+            failure,
+        }
+    }
+}
+
+/// [`solve`] without the convergence and verification checks: the last
+/// accepted iterate with its verification report (against
+/// `set.tolerances`) and [`Trajectory::not_converged`] set when SCvx did not
+/// converge (for callers that verify and refuse themselves).
+///
+/// Line of sight everywhere (Problem 1): SCvx starts from a guess at
+/// `set.guess_speed_fraction` of the speed limit (a guess near the limit
+/// ends near a fast local optimum: the trust region moves the final time
+/// only slowly); when it does not converge from there, fails in the convex
+/// solver, or ends outside the tolerances, it runs once more from
+/// [`FALLBACK_GUESS_SPEED_FRACTION`]. [`Trajectory::guess_attempts`] lists
+/// the runs.
 pub fn solve_unchecked(
     p: &TrajectoryProblem,
     set: &ScvxSettings,
 ) -> Result<Trajectory, TrajectoryError> {
+    let f0 = set.guess_speed_fraction;
+    if !(f0 > 0.0 && f0 <= 1.0) {
+        return Err(invalid(
+            "guess_speed_fraction",
+            format!("is {f0}, expected in (0, 1]"),
+        ));
+    }
+    let mut fractions = vec![f0];
+    if p.los.mode == LosMode::Always && set.guess_speed_fraction > FALLBACK_GUESS_SPEED_FRACTION {
+        fractions.push(FALLBACK_GUESS_SPEED_FRACTION);
+    }
+    let mut attempts = Vec::new();
+    for (i, &f) in fractions.iter().enumerate() {
+        let last = i + 1 == fractions.len();
+        let run = ScvxSettings {
+            guess_speed_fraction: f,
+            ..*set
+        };
+        match solve_once(p, &run) {
+            Ok(mut t) => {
+                let a = GuessAttempt::of(f, &t, &set.tolerances);
+                let ok = a.failure.is_none();
+                attempts.push(a);
+                if ok || last {
+                    t.guess_attempts = attempts;
+                    return Ok(t);
+                }
+            }
+            // only the solver can fare differently from another guess
+            Err(e @ TrajectoryError::Solver { .. }) if !last => attempts.push(GuessAttempt {
+                guess_speed_fraction: f,
+                converged: false,
+                verified: false,
+                iterations: 0,
+                final_time_s: None,
+                failure: Some(e.to_string()),
+            }),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(invalid(
+        "guess_speed_fraction",
+        "no initial guess to try".into(),
+    ))
+}
+
+/// One SCvx run from the guess speed in `set`.
+fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
     let t_total = Instant::now();
     check_problem(p)?;
     let model = model_of(p);
@@ -1571,7 +1674,6 @@ pub fn solve_unchecked(
         &set.tolerances,
     );
     let verify_s = t_verify.elapsed().as_secs_f64();
-    verify::check(&report, &set.tolerances)?;
     let not_converged = if converged {
         None
     } else {
@@ -1621,6 +1723,7 @@ pub fn solve_unchecked(
         model,
         look_at_m,
         timing,
+        guess_attempts: Vec::new(),
     })
 }
 
