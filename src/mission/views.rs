@@ -20,6 +20,7 @@
 //! hpr_points_per_cell = 4    # points per cell used by HPR (0 = all)
 //! k = 1                      # required views per cell (k-coverage)
 //! method = "greedy"          # set-cover method: greedy | sip | lagrangian | exact
+//! pointing_margin_deg = 0.0  # the cover counts a cell only if it stays in frame this far off-axis
 //!
 //! [vehicle]
 //! gimbal_pitch_min_deg = -90.0  # straight down
@@ -72,6 +73,13 @@ pub struct ViewsSection {
     pub k: usize,
     /// Set-cover method: `greedy`, `sip`, `lagrangian` or `exact`.
     pub method: String,
+    /// Pointing margin, degrees: the viewability matrix the cover reads is
+    /// built with the field of view narrowed by this on every side, so a cell
+    /// it counts stays in frame when the camera axis is this far off the
+    /// planned one (the trajectory holds it within `trajectory.view_look_deg`).
+    /// Coverage of flown or baseline poses is always scored with the full
+    /// field of view.
+    pub pointing_margin_deg: f64,
 }
 
 impl Default for ViewsSection {
@@ -93,6 +101,7 @@ impl Default for ViewsSection {
             hpr_points_per_cell: 4,
             k: 1,
             method: "greedy".into(),
+            pointing_margin_deg: 0.0,
         }
     }
 }
@@ -128,6 +137,16 @@ impl ViewsSection {
                     format!("is {v}, expected a field of view in (0, 180) degrees"),
                 ));
             }
+        }
+        let m = self.pointing_margin_deg;
+        let half_fov = 0.5 * self.hfov_deg.min(self.vfov_deg);
+        if !(m.is_finite() && m >= 0.0 && m < half_fov) {
+            return Err((
+                "views.pointing_margin_deg".into(),
+                format!(
+                    "is {m}, expected 0 <= margin < half the smaller field of view ({half_fov})"
+                ),
+            ));
         }
         non_negative("views.min_range_m", self.min_range_m)?;
         positive("views.max_range_m", self.max_range_m)?;

@@ -93,9 +93,11 @@ pub struct ViewPlan {
     pub candidates: Vec<Candidate>,
     /// What the candidate filters removed.
     pub candidate_stats: CandidateStats,
-    /// The viewability matrix.
+    /// The viewability matrix the cover reads (field of view narrowed by
+    /// `views.pointing_margin_deg`).
     pub viewability: Viewability,
-    /// Visibility settings used.
+    /// Visibility settings with the full field of view (what flown and
+    /// baseline poses are scored with).
     pub visibility: VisibilityParams,
 }
 
@@ -189,11 +191,16 @@ pub fn plan(
         });
     }
     let pts: Vec<Vector3<f64>> = cloud.positions_m.iter().map(|p| p.coords).collect();
+    // the cover's matrix: field of view narrowed by the pointing margin
+    let margin_rad = views.pointing_margin_deg.to_radians();
+    let mut vp_cover = vp;
+    vp_cover.camera.hfov_rad -= 2.0 * margin_rad;
+    vp_cover.camera.vfov_rad -= 2.0 * margin_rad;
     let viewability = visibility::viewability(
         &pts,
         &surface,
         &candidates,
-        &vp,
+        &vp_cover,
         &occluders(&scene.keep_outs),
     );
     if viewability.coverable_cells() == 0 {

@@ -517,3 +517,47 @@ fn builtin_hpr_agrees_with_a_z_buffer_and_errs_on_the_hidden_side() {
         100.0 * recall
     );
 }
+
+#[test]
+fn pointing_margin_narrows_the_cover_matrix_but_not_the_scoring_model() {
+    let b = builtin();
+    let m = Mission::builtin();
+    let views = ViewsSection {
+        pointing_margin_deg: 8.0,
+        ..m.views.clone()
+    };
+    let narrow = views::plan(&b.scene, &views, &m.vehicle).expect("views");
+    assert_eq!(narrow.candidates.len(), b.plan.candidates.len());
+    // the scoring model keeps the full field of view
+    assert_eq!(narrow.visibility, b.plan.visibility);
+    let model = views::visibility_model(&b.scene, &narrow);
+    let (mut fewer, mut total_narrow, mut total_full, mut outside) = (0, 0, 0, 0);
+    for j in (0..narrow.candidates.len()).step_by(5) {
+        let col: Vec<u32> = narrow.viewability.column(j).to_vec();
+        let full = model.cells_seen(&narrow.candidates[j].pose);
+        assert_eq!(full, b.plan.viewability.column(j), "candidate {j}");
+        // a cell counted with the narrowed frame is seen with the full one
+        // (up to hidden-point removal on a smaller point set)
+        outside += col
+            .iter()
+            .filter(|c| full.binary_search(c).is_err())
+            .count();
+        fewer += usize::from(col.len() < full.len());
+        total_narrow += col.len();
+        total_full += full.len();
+    }
+    assert!(
+        fewer > 0 && total_narrow < total_full,
+        "{total_narrow} vs {total_full}"
+    );
+    assert!(100 * outside <= total_narrow, "{outside} of {total_narrow}");
+    // a margin that leaves no field of view is refused by name
+    let text = "[views]\nvfov_deg = 20.0\npointing_margin_deg = 10.0\n";
+    let msg = Mission::from_toml_str(text, "m.toml".as_ref(), ".".as_ref())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("views.pointing_margin_deg") && msg.contains("is 10"),
+        "{msg}"
+    );
+}
