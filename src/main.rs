@@ -148,6 +148,16 @@ enum Command {
         /// Print compare.json to stdout instead of the table.
         #[arg(long)]
         json: bool,
+        /// Also fly every plan (ours and each baseline) on the in-process
+        /// emulator and report the flown figures beside the modelled ones.
+        #[arg(long)]
+        fly: bool,
+        /// With --fly: emulator speed-up (simulated seconds per wall second, 0.1..=100).
+        #[arg(long, default_value_t = 10.0)]
+        speedup: f64,
+        /// With --fly: emulator personality (and mission flavour).
+        #[arg(long, default_value = "px4")]
+        personality: Flavour,
     },
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions {
@@ -739,10 +749,22 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&r)?);
             Ok(())
         }
-        Command::Compare { mission, out, json } => {
+        Command::Compare {
+            mission,
+            out,
+            json,
+            fly,
+            speedup,
+            personality,
+        } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir()).join("compare");
-            run_compare(&m, &out, json)
+            let fly = fly.then(|| scanplan::compare::fly::FlyConfig {
+                speedup,
+                out_dir: Some(out.join("flown")),
+                ..scanplan::compare::fly::FlyConfig::new(personality)
+            });
+            run_compare(&m, &out, json, fly)
         }
         Command::Completions { shell } => {
             use clap::CommandFactory;
@@ -777,35 +799,39 @@ impl scanplan::compare::Progress for Bars {
     }
 }
 
-fn run_compare(m: &Mission, out: &std::path::Path, json: bool) -> Result<()> {
+fn run_compare(
+    m: &Mission,
+    out: &std::path::Path,
+    json: bool,
+    fly: Option<scanplan::compare::fly::FlyConfig>,
+) -> Result<()> {
+    let t0 = std::time::Instant::now();
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(Duration::from_millis(120));
     let bars = Bars(bar);
-    let c = scanplan::compare::run(m, &bars)?;
+    let mut c = scanplan::compare::run(m, &bars)?;
+    if let Some(cfg) = &fly {
+        if !(cfg.speedup.is_finite() && (0.1..=100.0).contains(&cfg.speedup)) {
+            anyhow::bail!("--speedup is {}, expected 0.1..=100", cfg.speedup);
+        }
+        bars.0.set_message(format!(
+            "flying {} plans on the emulator ({}×)",
+            c.plans.len(),
+            cfg.speedup
+        ));
+        c.flown = Some(scanplan::compare::fly::fly_all(&c, m, cfg));
+    }
     bars.0.set_message("plots + report");
     let files = scanplan::report::write_all(&c, out)?;
     bars.0.finish_and_clear();
     if json {
         print_json(&c.to_json())?;
     } else {
-        print!("{}", scanplan::compare::table_text(&c.rows));
-        let aim = c.aim();
-        println!(
-            "aim: best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}{}",
-            aim.best_baseline,
-            aim.baseline_coverage_pct,
-            aim.our_coverage_pct,
-            100.0 * aim.time_ratio,
-            if aim.met { "met" } else { "not met" },
-            if aim.ours_from_scvx {
-                ""
-            } else {
-                " (ours is the waypoint fallback, not SCvx)"
-            }
-        );
+        print!("{}", scanplan::compare::report_text(&c));
         for f in files {
             println!("wrote {}", f.display());
         }
+        println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
     }
     Ok(())
 }

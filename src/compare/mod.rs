@@ -28,6 +28,7 @@
 //! named `ours (fallback)`.
 
 pub mod baselines;
+pub mod fly;
 pub mod metrics;
 pub mod profile;
 
@@ -89,6 +90,9 @@ pub struct PlanRecord {
     /// The waypoint mission (baselines only).
     #[serde(skip)]
     pub waypoints: Vec<Waypoint>,
+    /// What the MAVLink stage uploads for it (`compare --fly`).
+    #[serde(skip)]
+    pub mission: Option<fly::MissionSource>,
 }
 
 /// Our plan: the views chosen by the cover and the trajectory through them,
@@ -149,6 +153,9 @@ pub struct Comparison {
     pub rows: Vec<PlanMetrics>,
     /// Limits of the vehicle.
     pub limits: Limits,
+    /// Every plan flown on the emulator ([`fly::fly_all`]), same order as
+    /// `plans`; None until flown.
+    pub flown: Option<Vec<fly::FlownRow>>,
 }
 
 /// The verdict on the aim: at least the coverage of the best baseline
@@ -170,27 +177,51 @@ pub struct Aim {
     pub ours_from_scvx: bool,
 }
 
+/// The aim on (plan, ≥1 coverage %, flight time s) entries, ours first.
+fn aim_of(entries: &[(&str, f64, f64)], ours_from_scvx: bool) -> Aim {
+    let ours = entries[0];
+    let best = entries[1..]
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)))
+        .unwrap_or(ours);
+    let ratio = ours.2 / best.2.max(1e-9);
+    Aim {
+        best_baseline: best.0.to_string(),
+        baseline_coverage_pct: best.1,
+        our_coverage_pct: ours.1,
+        time_ratio: ratio,
+        met: ours.1 + 1e-9 >= best.1 && ratio <= 0.7,
+        ours_from_scvx,
+    }
+}
+
 impl Comparison {
-    /// The aim's verdict.
+    /// The aim's verdict on the modelled figures.
     pub fn aim(&self) -> Aim {
-        let ours = &self.rows[0];
-        let best = self.rows[1..]
+        let e: Vec<(&str, f64, f64)> = self
+            .rows
             .iter()
-            .max_by(|a, b| {
-                a.coverage_1_pct
-                    .total_cmp(&b.coverage_1_pct)
-                    .then(b.flight_time_s.total_cmp(&a.flight_time_s))
+            .map(|r| (r.plan.as_str(), r.coverage_1_pct, r.flight_time_s))
+            .collect();
+        aim_of(&e, self.ours.flight.is_ok())
+    }
+
+    /// The aim's verdict on the flown figures (emulator flight time, coverage
+    /// from the capture poses), over the plans whose flight completed; None
+    /// when not flown or when ours or every baseline did not complete.
+    pub fn aim_flown(&self) -> Option<Aim> {
+        let rows = self.flown.as_ref()?;
+        let e: Vec<(&str, f64, f64)> = rows
+            .iter()
+            .filter_map(|r| {
+                r.flown
+                    .as_ref()
+                    .map(|f| (r.plan.as_str(), f.coverage_1_pct, f.flight_time_s))
             })
-            .unwrap_or(ours);
-        let ratio = ours.flight_time_s / best.flight_time_s.max(1e-9);
-        Aim {
-            best_baseline: best.plan.clone(),
-            baseline_coverage_pct: best.coverage_1_pct,
-            our_coverage_pct: ours.coverage_1_pct,
-            time_ratio: ratio,
-            met: ours.coverage_1_pct + 1e-9 >= best.coverage_1_pct && ratio <= 0.7,
-            ours_from_scvx: self.ours.flight.is_ok(),
-        }
+            .collect();
+        let ours_flown = rows.first().is_some_and(|r| r.flown.is_some());
+        (ours_flown && e.len() >= 2).then(|| aim_of(&e, self.ours.flight.is_ok()))
     }
 
     /// The JSON document of `compare.json`.
@@ -212,6 +243,8 @@ impl Comparison {
             "scvx_error": self.ours.flight.as_ref().err().map(|e| e.to_string()),
             "ours_from_scvx": self.ours.flight.is_ok(),
             "aim": self.aim(),
+            "flown": self.flown,
+            "aim_flown": self.aim_flown(),
         })
     }
 }
@@ -347,7 +380,7 @@ pub fn compare_on(
         mass_kg: vp.mass_kg,
     };
     let n_views = ours.views.len();
-    let (our_samples, our_images, our_description) = match &ours.flight {
+    let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
         Ok((traj, _)) => {
             // The poses the optimised trajectory reaches at its view nodes
             // (position and body-x boresight of the state), detours excluded.
@@ -370,7 +403,28 @@ pub fn compare_on(
                 traj.iterations(),
                 if traj.converged { "converged" } else { "not converged" },
             );
-            (samples_of_scvx(traj, rate_hz), images, d)
+            // What `scanplan dry-run` uploads: the sampled SCvx trajectory
+            // with a trigger per view (ids in cover order) at its look-at pose.
+            let mission = ours
+                .flight
+                .as_ref()
+                .ok()
+                .map(|(_, sampled)| fly::MissionSource {
+                    trajectory: sampled.clone(),
+                    planned_poses: ours
+                        .views
+                        .iter()
+                        .map(|v| {
+                            Pose::look_at(v.position_m, v.look_at_m).unwrap_or(Pose {
+                                position_m: v.position_m.coords.into(),
+                                yaw_rad: 0.0,
+                                pitch_rad: 0.0,
+                            })
+                        })
+                        .collect(),
+                    ours: true,
+                });
+            (samples_of_scvx(traj, rate_hz), images, d, mission)
         }
         Err(e) => {
             // No SCvx plan: fly the same views (and the optimiser's detours,
@@ -403,7 +457,13 @@ pub fn compare_on(
                 "NOT SCvx: {} views by {} cover flown as a waypoint mission in tour order, because the pipeline gave no trajectory ({e})",
                 n_views, mission.views.method
             );
-            (point_mass_samples(&flown), images, d)
+            let (trajectory, planned_poses) = fly::waypoint_trajectory(&flown);
+            let mission = Some(fly::MissionSource {
+                trajectory,
+                planned_poses,
+                ours: true,
+            });
+            (point_mass_samples(&flown), images, d, mission)
         }
     };
     let mut plans = vec![PlanRecord {
@@ -417,6 +477,7 @@ pub fn compare_on(
         samples: our_samples,
         cell_counts: Vec::new(),
         waypoints: Vec::new(),
+        mission: our_mission,
     }];
     let (spacing, trigger) = baselines::survey_spacing_m(
         footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
@@ -474,6 +535,7 @@ pub fn compare_on(
             .filter_map(|w| Pose::look_at(w.position_m, w.position_m + w.camera_dir))
             .collect();
         let samples = point_mass_samples(&flown);
+        let (trajectory, planned_poses) = fly::waypoint_trajectory(&flown);
         plans.push(PlanRecord {
             name: name.into(),
             description,
@@ -481,6 +543,11 @@ pub fn compare_on(
             samples,
             cell_counts: Vec::new(),
             waypoints: flown.waypoints,
+            mission: Some(fly::MissionSource {
+                trajectory,
+                planned_poses,
+                ours: false,
+            }),
         });
     }
     progress.stage("visibility of every plan's images");
@@ -516,6 +583,7 @@ pub fn compare_on(
         plans,
         rows,
         limits,
+        flown: None,
     })
 }
 
@@ -698,6 +766,117 @@ fn table(rows: &[PlanMetrics], md: bool) -> String {
             ]
         })
         .collect();
+    render(&head, &body, md)
+}
+
+/// The flown table, modelled and flown figures side by side (None when not flown).
+pub fn flown_table(c: &Comparison, md: bool) -> Option<String> {
+    let flown = c.flown.as_ref()?;
+    let k = c.rows.first().map_or(2, |r| r.k);
+    let head = [
+        "plan".to_string(),
+        "gate".into(),
+        "items".into(),
+        "images".into(),
+        "captures".into(),
+        "time s model".into(),
+        "time s flown".into(),
+        "cov ≥1 % model".into(),
+        "cov ≥1 % flown".into(),
+        format!("cov ≥{k} % model"),
+        format!("cov ≥{k} % flown"),
+        "track max m".into(),
+        "track RMS m".into(),
+        "capture err m".into(),
+        "wall s".into(),
+    ];
+    let body: Vec<Vec<String>> = c
+        .rows
+        .iter()
+        .zip(flown)
+        .map(|(r, f)| {
+            let mut row = vec![r.plan.clone(), f.gate.summary.clone()];
+            match &f.flown {
+                Some(x) => row.extend([
+                    x.mission_items.to_string(),
+                    r.images.to_string(),
+                    x.captures.to_string(),
+                    format!("{:.1}", r.flight_time_s),
+                    format!("{:.1}", x.flight_time_s),
+                    format!("{:.1}", r.coverage_1_pct),
+                    format!("{:.1}", x.coverage_1_pct),
+                    format!("{:.1}", r.coverage_k_pct),
+                    format!("{:.1}", x.coverage_k_pct),
+                    format!("{:.2}", x.tracking_max_m),
+                    format!("{:.2}", x.tracking_rms_m),
+                    format!("{:.2}", x.capture_error_max_m),
+                    format!("{:.1}", x.wall_time_s),
+                ]),
+                None => {
+                    row.extend([
+                        "-".to_string(),
+                        r.images.to_string(),
+                        "-".into(),
+                        format!("{:.1}", r.flight_time_s),
+                        "-".into(),
+                        format!("{:.1}", r.coverage_1_pct),
+                        "-".into(),
+                        format!("{:.1}", r.coverage_k_pct),
+                        "-".into(),
+                        "-".into(),
+                        "-".into(),
+                        "-".into(),
+                        "-".into(),
+                    ]);
+                }
+            }
+            row
+        })
+        .collect();
+    let mut out = render(&head, &body, md);
+    for f in flown {
+        if let Some(e) = &f.error {
+            out.push_str(&format!("{}: not flown: {e}\n", f.plan));
+        }
+    }
+    Some(out)
+}
+
+/// The aim as one line, on the modelled or the flown figures.
+pub fn aim_line(aim: &Aim, figures: &str) -> String {
+    format!(
+        "aim ({figures}): best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}{}",
+        aim.best_baseline,
+        aim.baseline_coverage_pct,
+        aim.our_coverage_pct,
+        100.0 * aim.time_ratio,
+        if aim.met { "met" } else { "not met" },
+        if aim.ours_from_scvx {
+            ""
+        } else {
+            " (ours is the waypoint fallback, not SCvx)"
+        }
+    )
+}
+
+/// The terminal output: the modelled table, the flown one when flown, and the aim on each.
+pub fn report_text(c: &Comparison) -> String {
+    let mut s = table_text(&c.rows);
+    s.push_str(&aim_line(&c.aim(), "modelled"));
+    s.push('\n');
+    if let Some(t) = flown_table(c, false) {
+        s.push_str("\nflown on the emulator (same MAVLink mission builder for every plan):\n");
+        s.push_str(&t);
+        match c.aim_flown() {
+            Some(a) => s.push_str(&aim_line(&a, "flown")),
+            None => s.push_str("aim (flown): not decidable, ours or every baseline did not complete"),
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn render(head: &[String], body: &[Vec<String>], md: bool) -> String {
     let widths: Vec<usize> = (0..head.len())
         .map(|c| {
             body.iter()
@@ -729,7 +908,7 @@ fn table(rows: &[PlanMetrics], md: bool) -> String {
         }
     };
     let mut out = String::new();
-    out.push_str(&line(&head));
+    out.push_str(&line(head));
     out.push('\n');
     if md {
         let sep: Vec<String> = widths
@@ -748,7 +927,7 @@ fn table(rows: &[PlanMetrics], md: bool) -> String {
         out.push_str(&"-".repeat(widths.iter().sum::<usize>() + 2 * (widths.len() - 1)));
         out.push('\n');
     }
-    for r in &body {
+    for r in body {
         out.push_str(&line(r));
         out.push('\n');
     }
@@ -792,5 +971,24 @@ pub fn markdown(c: &Comparison) -> String {
             " — but ours is the waypoint fallback, not the SCvx plan"
         }
     ));
+    if let Some(t) = flown_table(c, true) {
+        s.push_str(&format!(
+            "\n## Flown on the emulator\n\nEvery plan turned into MISSION_ITEM_INTs by the same builder (take-off, waypoints thinned to 0.5 m with every image position kept, yaw, DO_CHANGE_SPEED, a gimbal command and IMAGE_START_CAPTURE per image, land), uploaded, verified and flown in AUTO on the in-process emulator. Gate: the safety gate on the modelled flight (flown anyway). Time flown: departure from the start to arrival at the end, simulated s. Coverage flown: the visibility kernel on the capture poses the emulator reports. Tracking: distance of the flown path from the modelled one. Hold at image waypoints: ours {:.1} s, baselines {:.1} s.\n\n",
+            c.flown.as_ref().and_then(|f| f.first()).and_then(|r| r.flown.as_ref()).map_or(f64::NAN, |x| x.hold_at_views_s),
+            c.flown.as_ref().and_then(|f| f.get(1)).and_then(|r| r.flown.as_ref()).map_or(f64::NAN, |x| x.hold_at_views_s),
+        ));
+        s.push_str(&t);
+        match c.aim_flown() {
+            Some(a) => s.push_str(&format!(
+                "\n**Aim on the flown figures**: best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its flight time → **{}**.\n",
+                a.best_baseline,
+                a.baseline_coverage_pct,
+                a.our_coverage_pct,
+                100.0 * a.time_ratio,
+                if a.met { "met" } else { "not met" }
+            )),
+            None => s.push_str("\n**Aim on the flown figures**: not decidable (ours or every baseline did not complete).\n"),
+        }
+    }
     s
 }

@@ -45,6 +45,11 @@
 //!   viewability matrix. The run passes when achieved ≥ planned − `coverage_margin`
 //!   (fractions of the coverable cells).
 //!
+//! **Any plan.** The input is a trajectory with camera triggers and the planned
+//! pose of every image, so a ground station's waypoint pattern (survey, orbits,
+//! structure scan) flies through exactly the same mission builder, emulator and
+//! comparison as our plan ([`DryRunInput::for_poses`]; `scanplan compare --fly`).
+//!
 //! Outputs (atomic): `flight_log.csv` (states, local ENU), `captures.json`
 //! (capture poses, matched views, errors), `dryrun.json` (the report).
 
@@ -95,6 +100,33 @@ pub struct DryRunInput {
 }
 
 impl DryRunInput {
+    /// The input for any plan flown as a MAVLink mission, ours or a ground
+    /// station's pattern: `trajectory` is its modelled flight (for a waypoint
+    /// mission, its speed profile sampled as a [`SampledTrajectory`], see
+    /// `compare::fly::waypoint_trajectory`), whose `views` are the camera
+    /// triggers (one IMAGE_START_CAPTURE each) with `ViewEvent::view_id`
+    /// indexing `planned_views`, the camera pose planned for every image;
+    /// `mission` says how the items are built (hold at views, acceptance
+    /// radius, end); `visibility` and `coverable_cells` as in [`Self::from_plan`].
+    pub fn for_poses(
+        trajectory: SampledTrajectory,
+        frame: LocalFrame,
+        mission: MissionConfig,
+        planned_views: Vec<Pose>,
+        visibility: VisibilityModel,
+        coverable_cells: Vec<u32>,
+    ) -> Self {
+        Self {
+            trajectory,
+            frame,
+            mission,
+            setpoints: SetpointConfig::default(),
+            planned_views,
+            visibility,
+            coverable_cells,
+        }
+    }
+
     /// The input for a plan made by the views stage on `scene`: the visibility
     /// model and the coverable cells come from `view_plan`; `planned_views` are
     /// the camera poses in the order of the trajectory problem's views (what
@@ -506,6 +538,15 @@ fn validate(input: &DryRunInput, cfg: &DryRunConfig) -> Result<(), DryRunError> 
 /// report also when the coverage check fails (`report.passed == false`;
 /// [`DryRunReport::check`] turns that into [`DryRunError::CoverageShortfall`]).
 pub fn run(input: &DryRunInput, cfg: &DryRunConfig) -> Result<DryRunReport, DryRunError> {
+    run_with_log(input, cfg).map(|(report, _)| report)
+}
+
+/// [`run`], also returning the flight log (states and capture poses in the
+/// planning frame) the report was computed from.
+pub fn run_with_log(
+    input: &DryRunInput,
+    cfg: &DryRunConfig,
+) -> Result<(DryRunReport, FlightLog), DryRunError> {
     validate(input, cfg)?;
     let t_wall = Instant::now();
     let timeout = Duration::from_secs_f64(
@@ -528,7 +569,7 @@ pub fn run(input: &DryRunInput, cfg: &DryRunConfig) -> Result<DryRunReport, DryR
     if let Some(dir) = &cfg.out_dir {
         write_outputs(dir, &log, &report)?;
     }
-    Ok(report)
+    Ok((report, log))
 }
 
 /// What the flying part reports.
@@ -1019,6 +1060,18 @@ fn match_captures(input: &DryRunInput, captures: &[FlownCapture]) -> CaptureComp
             .fold(0.0, f64::max),
         views,
     }
+}
+
+/// Per surface cell, how many of `poses` see it ([`VisibilityModel::cells_seen`]),
+/// e.g. the capture poses of a flight, for coverage by at least k images.
+pub fn cell_counts(model: &VisibilityModel, poses: &[Pose]) -> Vec<u32> {
+    let mut counts = vec![0u32; model.surface.len()];
+    for p in poses {
+        for c in model.cells_seen(p) {
+            counts[c as usize] += 1;
+        }
+    }
+    counts
 }
 
 /// Coverable cells seen by at least one of `poses` (ascending).
