@@ -158,6 +158,12 @@ enum Command {
         /// With --fly: emulator personality (and mission flavour).
         #[arg(long, default_value = "px4")]
         personality: Flavour,
+        /// With --fly: hold at each baseline image waypoint, s (QGC practice: 0).
+        #[arg(long, default_value_t = 0.0)]
+        baseline_hold_s: f64,
+        /// With --fly: hold at each of our view waypoints, s (the dry run's 1 s).
+        #[arg(long, default_value_t = 1.0)]
+        ours_hold_s: f64,
     },
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions {
@@ -756,11 +762,15 @@ fn run(cli: Cli) -> Result<()> {
             fly,
             speedup,
             personality,
+            baseline_hold_s,
+            ours_hold_s,
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir()).join("compare");
             let fly = fly.then(|| scanplan::compare::fly::FlyConfig {
                 speedup,
+                baseline_hold_s,
+                ours_hold_s,
                 out_dir: Some(out.join("flown")),
                 ..scanplan::compare::fly::FlyConfig::new(personality)
             });
@@ -813,6 +823,14 @@ fn run_compare(
     if let Some(cfg) = &fly {
         if !(cfg.speedup.is_finite() && (0.1..=100.0).contains(&cfg.speedup)) {
             anyhow::bail!("--speedup is {}, expected 0.1..=100", cfg.speedup);
+        }
+        for (name, v) in [
+            ("--ours-hold-s", cfg.ours_hold_s),
+            ("--baseline-hold-s", cfg.baseline_hold_s),
+        ] {
+            if !(v.is_finite() && (0.0..=60.0).contains(&v)) {
+                anyhow::bail!("{name} is {v}, expected 0..=60 s");
+            }
         }
         bars.0.set_message(format!(
             "flying {} plans on the emulator ({}×)",

@@ -134,6 +134,10 @@ pub struct FlownFigures {
     pub sim_time_s: f64,
     /// Wall time of the run, s.
     pub wall_time_s: f64,
+    /// Surface cells seen by ≥ 1 planned pose with the same kernel (for a
+    /// baseline: the modelled covered_1; for ours: of the look-at poses the
+    /// gimbal aims at, not the attitudes the trajectory reaches).
+    pub planned_covered_1: usize,
     /// Surface cells seen by ≥ 1 capture.
     pub covered_1: usize,
     /// Surface cells seen by ≥ k captures.
@@ -320,14 +324,14 @@ pub fn fly_all(c: &Comparison, mission: &Mission, cfg: &FlyConfig) -> Vec<FlownR
         // Waypoint flights on the emulator's position controller are slower
         // than their model (it nearly stops at every waypoint): room for 3×.
         let images = src.trajectory.views.len() as f64;
-        dc.timeout_s = Some(
-            (3.0 * src.trajectory.duration_s() + hold * images + 300.0) / cfg.speedup + 60.0,
-        );
+        dc.timeout_s =
+            Some((3.0 * src.trajectory.duration_s() + hold * images + 300.0) / cfg.speedup + 60.0);
         dc.out_dir = cfg.out_dir.as_ref().map(|d| d.join(&p.name));
         match dryrun::run_with_log(&input, &dc) {
             Ok((report, log)) => {
                 let poses: Vec<Pose> = log.captures.iter().map(|c| c.pose).collect();
                 let counts = dryrun::cell_counts(&input.visibility, &poses);
+                let planned = dryrun::cell_counts(&input.visibility, &input.planned_views);
                 let (c1, ck) = (metrics::covered(&counts, 1), metrics::covered(&counts, k));
                 let pct = |x: usize| {
                     if n_cells > 0 {
@@ -347,6 +351,7 @@ pub fn fly_all(c: &Comparison, mission: &Mission, cfg: &FlyConfig) -> Vec<FlownR
                         flight_time_s: report.flight_time_flown_s,
                         sim_time_s: report.sim_time_s,
                         wall_time_s: report.wall_time_s,
+                        planned_covered_1: metrics::covered(&planned, 1),
                         covered_1: c1,
                         covered_k: ck,
                         coverage_1_pct: pct(c1),

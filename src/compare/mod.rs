@@ -869,7 +869,9 @@ pub fn report_text(c: &Comparison) -> String {
         s.push_str(&t);
         match c.aim_flown() {
             Some(a) => s.push_str(&aim_line(&a, "flown")),
-            None => s.push_str("aim (flown): not decidable, ours or every baseline did not complete"),
+            None => {
+                s.push_str("aim (flown): not decidable, ours or every baseline did not complete")
+            }
         }
         s.push('\n');
     }
@@ -959,7 +961,7 @@ pub fn markdown(c: &Comparison) -> String {
         c.limits.los_max_rad.to_degrees()
     ));
     s.push_str(&format!(
-        "**Aim** (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**{}.\n",
+        "**Aim** on the modelled figures (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**{}.\n",
         aim.best_baseline,
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,

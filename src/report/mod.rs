@@ -271,7 +271,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         c.limits.max_speed_m_s, c.limits.accel_m_s2
     ));
     s.push_str(&format!(
-        "<p><b>Aim</b> (at least the coverage of the best baseline in at most 70 % of its flight time): best baseline <code>{}</code> {:.1} %, ours {:.1} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
+        "<p><b>Aim</b> on the modelled figures (at least the coverage of the best baseline in at most 70 % of its flight time): best baseline <code>{}</code> {:.1} %, ours {:.1} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
         esc(&aim.best_baseline),
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,
@@ -281,6 +281,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
     if !aim.ours_from_scvx {
         s.push_str("<p><b>Ours is the waypoint fallback, not the SCvx plan</b> (see its row's description).</p>\n");
     }
+    s.push_str(&flown_html(c));
     for f in figs {
         s.push_str(&format!("<figure id=\"{}\">\n", f.name));
         // Drop the XML prolog if any; the SVG element itself goes inline.
@@ -296,6 +297,81 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         ));
     }
     s.push_str("</body></html>\n");
+    s
+}
+
+/// The flown section: every plan on the emulator, modelled and flown figures
+/// side by side, the gate verdict, and the aim on the flown figures (empty
+/// when the comparison was not flown).
+fn flown_html(c: &Comparison) -> String {
+    let Some(flown) = &c.flown else {
+        return String::new();
+    };
+    let k = c.rows.first().map_or(2, |r| r.k);
+    let mut s = String::from("<h2>Flown on the emulator</h2>\n<p>Every plan turned into MISSION_ITEM_INTs by the same builder (take-off, waypoints thinned to 0.5 m keeping every image position, yaw, DO_CHANGE_SPEED, a gimbal command and IMAGE_START_CAPTURE per image, land), uploaded, verified and flown in AUTO on the in-process emulator. Gate: the safety gate on the modelled flight (the plan is flown anyway). Flown time: departure from the start to arrival at the end (simulated). Flown coverage: the views stage's visibility kernel on the capture poses the emulator reports. Tracking: distance of the flown path from the modelled one.</p>\n<table id=\"flown\"><tr>");
+    for h in [
+        "plan".to_string(),
+        "gate".into(),
+        "items".into(),
+        "images".into(),
+        "captures".into(),
+        "hold at images s".into(),
+        "time s modelled".into(),
+        "time s flown".into(),
+        "coverage ≥1 % modelled".into(),
+        "coverage ≥1 % flown".into(),
+        format!("coverage ≥{k} % modelled"),
+        format!("coverage ≥{k} % flown"),
+        "tracking max m".into(),
+        "tracking RMS m".into(),
+        "capture error max m".into(),
+        "wall s".into(),
+    ] {
+        s.push_str(&format!("<th>{}</th>", esc(&h)));
+    }
+    s.push_str("</tr>\n");
+    for (i, (r, f)) in c.rows.iter().zip(flown).enumerate() {
+        let col = plan_colour(i);
+        let gate_style = if f.gate.passed {
+            ""
+        } else {
+            " style=\"color:#b00\""
+        };
+        s.push_str(&format!(
+            "<tr><td><span style=\"color:rgb({},{},{})\">■</span> {}</td><td{} title=\"{}\">{}</td>",
+            col.0,
+            col.1,
+            col.2,
+            esc(&r.plan),
+            gate_style,
+            esc(&f.gate.detail).replace('"', "&quot;"),
+            esc(&f.gate.summary)
+        ));
+        match &f.flown {
+            Some(x) => s.push_str(&format!(
+                "<td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td><td>{:.1}</td></tr>\n",
+                x.mission_items, r.images, x.captures, x.hold_at_views_s, r.flight_time_s, x.flight_time_s,
+                r.coverage_1_pct, x.coverage_1_pct, r.coverage_k_pct, x.coverage_k_pct,
+                x.tracking_max_m, x.tracking_rms_m, x.capture_error_max_m, x.wall_time_s
+            )),
+            None => s.push_str(&format!(
+                "<td colspan=\"14\" style=\"text-align:left\">not flown: {}</td></tr>\n",
+                esc(f.error.as_deref().unwrap_or("unknown"))
+            )),
+        }
+    }
+    s.push_str("</table>\n");
+    match c.aim_flown() {
+        Some(a) => s.push_str(&format!(
+            "<p><b>Aim on the flown figures</b>: best baseline <code>{}</code> {:.1} %, ours {:.1} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
+            esc(&a.best_baseline),
+            a.baseline_coverage_pct,
+            a.our_coverage_pct,
+            100.0 * a.time_ratio,
+            if a.met { "met" } else { "not met" }
+        )),
+        None => s.push_str("<p><b>Aim on the flown figures</b>: not decidable (ours or every baseline did not complete).</p>\n"),
+    }
     s
 }
 

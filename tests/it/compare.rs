@@ -572,3 +572,94 @@ fn builtin_report_files_are_real() {
     .expect("valid json");
     assert_eq!(j["rows"][0]["plan"], "ours");
 }
+
+/// `compare --fly` on the built-in scene: every plan, ours and each baseline,
+/// through the same mission builder, the emulator (PX4, 50×) and the capture
+/// poses it reports.
+#[test]
+fn builtin_every_plan_flies_on_the_emulator() {
+    use scanplan::compare::fly::{fly_all, FlyConfig};
+    use scanplan::mavlink_out::Flavour;
+    let mut c = builtin().clone();
+    let mission = Mission::builtin();
+    let cfg = FlyConfig {
+        speedup: 50.0,
+        ..FlyConfig::new(Flavour::Px4)
+    };
+    let flown = fly_all(&c, &mission, &cfg);
+    c.flown = Some(flown.clone());
+    eprintln!("{}", scanplan::compare::report_text(&c));
+    assert_eq!(flown.len(), c.rows.len());
+    let limit = mission.geofence.min_keep_out_clearance_m;
+    for (r, f) in c.rows.iter().zip(&flown) {
+        assert_eq!(f.plan, r.plan);
+        let x = f
+            .flown
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: not flown: {:?}", r.plan, f.error));
+        // A trigger per image, and every one of them fired.
+        assert_eq!(x.triggers, r.images, "{}", r.plan);
+        assert_eq!(x.captures, r.images, "{}", r.plan);
+        assert!(x.mission_items > 2 * r.images, "{}: {x:?}", r.plan);
+        // The emulator flies no faster than the model's limit-speed profile
+        // (a little slack for SCvx's own timing), and finishes.
+        assert!(
+            x.flight_time_s >= 0.8 * r.flight_time_s && x.flight_time_s <= 4.0 * r.flight_time_s,
+            "{}: flown {:.1} s, modelled {:.1} s",
+            r.plan,
+            x.flight_time_s,
+            r.flight_time_s
+        );
+        // Captures where they were planned: within the 1 m acceptance radius
+        // (+ the position controller's lag), the path close to the model.
+        assert!(x.capture_error_max_m <= 1.5, "{}: {x:?}", r.plan);
+        assert!(
+            x.tracking_max_m <= 8.0 && x.tracking_rms_m <= 2.0,
+            "{}: {x:?}",
+            r.plan
+        );
+        assert!(x.coverage_k_pct <= x.coverage_1_pct);
+        if r.plan != "ours" {
+            // The dry run's kernel on the planned poses is the modelled coverage.
+            assert_eq!(x.planned_covered_1, r.covered_1, "{}", r.plan);
+        }
+        // Flown coverage near the modelled one. The survey's nadir images see
+        // the target at their frustum edges, where a capture 1 m early along
+        // the line (the acceptance radius, no hold) adds or loses whole wall
+        // strips: measured +7.8 points; it must not lose coverage.
+        let d = x.coverage_1_pct - r.coverage_1_pct;
+        if r.plan == "survey" {
+            assert!(d >= -3.0 && d <= 10.0, "survey: Δ = {d:.1} points");
+        } else {
+            assert!(d.abs() <= 4.0, "{}: Δ = {d:.1} points", r.plan);
+        }
+        // The gate on the modelled flight: a plan inside a keep-out is refused
+        // for it (and flown anyway); one that keeps its clearance is not.
+        if r.min_clearance_m < limit - 0.05 {
+            assert!(
+                !f.gate.passed && f.gate.summary.contains("keep_out"),
+                "{}: clearance {:.2} m but gate {:?}",
+                r.plan,
+                r.min_clearance_m,
+                f.gate
+            );
+        }
+        if f.gate.summary.contains("keep_out") {
+            assert!(r.min_clearance_m < limit + 0.05, "{}: {:?}", r.plan, f.gate);
+        }
+    }
+    assert!(flown[0].gate.passed, "ours: {:?}", flown[0].gate);
+    let aim = c.aim_flown().expect("an aim on the flown figures");
+    assert_eq!(
+        aim.our_coverage_pct,
+        flown[0].flown.as_ref().map_or(0.0, |x| x.coverage_1_pct)
+    );
+    let j = c.to_json();
+    assert_eq!(j["flown"].as_array().map(|a| a.len()), Some(4));
+    assert!(j["aim_flown"]["time_ratio"].as_f64().is_some());
+    let md = scanplan::compare::markdown(&c);
+    assert!(md.contains("## Flown on the emulator") && md.contains("refused: keep_out"));
+    let figs: Vec<scanplan::report::Figure> = Vec::new();
+    let html = scanplan::report::html(&c, &figs);
+    assert!(html.contains("<table id=\"flown\">") && html.contains("Aim on the flown figures"));
+}
