@@ -629,7 +629,7 @@ fn builtin_every_plan_flies_on_the_emulator() {
         // strips: measured +7.8 points; it must not lose coverage.
         let d = x.coverage_1_pct - r.coverage_1_pct;
         if r.plan == "survey" {
-            assert!(d >= -3.0 && d <= 10.0, "survey: Δ = {d:.1} points");
+            assert!((-3.0..=10.0).contains(&d), "survey: Δ = {d:.1} points");
         } else {
             assert!(d.abs() <= 4.0, "{}: Δ = {d:.1} points", r.plan);
         }
