@@ -663,3 +663,79 @@ fn builtin_every_plan_flies_on_the_emulator() {
     let html = scanplan::report::html(&c, &figs);
     assert!(html.contains("<table id=\"flown\">") && html.contains("Aim on the flown figures"));
 }
+
+/// A waypoint mission as the MAVLink stage takes it: the speed profile as a
+/// sampled trajectory, one view event per image at its arrival, and the
+/// mission builder's items: one NAV_WAYPOINT + gimbal + capture per image.
+#[test]
+fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
+    use mavlink::dialects::common::MavCmd;
+    use scanplan::compare::fly::waypoint_trajectory;
+    use scanplan::frames::{Geodetic, LocalFrame};
+    use scanplan::mavlink_out::{build_mission, Flavour, MissionConfig};
+    let lim = SpeedLimits {
+        cruise_m_s: 5.0,
+        accel_m_s2: 3.0,
+        stop_turn_rad: 45f64.to_radians(),
+        mass_kg: 1.5,
+    };
+    let centre = Point3::new(0.0, 0.0, 5.0);
+    // Home, then 8 images on a 20 m circle looking at the centre, then home.
+    let home = Point3::new(-30.0, 0.0, 2.0);
+    let mut wps = vec![Waypoint {
+        position_m: home,
+        camera_dir: Vector3::x(),
+        image: false,
+    }];
+    for i in 0..8 {
+        let a = std::f64::consts::PI + i as f64 * std::f64::consts::FRAC_PI_4 / 2.0;
+        let p = Point3::new(20.0 * a.cos(), 20.0 * a.sin(), 5.0);
+        wps.push(Waypoint {
+            position_m: p,
+            camera_dir: (centre - p).normalize(),
+            image: true,
+        });
+    }
+    wps.push(wps[0]);
+    let flown = profile::fly(&wps, &lim, 10.0);
+    let (traj, poses) = waypoint_trajectory(&flown);
+    scanplan::mavlink_out::validate_trajectory(&traj).expect("a valid trajectory");
+    assert_eq!(traj.views.len(), 8);
+    assert_eq!(poses.len(), 8);
+    assert!((traj.duration_s() - flown.duration_s).abs() < 0.2);
+    for (k, v) in traj.views.iter().enumerate() {
+        assert_eq!(v.view_id, k);
+        // The view is where the profile is at that time, looking at the centre.
+        let at = scanplan::mavlink_out::setpoints::sample_at(&traj, v.t_s);
+        assert!((at.position_enu_m - v.position_enu_m).norm() < 0.05, "{k}");
+        let dir = (v.look_at_enu_m - v.position_enu_m).normalize();
+        assert!((dir - (centre - v.position_enu_m).normalize()).norm() < 1e-9);
+        assert!((poses[k].position() - v.position_enu_m).norm() < 1e-12);
+        // Heading = the camera's (horizontal here).
+        let yaw = dir.y.atan2(dir.x);
+        assert!(scanplan::frames::wrap_pi(at.yaw_enu_rad - yaw).abs() < 0.1, "{k}");
+    }
+    for s in &traj.samples {
+        // Body z along a + g ẑ.
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            s.attitude_wxyz[0],
+            s.attitude_wxyz[1],
+            s.attitude_wxyz[2],
+            s.attitude_wxyz[3],
+        ));
+        let f = (s.accel_enu_m_s2 + Vector3::new(0.0, 0.0, 9.80665)).normalize();
+        assert!((q * Vector3::z() - f).norm() < 1e-6);
+    }
+    let frame = LocalFrame::new(Geodetic {
+        lat_deg: 47.6573,
+        lon_deg: -122.3076,
+        alt_amsl_m: 50.0,
+    });
+    let plan = build_mission(&traj, &frame, &MissionConfig::new(Flavour::Px4)).expect("a mission");
+    assert_eq!(plan.count(MavCmd::MAV_CMD_IMAGE_START_CAPTURE), 8);
+    assert_eq!(plan.count(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW), 8);
+    assert_eq!(plan.view_waypoints.len(), 8);
+    for (&w, v) in plan.view_waypoints.iter().zip(&traj.views) {
+        assert!((plan.waypoints_enu_m[w] - v.position_enu_m).norm() < 0.05);
+    }
+}
