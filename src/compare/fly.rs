@@ -156,6 +156,12 @@ pub struct FlownFigures {
     pub capture_error_max_m: f64,
     /// Largest angle between a capture's and its planned boresight, degrees.
     pub capture_axis_error_max_deg: f64,
+    /// The flown path while armed (every 5th state, ≈ 10 Hz), ENU m (for the figures).
+    #[serde(skip)]
+    pub track_enu_m: Vec<nalgebra::Point3<f64>>,
+    /// Where the images were taken, ENU m (for the figures).
+    #[serde(skip)]
+    pub capture_positions_enu_m: Vec<nalgebra::Point3<f64>>,
 }
 
 /// One plan's row of the flown table.
@@ -361,6 +367,14 @@ pub fn fly_all(c: &Comparison, mission: &Mission, cfg: &FlyConfig) -> Vec<FlownR
                         modelled_to_flown_max_m: report.tracking.planned_to_flown_max_m,
                         capture_error_max_m: report.captures.max_position_error_m,
                         capture_axis_error_max_deg: report.captures.max_axis_error_deg,
+                        track_enu_m: log
+                            .states
+                            .iter()
+                            .filter(|s| s.armed)
+                            .step_by(5)
+                            .map(|s| s.position_enu_m)
+                            .collect(),
+                        capture_positions_enu_m: poses.iter().map(|p| p.position()).collect(),
                     }),
                     error: None,
                 }

@@ -134,7 +134,7 @@ pub fn figures(c: &Comparison) -> Result<Vec<Figure>, ReportError> {
     Ok(vec![
         render!(
             "scene_top",
-            "Top view (x east, y north): ground (light grey), target (dark), obstacles (brown), keep-out hulls (purple); each plan's path and its images (dots, with the camera direction).",
+            "Top view (x east, y north): ground (light grey), target (dark), obstacles (brown), keep-out hulls (purple); each plan's path and its images (dots, with the camera direction); with --fly, the path flown on the emulator (thin black) and its captures (hollow circles).",
             (1400, 1200),
             draw_scene_top,
             c
@@ -546,6 +546,23 @@ where
                 .iter()
                 .map(|im| Circle::new((im.position_m[a], im.position_m[b]), 3, col.filled())),
         )?;
+        // The flight on the emulator (compare --fly): thin black path, hollow captures.
+        if let Some(x) = c
+            .flown
+            .as_ref()
+            .and_then(|f| f.get(i))
+            .and_then(|r| r.flown.as_ref())
+        {
+            chart.draw_series(LineSeries::new(
+                x.track_enu_m.iter().map(|p| (p[a], p[b])),
+                BLACK.mix(0.6).stroke_width(1),
+            ))?;
+            chart.draw_series(
+                x.capture_positions_enu_m
+                    .iter()
+                    .map(|p| Circle::new((p[a], p[b]), 5, BLACK.stroke_width(1))),
+            )?;
+        }
         chart.draw_series(std::iter::once(TriangleMarker::new(
             (c.home_m[a], c.home_m[b]),
             7,

@@ -713,7 +713,10 @@ fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
         assert!((poses[k].position() - v.position_enu_m).norm() < 1e-12);
         // Heading = the camera's (horizontal here).
         let yaw = dir.y.atan2(dir.x);
-        assert!(scanplan::frames::wrap_pi(at.yaw_enu_rad - yaw).abs() < 0.1, "{k}");
+        assert!(
+            scanplan::frames::wrap_pi(at.yaw_enu_rad - yaw).abs() < 0.1,
+            "{k}"
+        );
     }
     for s in &traj.samples {
         // Body z along a + g ẑ.
