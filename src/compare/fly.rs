@@ -15,8 +15,8 @@
 //!
 //! **Waypoint missions as trajectories.** A baseline is a list of waypoints
 //! flown with the speed profile of [`super::profile`]; [`waypoint_trajectory`]
-//! samples that profile as a [`SampledTrajectory`] (heading = the camera's
-//! when it is not nadir, else held; attitude from the thrust direction a + g ẑ
+//! samples that profile as a [`SampledTrajectory`] (heading = the camera's,
+//! turning to ±east as it goes nadir, the yaw of a nadir image pose; attitude from the thrust direction a + g ẑ
 //! and that heading; a [`ViewEvent`] per image at its arrival time, looking
 //! along its camera direction). The mission builder keeps every view
 //! position as a waypoint (Douglas–Peucker with forced points), so the
@@ -46,7 +46,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::metrics;
-use super::profile::FlownMission;
+use super::profile::{FlightSample, FlownMission};
 use super::Comparison;
 use crate::dryrun::{self, DryRunConfig, DryRunInput, DryRunMode, VehicleTarget};
 use crate::frames::LocalFrame;
@@ -180,19 +180,63 @@ pub struct FlownRow {
 /// The modelled flight of a waypoint mission as a [`SampledTrajectory`] and
 /// the planned camera pose of each of its images (see the module doc).
 pub fn waypoint_trajectory(flown: &FlownMission) -> (SampledTrajectory, Vec<Pose>) {
-    let heading = |c: &Vector3<f64>| (c.x.hypot(c.y) >= 0.1).then(|| c.y.atan2(c.x));
+    // Heading of the vehicle (and of the gimbal, which build_mission turns
+    // with it when the camera looks straight down): the camera's horizontal
+    // direction c_h, blended as it goes nadir toward ±east, the yaw
+    // `Pose::look_at` gives a nadir image (its footprint is the same at 0 and
+    // π, so the one nearer the current heading): v = c_h + (0.5 − |c_h|)⁺ b
+    // (a wide band, so the turn is spread over the leg on which the camera
+    // tilts down, not a jump). A survey thus flies with the image's wide side
+    // across its lines, as its spacing assumes. Only a nadir image depends on
+    // the heading: the gimbal's yaw is given in the earth frame otherwise.
+    let heading = |c: &Vector3<f64>, prev: f64| {
+        let h = c.x.hypot(c.y);
+        let b = if prev.cos() >= 0.0 { 1.0 } else { -1.0 };
+        let (vx, vy) = (c.x + (0.5 - h).max(0.0) * b, c.y);
+        (vx.hypot(vy) > 1e-9).then(|| vy.atan2(vx))
+    };
     let mut yaw = flown
         .samples
         .iter()
-        .find_map(|s| heading(&s.camera_dir))
-        .unwrap_or(0.0);
-    let mut samples: Vec<TrajectorySample> = Vec::with_capacity(flown.samples.len());
-    let mut yaws: Vec<f64> = Vec::with_capacity(flown.samples.len());
-    for s in &flown.samples {
+        .find(|s| s.camera_dir.x.hypot(s.camera_dir.y) >= 0.1)
+        .map_or(0.0, |s| s.camera_dir.y.atan2(s.camera_dir.x));
+    // The profile's samples plus one at every interior waypoint, so that a
+    // pass-through corner (a kink of the polyline) is a sample and the
+    // resampling's Hermite curves do not bulge across it: velocity there
+    // along the bisector of the legs at the junction speed.
+    let mut src: Vec<FlightSample> = flown.samples.clone();
+    let w = &flown.waypoints;
+    for i in 1..w.len().saturating_sub(1) {
+        let t = flown.waypoint_times_s[i];
+        if src.iter().any(|s| (s.t_s - t).abs() < 1e-6) {
+            continue;
+        }
+        let d_in = (w[i].position_m - w[i - 1].position_m).normalize();
+        let d_out = (w[i + 1].position_m - w[i].position_m).normalize();
+        let dir = (d_in + d_out).try_normalize(1e-9).unwrap_or(d_out);
+        // The neighbouring profile sample for acceleration and thrust.
+        let near = src
+            .iter()
+            .min_by(|a, b| (a.t_s - t).abs().total_cmp(&(b.t_s - t).abs()))
+            .copied();
+        let Some(near) = near else { continue };
+        src.push(FlightSample {
+            t_s: t,
+            position_m: w[i].position_m,
+            velocity_m_s: dir * flown.waypoint_speeds_m_s[i],
+            accel_m_s2: near.accel_m_s2,
+            camera_dir: w[i].camera_dir,
+            thrust_n: near.thrust_n,
+        });
+    }
+    src.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let mut samples: Vec<TrajectorySample> = Vec::with_capacity(src.len());
+    let mut yaws: Vec<f64> = Vec::with_capacity(src.len());
+    for s in &src {
         if samples.last().is_some_and(|l| s.t_s <= l.t_s + 1e-9) {
             continue;
         }
-        if let Some(h) = heading(&s.camera_dir) {
+        if let Some(h) = heading(&s.camera_dir, yaw) {
             // Unwrapped: the nearest equivalent of h to the previous heading.
             yaw += crate::frames::wrap_pi(h - yaw);
         }

@@ -746,9 +746,19 @@ fn geo_to_enu(frame: &LocalFrame, lat_deg: f64, lon_deg: f64, alt_m: f64) -> Poi
 }
 
 /// The camera pose of an NED attitude whose body x is the boresight.
+///
+/// Yaw from the boresight's heading, except within ~2.6° of straight down or
+/// up (|f_z| > 0.999), where that heading is numerical noise: there the
+/// image's orientation is the camera's right axis (body y, FRD), ψ =
+/// atan2(r_x, −r_y) as in [`Pose::axes`] (r = (sin ψ, −cos ψ, 0)). Without it a
+/// nadir capture got an arbitrary yaw (±45°, ±135° seen) and its footprint
+/// rotated.
 fn pose_of(position_enu_m: Point3<f64>, cam_att_ned: &UnitQuaternion<f64>) -> Pose {
     let f = frames::ned_to_enu(&(cam_att_ned * Vector3::x()));
-    let yaw = if f.x.abs() < 1e-12 && f.y.abs() < 1e-12 {
+    let r = frames::ned_to_enu(&(cam_att_ned * Vector3::y()));
+    let yaw = if f.z.abs() > 0.999 && r.x.hypot(r.y) > 1e-6 {
+        r.x.atan2(-r.y)
+    } else if f.x.abs() < 1e-12 && f.y.abs() < 1e-12 {
         0.0
     } else {
         f.y.atan2(f.x)
