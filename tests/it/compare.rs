@@ -626,7 +626,8 @@ fn builtin_every_plan_flies_on_the_emulator() {
         // Flown coverage near the modelled one. The survey's nadir images see
         // the target at their frustum edges, where a capture 1 m early along
         // the line (the acceptance radius, no hold) adds or loses whole wall
-        // strips: measured +7.8 points; it must not lose coverage.
+        // strips: measured +6.8 points (with a 1 s hold: equal, see the next
+        // test); it must not lose coverage.
         let d = x.coverage_1_pct - r.coverage_1_pct;
         if r.plan == "survey" {
             assert!((-3.0..=10.0).contains(&d), "survey: Δ = {d:.1} points");
@@ -740,5 +741,41 @@ fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
     assert_eq!(plan.view_waypoints.len(), 8);
     for (&w, v) in plan.view_waypoints.iter().zip(&traj.views) {
         assert!((plan.waypoints_enu_m[w] - v.position_enu_m).norm() < 0.05);
+    }
+}
+
+/// With a 1 s hold at every image waypoint the captures are where they were
+/// planned, and the flown coverage of every baseline is the modelled one.
+#[test]
+fn builtin_baselines_held_at_their_images_fly_the_modelled_coverage() {
+    use scanplan::compare::fly::{fly_all, FlyConfig};
+    use scanplan::mavlink_out::Flavour;
+    let c = builtin();
+    let cfg = FlyConfig {
+        speedup: 50.0,
+        baseline_hold_s: 1.0,
+        ..FlyConfig::new(Flavour::Px4)
+    };
+    let flown = fly_all(c, &Mission::builtin(), &cfg);
+    for (r, f) in c.rows.iter().zip(&flown).skip(1) {
+        let x = f
+            .flown
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: not flown: {:?}", r.plan, f.error));
+        eprintln!(
+            "{}: captures {} / {}, error ≤ {:.2} m, coverage {:.1} % flown vs {:.1} % modelled, {:.1} s vs {:.1} s",
+            r.plan, x.captures, r.images, x.capture_error_max_m, x.coverage_1_pct, r.coverage_1_pct,
+            x.flight_time_s, r.flight_time_s
+        );
+        assert_eq!(x.captures, r.images);
+        assert!(x.capture_error_max_m <= 0.6, "{}: {x:?}", r.plan);
+        assert!(
+            (x.coverage_1_pct - r.coverage_1_pct).abs() <= 1.0,
+            "{}: {:.1} % flown vs {:.1} % modelled",
+            r.plan,
+            x.coverage_1_pct,
+            r.coverage_1_pct
+        );
+        assert_eq!(x.hold_at_views_s, 1.0);
     }
 }
