@@ -572,3 +572,210 @@ fn builtin_report_files_are_real() {
     .expect("valid json");
     assert_eq!(j["rows"][0]["plan"], "ours");
 }
+
+/// `compare --fly` on the built-in scene: every plan, ours and each baseline,
+/// through the same mission builder, the emulator (PX4, 50×) and the capture
+/// poses it reports.
+#[test]
+fn builtin_every_plan_flies_on_the_emulator() {
+    use scanplan::compare::fly::{fly_all, FlyConfig};
+    use scanplan::mavlink_out::Flavour;
+    let mut c = builtin().clone();
+    let mission = Mission::builtin();
+    let cfg = FlyConfig {
+        speedup: 50.0,
+        ..FlyConfig::new(Flavour::Px4)
+    };
+    let flown = fly_all(&c, &mission, &cfg);
+    c.flown = Some(flown.clone());
+    eprintln!("{}", scanplan::compare::report_text(&c));
+    assert_eq!(flown.len(), c.rows.len());
+    let limit = mission.geofence.min_keep_out_clearance_m;
+    for (r, f) in c.rows.iter().zip(&flown) {
+        assert_eq!(f.plan, r.plan);
+        let x = f
+            .flown
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: not flown: {:?}", r.plan, f.error));
+        // A trigger per image, and every one of them fired.
+        assert_eq!(x.triggers, r.images, "{}", r.plan);
+        assert_eq!(x.captures, r.images, "{}", r.plan);
+        assert!(x.mission_items > 2 * r.images, "{}: {x:?}", r.plan);
+        // The emulator flies no faster than the model's limit-speed profile
+        // (a little slack for SCvx's own timing), and finishes.
+        assert!(
+            x.flight_time_s >= 0.8 * r.flight_time_s && x.flight_time_s <= 4.0 * r.flight_time_s,
+            "{}: flown {:.1} s, modelled {:.1} s",
+            r.plan,
+            x.flight_time_s,
+            r.flight_time_s
+        );
+        // Captures where they were planned: within the 1 m acceptance radius
+        // (+ the position controller's lag), the path close to the model.
+        assert!(x.capture_error_max_m <= 1.5, "{}: {x:?}", r.plan);
+        assert!(
+            x.tracking_max_m <= 8.0 && x.tracking_rms_m <= 2.0,
+            "{}: {x:?}",
+            r.plan
+        );
+        assert!(x.coverage_k_pct <= x.coverage_1_pct);
+        if r.plan != "ours" {
+            // The dry run's kernel on the planned poses is the modelled coverage.
+            assert_eq!(x.planned_covered_1, r.covered_1, "{}", r.plan);
+        }
+        // Flown coverage near the modelled one. The survey's nadir images see
+        // the target at their frustum edges, where a capture 1 m early along
+        // the line (the acceptance radius, no hold) adds or loses whole wall
+        // strips: measured +6.8 points (with a 1 s hold: equal, see the next
+        // test); it must not lose coverage.
+        let d = x.coverage_1_pct - r.coverage_1_pct;
+        if r.plan == "survey" {
+            assert!((-3.0..=10.0).contains(&d), "survey: Δ = {d:.1} points");
+        } else {
+            assert!(d.abs() <= 4.0, "{}: Δ = {d:.1} points", r.plan);
+        }
+        // The gate on the modelled flight: a plan inside a keep-out is refused
+        // for it (and flown anyway); one that keeps its clearance is not.
+        if r.min_clearance_m < limit - 0.05 {
+            assert!(
+                !f.gate.passed && f.gate.summary.contains("keep_out"),
+                "{}: clearance {:.2} m but gate {:?}",
+                r.plan,
+                r.min_clearance_m,
+                f.gate
+            );
+        }
+        if f.gate.summary.contains("keep_out") {
+            assert!(r.min_clearance_m < limit + 0.05, "{}: {:?}", r.plan, f.gate);
+        }
+    }
+    assert!(flown[0].gate.passed, "ours: {:?}", flown[0].gate);
+    let aim = c.aim_flown().expect("an aim on the flown figures");
+    assert_eq!(
+        aim.our_coverage_pct,
+        flown[0].flown.as_ref().map_or(0.0, |x| x.coverage_1_pct)
+    );
+    let j = c.to_json();
+    assert_eq!(j["flown"].as_array().map(|a| a.len()), Some(4));
+    assert!(j["aim_flown"]["time_ratio"].as_f64().is_some());
+    let md = scanplan::compare::markdown(&c);
+    assert!(md.contains("## Flown on the emulator") && md.contains("refused: keep_out"));
+    let figs: Vec<scanplan::report::Figure> = Vec::new();
+    let html = scanplan::report::html(&c, &figs);
+    assert!(html.contains("<table id=\"flown\">") && html.contains("Aim on the flown figures"));
+}
+
+/// A waypoint mission as the MAVLink stage takes it: the speed profile as a
+/// sampled trajectory, one view event per image at its arrival, and the
+/// mission builder's items: one NAV_WAYPOINT + gimbal + capture per image.
+#[test]
+fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
+    use mavlink::dialects::common::MavCmd;
+    use scanplan::compare::fly::waypoint_trajectory;
+    use scanplan::frames::{Geodetic, LocalFrame};
+    use scanplan::mavlink_out::{build_mission, Flavour, MissionConfig};
+    let lim = SpeedLimits {
+        cruise_m_s: 5.0,
+        accel_m_s2: 3.0,
+        stop_turn_rad: 45f64.to_radians(),
+        mass_kg: 1.5,
+    };
+    let centre = Point3::new(0.0, 0.0, 5.0);
+    // Home, then 8 images on a 20 m circle looking at the centre, then home.
+    let home = Point3::new(-30.0, 0.0, 2.0);
+    let mut wps = vec![Waypoint {
+        position_m: home,
+        camera_dir: Vector3::x(),
+        image: false,
+    }];
+    for i in 0..8 {
+        let a = std::f64::consts::PI + i as f64 * std::f64::consts::FRAC_PI_4 / 2.0;
+        let p = Point3::new(20.0 * a.cos(), 20.0 * a.sin(), 5.0);
+        wps.push(Waypoint {
+            position_m: p,
+            camera_dir: (centre - p).normalize(),
+            image: true,
+        });
+    }
+    wps.push(wps[0]);
+    let flown = profile::fly(&wps, &lim, 10.0);
+    let (traj, poses) = waypoint_trajectory(&flown);
+    scanplan::mavlink_out::validate_trajectory(&traj).expect("a valid trajectory");
+    assert_eq!(traj.views.len(), 8);
+    assert_eq!(poses.len(), 8);
+    assert!((traj.duration_s() - flown.duration_s).abs() < 0.2);
+    for (k, v) in traj.views.iter().enumerate() {
+        assert_eq!(v.view_id, k);
+        // The view is where the profile is at that time, looking at the centre.
+        let at = scanplan::mavlink_out::setpoints::sample_at(&traj, v.t_s);
+        assert!((at.position_enu_m - v.position_enu_m).norm() < 0.05, "{k}");
+        let dir = (v.look_at_enu_m - v.position_enu_m).normalize();
+        assert!((dir - (centre - v.position_enu_m).normalize()).norm() < 1e-9);
+        assert!((poses[k].position() - v.position_enu_m).norm() < 1e-12);
+        // Heading = the camera's (horizontal here).
+        let yaw = dir.y.atan2(dir.x);
+        assert!(
+            scanplan::frames::wrap_pi(at.yaw_enu_rad - yaw).abs() < 0.1,
+            "{k}"
+        );
+    }
+    for s in &traj.samples {
+        // Body z along a + g ẑ.
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            s.attitude_wxyz[0],
+            s.attitude_wxyz[1],
+            s.attitude_wxyz[2],
+            s.attitude_wxyz[3],
+        ));
+        let f = (s.accel_enu_m_s2 + Vector3::new(0.0, 0.0, 9.80665)).normalize();
+        assert!((q * Vector3::z() - f).norm() < 1e-6);
+    }
+    let frame = LocalFrame::new(Geodetic {
+        lat_deg: 47.6573,
+        lon_deg: -122.3076,
+        alt_amsl_m: 50.0,
+    });
+    let plan = build_mission(&traj, &frame, &MissionConfig::new(Flavour::Px4)).expect("a mission");
+    assert_eq!(plan.count(MavCmd::MAV_CMD_IMAGE_START_CAPTURE), 8);
+    assert_eq!(plan.count(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW), 8);
+    assert_eq!(plan.view_waypoints.len(), 8);
+    for (&w, v) in plan.view_waypoints.iter().zip(&traj.views) {
+        assert!((plan.waypoints_enu_m[w] - v.position_enu_m).norm() < 0.05);
+    }
+}
+
+/// With a 1 s hold at every image waypoint the captures are where they were
+/// planned, and the flown coverage of every baseline is the modelled one.
+#[test]
+fn builtin_baselines_held_at_their_images_fly_the_modelled_coverage() {
+    use scanplan::compare::fly::{fly_all, FlyConfig};
+    use scanplan::mavlink_out::Flavour;
+    let c = builtin();
+    let cfg = FlyConfig {
+        speedup: 50.0,
+        baseline_hold_s: 1.0,
+        ..FlyConfig::new(Flavour::Px4)
+    };
+    let flown = fly_all(c, &Mission::builtin(), &cfg);
+    for (r, f) in c.rows.iter().zip(&flown).skip(1) {
+        let x = f
+            .flown
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: not flown: {:?}", r.plan, f.error));
+        eprintln!(
+            "{}: captures {} / {}, error ≤ {:.2} m, coverage {:.1} % flown vs {:.1} % modelled, {:.1} s vs {:.1} s",
+            r.plan, x.captures, r.images, x.capture_error_max_m, x.coverage_1_pct, r.coverage_1_pct,
+            x.flight_time_s, r.flight_time_s
+        );
+        assert_eq!(x.captures, r.images);
+        assert!(x.capture_error_max_m <= 0.6, "{}: {x:?}", r.plan);
+        assert!(
+            (x.coverage_1_pct - r.coverage_1_pct).abs() <= 1.0,
+            "{}: {:.1} % flown vs {:.1} % modelled",
+            r.plan,
+            x.coverage_1_pct,
+            r.coverage_1_pct
+        );
+        assert_eq!(x.hold_at_views_s, 1.0);
+    }
+}
