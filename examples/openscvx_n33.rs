@@ -9,7 +9,8 @@
 //!
 //! Optional arguments: the number of nodes (default 33), the tilt limit in
 //! degrees (default 45), the speed limit in m/s (default 15), `ptr` for the
-//! geometric (OpenSCvx-style) trust-region update.
+//! geometric (OpenSCvx-style) trust-region update, `guess=F` for the initial
+//! guess speed as a fraction of the limit (default 0.8, falling back to 0.5).
 
 use scanplan::traj::bench_problems::openscvx_gates;
 use scanplan::traj::{solve, ScvxSettings};
@@ -30,6 +31,11 @@ fn main() -> std::process::ExitCode {
     let mut set = ScvxSettings::default();
     if std::env::args().any(|a| a == "ptr") {
         set.trust = scanplan::traj::TrustUpdate::Geometric;
+    }
+    if let Some(f) = std::env::args()
+        .find_map(|a| a.strip_prefix("guess=").and_then(|f| f.parse::<f64>().ok()))
+    {
+        set.guess_speed_fraction = f;
     }
     match solve(&p, &set) {
         Ok(t) => {
