@@ -32,8 +32,8 @@ fn main() -> std::process::ExitCode {
     if std::env::args().any(|a| a == "ptr") {
         set.trust = scanplan::traj::TrustUpdate::Geometric;
     }
-    if let Some(f) = std::env::args()
-        .find_map(|a| a.strip_prefix("guess=").and_then(|f| f.parse::<f64>().ok()))
+    if let Some(f) =
+        std::env::args().find_map(|a| a.strip_prefix("guess=").and_then(|f| f.parse::<f64>().ok()))
     {
         set.guess_speed_fraction = f;
     }

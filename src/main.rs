@@ -588,7 +588,9 @@ fn run_views(
     let method: Method = method.as_deref().unwrap_or(&mission.views.method).parse()?;
     let (report, files) = match done {
         Some((plan, views_s)) => {
-            views::write_report(plan, views_s, mission.views.k as u32, method, &out)?
+            // the demo's views report: its own method only (the greedy / SIP
+            // comparison is `scanplan views`')
+            views::write_report(plan, views_s, mission.views.k as u32, method, false, &out)?
         }
         None => views::run(scene, &mission.views, &mission.vehicle, method, &out)?,
     };

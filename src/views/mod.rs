@@ -352,18 +352,20 @@ pub fn run(
     let t0 = std::time::Instant::now();
     let plan = plan(scene, views, vehicle)?;
     let views_elapsed_s = t0.elapsed().as_secs_f64();
-    write_report(&plan, views_elapsed_s, views.k as u32, method, dir)
+    write_report(&plan, views_elapsed_s, views.k as u32, method, true, dir)
 }
 
 /// The second half of [`run`], for a `plan` already made (`views_elapsed_s`:
-/// the seconds it took): set cover with greedy, SIP and `method` (once each,
-/// each view costing 1, coverage `k`), the files of `method`'s selection and
-/// `views.json` into `dir`.
+/// the seconds it took): set cover with `method` and, when
+/// `compare_methods`, with greedy and SIP too (once each, each view costing 1,
+/// coverage `k`), the files of `method`'s selection and `views.json` into
+/// `dir`.
 pub fn write_report(
     plan: &ViewPlan,
     views_elapsed_s: f64,
     k: u32,
     method: crate::cover::Method,
+    compare_methods: bool,
     dir: &std::path::Path,
 ) -> Result<(ViewsReport, export::ViewsFiles), ViewsError> {
     use crate::cover::Method;
@@ -376,7 +378,7 @@ pub fn write_report(
     };
     let mut comparison = Vec::new();
     for m in [Method::Greedy, Method::Sip] {
-        if m != method {
+        if compare_methods && m != method {
             comparison.push(result(m, &select(plan, m, k)?));
         }
     }
