@@ -49,8 +49,10 @@ fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
             p.display()
         );
     }
+    // the demo's views report runs the mission's method only (the greedy /
+    // SIP comparison belongs to `scanplan views`)
     assert!(
-        text.contains("cover greedy") && text.contains("cover sip"),
+        text.contains("cover greedy") && !text.contains("cover sip"),
         "{text}"
     );
     let report: serde_json::Value =
