@@ -845,7 +845,7 @@ pub fn flown_table(c: &Comparison, md: bool) -> Option<String> {
 /// The aim as one line, on the modelled or the flown figures.
 pub fn aim_line(aim: &Aim, figures: &str) -> String {
     format!(
-        "aim ({figures}): best baseline {} {:.1} %, ours {:.1} % in {:.0} % of its flight time -> {}{}",
+        "aim ({figures}): best baseline {} {:.2} %, ours {:.2} % in {:.0} % of its flight time -> {}{}",
         aim.best_baseline,
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,
@@ -961,7 +961,7 @@ pub fn markdown(c: &Comparison) -> String {
         c.limits.los_max_rad.to_degrees()
     ));
     s.push_str(&format!(
-        "**Aim** on the modelled figures (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its time → **{}**{}.\n",
+        "**Aim** on the modelled figures (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.2} %, ours {:.2} % in {:.0} % of its time → **{}**{}.\n",
         aim.best_baseline,
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,
@@ -982,7 +982,7 @@ pub fn markdown(c: &Comparison) -> String {
         s.push_str(&t);
         match c.aim_flown() {
             Some(a) => s.push_str(&format!(
-                "\n**Aim on the flown figures**: best baseline `{}` {:.1} %, ours {:.1} % in {:.0} % of its flight time → **{}**.\n",
+                "\n**Aim on the flown figures**: best baseline `{}` {:.2} %, ours {:.2} % in {:.0} % of its flight time → **{}**.\n",
                 a.best_baseline,
                 a.baseline_coverage_pct,
                 a.our_coverage_pct,

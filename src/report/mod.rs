@@ -271,7 +271,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         c.limits.max_speed_m_s, c.limits.accel_m_s2
     ));
     s.push_str(&format!(
-        "<p><b>Aim</b> on the modelled figures (at least the coverage of the best baseline in at most 70 % of its flight time): best baseline <code>{}</code> {:.1} %, ours {:.1} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
+        "<p><b>Aim</b> on the modelled figures (at least the coverage of the best baseline in at most 70 % of its flight time): best baseline <code>{}</code> {:.2} %, ours {:.2} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
         esc(&aim.best_baseline),
         aim.baseline_coverage_pct,
         aim.our_coverage_pct,
@@ -363,7 +363,7 @@ fn flown_html(c: &Comparison) -> String {
     s.push_str("</table>\n");
     match c.aim_flown() {
         Some(a) => s.push_str(&format!(
-            "<p><b>Aim on the flown figures</b>: best baseline <code>{}</code> {:.1} %, ours {:.1} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
+            "<p><b>Aim on the flown figures</b>: best baseline <code>{}</code> {:.2} %, ours {:.2} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
             esc(&a.best_baseline),
             a.baseline_coverage_pct,
             a.our_coverage_pct,
