@@ -1128,7 +1128,9 @@ pub struct GuessAttempt {
 
 impl GuessAttempt {
     fn of(f: f64, t: &Trajectory, tol: &Tolerances) -> Self {
-        let failure = match (verify::check(&t.report, tol), &t.not_converged) {
+        let checked = verify::check(&t.report, tol);
+        let verified = checked.is_ok();
+        let failure = match (checked, &t.not_converged) {
             (Err(e), _) => Some(format!("verification: {e}")),
             (Ok(()), Some(nc)) => Some(format!(
                 "not converged: {} is {:.3e}, tolerance {:.1e}",
@@ -1139,7 +1141,7 @@ impl GuessAttempt {
         Self {
             guess_speed_fraction: f,
             converged: t.converged,
-            verified: verify::check(&t.report, tol).is_ok(),
+            verified,
             iterations: t.iterations(),
             final_time_s: Some(t.final_time_s()),
             failure,
