@@ -139,16 +139,19 @@ impl Link {
         })
     }
 
-    /// Arms (MAV_CMD_COMPONENT_ARM_DISARM 1). While the vehicle answers
-    /// TEMPORARILY_REJECTED or DENIED (pre-arm checks not passed yet) it is
-    /// asked again every second until `within` has passed.
-    pub fn arm(&mut self, within: Duration) -> Result<(), LinkError> {
+    /// Sends `cmd` like [`Link::command`]; while the vehicle answers
+    /// TEMPORARILY_REJECTED or DENIED (GPS fix / EKF / pre-arm checks not
+    /// passed yet) it is asked again every second until `within` has passed,
+    /// and the last refusal is returned after that.
+    pub fn command_when_ready(
+        &mut self,
+        cmd: MavCmd,
+        params: [f32; 7],
+        within: Duration,
+    ) -> Result<(), LinkError> {
         let end = Instant::now() + within;
         loop {
-            match self.command(
-                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ) {
+            match self.command(cmd, params) {
                 Err(LinkError::CommandRejected {
                     result:
                         MavResult::MAV_RESULT_TEMPORARILY_REJECTED | MavResult::MAV_RESULT_DENIED,
@@ -161,6 +164,16 @@ impl Link {
         }
     }
 
+    /// Arms (MAV_CMD_COMPONENT_ARM_DISARM 1), asking again while pre-arm
+    /// checks refuse it, until `within` has passed.
+    pub fn arm(&mut self, within: Duration) -> Result<(), LinkError> {
+        self.command_when_ready(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            within,
+        )
+    }
+
     /// Disarms (refused in the air unless the vehicle allows it).
     pub fn disarm(&mut self) -> Result<(), LinkError> {
         self.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
@@ -168,12 +181,23 @@ impl Link {
 
     /// Switches to `mode` with MAV_CMD_DO_SET_MODE (custom mode enabled).
     pub fn set_mode(&mut self, mode: FlightMode) -> Result<(), LinkError> {
+        self.set_mode_when_ready(mode, Duration::ZERO)
+    }
+
+    /// [`Link::set_mode`], asked again while the vehicle refuses the mode
+    /// because it is not ready yet (no position estimate), until `within`.
+    pub fn set_mode_when_ready(
+        &mut self,
+        mode: FlightMode,
+        within: Duration,
+    ) -> Result<(), LinkError> {
         let flavour = self.vehicle()?.flavour;
         let (main, sub) = mode.main_sub(flavour);
         let base = f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits());
-        self.command(
+        self.command_when_ready(
             MavCmd::MAV_CMD_DO_SET_MODE,
             [base, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
+            within,
         )
     }
 
@@ -204,11 +228,15 @@ impl Link {
     /// Arms and starts the uploaded mission (the mission's own NAV_TAKEOFF
     /// lifts off). ArduPilot refuses to arm in AUTO, so it is armed in GUIDED
     /// first; PX4 arms in its current mode.
+    ///
+    /// Both wait up to `arm_within` for the vehicle to become ready (GUIDED
+    /// needs a position estimate, arming its pre-arm checks).
     pub fn fly_mission(&mut self, arm_within: Duration) -> Result<(), LinkError> {
+        let end = Instant::now() + arm_within;
         if self.vehicle()?.flavour == Flavour::ArduPilot {
-            self.set_mode(FlightMode::Offboard)?;
+            self.set_mode_when_ready(FlightMode::Offboard, arm_within)?;
         }
-        self.arm(arm_within)?;
+        self.arm(end.saturating_duration_since(Instant::now()))?;
         self.mission_start()
     }
 

@@ -779,6 +779,49 @@ fn sitl_ardupilot_flies_the_orbit_mission_and_captures_every_view() {
     fly_orbit_mission(Personality::ArduPilot);
 }
 
+/// A vehicle still waiting for its position estimate refuses GUIDED (the
+/// ArduPilot pre-arm mode) with DENIED; `fly_mission` asks again until it is
+/// ready instead of failing the flight (the CI race of session 3: upload
+/// finished before the emulator's EKF settled).
+#[test]
+fn sitl_ardupilot_fly_mission_waits_for_the_position_estimate() {
+    let v = sitl(Personality::ArduPilot, |c| {
+        c.speedup = 1.0;
+        c.prearm_settle_s = 2.0;
+    });
+    let mut link = link_to(v.port);
+    let plan = orbit_plan(Flavour::ArduPilot);
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+    // Asked once, now: refused, and the error names why.
+    let e = link.set_mode(FlightMode::Offboard).unwrap_err();
+    assert!(
+        e.to_string().contains("no position estimate"),
+        "expected a position-estimate refusal, got {e}"
+    );
+    let t0 = Instant::now();
+    link.fly_mission(Duration::from_secs(10))
+        .expect("fly_mission waits for the vehicle to become ready");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(500),
+        "{:?}",
+        t0.elapsed()
+    );
+    assert!(link
+        .wait_mode(FlightMode::Mission, Duration::from_secs(3))
+        .unwrap());
+    // A vehicle that never becomes ready within the time given is still a refusal.
+    let v = sitl(Personality::ArduPilot, |c| {
+        c.speedup = 1.0;
+        c.prearm_settle_s = 60.0;
+    });
+    let mut link = link_to(v.port);
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+        .unwrap();
+    let e = link.fly_mission(Duration::from_millis(1500)).unwrap_err();
+    assert!(e.to_string().contains("no position estimate"), "{e}");
+}
+
 #[test]
 fn upload_and_verify_survive_a_lossy_duplicating_link() {
     let v = Emulator::new_with(
