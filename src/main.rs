@@ -451,16 +451,7 @@ fn run_dry_run(
     if !json {
         print!("{gate}");
     }
-    let poses = o
-        .views
-        .planned
-        .iter()
-        .map(|v| {
-            scanplan::views::camera::Pose::look_at(v.position_m, v.look_at_m).ok_or_else(|| {
-                anyhow::anyhow!("planned view at {:?} looks at itself", v.position_m)
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let poses = o.image_poses();
     let input = DryRunInput::from_plan(
         o.sampled.clone(),
         scanplan::frames::LocalFrame::from_origin(&mission.origin),

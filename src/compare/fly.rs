@@ -54,7 +54,7 @@ use crate::mavlink_out::{Flavour, MissionConfig, MissionEnd};
 use crate::mission::Mission;
 use crate::safety::{SafetyContext, SafetyError};
 use crate::traj::model::G0;
-use crate::traj::{SampledTrajectory, TrajectorySample, ViewEvent};
+use crate::traj::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use crate::views::camera::Pose;
 
 /// A plan as the MAVLink stage takes it: the modelled flight with its camera
@@ -287,6 +287,7 @@ pub fn waypoint_trajectory(flown: &FlownMission) -> (SampledTrajectory, Vec<Pose
             view_id: poses.len(),
             position_enu_m: w.position_m,
             look_at_enu_m: look_at,
+            kind: CaptureKind::View,
         });
         poses.push(pose);
     }

@@ -109,6 +109,10 @@ pub struct OurPlan {
     /// The converged, verified trajectory and its resampling, or why the
     /// pipeline gave none (then ours is flown as a waypoint mission).
     pub flight: Result<(Trajectory, SampledTrajectory), Arc<PlanError>>,
+    /// Camera poses of the images in passing (`plan::captures`), whose
+    /// triggers follow the views' in the sampled trajectory (ids from
+    /// `views.len()`); empty for the waypoint fallback.
+    pub in_passing_poses: Vec<Pose>,
 }
 
 /// Limits the dynamics plots draw.
@@ -284,6 +288,7 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                     views: o.views.planned,
                     route: o.problem.views,
                     flight: Ok((o.trajectory, o.sampled)),
+                    in_passing_poses: o.in_passing_poses,
                 },
                 o.views.plan,
                 home_m,
@@ -313,6 +318,7 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                     views: views.planned,
                     route,
                     flight: Err(std::sync::Arc::new(e)),
+                    in_passing_poses: Vec::new(),
                 },
                 views.plan,
                 home_m,
@@ -383,28 +389,24 @@ pub fn compare_on(
     let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
         Ok((traj, _)) => {
             // The poses the optimised trajectory reaches at its view nodes
-            // (position and body-x boresight of the state), detours excluded.
-            let images: Vec<Pose> = traj
-                .view_nodes
-                .iter()
-                .filter(|&&(_, v)| v < n_views)
-                .filter_map(|&(node, _)| {
-                    let x = &traj.states[node];
-                    let r = Point3::new(x[0], x[1], x[2]);
-                    let c = rotation(&Vector4::new(x[6], x[7], x[8], x[9])) * Vector3::x();
-                    Pose::look_at(r, r + c)
-                })
+            // (position and body-x boresight of the state), detours excluded,
+            // then the images in passing.
+            let images: Vec<Pose> = crate::plan::captures::reached_view_poses(traj, n_views)
+                .into_iter()
+                .chain(ours.in_passing_poses.iter().copied())
                 .collect();
             let d = format!(
-                "{} views by {} cover, SCvx trajectory ({} nodes, {} iterations, {}, verified); images at the poses the trajectory reaches",
+                "{} views by {} cover + {} images in passing, SCvx trajectory ({} nodes, {} iterations, {}, verified); images at the poses the trajectory reaches",
                 n_views,
+                ours.in_passing_poses.len(),
                 mission.views.method,
                 traj.states.len(),
                 traj.iterations(),
                 if traj.converged { "converged" } else { "not converged" },
             );
             // What `scanplan dry-run` uploads: the sampled SCvx trajectory
-            // with a trigger per view (ids in cover order) at its look-at pose.
+            // with a trigger per view (ids in cover order) at its look-at
+            // pose, then one per image in passing.
             let mission = ours
                 .flight
                 .as_ref()
@@ -421,6 +423,7 @@ pub fn compare_on(
                                 pitch_rad: 0.0,
                             })
                         })
+                        .chain(ours.in_passing_poses.iter().copied())
                         .collect(),
                     ours: true,
                 });

@@ -455,7 +455,10 @@ pub fn geojson(traj: &SampledTrajectory, plan: &MissionPlan, frame: &LocalFrame)
     ];
     for v in &traj.views {
         features.push(json!({"type": "Feature",
-            "properties": {"kind": "view", "view_id": v.view_id, "t_s": v.t_s,
+            "properties": {"kind": match v.kind {
+                               crate::traj::CaptureKind::View => "view",
+                               crate::traj::CaptureKind::InPassing => "in_passing",
+                           }, "view_id": v.view_id, "t_s": v.t_s,
                            "look_at": lon_lat_alt(frame, &v.look_at_enu_m)},
             "geometry": {"type": "Point", "coordinates": lon_lat_alt(frame, &v.position_enu_m)}}));
     }

@@ -37,7 +37,7 @@ use super::setpoints::{aim_gimbal, sample_at};
 use super::{validate_trajectory, ExportError, Flavour};
 use crate::frames::{self, AltitudeFrame, Geodetic, LocalFrame};
 use crate::spatial::point_segment_distance;
-use crate::traj::SampledTrajectory;
+use crate::traj::{CaptureKind, SampledTrajectory};
 
 /// How the mission ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -68,7 +68,8 @@ pub struct MissionConfig {
     pub max_deviation_m: f64,
     /// Waypoint acceptance radius (param2), metres.
     pub acceptance_radius_m: f64,
-    /// Hold time at each view waypoint (param1), seconds.
+    /// Hold time at each view waypoint (param1), seconds; images in passing
+    /// ([`CaptureKind::InPassing`]) are never held at.
     pub hold_at_views_s: f64,
     /// Take-off height above home, metres (None: the first waypoint's height, at least 2 m).
     pub takeoff_alt_m: Option<f64>,
@@ -498,7 +499,11 @@ pub fn build_mission(
             });
         }
         let (g, alt) = alt_of(&d.p);
-        let hold = if d.view.is_some() {
+        // Images in passing fill gaps on the way: never held at.
+        let hold = if d
+            .view
+            .is_some_and(|vi| traj.views[vi].kind == CaptureKind::View)
+        {
             cfg.hold_at_views_s as f32
         } else {
             0.0

@@ -5,7 +5,7 @@ use std::f64::consts::{PI, TAU};
 
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 
-use crate::traj::{SampledTrajectory, TrajectorySample, ViewEvent};
+use crate::traj::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 
 /// A constant-speed counter-clockwise orbit (ENU) of `radius_m` about the
 /// origin at height `alt_m`, one revolution in `duration_s`, sampled every
@@ -43,6 +43,7 @@ pub fn orbit(radius_m: f64, alt_m: f64, duration_s: f64, n_views: usize) -> Samp
                 view_id: i,
                 position_enu_m: state(t).position_enu_m,
                 look_at_enu_m: Point3::origin(),
+                kind: CaptureKind::View,
             }
         })
         .collect();

@@ -21,6 +21,8 @@
 //! k = 1                      # required views per cell (k-coverage)
 //! method = "greedy"          # set-cover method: greedy | sip | lagrangian | exact
 //! pointing_margin_deg = 0.0  # the cover counts a cell only if it stays in frame this far off-axis
+//! in_passing_max = 40        # images in passing that fill coverage gaps (0 disables)
+//! in_passing_interval_s = 0.2  # shortest time between two images (the camera's trigger interval)
 //!
 //! [vehicle]
 //! gimbal_pitch_min_deg = -90.0  # straight down
@@ -80,6 +82,14 @@ pub struct ViewsSection {
     /// Coverage of flown or baseline poses is always scored with the full
     /// field of view.
     pub pointing_margin_deg: f64,
+    /// Images in passing (`plan::captures`): after the trajectory is
+    /// optimised, at most this many pictures on the way between views are
+    /// added where they see cells the views, as flown, leave short of k
+    /// (0 disables).
+    pub in_passing_max: usize,
+    /// Shortest time between two images, views or in passing, seconds (the
+    /// camera's trigger interval).
+    pub in_passing_interval_s: f64,
 }
 
 impl Default for ViewsSection {
@@ -102,6 +112,8 @@ impl Default for ViewsSection {
             k: 1,
             method: "greedy".into(),
             pointing_margin_deg: 0.0,
+            in_passing_max: 40,
+            in_passing_interval_s: 0.2,
         }
     }
 }
@@ -160,6 +172,13 @@ impl ViewsSection {
             ));
         }
         positive("views.standoff_m", self.standoff_m)?;
+        positive("views.in_passing_interval_s", self.in_passing_interval_s)?;
+        if self.in_passing_max > 10_000 {
+            return Err((
+                "views.in_passing_max".into(),
+                format!("is {}, expected at most 10000", self.in_passing_max),
+            ));
+        }
         for (i, h) in self.ring_heights.iter().enumerate() {
             if !(h.is_finite() && (-1.0..=3.0).contains(h)) {
                 return Err((

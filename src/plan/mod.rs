@@ -30,6 +30,8 @@
 //! plan is refused here, so that a refusal ([`PlanError::Refused`]) carries the
 //! whole report (every constraint's worst sample), not only the worst one.
 
+pub mod captures;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -48,6 +50,7 @@ use crate::traj::{
     PlannedView, SampledTrajectory, ScvxSettings, Trajectory, TrajectoryError, TrajectoryProblem,
     VerificationReport, Violation,
 };
+use crate::views::camera::Pose;
 use crate::views::{ViewPlan, ViewsError};
 
 /// Options of [`run`] that are not in the mission file.
@@ -311,6 +314,8 @@ pub struct StageTimes {
     pub verify_s: f64,
     /// Resampling.
     pub sampling_s: f64,
+    /// Images in passing.
+    pub in_passing_s: f64,
     /// Everything.
     pub total_s: f64,
 }
@@ -327,8 +332,13 @@ pub struct PlanOutcome {
     /// The converged, verified trajectory (its `report` is the verification
     /// with the mission's tolerances).
     pub trajectory: Trajectory,
-    /// The trajectory at `trajectory.sample_rate_hz`, with a view event per view.
+    /// The trajectory at `trajectory.sample_rate_hz`, with a view event per
+    /// view and per image in passing.
     pub sampled: SampledTrajectory,
+    /// Images in passing added to `sampled` ([`captures`]).
+    pub in_passing: captures::InPassingSummary,
+    /// Their camera poses; image `views.planned.len() + i` of `sampled.views`.
+    pub in_passing_poses: Vec<Pose>,
     /// The ground point under the start, ENU m (MAVLink home).
     pub home_enu_m: Point3<f64>,
     /// Stage wall times.
@@ -338,6 +348,24 @@ pub struct PlanOutcome {
 }
 
 impl PlanOutcome {
+    /// The camera pose planned for every image, indexed by
+    /// `ViewEvent::view_id`: the selected views (looking at their targets,
+    /// as the mission aims the gimbal), then the images in passing.
+    pub fn image_poses(&self) -> Vec<Pose> {
+        self.views
+            .planned
+            .iter()
+            .map(|v| {
+                Pose::look_at(v.position_m, v.look_at_m).unwrap_or(Pose {
+                    position_m: v.position_m.coords.into(),
+                    yaw_rad: 0.0,
+                    pitch_rad: -std::f64::consts::FRAC_PI_2,
+                })
+            })
+            .chain(self.in_passing_poses.iter().copied())
+            .collect()
+    }
+
     /// The verification report.
     pub fn report(&self) -> &VerificationReport {
         &self.trajectory.report
@@ -420,6 +448,29 @@ pub fn run_on_views(
     let n_views = views.planned.len();
     sampled.views.retain(|v| v.view_id < n_views);
     times.sampling_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (in_passing_poses, in_passing) = captures::add_in_passing(
+        &mut sampled,
+        n_views,
+        &captures::reached_view_poses(&trajectory, n_views),
+        &crate::views::visibility_model(scene, &views.plan),
+        &views.plan.viewability.views_per_cell,
+        mission.views.k as u32,
+        &captures::InPassingSettings {
+            max_images: mission.views.in_passing_max,
+            min_interval_s: mission.views.in_passing_interval_s,
+            scan_rate_hz: 10.0,
+            min_new_cells: 1,
+            // Slow zones exist for sharp pictures: in triggered mode images in
+            // passing are taken only at slow-zone speed.
+            max_speed_m_s: matches!(
+                mission.trajectory.los_mode,
+                crate::mission::traj::LosModeSetting::Triggered
+            )
+            .then_some(mission.trajectory.slow_zone_speed_m_s),
+        },
+    );
+    times.in_passing_s = t.elapsed().as_secs_f64();
     times.total_s = scene_s + views_s + cover_s + t_all.elapsed().as_secs_f64();
     let outcome = PlanOutcome {
         scene: SceneSummary::of(scene),
@@ -427,6 +478,8 @@ pub fn run_on_views(
         problem,
         trajectory,
         sampled,
+        in_passing,
+        in_passing_poses,
         home_enu_m,
         times,
         settings,
@@ -856,6 +909,9 @@ pub struct PlanReport {
     pub refused: Option<RefusalJson>,
     /// The SCvx runs, one per initial-guess speed tried.
     pub guess_attempts: Vec<crate::traj::scvx::GuessAttempt>,
+    /// Images in passing: coverage of the views as the trajectory reaches
+    /// them, and with the images in passing added.
+    pub in_passing: captures::InPassingSummary,
     /// Nodes N.
     pub nodes: usize,
     /// Pass-through waypoints added around keep-outs.
@@ -951,6 +1007,7 @@ impl PlanReport {
             verification_samples: r.samples,
             refused: None,
             guess_attempts: o.trajectory.guess_attempts.clone(),
+            in_passing: o.in_passing.clone(),
             nodes: o.problem.nodes,
             detours: o.problem.views.len() - v.planned.len(),
             start_enu_m: o.problem.start_m.coords.into(),

@@ -12,14 +12,16 @@
 //!
 //! Lines starting with `#` before the header are metadata (`key=value` words;
 //! the origin of the local ENU frame and the home point, both optional). Rows,
-//! one of three kinds (column `kind`):
+//! one of four kinds (column `kind`):
 //! - `sample` — the trajectory at the sample rate (and at the final time):
 //!   every column but `look_at_*`; `index` is the sample number. ω and τ are
 //!   empty when the file was written without the optimiser's [`Trajectory`];
 //! - `node` — the optimiser's nodes (exact node states and controls; `index` =
 //!   node). Read back they are checked but not part of the [`SampledTrajectory`];
 //! - `view` — a planned view: `index` = view id, `t_s`, position `r_*` and
-//!   `look_at_*`; the other columns empty.
+//!   `look_at_*`; the other columns empty;
+//! - `capture` — an image taken in passing ([`CaptureKind::InPassing`]), laid
+//!   out as `view` (its `index` follows the views' ids).
 //!
 //! Columns: q is the attitude body FLU → ENU (w, x, y, z); ω body rate (FLU),
 //! rad/s; thrust body (0, 0, T) N; torque body N·m; `cam_*` the camera axis
@@ -32,7 +34,7 @@ use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 
 use super::discretize::propagate;
 use super::model::{boresight, rotation, Control, State};
-use super::sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
+use super::sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
 use crate::frames::Geodetic;
 use crate::output::{write_atomic, OutputError};
@@ -265,7 +267,11 @@ pub fn write(
         }
     }
     for v in &traj.views {
-        let mut f: Vec<String> = vec!["view".into(), v.view_id.to_string(), num(v.t_s)];
+        let kind = match v.kind {
+            CaptureKind::View => "view",
+            CaptureKind::InPassing => "capture",
+        };
+        let mut f: Vec<String> = vec![kind.into(), v.view_id.to_string(), num(v.t_s)];
         f.extend(v.position_enu_m.iter().map(|x| num(*x)));
         f.extend(std::iter::repeat_n(String::new(), 25));
         f.extend(v.look_at_enu_m.iter().map(|x| num(*x)));
@@ -521,7 +527,7 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
                     camera_pitch_rad: pitch,
                 });
             }
-            "view" => {
+            "view" | "capture" => {
                 let view_id = row.index()?;
                 let t_s = row.f(2)?;
                 let r = row.v3(3)?;
@@ -538,9 +544,19 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
                     view_id,
                     position_enu_m: Point3::from(r),
                     look_at_enu_m: Point3::from(look),
+                    kind: if kind == "view" {
+                        CaptureKind::View
+                    } else {
+                        CaptureKind::InPassing
+                    },
                 });
             }
-            other => return Err(row.err(0, format!("{other:?}, expected sample, node or view"))),
+            other => {
+                return Err(row.err(
+                    0,
+                    format!("{other:?}, expected sample, node, view or capture"),
+                ))
+            }
         }
     }
     if !header_seen {

@@ -28,7 +28,7 @@ pub mod verify;
 
 use nalgebra::Point3;
 
-pub use sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
+pub use sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 pub use scvx::{solve, IterationLog, ScvxSettings, SolveTiming, Trajectory, TrustUpdate};
 pub use verify::{Tolerances, VerificationReport, Violation};
 

@@ -35,7 +35,21 @@ pub struct TrajectorySample {
     pub camera_pitch_rad: f64,
 }
 
-/// A planned view: where and when the camera is triggered.
+/// Why an image is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CaptureKind {
+    /// A view of the cover selection: the trajectory's waypoint, where the
+    /// mission may hold before the picture.
+    #[default]
+    View,
+    /// An image taken in passing on the way between views (it fills a gap in
+    /// the coverage the views leave, see `plan::captures`): a pass-through
+    /// waypoint, never held at.
+    InPassing,
+}
+
+/// A planned image: where and when the camera is triggered.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ViewEvent {
     /// Time since the start of the trajectory, seconds.
@@ -46,6 +60,8 @@ pub struct ViewEvent {
     pub position_enu_m: Point3<f64>,
     /// The point the camera looks at, local ENU, metres.
     pub look_at_enu_m: Point3<f64>,
+    /// A view of the selection or an image in passing.
+    pub kind: CaptureKind,
 }
 
 /// A planned flight, ready for resampling into MAVLink.

@@ -21,7 +21,7 @@ use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 
 use super::discretize::propagate;
 use super::model::{boresight, los_value, rotation, Control, Model, State};
-use super::sampled::{SampledTrajectory, TrajectorySample, ViewEvent};
+use super::sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
 use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
@@ -388,6 +388,7 @@ impl Trajectory {
                 view_id: v,
                 position_enu_m: Point3::from(self.states[k].fixed_rows::<3>(0).into_owned()),
                 look_at_enu_m: self.look_at_m[v],
+                kind: CaptureKind::View,
             })
             .collect();
         SampledTrajectory { samples, views }

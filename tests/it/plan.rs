@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 
 use scanplan::mission::Mission;
 use scanplan::plan::{self, PlanOutcome, PlanReport};
-use scanplan::traj::csv;
+use scanplan::traj::{csv, CaptureKind};
 
 use crate::common::{builtin_toml_with, scanplan};
 
@@ -29,18 +29,25 @@ fn builtin_plan_converges_verifies_and_round_trips() {
         assert!(v.excess() <= v.tolerance, "{v:?}");
     }
     assert!(o.report().samples as f64 >= 100.0 * o.report().final_time_s);
-    // every selected view is a camera event, once, in flight order; detours are not
+    // every selected view is a camera event, once, in flight order; detours
+    // are not; the images in passing follow with ids n, n + 1, …
     let n = o.views.selected.len();
     assert!(n >= 3, "{n} views");
-    assert_eq!(o.sampled.views.len(), n);
+    let m = o.in_passing_poses.len();
+    assert_eq!(o.sampled.views.len(), n + m);
+    assert_eq!(o.in_passing.images, m);
     let mut ids: Vec<usize> = o.sampled.views.iter().map(|v| v.view_id).collect();
     assert!(o.sampled.views.windows(2).all(|w| w[0].t_s < w[1].t_s));
     ids.sort();
-    assert_eq!(ids, (0..n).collect::<Vec<_>>());
+    assert_eq!(ids, (0..n + m).collect::<Vec<_>>());
     for ev in &o.sampled.views {
-        let want = o.views.planned[ev.view_id].position_m;
-        assert!((ev.position_enu_m - want).norm() <= o.problem.view_tolerance_m + 0.01);
+        assert_eq!(ev.kind == CaptureKind::View, ev.view_id < n, "{ev:?}");
+        if ev.view_id < n {
+            let want = o.views.planned[ev.view_id].position_m;
+            assert!((ev.position_enu_m - want).norm() <= o.problem.view_tolerance_m + 0.01);
+        }
     }
+    assert_eq!(o.image_poses().len(), n + m);
     // the start is clear of every keep-out
     assert!(o
         .problem
@@ -245,4 +252,138 @@ fn bad_trajectory_csv_is_refused_naming_line_and_column() {
     std::fs::write(&p, lines.join("\n")).unwrap();
     let e = csv::read(&p).unwrap_err().to_string();
     assert!(e.contains("line 7") && e.contains("t_s"), "{e}");
+}
+
+/// Images in passing (`plan::captures`): recomputed independently with the
+/// visibility model, they add the coverage the plan says, keep the camera's
+/// trigger interval, look along the body camera axis of their sample, and
+/// become pass-through capture waypoints (no hold) in the mission.
+#[test]
+fn images_in_passing_fill_coverage_gaps_without_holds() {
+    use scanplan::mavlink_out::{build_mission, Flavour, MissionConfig};
+    use scanplan::plan::captures::{self, InPassingSettings};
+    let o = builtin();
+    let mission = Mission::builtin();
+    let n = o.views.planned.len();
+    let ip = &o.in_passing;
+    assert!(ip.images > 0, "{ip:?}");
+    assert!(ip.covered_with_in_passing > ip.covered_by_views, "{ip:?}");
+
+    // independent count: every image pose through the visibility model
+    let scene = scanplan::scene::pipeline::process_mission(&mission).unwrap();
+    let model = scanplan::views::visibility_model(&scene, &o.views.plan);
+    let a = &o.views.plan.viewability;
+    let reached = captures::reached_view_poses(&o.trajectory, n);
+    let covered = |poses: &[scanplan::views::camera::Pose]| {
+        let mut seen = vec![false; a.n_cells];
+        for p in poses {
+            for c in model.cells_seen(p) {
+                seen[c as usize] = true;
+            }
+        }
+        (0..a.n_cells)
+            .filter(|&i| a.views_per_cell[i] > 0 && seen[i])
+            .count()
+    };
+    assert_eq!(covered(&reached), ip.covered_by_views);
+    let all: Vec<_> = reached
+        .iter()
+        .chain(o.in_passing_poses.iter())
+        .copied()
+        .collect();
+    assert_eq!(covered(&all), ip.covered_with_in_passing);
+
+    // the trigger interval, and the body camera axis at the sample
+    let interval = mission.views.in_passing_interval_s;
+    for ev in o
+        .sampled
+        .views
+        .iter()
+        .filter(|v| v.kind == CaptureKind::InPassing)
+    {
+        for other in o.sampled.views.iter().filter(|v| v.view_id != ev.view_id) {
+            assert!(
+                (other.t_s - ev.t_s).abs() >= interval - 1e-9,
+                "{ev:?} {other:?}"
+            );
+        }
+        let s = o.sampled.samples.iter().find(|s| s.t_s == ev.t_s).unwrap();
+        let want = captures::body_camera_pose(&s.position_enu_m, &s.attitude_wxyz).unwrap();
+        let got = &o.in_passing_poses[ev.view_id - n];
+        assert_eq!(got, &want);
+        let f = (ev.look_at_enu_m - ev.position_enu_m).normalize();
+        assert!((f - want.axes().0).norm() < 1e-9);
+    }
+
+    // max_images = 0 disables it; a smaller budget picks a prefix of the
+    // greedy order's coverage
+    let views_only = || {
+        let mut t = o.sampled.clone();
+        t.views.retain(|v| v.kind == CaptureKind::View);
+        t
+    };
+    let settings = InPassingSettings {
+        max_images: 0,
+        min_interval_s: interval,
+        scan_rate_hz: 10.0,
+        min_new_cells: 1,
+        max_speed_m_s: None,
+    };
+    let mut t = views_only();
+    let (poses, sum) =
+        captures::add_in_passing(&mut t, n, &reached, &model, &a.views_per_cell, 1, &settings);
+    assert!(poses.is_empty() && t.views.len() == n);
+    assert_eq!(sum.covered_with_in_passing, ip.covered_by_views);
+    let mut t = views_only();
+    let (poses, sum) = captures::add_in_passing(
+        &mut t,
+        n,
+        &reached,
+        &model,
+        &a.views_per_cell,
+        1,
+        &InPassingSettings {
+            max_images: 1,
+            ..settings
+        },
+    );
+    assert_eq!(poses.len(), 1);
+    assert!(sum.covered_with_in_passing > sum.covered_by_views);
+    assert!(sum.covered_with_in_passing <= ip.covered_with_in_passing);
+
+    // the mission: one capture per image; held at views only
+    let cfg = MissionConfig {
+        hold_at_views_s: 1.0,
+        ..MissionConfig::new(Flavour::Px4)
+    };
+    let plan = build_mission(
+        &o.sampled,
+        &scanplan::frames::LocalFrame::from_origin(&mission.origin),
+        &cfg,
+    )
+    .unwrap();
+    let mut held = 0;
+    let mut passed = 0;
+    for (i, item) in plan.items.iter().enumerate() {
+        if item.command != mavlink::dialects::common::MavCmd::MAV_CMD_IMAGE_START_CAPTURE {
+            continue;
+        }
+        let vi = item.params[3] as usize - 1;
+        let wp = plan.items[..i]
+            .iter()
+            .rev()
+            .find(|x| x.command == mavlink::dialects::common::MavCmd::MAV_CMD_NAV_WAYPOINT)
+            .unwrap();
+        match o.sampled.views[vi].kind {
+            CaptureKind::View => {
+                assert_eq!(wp.params[0], 1.0);
+                held += 1;
+            }
+            CaptureKind::InPassing => {
+                assert_eq!(wp.params[0], 0.0);
+                passed += 1;
+            }
+        }
+    }
+    assert_eq!((held, passed), (n, ip.images));
 }

@@ -8,6 +8,7 @@ use nalgebra::Point3;
 use scanplan::mission::traj::LosModeSetting;
 use scanplan::mission::Mission;
 use scanplan::plan::{self, FlyableLimits, Unflyable};
+use scanplan::traj::CaptureKind;
 use scanplan::views::camera::Pose;
 use scanplan::views::candidates::{Candidate, CandidateKind};
 
@@ -74,6 +75,26 @@ fn builtin_triggered_plans_and_honours_the_slow_zone() {
         .map(|s| s.velocity_enu_m_s.norm())
         .fold(0.0, f64::max);
     assert!(fastest > v_slow + 0.1, "fastest {fastest} m/s");
+    // images in passing are taken only at slow-zone speed
+    for ev in o
+        .sampled
+        .views
+        .iter()
+        .filter(|v| v.kind == CaptureKind::InPassing)
+    {
+        let s = o
+            .sampled
+            .samples
+            .iter()
+            .find(|s| s.t_s == ev.t_s)
+            .expect("an image in passing is at a sample");
+        let speed = s.velocity_enu_m_s.norm();
+        assert!(
+            speed <= v_slow + 1e-9,
+            "{speed} m/s at the image at {} s",
+            ev.t_s
+        );
+    }
     // the slow-zone tilt filter left candidates out, and no chosen view needs
     // more camera pitch than slow_zone_max_tilt + view_look
     assert!(o.views.unflyable.pitched_beyond_slow_zone_tilt > 0);
