@@ -27,6 +27,7 @@
 //! views are flown as a waypoint mission like the baselines and the row is
 //! named `ours (fallback)`.
 
+pub mod aim;
 pub mod baselines;
 pub mod fly;
 pub mod metrics;
@@ -45,6 +46,7 @@ use crate::traj::model::{rotation, G0};
 use crate::traj::{PlannedView, SampledTrajectory, Trajectory};
 use crate::views::camera::Pose;
 use crate::views::{ViewPlan, ViewsError};
+pub use aim::{Aim, AimEntry, Markup};
 use baselines::{BaselineParams, Footprint};
 use metrics::{PathSample, PlanMetrics};
 use profile::{SpeedLimits, Waypoint};
@@ -158,53 +160,20 @@ pub struct Comparison {
     pub flown: Option<Vec<fly::FlownRow>>,
 }
 
-/// The verdict on the aim: at least the coverage of the best baseline
-/// in at most 70 % of its flight time.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Aim {
-    /// The baseline with the highest ≥1 coverage (ties: shorter flight).
-    pub best_baseline: String,
-    /// Its ≥1 coverage, %.
-    pub baseline_coverage_pct: f64,
-    /// Our ≥1 coverage, %.
-    pub our_coverage_pct: f64,
-    /// Our flight time / its flight time.
-    pub time_ratio: f64,
-    /// Whether both parts of the aim hold.
-    pub met: bool,
-    /// Whether ours is the SCvx trajectory (false: the waypoint fallback,
-    /// so the verdict is not about the optimised plan).
-    pub ours_from_scvx: bool,
-}
-
-/// The aim on (plan, ≥1 coverage %, flight time s) entries, ours first.
-fn aim_of(entries: &[(&str, f64, f64)], ours_from_scvx: bool) -> Aim {
-    let ours = entries[0];
-    let best = entries[1..]
-        .iter()
-        .copied()
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)))
-        .unwrap_or(ours);
-    let ratio = ours.2 / best.2.max(1e-9);
-    Aim {
-        best_baseline: best.0.to_string(),
-        baseline_coverage_pct: best.1,
-        our_coverage_pct: ours.1,
-        time_ratio: ratio,
-        met: ours.1 + 1e-9 >= best.1 && ratio <= 0.7,
-        ours_from_scvx,
-    }
-}
-
 impl Comparison {
-    /// The aim's verdict on the modelled figures.
-    pub fn aim(&self) -> Aim {
-        let e: Vec<(&str, f64, f64)> = self
+    /// The aim's verdict on the modelled figures; None without a baseline.
+    pub fn aim(&self) -> Option<Aim> {
+        let e: Vec<AimEntry> = self
             .rows
             .iter()
-            .map(|r| (r.plan.as_str(), r.coverage_1_pct, r.flight_time_s))
+            .map(|r| AimEntry {
+                plan: &r.plan,
+                coverage_pct: r.coverage_1_pct,
+                flight_time_s: r.flight_time_s,
+            })
             .collect();
-        aim_of(&e, self.ours.flight.is_ok())
+        let (ours, baselines) = e.split_first()?;
+        Aim::of(*ours, baselines, self.ours.flight.is_ok())
     }
 
     /// The aim's verdict on the flown figures (emulator flight time, coverage
@@ -212,16 +181,16 @@ impl Comparison {
     /// when not flown or when ours or every baseline did not complete.
     pub fn aim_flown(&self) -> Option<Aim> {
         let rows = self.flown.as_ref()?;
-        let e: Vec<(&str, f64, f64)> = rows
-            .iter()
-            .filter_map(|r| {
-                r.flown
-                    .as_ref()
-                    .map(|f| (r.plan.as_str(), f.coverage_1_pct, f.flight_time_s))
+        fn entry(r: &fly::FlownRow) -> Option<AimEntry<'_>> {
+            r.flown.as_ref().map(|f| AimEntry {
+                plan: &r.plan,
+                coverage_pct: f.coverage_1_pct,
+                flight_time_s: f.flight_time_s,
             })
-            .collect();
-        let ours_flown = rows.first().is_some_and(|r| r.flown.is_some());
-        (ours_flown && e.len() >= 2).then(|| aim_of(&e, self.ours.flight.is_ok()))
+        }
+        let (ours, baselines) = rows.split_first()?;
+        let baselines: Vec<AimEntry> = baselines.iter().filter_map(entry).collect();
+        Aim::of(entry(ours)?, &baselines, self.ours.flight.is_ok())
     }
 
     /// The JSON document of `compare.json`.
@@ -843,36 +812,19 @@ pub fn flown_table(c: &Comparison, md: bool) -> Option<String> {
 }
 
 /// The aim as one line, on the modelled or the flown figures.
-pub fn aim_line(aim: &Aim, figures: &str) -> String {
-    format!(
-        "aim ({figures}): best baseline {} {:.2} %, ours {:.2} % in {:.0} % of its flight time -> {}{}",
-        aim.best_baseline,
-        aim.baseline_coverage_pct,
-        aim.our_coverage_pct,
-        100.0 * aim.time_ratio,
-        if aim.met { "met" } else { "not met" },
-        if aim.ours_from_scvx {
-            ""
-        } else {
-            " (ours is the waypoint fallback, not SCvx)"
-        }
-    )
+pub fn aim_line(aim: Option<&Aim>, figures: &str) -> String {
+    format!("aim ({figures}): {}", aim::sentence(aim, Markup::Plain))
 }
 
 /// The terminal output: the modelled table, the flown one when flown, and the aim on each.
 pub fn report_text(c: &Comparison) -> String {
     let mut s = table_text(&c.rows);
-    s.push_str(&aim_line(&c.aim(), "modelled"));
+    s.push_str(&aim_line(c.aim().as_ref(), "modelled"));
     s.push('\n');
     if let Some(t) = flown_table(c, false) {
         s.push_str("\nflown on the emulator (same MAVLink mission builder for every plan):\n");
         s.push_str(&t);
-        match c.aim_flown() {
-            Some(a) => s.push_str(&aim_line(&a, "flown")),
-            None => {
-                s.push_str("aim (flown): not decidable, ours or every baseline did not complete")
-            }
-        }
+        s.push_str(&aim_line(c.aim_flown().as_ref(), "flown"));
         s.push('\n');
     }
     s
@@ -961,17 +913,8 @@ pub fn markdown(c: &Comparison) -> String {
         c.limits.los_max_rad.to_degrees()
     ));
     s.push_str(&format!(
-        "**Aim** on the modelled figures (≥ coverage of the best baseline in ≤ 70 % of its flight time): best baseline `{}` {:.2} %, ours {:.2} % in {:.0} % of its time → **{}**{}.\n",
-        aim.best_baseline,
-        aim.baseline_coverage_pct,
-        aim.our_coverage_pct,
-        100.0 * aim.time_ratio,
-        if aim.met { "met" } else { "not met" },
-        if aim.ours_from_scvx {
-            ""
-        } else {
-            " — but ours is the waypoint fallback, not the SCvx plan"
-        }
+        "**Aim** on the modelled figures (≥ coverage of the best baseline in ≤ 70 % of its flight time): {}.\n",
+        aim::sentence(aim.as_ref(), Markup::Markdown)
     ));
     if let Some(t) = flown_table(c, true) {
         s.push_str(&format!(
@@ -980,17 +923,10 @@ pub fn markdown(c: &Comparison) -> String {
             c.flown.as_ref().and_then(|f| f.get(1)).and_then(|r| r.flown.as_ref()).map_or(f64::NAN, |x| x.hold_at_views_s),
         ));
         s.push_str(&t);
-        match c.aim_flown() {
-            Some(a) => s.push_str(&format!(
-                "\n**Aim on the flown figures**: best baseline `{}` {:.2} %, ours {:.2} % in {:.0} % of its flight time → **{}**.\n",
-                a.best_baseline,
-                a.baseline_coverage_pct,
-                a.our_coverage_pct,
-                100.0 * a.time_ratio,
-                if a.met { "met" } else { "not met" }
-            )),
-            None => s.push_str("\n**Aim on the flown figures**: not decidable (ours or every baseline did not complete).\n"),
-        }
+        s.push_str(&format!(
+            "\n**Aim on the flown figures**: {}.\n",
+            aim::sentence(c.aim_flown().as_ref(), Markup::Markdown)
+        ));
     }
     s
 }

@@ -25,9 +25,10 @@ use nalgebra::{Point2, Point3};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::compare::aim::sentence as aim_sentence;
 use crate::compare::baselines::convex_hull_2d;
 use crate::compare::metrics::los_value;
-use crate::compare::Comparison;
+use crate::compare::{Comparison, Markup};
 use crate::output::{write_atomic, OutputError};
 
 /// A failure to draw or write the report.
@@ -271,16 +272,9 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         c.limits.max_speed_m_s, c.limits.accel_m_s2
     ));
     s.push_str(&format!(
-        "<p><b>Aim</b> on the modelled figures (at least the coverage of the best baseline in at most 70 % of its flight time): best baseline <code>{}</code> {:.2} %, ours {:.2} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
-        esc(&aim.best_baseline),
-        aim.baseline_coverage_pct,
-        aim.our_coverage_pct,
-        100.0 * aim.time_ratio,
-        if aim.met { "met" } else { "not met" }
+        "<p><b>Aim</b> on the modelled figures (at least the coverage of the best baseline in at most 70 % of its flight time): {}.</p>\n",
+        aim_sentence(aim.as_ref(), Markup::Html)
     ));
-    if !aim.ours_from_scvx {
-        s.push_str("<p><b>Ours is the waypoint fallback, not the SCvx plan</b> (see its row's description).</p>\n");
-    }
     s.push_str(&flown_html(c));
     for f in figs {
         s.push_str(&format!("<figure id=\"{}\">\n", f.name));
@@ -361,17 +355,10 @@ fn flown_html(c: &Comparison) -> String {
         }
     }
     s.push_str("</table>\n");
-    match c.aim_flown() {
-        Some(a) => s.push_str(&format!(
-            "<p><b>Aim on the flown figures</b>: best baseline <code>{}</code> {:.2} %, ours {:.2} % in {:.0} % of its flight time → <b>{}</b>.</p>\n",
-            esc(&a.best_baseline),
-            a.baseline_coverage_pct,
-            a.our_coverage_pct,
-            100.0 * a.time_ratio,
-            if a.met { "met" } else { "not met" }
-        )),
-        None => s.push_str("<p><b>Aim on the flown figures</b>: not decidable (ours or every baseline did not complete).</p>\n"),
-    }
+    s.push_str(&format!(
+        "<p><b>Aim on the flown figures</b>: {}.</p>\n",
+        aim_sentence(c.aim_flown().as_ref(), Markup::Html)
+    ));
     s
 }
 

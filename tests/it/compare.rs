@@ -372,6 +372,49 @@ fn builtin_comparison_has_ours_and_three_baselines() {
     let j = c.to_json();
     assert_eq!(j["rows"].as_array().map(|a| a.len()), Some(4));
     assert_eq!(j["ours_from_scvx"], true);
+    // The aim is decided on the table: the baseline row with the most
+    // coverage, its time and ours.
+    let aim = c.aim().expect("baselines in the table");
+    let best = c.rows[1..]
+        .iter()
+        .max_by(|a, b| a.coverage_1_pct.total_cmp(&b.coverage_1_pct))
+        .expect("baselines");
+    assert_eq!(aim.best_baseline, best.plan);
+    assert_eq!(aim.baseline_coverage_pct, best.coverage_1_pct);
+    assert_eq!(aim.baseline_time_s, best.flight_time_s);
+    assert_eq!(aim.our_time_s, ours.flight_time_s);
+    assert_eq!(j["aim"]["best_baseline"], best.plan.as_str());
+    assert_aim_said_alike(c, &aim, "modelled");
+}
+
+/// The aim says the same words in the terminal, markdown and HTML reports,
+/// only marked up differently.
+fn assert_aim_said_alike(c: &Comparison, aim: &scanplan::compare::Aim, figures: &str) {
+    use scanplan::compare::Markup;
+    let plain = aim.sentence(Markup::Plain);
+    let md = aim.sentence(Markup::Markdown);
+    let html = aim.sentence(Markup::Html);
+    assert!(
+        plain.starts_with(&format!(
+            "best baseline {} {:.2} %, ours {:.2} % in ",
+            aim.best_baseline, aim.baseline_coverage_pct, aim.our_coverage_pct
+        )) && plain.contains(" % of its flight time → "),
+        "{plain}"
+    );
+    assert_eq!(md.replace(['`', '*'], ""), plain);
+    let untagged = ["<code>", "</code>", "<b>", "</b>"]
+        .iter()
+        .fold(html.clone(), |s, t| s.replace(t, ""));
+    assert_eq!(untagged, plain);
+    let text = scanplan::compare::report_text(c);
+    assert!(
+        text.contains(&format!("aim ({figures}): {plain}\n")),
+        "{text}"
+    );
+    let doc = scanplan::compare::markdown(c);
+    assert!(doc.contains(&format!("{md}.\n")), "{doc}");
+    let page = scanplan::report::html(c, &[]);
+    assert!(page.contains(&format!("{html}.</p>")));
 }
 
 #[test]
@@ -384,7 +427,7 @@ fn builtin_ours_is_the_verified_scvx_plan() {
         Err(e) => panic!("ours fell back to waypoints: {e}"),
     };
     assert!(traj.converged);
-    assert!(c.aim().ours_from_scvx);
+    assert!(c.aim().expect("baselines in the table").ours_from_scvx);
     assert_eq!(c.rows[0].plan, "ours");
     assert!(c.plans[0].description.contains("SCvx trajectory"));
     assert!(
@@ -669,6 +712,7 @@ fn builtin_every_plan_flies_on_the_emulator() {
     let figs: Vec<scanplan::report::Figure> = Vec::new();
     let html = scanplan::report::html(&c, &figs);
     assert!(html.contains("<table id=\"flown\">") && html.contains("Aim on the flown figures"));
+    assert_aim_said_alike(&c, &aim, "flown");
 }
 
 /// A waypoint mission as the MAVLink stage takes it: the speed profile as a
