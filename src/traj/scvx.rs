@@ -1172,43 +1172,49 @@ pub fn solve_unchecked(
             format!("is {f0}, expected in (0, 1]"),
         ));
     }
-    let mut fractions = vec![f0];
-    if p.los.mode == LosMode::Always && set.guess_speed_fraction > FALLBACK_GUESS_SPEED_FRACTION {
-        fractions.push(FALLBACK_GUESS_SPEED_FRACTION);
-    }
-    let mut attempts = Vec::new();
-    for (i, &f) in fractions.iter().enumerate() {
-        let last = i + 1 == fractions.len();
-        let run = ScvxSettings {
-            guess_speed_fraction: f,
-            ..*set
-        };
-        match solve_once(p, &run) {
-            Ok(mut t) => {
-                let a = GuessAttempt::of(f, &t, &set.tolerances);
-                let ok = a.failure.is_none();
-                attempts.push(a);
-                if ok || last {
-                    t.guess_attempts = attempts;
-                    return Ok(t);
-                }
-            }
-            // only the solver can fare differently from another guess
-            Err(e @ TrajectoryError::Solver { .. }) if !last => attempts.push(GuessAttempt {
+    let run = |f: f64| {
+        solve_once(
+            p,
+            &ScvxSettings {
                 guess_speed_fraction: f,
-                converged: false,
-                verified: false,
-                iterations: 0,
-                final_time_s: None,
-                failure: Some(e.to_string()),
-            }),
-            Err(e) => return Err(e),
+                ..*set
+            },
+        )
+    };
+    let fallback = (p.los.mode == LosMode::Always && f0 > FALLBACK_GUESS_SPEED_FRACTION)
+        .then_some(FALLBACK_GUESS_SPEED_FRACTION);
+    let first = run(f0);
+    let Some(f1) = fallback else {
+        // No fallback: the first run is the answer, whatever it is.
+        let mut t = first?;
+        t.guess_attempts = vec![GuessAttempt::of(f0, &t, &set.tolerances)];
+        return Ok(t);
+    };
+    let mut attempts = Vec::with_capacity(2);
+    match first {
+        Ok(mut t) => {
+            let a = GuessAttempt::of(f0, &t, &set.tolerances);
+            if a.failure.is_none() {
+                t.guess_attempts = vec![a];
+                return Ok(t);
+            }
+            attempts.push(a);
         }
+        // only the solver can fare differently from another guess
+        Err(e @ TrajectoryError::Solver { .. }) => attempts.push(GuessAttempt {
+            guess_speed_fraction: f0,
+            converged: false,
+            verified: false,
+            iterations: 0,
+            final_time_s: None,
+            failure: Some(e.to_string()),
+        }),
+        Err(e) => return Err(e),
     }
-    Err(invalid(
-        "guess_speed_fraction",
-        "no initial guess to try".into(),
-    ))
+    let mut t = run(f1)?;
+    attempts.push(GuessAttempt::of(f1, &t, &set.tolerances));
+    t.guess_attempts = attempts;
+    Ok(t)
 }
 
 /// One SCvx run from the guess speed in `set`.
