@@ -2,6 +2,7 @@
 //! test binary, its CSV round trip and report; the CLI `plan`, a refused plan
 //! and a bad trajectory CSV.
 
+use std::path::Path;
 use std::sync::OnceLock;
 
 use scanplan::mission::Mission;
@@ -146,25 +147,34 @@ fn cli_plan_writes_the_outputs_and_export_reads_them() {
     );
 }
 
-#[test]
-fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
-    let dir = tempfile::tempdir().unwrap();
-    // one SCvx iteration (rejected: the reference stays the initial guess,
-    // which does not satisfy the dynamics). Segments too short for the tour
-    // (the former case here) are now refused before SCvx, as Unreachable.
-    let text = builtin_toml_with("[trajectory]\nmax_iterations = 1");
-    let m = dir.path().join("fast.toml");
-    std::fs::write(&m, text).unwrap();
-    let out = dir.path().join("out");
+/// `scanplan plan` on `mission_text` (written to `dir/mission.toml`, outputs
+/// to `dir/out`): expects exit 2 and gives its stderr.
+fn plan_refused(dir: &Path, mission_text: &str) -> String {
+    let m = dir.join("mission.toml");
+    std::fs::write(&m, mission_text).unwrap();
     let r = scanplan()
         .arg("plan")
         .arg(&m)
         .arg("--out")
-        .arg(&out)
+        .arg(dir.join("out"))
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
+    let err = String::from_utf8_lossy(&r.stderr).into_owned();
     assert_eq!(r.status.code(), Some(2), "{err}");
+    err
+}
+
+#[test]
+fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // one SCvx iteration (rejected: the reference stays the initial guess,
+    // which does not satisfy the dynamics). Segments too short for the tour
+    // (the former case here) are now refused before SCvx, as Unreachable.
+    let err = plan_refused(
+        dir.path(),
+        &builtin_toml_with("[trajectory]\nmax_iterations = 1"),
+    );
     // not converged and infeasible: refused by the between-node verification
     assert!(
         err.contains("refused by verification")
@@ -181,17 +191,10 @@ fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
     let c = j["refused"]["constraint"].as_str().unwrap().to_string();
     assert!(err.contains(&c), "{err} vs {c}");
     // thrust below hover: refused before planning, naming the field
-    let text = builtin_toml_with("[vehicle]\nthrust_max_n = 10.0");
-    std::fs::write(&m, text).unwrap();
-    let r = scanplan()
-        .arg("plan")
-        .arg(&m)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(2), "{err}");
+    let err = plan_refused(
+        dir.path(),
+        &builtin_toml_with("[vehicle]\nthrust_max_n = 10.0"),
+    );
     assert!(
         err.contains("thrust_max_n") && err.contains("hover"),
         "{err}"
