@@ -15,6 +15,10 @@ use mavlink::{MavConnection, MavHeader};
 
 #[path = "it/soak.rs"]
 mod soak;
+#[path = "it/support.rs"]
+mod support;
+
+use support::{command, gcs_heartbeat, port_of, udp_client, GCS};
 
 /// A running emulator, killed on drop.
 struct Emulator {
@@ -47,37 +51,9 @@ fn spawn(args: &[&str]) -> Emulator {
         .strip_prefix("listening on ")
         .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
         .to_string();
-    let port = url
-        .rsplit(':')
-        .next()
-        .and_then(|p| p.parse().ok())
-        .expect("port");
+    let port = port_of(&url);
     assert_ne!(port, 0, "the real port is printed, not 0");
     Emulator { child, url, port }
-}
-
-fn client(port: u16) -> Box<dyn MavConnection<MavMessage> + Send + Sync> {
-    let mut c =
-        mavlink::connect::<MavMessage>(&format!("udpout:127.0.0.1:{port}")).expect("udpout");
-    c.set_protocol_version(mavlink::MavlinkVersion::V2);
-    Box::new(c)
-}
-
-const GCS: MavHeader = MavHeader {
-    system_id: 255,
-    component_id: 190,
-    sequence: 0,
-};
-
-fn gcs_heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    })
 }
 
 /// Receives until `pred` matches (skipping frames that fail to parse), within `timeout`.
@@ -97,22 +73,6 @@ fn recv_until<T>(
         }
     }
     None
-}
-
-fn command(p: [f32; 7], command: MavCmd) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    })
 }
 
 #[test]
@@ -147,7 +107,7 @@ fn golden_heartbeat_and_autopilot_version_over_udp() {
             "1",
         ]);
         assert!(emu.url.starts_with("udpin:127.0.0.1:"));
-        let c = client(emu.port);
+        let c = udp_client(emu.port);
         c.send(&GCS, &gcs_heartbeat()).unwrap();
         let (h, hb) = recv_until(&*c, Duration::from_secs(5), |h, m| match m {
             MavMessage::HEARTBEAT(d) => Some((*h, d.clone())),
@@ -236,9 +196,7 @@ fn golden_heartbeat_and_autopilot_version_over_udp() {
 fn tcp_transport_serves_a_client() {
     let emu = spawn(&["--listen", "tcpin:127.0.0.1:0"]);
     assert!(emu.url.starts_with("tcpin:127.0.0.1:"));
-    let c =
-        mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{}", emu.port)).expect("tcpout");
-    let c: Box<dyn MavConnection<MavMessage> + Send + Sync> = Box::new(c);
+    let c = support::tcp_client(emu.port);
     c.send(&GCS, &gcs_heartbeat()).unwrap();
     c.send(&GCS, &command([0.0; 7], MavCmd::MAV_CMD_DO_SET_SERVO))
         .unwrap();
@@ -268,7 +226,7 @@ fn duplicated_inbound_frames_are_acked_twice_but_executed_once() {
         "--log",
         log.to_str().unwrap(),
     ]);
-    let c = client(emu.port);
+    let c = udp_client(emu.port);
     c.send(&GCS, &gcs_heartbeat()).unwrap();
     recv_until(&*c, Duration::from_secs(5), |_, m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
@@ -304,7 +262,7 @@ fn duplicated_inbound_frames_are_acked_twice_but_executed_once() {
 #[test]
 fn total_outbound_loss_silences_the_vehicle() {
     let emu = spawn(&["--listen", "udpin:127.0.0.1:0", "--loss-out", "100"]);
-    let c = client(emu.port);
+    let c = udp_client(emu.port);
     c.send(&GCS, &gcs_heartbeat()).unwrap();
     let got = recv_until(&*c, Duration::from_millis(1500), |_, _| Some(()));
     assert!(got.is_none());
@@ -408,6 +366,23 @@ fn run_gcs(scenario: &str, emu: &Emulator, personality: &str) -> serde_json::Val
 }
 
 const ACCEPTED: u64 = 0;
+
+/// Runs gcs.py `scenario` against a fresh `udpin` emulator of each personality and hands
+/// (personality, RESULT) to `check`; nothing when pymavlink is not available.
+fn pymavlink_on_both(scenario: &str, check: impl Fn(&str, &serde_json::Value)) {
+    if !pymavlink_available() {
+        return;
+    }
+    for personality in ["px4", "ardupilot"] {
+        let emu = spawn(&[
+            "--personality",
+            personality,
+            "--listen",
+            "udpin:127.0.0.1:0",
+        ]);
+        check(personality, &run_gcs(scenario, &emu, personality));
+    }
+}
 
 fn flight(personality: &str) {
     if !pymavlink_available() {
@@ -530,17 +505,7 @@ fn pymavlink_ardupilot_upload_download_arm_fly_mission() {
 
 #[test]
 fn pymavlink_dropped_first_item_request_is_re_requested() {
-    if !pymavlink_available() {
-        return;
-    }
-    for personality in ["px4", "ardupilot"] {
-        let emu = spawn(&[
-            "--personality",
-            personality,
-            "--listen",
-            "udpin:127.0.0.1:0",
-        ]);
-        let r = run_gcs("drop_first", &emu, personality);
+    pymavlink_on_both("drop_first", |_, r| {
         assert_eq!(r["ack"], ACCEPTED, "{r}");
         assert_eq!(r["identical"], true, "{r}");
         assert_eq!(r["requests"], serde_json::json!([0, 0, 1, 2, 3]), "{r}");
@@ -549,22 +514,12 @@ fn pymavlink_dropped_first_item_request_is_re_requested() {
             (1.3..2.5).contains(&d),
             "re-request after {d} s (timeout 1.5 s)"
         );
-    }
+    });
 }
 
 #[test]
 fn pymavlink_fetches_and_sets_parameters() {
-    if !pymavlink_available() {
-        return;
-    }
-    for personality in ["px4", "ardupilot"] {
-        let emu = spawn(&[
-            "--personality",
-            personality,
-            "--listen",
-            "udpin:127.0.0.1:0",
-        ]);
-        let r = run_gcs("params", &emu, personality);
+    pymavlink_on_both("params", |personality, r| {
         let count = r["count"].as_u64().unwrap();
         assert!(count >= 8, "{r}");
         assert_eq!(
@@ -616,22 +571,12 @@ fn pymavlink_fetches_and_sets_parameters() {
         if personality == "px4" {
             assert_eq!(r["unknown_reply"], "STATUSTEXT", "{r}");
         }
-    }
+    });
 }
 
 #[test]
 fn pymavlink_failed_uploads_keep_the_old_mission() {
-    if !pymavlink_available() {
-        return;
-    }
-    for personality in ["px4", "ardupilot"] {
-        let emu = spawn(&[
-            "--personality",
-            personality,
-            "--listen",
-            "udpin:127.0.0.1:0",
-        ]);
-        let r = run_gcs("cancel", &emu, personality);
+    pymavlink_on_both("cancel", |personality, r| {
         assert_eq!(r["ack_old"], ACCEPTED, "{r}");
         assert_eq!(r["gcs_cancel"], "cancelled", "{r}");
         assert_eq!(r["kept_after_gcs_cancel"], true, "{personality}: {r}");
@@ -640,7 +585,7 @@ fn pymavlink_failed_uploads_keep_the_old_mission() {
         assert_eq!(r["kept_after_vehicle_reject"], true, "{r}");
         assert_eq!(r["no_space"], 4, "MAV_MISSION_NO_SPACE: {r}");
         assert_eq!(r["kept_after_no_space"], true, "{r}");
-    }
+    });
 }
 
 #[test]
@@ -655,7 +600,7 @@ fn px4_offboard_stream_over_udp_at_speedup() {
         "--prearm-s",
         "1",
     ]);
-    let c = client(emu.port);
+    let c = udp_client(emu.port);
     c.send(&GCS, &gcs_heartbeat()).unwrap();
     recv_until(&*c, Duration::from_secs(5), |_, m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
@@ -762,10 +707,7 @@ fn serial_pty_serves_heartbeat_and_command_ack() {
     assert_eq!(server.local_url(), format!("serial:{name}:57600"));
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
-    let vehicle = std::thread::spawn(move || {
-        let mut server = server;
-        server.run(s)
-    });
+    let vehicle = support::serve(server, s);
     let (tx, rx) = std::sync::mpsc::channel();
     let mut reader_port = master.try_clone_native().unwrap();
     let s = stop.clone();

@@ -1244,4 +1244,6 @@ pub fn vehicle_header(cfg: &SimConfig) -> MavHeader {
 #[cfg(test)]
 mod robust_tests;
 #[cfg(test)]
+mod test_support;
+#[cfg(test)]
 mod tests;

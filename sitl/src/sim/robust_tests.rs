@@ -7,13 +7,8 @@ use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use proptest::prelude::*;
 
+use super::test_support::{command_long, mission_count, GCS};
 use super::*;
-
-const GCS: MavHeader = MavHeader {
-    system_id: 255,
-    component_id: 190,
-    sequence: 0,
-};
 
 /// Message ids the vehicle acts on (plus a few it ignores).
 const HANDLED: [u32; 22] = [
@@ -180,19 +175,7 @@ fn command_strategy() -> impl Strategy<Value = MavMessage> {
                     autocontinue: 0,
                 })
             } else {
-                MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                    param1: p[0],
-                    param2: p[1],
-                    param3: p[2],
-                    param4: p[3],
-                    param5: p[4],
-                    param6: p[5],
-                    param7: p[6],
-                    command,
-                    target_system: 1,
-                    target_component: 1,
-                    confirmation,
-                })
+                command_long(command, p, confirmation)
             }
         })
 }
@@ -347,9 +330,7 @@ proptest! {
                 MissionOp::Count(n, t) => {
                     let t = mission_type(t);
                     announced = Some((t, n));
-                    sim.handle(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: n, target_system: 1, target_component: 1, mission_type: t, opaque_id: 0,
-                    }), &GCS)
+                    sim.handle(&mission_count(n, t), &GCS)
                 }
                 MissionOp::Item(seq, t, ok) => {
                     let t = mission_type(t);
@@ -414,16 +395,8 @@ proptest! {
 fn unknown_command_and_bad_mode_answers() {
     for p in [Personality::Px4, Personality::ArduPilot] {
         let mut sim = booted(p);
-        let long = |command, p1: f32, p2: f32| {
-            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: p1,
-                param2: p2,
-                command,
-                target_system: 1,
-                target_component: 1,
-                ..COMMAND_LONG_DATA::DEFAULT
-            })
-        };
+        let long =
+            |command, p1: f32, p2: f32| command_long(command, [p1, p2, 0.0, 0.0, 0.0, 0.0, 0.0], 0);
         let ack = |sim: &mut Sim, m: &MavMessage, seq: u8| {
             let h = MavHeader {
                 sequence: seq,
@@ -466,15 +439,7 @@ fn unknown_command_and_bad_mode_answers() {
             Some(MAV_RESULT_DENIED)
         );
         // Count 0 clears and is accepted; a huge count is NO_SPACE.
-        let count = |n| {
-            MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                count: n,
-                target_system: 1,
-                target_component: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                opaque_id: 0,
-            })
-        };
+        let count = |n| mission_count(n, MavMissionType::MAV_MISSION_TYPE_MISSION);
         let r = sim.handle(&count(0), &GCS);
         assert!(r.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
         let r = sim.handle(&count(u16::MAX), &GCS);

@@ -1,13 +1,8 @@
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 
+use super::test_support::{command_long, mission_count, GCS};
 use super::*;
-
-const GCS: MavHeader = MavHeader {
-    system_id: 255,
-    component_id: 190,
-    sequence: 0,
-};
 
 fn cmd(sim: &mut Sim, command: MavCmd, p: [f32; 7]) -> (MavResult, Vec<MavMessage>) {
     cmd_conf(sim, command, p, 0)
@@ -28,22 +23,7 @@ fn cmd_seq(
     sequence: u8,
 ) -> (MavResult, Vec<MavMessage>) {
     let header = MavHeader { sequence, ..GCS };
-    let out = sim.handle(
-        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command,
-            target_system: 1,
-            target_component: 1,
-            confirmation: conf,
-        }),
-        &header,
-    );
+    let out = sim.handle(&command_long(command, p, conf), &header);
     let r = out
         .iter()
         .find_map(|m| match m {
@@ -117,13 +97,7 @@ fn ll(sim: &Sim, n: f64, e: f64) -> (i32, i32) {
 
 fn upload(sim: &mut Sim, items: &[MISSION_ITEM_INT_DATA]) {
     let out = sim.handle(
-        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
+        &mission_count(items.len() as u16, MavMissionType::MAV_MISSION_TYPE_MISSION),
         &GCS,
     );
     assert!(!out.is_empty());
@@ -137,6 +111,19 @@ fn upload(sim: &mut Sim, items: &[MISSION_ITEM_INT_DATA]) {
     );
 }
 
+/// ArduPilot's seq 0: the home position, a placeholder the vehicle replaces with its own.
+fn home_placeholder() -> MISSION_ITEM_INT_DATA {
+    item(
+        0,
+        MavCmd::MAV_CMD_NAV_WAYPOINT,
+        MavFrame::MAV_FRAME_GLOBAL,
+        [0.0; 4],
+        0,
+        0,
+        0.0,
+    )
+}
+
 const REL: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
 const MIS: MavFrame = MavFrame::MAV_FRAME_MISSION;
 
@@ -147,15 +134,7 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
     let nan = f32::NAN;
     let mut v = vec![];
     if home_item {
-        v.push(item(
-            0,
-            MAV_CMD_NAV_WAYPOINT,
-            MavFrame::MAV_FRAME_GLOBAL,
-            [0.0; 4],
-            0,
-            0,
-            0.0,
-        ));
+        v.push(home_placeholder());
     }
     let body = [
         item(
@@ -606,18 +585,8 @@ fn fence_and_rally_are_separate_stores_and_legacy_float_items_are_accepted() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
     let mission = scan_mission(&sim, true);
     upload(&mut sim, &mission);
-    let send_count = |sim: &mut Sim, t: MavMissionType, n: u16| {
-        sim.handle(
-            &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                count: n,
-                target_system: 1,
-                target_component: 1,
-                mission_type: t,
-                opaque_id: 0,
-            }),
-            &GCS,
-        )
-    };
+    let send_count =
+        |sim: &mut Sim, t: MavMissionType, n: u16| sim.handle(&mission_count(n, t), &GCS);
     // Fence: a circle, sent as legacy float MISSION_ITEM (degrees), answering MISSION_REQUEST.
     let out = send_count(&mut sim, MavMissionType::MAV_MISSION_TYPE_FENCE, 1);
     assert!(
@@ -801,16 +770,7 @@ fn upload_typed(
     items: &[MISSION_ITEM_INT_DATA],
     t: MavMissionType,
 ) -> MavMissionResult {
-    sim.handle(
-        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 1,
-            mission_type: t,
-            opaque_id: 0,
-        }),
-        &GCS,
-    );
+    sim.handle(&mission_count(items.len() as u16, t), &GCS);
     let mut result = None;
     for (i, it) in items.iter().enumerate() {
         let it = MISSION_ITEM_INT_DATA {
@@ -834,15 +794,7 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
     let (lat, lon) = ll(sim, north_m, 0.0);
     let mut v = vec![];
     if home_item {
-        v.push(item(
-            0,
-            MAV_CMD_NAV_WAYPOINT,
-            MavFrame::MAV_FRAME_GLOBAL,
-            [0.0; 4],
-            0,
-            0,
-            0.0,
-        ));
+        v.push(home_placeholder());
     }
     v.push(item(
         0,

@@ -14,12 +14,12 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::*;
-use mavlink::{MavConnection, MavHeader, Message};
+use mavlink::{MavHeader, Message};
 use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
 use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
-type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
+use crate::support::{command, gcs_heartbeat, port_of, serve, tcp_client, udp_client, Conn, GCS};
 
 #[derive(Default)]
 struct Mailboxes {
@@ -82,8 +82,8 @@ fn rss_kb() -> u64 {
 fn header(sysid: u8, seq: u8) -> MavHeader {
     MavHeader {
         system_id: u32::from(sysid),
-        component_id: 190,
         sequence: seq,
+        ..GCS
     }
 }
 
@@ -159,14 +159,7 @@ fn client_loop(
             st.sent += 1;
         }
     };
-    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_GCS,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    });
+    let hb = gcs_heartbeat();
     let cmds = [
         (
             MavCmd::MAV_CMD_REQUEST_MESSAGE,
@@ -200,26 +193,15 @@ fn client_loop(
                 st.failed_downloads += 1;
             }
         }
-        let (command, p) = cmds[k % cmds.len()];
+        let (cmd, mut p) = cmds[k % cmds.len()];
         k += 1;
-        let m = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1] + (k % 7) as f32, // vary: not a duplicate of the previous one
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command,
-            target_system: 1,
-            target_component: 1,
-            confirmation: 0,
-        });
+        p[1] += (k % 7) as f32; // vary: not a duplicate of the previous one
+        let m = command(p, cmd);
         let t0 = Instant::now();
         send(&m, &mut st);
         st.commands += 1;
         let got = mail.wait(sysid, Duration::from_secs(3), |r| match r {
-            MavMessage::COMMAND_ACK(a) if a.command == command => Some(()),
+            MavMessage::COMMAND_ACK(a) if a.command == cmd => Some(()),
             _ => None,
         });
         match got {
@@ -325,35 +307,11 @@ fn soak_four_udp_clients_and_one_tcp_client() {
         let la: ListenAddr = listen.parse().unwrap();
         let srv = Server::bind(ServerConfig::new(la), mission_sim(p, N_ITEMS)).expect("bind");
         urls.push(srv.local_url());
-        let stop = stop.clone();
-        servers.push(std::thread::spawn(move || {
-            let mut srv = srv;
-            srv.run(stop)
-        }));
+        servers.push(serve(srv, stop.clone()));
     }
-    let udp_port = urls[0].rsplit(':').next().unwrap().to_string();
-    let tcp_port = urls[1].rsplit(':').next().unwrap().to_string();
-    let mut conns: Vec<(Conn, u8)> = Vec::new();
-    for i in 0..4u8 {
-        let mut c = mavlink::connect::<MavMessage>(&format!("udpout:127.0.0.1:{udp_port}"))
-            .expect("udpout");
-        c.set_protocol_version(mavlink::MavlinkVersion::V2);
-        conns.push((Arc::new(c), 200 + i));
-    }
-    let tcp = {
-        let end = Instant::now() + Duration::from_secs(5);
-        loop {
-            match mavlink::connect::<MavMessage>(&format!("tcpout:127.0.0.1:{tcp_port}")) {
-                Ok(mut c) => {
-                    c.set_protocol_version(mavlink::MavlinkVersion::V2);
-                    break c;
-                }
-                Err(e) if Instant::now() > end => panic!("tcp connect: {e}"),
-                Err(_) => std::thread::sleep(Duration::from_millis(20)),
-            }
-        }
-    };
-    conns.push((Arc::new(tcp), 210));
+    let (udp_port, tcp_port) = (port_of(&urls[0]), port_of(&urls[1]));
+    let mut conns: Vec<(Conn, u8)> = (0..4u8).map(|i| (udp_client(udp_port), 200 + i)).collect();
+    conns.push((tcp_client(tcp_port), 210));
     let udp_mail = Arc::new(Mailboxes::default());
     let tcp_mail = Arc::new(Mailboxes::default());
     let recv_stop = Arc::new(AtomicBool::new(false));
@@ -368,37 +326,27 @@ fn soak_four_udp_clients_and_one_tcp_client() {
     }
     // Warm up (allocations of the first exchanges), then measure.
     let warm_until = Instant::now() + Duration::from_secs(1);
-    let warm: Vec<_> = conns
-        .iter()
-        .map(|(c, id)| {
-            let (c, id) = (c.clone(), *id);
-            let mail = if id < 210 {
-                udp_mail.clone()
-            } else {
-                tcp_mail.clone()
-            };
-            std::thread::spawn(move || client_loop(c, mail, id, N_ITEMS, warm_until))
-        })
-        .collect();
-    for w in warm {
-        w.join().unwrap();
-    }
+    // Every client until `until`, each on its own thread: (system id, stats).
+    let run_clients = |until: Instant| -> Vec<(u8, ClientStats)> {
+        let clients: Vec<_> = conns
+            .iter()
+            .map(|(c, id)| {
+                let (c, id) = (c.clone(), *id);
+                let mail = if id < 210 {
+                    udp_mail.clone()
+                } else {
+                    tcp_mail.clone()
+                };
+                std::thread::spawn(move || (id, client_loop(c, mail, id, N_ITEMS, until)))
+            })
+            .collect();
+        clients.into_iter().map(|h| h.join().unwrap()).collect()
+    };
+    run_clients(warm_until);
     let rss_before = rss_kb();
     let t_start = Instant::now();
     let until = t_start + Duration::from_secs_f64(soak_s);
-    let clients: Vec<_> = conns
-        .iter()
-        .map(|(c, id)| {
-            let (c, id) = (c.clone(), *id);
-            let mail = if id < 210 {
-                udp_mail.clone()
-            } else {
-                tcp_mail.clone()
-            };
-            std::thread::spawn(move || (id, client_loop(c, mail, id, N_ITEMS, until)))
-        })
-        .collect();
-    let results: Vec<(u8, ClientStats)> = clients.into_iter().map(|h| h.join().unwrap()).collect();
+    let results = run_clients(until);
     let wall_s = t_start.elapsed().as_secs_f64();
     let rss_after = rss_kb();
     stop.store(true, Ordering::Relaxed);

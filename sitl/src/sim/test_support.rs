@@ -1,0 +1,39 @@
+//! Set-up shared by the vehicle's unit tests (`tests` and `robust_tests`): the ground
+//! station's header and the messages both build the same way.
+use mavlink::dialects::common::*;
+use mavlink::MavHeader;
+
+/// The ground station's header: system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
+pub(super) const GCS: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
+
+/// A COMMAND_LONG to system 1, component 1 with `confirmation`.
+pub(super) fn command_long(command: MavCmd, p: [f32; 7], confirmation: u8) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation,
+    })
+}
+
+/// A MISSION_COUNT of `count` items of type `t` to system 1, component 1.
+pub(super) fn mission_count(count: u16, t: MavMissionType) -> MavMessage {
+    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count,
+        target_system: 1,
+        target_component: 1,
+        mission_type: t,
+        opaque_id: 0,
+    })
+}
