@@ -18,7 +18,7 @@ mod soak;
 #[path = "it/support.rs"]
 mod support;
 
-use support::{command, gcs_heartbeat, port_of, udp_client, GCS};
+use support::{command, gcs_heartbeat, port_of, udp_client, Conn, GCS};
 
 /// A running emulator, killed on drop.
 struct Emulator {
@@ -73,6 +73,25 @@ fn recv_until<T>(
         }
     }
     None
+}
+
+/// Sends the ground station's HEARTBEAT on `c` and waits up to 5 s for the vehicle's.
+fn handshake(c: &Conn) {
+    c.send(&GCS, &gcs_heartbeat()).unwrap();
+    recv_until(&**c, Duration::from_secs(5), |_, m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .expect("HEARTBEAT");
+}
+
+/// Sends COMMAND_LONG `cmd` with params `p` on `c`; the result of its COMMAND_ACK within
+/// `timeout`.
+fn command_result(c: &Conn, p: [f32; 7], cmd: MavCmd, timeout: Duration) -> Option<MavResult> {
+    c.send(&GCS, &command(p, cmd)).unwrap();
+    recv_until(&**c, timeout, |_, m| match m {
+        MavMessage::COMMAND_ACK(a) if a.command == cmd => Some(a.result),
+        _ => None,
+    })
 }
 
 #[test]
@@ -198,12 +217,12 @@ fn tcp_transport_serves_a_client() {
     assert!(emu.url.starts_with("tcpin:127.0.0.1:"));
     let c = support::tcp_client(emu.port);
     c.send(&GCS, &gcs_heartbeat()).unwrap();
-    c.send(&GCS, &command([0.0; 7], MavCmd::MAV_CMD_DO_SET_SERVO))
-        .unwrap();
-    let r = recv_until(&*c, Duration::from_secs(5), |_, m| match m {
-        MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_DO_SET_SERVO => Some(a.result),
-        _ => None,
-    });
+    let r = command_result(
+        &c,
+        [0.0; 7],
+        MavCmd::MAV_CMD_DO_SET_SERVO,
+        Duration::from_secs(5),
+    );
     assert_eq!(r, Some(MavResult::MAV_RESULT_UNSUPPORTED));
 }
 
@@ -227,11 +246,7 @@ fn duplicated_inbound_frames_are_acked_twice_but_executed_once() {
         log.to_str().unwrap(),
     ]);
     let c = udp_client(emu.port);
-    c.send(&GCS, &gcs_heartbeat()).unwrap();
-    recv_until(&*c, Duration::from_secs(5), |_, m| {
-        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
-    })
-    .expect("HEARTBEAT");
+    handshake(&c);
     std::thread::sleep(Duration::from_millis(200));
     c.send(
         &GCS,
@@ -268,27 +283,23 @@ fn total_outbound_loss_silences_the_vehicle() {
     assert!(got.is_none());
 }
 
+/// Runs the emulator with `args`, expects it to fail and gives its stderr.
+fn refused_args(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "{args:?} accepted");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 #[test]
 fn bad_arguments_fail_cleanly() {
-    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
-        .args(["--listen", "udpout:127.0.0.1:1"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused_args(&["--listen", "udpout:127.0.0.1:1"]);
     assert!(err.contains("invalid listen address"), "{err}");
-    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
-        .args(["--listen", "udpin:127.0.0.1:0", "--loss-in", "150"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("0..=100"));
-    let out = Command::new(env!("CARGO_BIN_EXE_scanplan-sitl"))
-        .args(["--listen", "serial:/dev/scanplan-no-such-tty:57600"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused_args(&["--listen", "udpin:127.0.0.1:0", "--loss-in", "150"]);
+    assert!(err.contains("0..=100"), "{err}");
+    let err = refused_args(&["--listen", "serial:/dev/scanplan-no-such-tty:57600"]);
     assert!(
         err.contains("cannot open serial port /dev/scanplan-no-such-tty"),
         "{err}"
@@ -601,11 +612,7 @@ fn px4_offboard_stream_over_udp_at_speedup() {
         "1",
     ]);
     let c = udp_client(emu.port);
-    c.send(&GCS, &gcs_heartbeat()).unwrap();
-    recv_until(&*c, Duration::from_secs(5), |_, m| {
-        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
-    })
-    .expect("HEARTBEAT");
+    handshake(&c);
     let setpoint = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
         x: 8.0,
         y: -4.0,
@@ -617,41 +624,27 @@ fn px4_offboard_stream_over_udp_at_speedup() {
         target_component: 1,
         ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
     });
-    let ack_of = |c: &(dyn MavConnection<MavMessage> + Send + Sync), cmd: MavCmd| {
-        recv_until(c, Duration::from_secs(2), |_, m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == cmd => Some(a.result),
-            _ => None,
-        })
-    };
     // Stream for 0.5 s, then OFFBOARD + arm while streaming.
     for _ in 0..5 {
         c.send(&GCS, &setpoint).unwrap();
         std::thread::sleep(Duration::from_millis(100));
     }
-    c.send(
-        &GCS,
-        &command(
+    for (p, cmd) in [
+        (
             [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             MavCmd::MAV_CMD_DO_SET_MODE,
         ),
-    )
-    .unwrap();
-    assert_eq!(
-        ack_of(&*c, MavCmd::MAV_CMD_DO_SET_MODE),
-        Some(MavResult::MAV_RESULT_ACCEPTED)
-    );
-    c.send(
-        &GCS,
-        &command(
+        (
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
         ),
-    )
-    .unwrap();
-    assert_eq!(
-        ack_of(&*c, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM),
-        Some(MavResult::MAV_RESULT_ACCEPTED)
-    );
+    ] {
+        assert_eq!(
+            command_result(&c, p, cmd, Duration::from_secs(2)),
+            Some(MavResult::MAV_RESULT_ACCEPTED),
+            "{cmd:?}"
+        );
+    }
     // 2 s wall = 20 s simulated of streaming: the vehicle gets there.
     for _ in 0..20 {
         c.send(&GCS, &setpoint).unwrap();

@@ -34,6 +34,24 @@ fn cmd_seq(
     (r, out)
 }
 
+/// COMMAND_LONG arm (param1 = 1).
+fn arm(sim: &mut Sim) -> (MavResult, Vec<MavMessage>) {
+    cmd(
+        sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
+}
+
+/// COMMAND_LONG NAV_TAKEOFF to `alt` (param7; the frame is the personality's).
+fn takeoff(sim: &mut Sim, alt: f32) -> (MavResult, Vec<MavMessage>) {
+    cmd(
+        sim,
+        MavCmd::MAV_CMD_NAV_TAKEOFF,
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt],
+    )
+}
+
 fn run(sim: &mut Sim, seconds: f64) -> Vec<MavMessage> {
     let mut out = Vec::new();
     for _ in 0..(seconds / 0.02).round() as usize {
@@ -206,20 +224,12 @@ fn px4_prearm_then_flies_the_mission_with_capture_and_lands() {
     let mission = scan_mission(&sim, false);
     upload(&mut sim, &mission);
     // Not armable before the GPS/EKF settle.
-    let (r, out) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, out) = arm(&mut sim);
     assert_eq!(r, MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
     assert!(out.iter().any(|m| matches!(m, MavMessage::STATUSTEXT(_))));
     run(&mut sim, 5.1);
     assert!(sim.prearm_ok());
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = arm(&mut sim);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
@@ -277,16 +287,8 @@ fn same_seed_same_telemetry() {
             ..SimConfig::new(Personality::Px4)
         });
         run(&mut sim, 6.0);
-        cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_NAV_TAKEOFF,
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 40.0],
-        );
+        arm(&mut sim);
+        takeoff(&mut sim, 40.0);
         format!("{:?}", run(&mut sim, 8.0))
     };
     assert_eq!(fly(), fly());
@@ -296,16 +298,8 @@ fn same_seed_same_telemetry() {
 fn px4_takeoff_command_is_amsl_and_ends_in_hold() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     run(&mut sim, 5.5);
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_NAV_TAKEOFF,
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 38.0],
-    );
+    arm(&mut sim);
+    let (r, _) = takeoff(&mut sim, 38.0);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), FlightMode::Takeoff);
     run_until(&mut sim, 20.0, |s| s.mode() == FlightMode::Hold);
@@ -507,11 +501,7 @@ fn px4_offboard_needs_stream_and_fails_safe() {
         cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
         MavResult::MAV_RESULT_ACCEPTED
     );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    arm(&mut sim);
     for _ in 0..100 {
         sp(&mut sim);
         run(&mut sim, 0.1);
@@ -652,16 +642,8 @@ fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
         MavCmd::MAV_CMD_DO_SET_MODE,
         [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_NAV_TAKEOFF,
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 6.0],
-    );
+    arm(&mut sim);
+    takeoff(&mut sim, 6.0);
     run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -5.8);
     run(&mut sim, 1.0);
     // Velocity only (type_mask 0x0DC7): 2 m/s east.
@@ -840,11 +822,7 @@ fn arm_and_start(sim: &mut Sim) {
         );
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     }
-    let (r, _) = cmd(
-        sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = arm(sim);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let (r, _) = cmd(sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
