@@ -56,6 +56,18 @@ fn spawn(args: &[&str]) -> Emulator {
     Emulator { child, url, port }
 }
 
+/// [`spawn`] with `--personality personality --listen udpin:127.0.0.1:0` and `extra`.
+fn spawn_udp(personality: &str, extra: &[&str]) -> Emulator {
+    let mut args = vec![
+        "--personality",
+        personality,
+        "--listen",
+        "udpin:127.0.0.1:0",
+    ];
+    args.extend_from_slice(extra);
+    spawn(&args)
+}
+
 /// Receives until `pred` matches (skipping frames that fail to parse), within `timeout`.
 fn recv_until<T>(
     c: &(dyn MavConnection<MavMessage> + Send + Sync),
@@ -115,16 +127,7 @@ fn golden_heartbeat_and_autopilot_version_over_udp() {
                 | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
         ),
     ] {
-        let emu = spawn(&[
-            "--personality",
-            personality,
-            "--listen",
-            "udpin:127.0.0.1:0",
-            "--sysid",
-            "7",
-            "--compid",
-            "1",
-        ]);
+        let emu = spawn_udp(personality, &["--sysid", "7", "--compid", "1"]);
         assert!(emu.url.starts_with("udpin:127.0.0.1:"));
         let c = udp_client(emu.port);
         c.send(&GCS, &gcs_heartbeat()).unwrap();
@@ -385,12 +388,7 @@ fn pymavlink_on_both(scenario: &str, check: impl Fn(&str, &serde_json::Value)) {
         return;
     }
     for personality in ["px4", "ardupilot"] {
-        let emu = spawn(&[
-            "--personality",
-            personality,
-            "--listen",
-            "udpin:127.0.0.1:0",
-        ]);
+        let emu = spawn_udp(personality, &[]);
         check(personality, &run_gcs(scenario, &emu, personality));
     }
 }
@@ -400,22 +398,21 @@ fn flight(personality: &str) {
         return;
     }
     let log = tmp_path(&format!("flight-{personality}.csv"));
-    let emu = spawn(&[
-        "--personality",
+    let emu = spawn_udp(
         personality,
-        "--listen",
-        "udpin:127.0.0.1:0",
-        "--speedup",
-        "20",
-        // 80 s simulated = 4 s wall: the first arm attempt (right after the first
-        // HEARTBEAT) comes well before, even on a loaded machine.
-        "--prearm-s",
-        "80",
-        "--seed",
-        "3",
-        "--log",
-        log.to_str().unwrap(),
-    ]);
+        &[
+            "--speedup",
+            "20",
+            // 80 s simulated = 4 s wall: the first arm attempt (right after the first
+            // HEARTBEAT) comes well before, even on a loaded machine.
+            "--prearm-s",
+            "80",
+            "--seed",
+            "3",
+            "--log",
+            log.to_str().unwrap(),
+        ],
+    );
     let r = run_gcs("flight", &emu, personality);
     let px4 = personality == "px4";
     assert_eq!(r["hb_type"], 2, "{r}");
@@ -777,18 +774,10 @@ fn offboard(personality: &str) {
     if !pymavlink_available() {
         return;
     }
-    let emu = spawn(&[
-        "--personality",
+    let emu = spawn_udp(
         personality,
-        "--listen",
-        "udpin:127.0.0.1:0",
-        "--speedup",
-        "10",
-        "--prearm-s",
-        "1",
-        "--seed",
-        "5",
-    ]);
+        &["--speedup", "10", "--prearm-s", "1", "--seed", "5"],
+    );
     let r = run_gcs("offboard", &emu, personality);
     for k in ["mode_ack", "arm_ack", "land_ack"] {
         assert_eq!(r[k], ACCEPTED, "{k}: {r}");
