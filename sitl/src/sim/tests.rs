@@ -1,13 +1,8 @@
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 
+use super::test_support::{command_long, mission_count, GCS};
 use super::*;
-
-const GCS: MavHeader = MavHeader {
-    system_id: 255,
-    component_id: 190,
-    sequence: 0,
-};
 
 fn cmd(sim: &mut Sim, command: MavCmd, p: [f32; 7]) -> (MavResult, Vec<MavMessage>) {
     cmd_conf(sim, command, p, 0)
@@ -28,22 +23,7 @@ fn cmd_seq(
     sequence: u8,
 ) -> (MavResult, Vec<MavMessage>) {
     let header = MavHeader { sequence, ..GCS };
-    let out = sim.handle(
-        &MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command,
-            target_system: 1,
-            target_component: 1,
-            confirmation: conf,
-        }),
-        &header,
-    );
+    let out = sim.handle(&command_long(command, p, conf), &header);
     let r = out
         .iter()
         .find_map(|m| match m {
@@ -52,6 +32,24 @@ fn cmd_seq(
         })
         .expect("every command is acknowledged");
     (r, out)
+}
+
+/// COMMAND_LONG arm (param1 = 1).
+fn arm(sim: &mut Sim) -> (MavResult, Vec<MavMessage>) {
+    cmd(
+        sim,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
+}
+
+/// COMMAND_LONG NAV_TAKEOFF to `alt` (param7; the frame is the personality's).
+fn takeoff(sim: &mut Sim, alt: f32) -> (MavResult, Vec<MavMessage>) {
+    cmd(
+        sim,
+        MavCmd::MAV_CMD_NAV_TAKEOFF,
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alt],
+    )
 }
 
 fn run(sim: &mut Sim, seconds: f64) -> Vec<MavMessage> {
@@ -117,13 +115,7 @@ fn ll(sim: &Sim, n: f64, e: f64) -> (i32, i32) {
 
 fn upload(sim: &mut Sim, items: &[MISSION_ITEM_INT_DATA]) {
     let out = sim.handle(
-        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
+        &mission_count(items.len() as u16, MavMissionType::MAV_MISSION_TYPE_MISSION),
         &GCS,
     );
     assert!(!out.is_empty());
@@ -137,6 +129,19 @@ fn upload(sim: &mut Sim, items: &[MISSION_ITEM_INT_DATA]) {
     );
 }
 
+/// ArduPilot's seq 0: the home position, a placeholder the vehicle replaces with its own.
+fn home_placeholder() -> MISSION_ITEM_INT_DATA {
+    item(
+        0,
+        MavCmd::MAV_CMD_NAV_WAYPOINT,
+        MavFrame::MAV_FRAME_GLOBAL,
+        [0.0; 4],
+        0,
+        0,
+        0.0,
+    )
+}
+
 const REL: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
 const MIS: MavFrame = MavFrame::MAV_FRAME_MISSION;
 
@@ -147,15 +152,7 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
     let nan = f32::NAN;
     let mut v = vec![];
     if home_item {
-        v.push(item(
-            0,
-            MAV_CMD_NAV_WAYPOINT,
-            MavFrame::MAV_FRAME_GLOBAL,
-            [0.0; 4],
-            0,
-            0,
-            0.0,
-        ));
+        v.push(home_placeholder());
     }
     let body = [
         item(
@@ -227,20 +224,12 @@ fn px4_prearm_then_flies_the_mission_with_capture_and_lands() {
     let mission = scan_mission(&sim, false);
     upload(&mut sim, &mission);
     // Not armable before the GPS/EKF settle.
-    let (r, out) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, out) = arm(&mut sim);
     assert_eq!(r, MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
     assert!(out.iter().any(|m| matches!(m, MavMessage::STATUSTEXT(_))));
     run(&mut sim, 5.1);
     assert!(sim.prearm_ok());
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = arm(&mut sim);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
@@ -298,16 +287,8 @@ fn same_seed_same_telemetry() {
             ..SimConfig::new(Personality::Px4)
         });
         run(&mut sim, 6.0);
-        cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
-        cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_NAV_TAKEOFF,
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 40.0],
-        );
+        arm(&mut sim);
+        takeoff(&mut sim, 40.0);
         format!("{:?}", run(&mut sim, 8.0))
     };
     assert_eq!(fly(), fly());
@@ -317,16 +298,8 @@ fn same_seed_same_telemetry() {
 fn px4_takeoff_command_is_amsl_and_ends_in_hold() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     run(&mut sim, 5.5);
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_NAV_TAKEOFF,
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 38.0],
-    );
+    arm(&mut sim);
+    let (r, _) = takeoff(&mut sim, 38.0);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), FlightMode::Takeoff);
     run_until(&mut sim, 20.0, |s| s.mode() == FlightMode::Hold);
@@ -528,11 +501,7 @@ fn px4_offboard_needs_stream_and_fails_safe() {
         cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
         MavResult::MAV_RESULT_ACCEPTED
     );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    arm(&mut sim);
     for _ in 0..100 {
         sp(&mut sim);
         run(&mut sim, 0.1);
@@ -606,18 +575,8 @@ fn fence_and_rally_are_separate_stores_and_legacy_float_items_are_accepted() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
     let mission = scan_mission(&sim, true);
     upload(&mut sim, &mission);
-    let send_count = |sim: &mut Sim, t: MavMissionType, n: u16| {
-        sim.handle(
-            &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                count: n,
-                target_system: 1,
-                target_component: 1,
-                mission_type: t,
-                opaque_id: 0,
-            }),
-            &GCS,
-        )
-    };
+    let send_count =
+        |sim: &mut Sim, t: MavMissionType, n: u16| sim.handle(&mission_count(n, t), &GCS);
     // Fence: a circle, sent as legacy float MISSION_ITEM (degrees), answering MISSION_REQUEST.
     let out = send_count(&mut sim, MavMissionType::MAV_MISSION_TYPE_FENCE, 1);
     assert!(
@@ -683,16 +642,8 @@ fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
         MavCmd::MAV_CMD_DO_SET_MODE,
         [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_NAV_TAKEOFF,
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 6.0],
-    );
+    arm(&mut sim);
+    takeoff(&mut sim, 6.0);
     run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -5.8);
     run(&mut sim, 1.0);
     // Velocity only (type_mask 0x0DC7): 2 m/s east.
@@ -801,16 +752,7 @@ fn upload_typed(
     items: &[MISSION_ITEM_INT_DATA],
     t: MavMissionType,
 ) -> MavMissionResult {
-    sim.handle(
-        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 1,
-            mission_type: t,
-            opaque_id: 0,
-        }),
-        &GCS,
-    );
+    sim.handle(&mission_count(items.len() as u16, t), &GCS);
     let mut result = None;
     for (i, it) in items.iter().enumerate() {
         let it = MISSION_ITEM_INT_DATA {
@@ -834,15 +776,7 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
     let (lat, lon) = ll(sim, north_m, 0.0);
     let mut v = vec![];
     if home_item {
-        v.push(item(
-            0,
-            MAV_CMD_NAV_WAYPOINT,
-            MavFrame::MAV_FRAME_GLOBAL,
-            [0.0; 4],
-            0,
-            0,
-            0.0,
-        ));
+        v.push(home_placeholder());
     }
     v.push(item(
         0,
@@ -888,11 +822,7 @@ fn arm_and_start(sim: &mut Sim) {
         );
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     }
-    let (r, _) = cmd(
-        sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = arm(sim);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let (r, _) = cmd(sim, MavCmd::MAV_CMD_MISSION_START, [0.0; 7]);
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
