@@ -86,11 +86,17 @@ fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
         serde_json::from_slice(&std::fs::read(out.join("plan.json")).unwrap()).unwrap();
     assert_eq!(plan["converged"], true, "{plan}");
     let views = plan["flight"]["views"].as_u64().unwrap();
-    // The dry run flew it: every view captured, coverage within the margin.
+    let in_passing = plan["in_passing"]["images"].as_u64().unwrap();
+    // The dry run flew it: every view and image in passing captured,
+    // coverage within the margin.
     let d: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("dryrun/dryrun.json")).unwrap()).unwrap();
     assert_eq!(d["passed"], true, "{d}");
-    assert_eq!(d["captures"]["captured"].as_u64(), Some(views), "{d}");
+    assert_eq!(
+        d["captures"]["captured"].as_u64(),
+        Some(views + in_passing),
+        "{d}"
+    );
     let planned = d["coverage"]["planned_fraction"].as_f64().unwrap();
     let achieved = d["coverage"]["achieved_fraction"].as_f64().unwrap();
     assert!(planned - achieved <= 0.01 && achieved > 0.9, "{d}");

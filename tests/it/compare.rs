@@ -465,8 +465,11 @@ fn builtin_ours_is_the_verified_scvx_plan() {
         "{max_rate}"
     );
     // Images: one per selected view, at the state the trajectory reaches at
-    // its view node (position and body-x boresight), not the planned pose.
-    assert_eq!(c.plans[0].images.len(), c.ours.views.len());
+    // its view node (position and body-x boresight), not the planned pose,
+    // then the images in passing.
+    let n = c.ours.views.len();
+    assert_eq!(c.plans[0].images.len(), n + c.ours.in_passing_poses.len());
+    assert_eq!(&c.plans[0].images[n..], &c.ours.in_passing_poses[..]);
     let mut reached: Vec<(usize, usize)> = traj
         .view_nodes
         .iter()
