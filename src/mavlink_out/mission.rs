@@ -22,6 +22,15 @@
 //! placed before NAV_WAYPOINT k acts on the leg to k and one placed after it
 //! acts on arrival at k.
 //!
+//! Capture lead: an autopilot completes a waypoint on entering its
+//! acceptance radius, so an image after a pass-through waypoint would be
+//! taken one acceptance radius short of its position. A view that is not held
+//! at (images in passing; every view when `hold_at_views_s` = 0) therefore
+//! carries its waypoint one acceptance radius further along the trajectory
+//! (path length, and never past the next image), and its gimbal is aimed from
+//! the image position itself. A held view keeps its waypoint at the image
+//! position: the vehicle converges onto it during the hold.
+//!
 //! Thinning: the trajectory is densified (10 Hz, plus the exact view
 //! positions) and simplified with Douglas–Peucker in 3-D with tolerance
 //! `max_deviation_m`; view positions and both ends are always kept. The
@@ -37,7 +46,7 @@ use super::setpoints::{aim_gimbal, sample_at};
 use super::{validate_trajectory, ExportError, Flavour};
 use crate::frames::{self, AltitudeFrame, Geodetic, LocalFrame};
 use crate::spatial::point_segment_distance;
-use crate::traj::{CaptureKind, SampledTrajectory};
+use crate::traj::{CaptureKind, SampledTrajectory, ViewEvent};
 
 /// How the mission ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -298,6 +307,33 @@ struct DensePoint {
     view: Option<usize>,
 }
 
+/// The time after `t_s` at which the trajectory has flown `lead_m` of path
+/// (sampled every 10 ms), kept 10 ms before `before_s` (the next image) and
+/// within the trajectory.
+fn lead_time_s(traj: &SampledTrajectory, t_s: f64, lead_m: f64, before_s: f64) -> f64 {
+    let end_s = (before_s - 0.01).min(traj.duration_s()).max(t_s);
+    let mut t = t_s;
+    let mut p = sample_at(traj, t).position_enu_m;
+    let mut flown = 0.0;
+    while t < end_s {
+        let t_next = (t + 0.01).min(end_s);
+        let q = sample_at(traj, t_next).position_enu_m;
+        let step = (q - p).norm();
+        if flown + step >= lead_m {
+            let f = if step > 0.0 {
+                (lead_m - flown) / step
+            } else {
+                0.0
+            };
+            return t + f * (t_next - t);
+        }
+        flown += step;
+        t = t_next;
+        p = q;
+    }
+    end_s
+}
+
 fn speed_cmd(speed: f64) -> MissionItem {
     // param1 = 1 ground speed, param3 = −1 throttle unchanged, param4 = 0 absolute.
     MissionItem::command(
@@ -348,16 +384,23 @@ pub fn build_mission(
             }
         })
         .collect();
+    let held = |v: &ViewEvent| v.kind == CaptureKind::View && cfg.hold_at_views_s > 0.0;
     for (vi, v) in traj.views.iter().enumerate() {
-        let pos = dense.partition_point(|d| d.t_s < v.t_s);
-        if pos < dense.len() && (dense[pos].t_s - v.t_s).abs() < 1e-9 && dense[pos].view.is_none() {
+        let t_wp = if held(v) {
+            v.t_s
+        } else {
+            let next_s = traj.views.get(vi + 1).map_or(dur, |n| n.t_s);
+            lead_time_s(traj, v.t_s, cfg.acceptance_radius_m, next_s)
+        };
+        let pos = dense.partition_point(|d| d.t_s < t_wp);
+        if pos < dense.len() && (dense[pos].t_s - t_wp).abs() < 1e-9 && dense[pos].view.is_none() {
             dense[pos].view = Some(vi);
         } else {
             dense.insert(
                 pos,
                 DensePoint {
-                    t_s: v.t_s,
-                    p: sample_at(traj, v.t_s).position_enu_m,
+                    t_s: t_wp,
+                    p: sample_at(traj, t_wp).position_enu_m,
                     view: Some(vi),
                 },
             );
@@ -460,7 +503,8 @@ pub fn build_mission(
         }
         if let Some(vi) = d.view {
             let v = &traj.views[vi];
-            let (pitch, yaw) = aim_gimbal(&d.p, &v.look_at_enu_m, st.yaw_enu_rad);
+            // Aimed from where the picture is taken (the waypoint may lead it).
+            let (pitch, yaw) = aim_gimbal(&v.position_enu_m, &v.look_at_enu_m, st.yaw_enu_rad);
             let (pitch_deg, yaw_deg) = (pitch.to_degrees() as f32, yaw.to_degrees() as f32);
             items.push(match cfg.gimbal {
                 // param1 pitch, param2 yaw (relative to the vehicle), param3/4 rates NaN,
@@ -470,7 +514,7 @@ pub fn build_mission(
                 // depend on how well the vehicle's heading has converged (ArduPilot's
                 // NAV_WAYPOINT turns the vehicle to face the next waypoint).
                 GimbalCommand::ManagerPitchYaw => {
-                    let d = v.look_at_enu_m - d.p;
+                    let d = v.look_at_enu_m - v.position_enu_m;
                     let cam_yaw_ned_deg = if d.x.hypot(d.y) < 1e-9 {
                         frames::yaw_enu_to_ned(st.yaw_enu_rad).to_degrees()
                     } else {

@@ -792,8 +792,34 @@ fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
     assert_eq!(plan.count(MavCmd::MAV_CMD_IMAGE_START_CAPTURE), 8);
     assert_eq!(plan.count(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW), 8);
     assert_eq!(plan.view_waypoints.len(), 8);
+    // Not held at: the waypoint leads its image by the acceptance radius
+    // along the path (the autopilot completes it on entering the radius, so
+    // the trigger fires at the image), or less before the next image.
+    let r_acc = MissionConfig::new(Flavour::Px4).acceptance_radius_m;
+    let mut led = 0;
     for (&w, v) in plan.view_waypoints.iter().zip(&traj.views) {
-        assert!((plan.waypoints_enu_m[w] - v.position_enu_m).norm() < 0.05);
+        let d = plan.waypoints_enu_m[w] - v.position_enu_m;
+        assert!(d.norm() <= r_acc + 0.02, "{} m", d.norm());
+        if d.norm() > 0.9 * r_acc {
+            led += 1;
+        }
+    }
+    assert!(
+        led >= 4,
+        "{led} of 8 image waypoints lead by the acceptance radius"
+    );
+    // Held at: the waypoint is the image position.
+    let held = build_mission(
+        &traj,
+        &frame,
+        &MissionConfig {
+            hold_at_views_s: 1.0,
+            ..MissionConfig::new(Flavour::Px4)
+        },
+    )
+    .expect("a mission");
+    for (&w, v) in held.view_waypoints.iter().zip(&traj.views) {
+        assert!((held.waypoints_enu_m[w] - v.position_enu_m).norm() < 0.05);
     }
 }
 
