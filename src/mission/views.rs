@@ -23,6 +23,7 @@
 //! pointing_margin_deg = 0.0  # the cover counts a cell only if it stays in frame this far off-axis
 //! in_passing_max = 40        # images in passing that fill coverage gaps (0 disables)
 //! in_passing_interval_s = 0.2  # shortest time between two images (the camera's trigger interval)
+//! in_passing_k = 2           # then images in passing add redundancy up to this many per cell
 //!
 //! [vehicle]
 //! gimbal_pitch_min_deg = -90.0  # straight down
@@ -90,6 +91,9 @@ pub struct ViewsSection {
     /// Shortest time between two images, views or in passing, seconds (the
     /// camera's trigger interval).
     pub in_passing_interval_s: f64,
+    /// With the images left after the k-coverage gaps, images in passing add
+    /// redundancy: cells seen by fewer than this many images (≤ k: none).
+    pub in_passing_k: usize,
 }
 
 impl Default for ViewsSection {
@@ -114,6 +118,7 @@ impl Default for ViewsSection {
             pointing_margin_deg: 0.0,
             in_passing_max: 40,
             in_passing_interval_s: 0.2,
+            in_passing_k: 2,
         }
     }
 }
@@ -173,6 +178,12 @@ impl ViewsSection {
         }
         positive("views.standoff_m", self.standoff_m)?;
         positive("views.in_passing_interval_s", self.in_passing_interval_s)?;
+        if self.in_passing_k > 100 {
+            return Err((
+                "views.in_passing_k".into(),
+                format!("is {}, expected at most 100", self.in_passing_k),
+            ));
+        }
         if self.in_passing_max > 10_000 {
             return Err((
                 "views.in_passing_max".into(),

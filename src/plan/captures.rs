@@ -22,6 +22,11 @@
 //! 3. Repeat: take the candidate whose cells cover the most of the remaining
 //!    deficit Σ max(0, need_i − have_i); stop when it adds fewer than
 //!    `min_new_cells` or after `max_images` images.
+//! 4. Then, with the images left, the same for redundancy: `need_i` =
+//!    min(`robust_k`, views_per_cell_i). A minimum cover sees most cells
+//!    once; a second image of a cell keeps it when a flown picture lands a
+//!    little off (wind, position error) — the baselines' hundreds of images
+//!    have that margin by their overlap.
 //!
 //! This is the greedy set-cover step (ln n-approximate) on the residual
 //! instance whose columns are the trajectory's own poses. The trajectory and
@@ -49,6 +54,9 @@ pub struct InPassingSettings {
     pub min_new_cells: usize,
     /// Only where the speed is at most this, m/s (`None`: anywhere).
     pub max_speed_m_s: Option<f64>,
+    /// After the k-coverage gaps, fill towards this many images per cell
+    /// (≤ k: no second pass).
+    pub robust_k: u32,
 }
 
 /// What the stage found, for the plan report.
@@ -61,6 +69,11 @@ pub struct InPassingSummary {
     pub covered_by_views: usize,
     /// Cells covered with the images in passing added.
     pub covered_with_in_passing: usize,
+    /// Cells seen by ≥ min(robust_k, views per cell) images with the images
+    /// in passing.
+    pub covered_robust_with_in_passing: usize,
+    /// Cells seen so by the views alone.
+    pub covered_robust_by_views: usize,
     /// Images in passing added.
     pub images: usize,
     /// Candidate poses scored.
@@ -109,6 +122,10 @@ pub fn add_in_passing(
 ) -> (Vec<Pose>, InPassingSummary) {
     let n = views_per_cell.len();
     let need: Vec<u32> = views_per_cell.iter().map(|&v| v.min(k)).collect();
+    let need_robust: Vec<u32> = views_per_cell
+        .iter()
+        .map(|&v| v.min(settings.robust_k.max(k)))
+        .collect();
     let mut have = vec![0u32; n];
     for p in view_poses {
         for c in model.cells_seen(p) {
@@ -122,16 +139,23 @@ pub fn add_in_passing(
             .filter(|&i| need[i] > 0 && have[i] >= need[i])
             .count()
     };
+    let covered_robust = |have: &[u32]| {
+        (0..n)
+            .filter(|&i| need_robust[i] > 0 && have[i] >= need_robust[i])
+            .count()
+    };
     let coverable_cells = need.iter().filter(|&&x| x > 0).count();
     let covered_by_views = covered(&have);
     let mut summary = InPassingSummary {
         coverable_cells,
         covered_by_views,
         covered_with_in_passing: covered_by_views,
+        covered_robust_by_views: covered_robust(&have),
+        covered_robust_with_in_passing: covered_robust(&have),
         images: 0,
         candidates: 0,
     };
-    let deficit: u32 = (0..n).map(|i| need[i].saturating_sub(have[i])).sum();
+    let deficit: u32 = (0..n).map(|i| need_robust[i].saturating_sub(have[i])).sum();
     if settings.max_images == 0 || deficit == 0 || sampled.samples.len() < 2 {
         return (Vec::new(), summary);
     }
@@ -163,7 +187,7 @@ pub fn add_in_passing(
         let cells = model.cells_seen(&pose);
         if cells
             .iter()
-            .any(|&c| (c as usize) < n && have[c as usize] < need[c as usize])
+            .any(|&c| (c as usize) < n && have[c as usize] < need_robust[c as usize])
         {
             candidates.push((i, pose, cells));
         }
@@ -172,11 +196,15 @@ pub fn add_in_passing(
 
     let mut chosen: Vec<(usize, Pose)> = Vec::new();
     while chosen.len() < settings.max_images {
+        // (k-coverage gain, redundancy gain), compared in that order.
         let gain = |cells: &[u32]| {
-            cells
-                .iter()
-                .filter(|&&c| (c as usize) < n && have[c as usize] < need[c as usize])
-                .count()
+            let short = |need: &[u32]| {
+                cells
+                    .iter()
+                    .filter(|&&c| (c as usize) < n && have[c as usize] < need[c as usize])
+                    .count()
+            };
+            (short(&need), short(&need_robust))
         };
         let best = candidates
             .iter()
@@ -184,8 +212,11 @@ pub fn add_in_passing(
             .filter(|(_, (i, _, _))| far_from(&taken_s, sampled.samples[*i].t_s))
             .map(|(j, (_, _, cells))| (j, gain(cells)))
             .max_by_key(|&(j, g)| (g, std::cmp::Reverse(j)));
-        let Some((j, g)) = best else { break };
-        if g < settings.min_new_cells.max(1) {
+        let Some((j, (g, g_robust))) = best else {
+            break;
+        };
+        let min_new = settings.min_new_cells.max(1);
+        if g < min_new && g_robust < min_new {
             break;
         }
         let (i, pose, cells) = candidates.swap_remove(j);
@@ -215,5 +246,6 @@ pub fn add_in_passing(
     sampled.views.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     summary.images = poses.len();
     summary.covered_with_in_passing = covered(&have);
+    summary.covered_robust_with_in_passing = covered_robust(&have);
     (poses, summary)
 }

@@ -461,6 +461,7 @@ pub fn run_on_views(
             min_interval_s: mission.views.in_passing_interval_s,
             scan_rate_hz: 10.0,
             min_new_cells: 1,
+            robust_k: mission.views.in_passing_k as u32,
             // Slow zones exist for sharp pictures: in triggered mode images in
             // passing are taken only at slow-zone speed.
             max_speed_m_s: matches!(

@@ -331,6 +331,7 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
         scan_rate_hz: 10.0,
         min_new_cells: 1,
         max_speed_m_s: None,
+        robust_k: 1,
     };
     let mut t = views_only();
     let (poses, sum) =
