@@ -86,9 +86,22 @@ fn main() {
         match solve(&p, &set) {
             Ok(t) => {
                 let tm = t.timing;
+                let attempts: Vec<String> = t
+                    .guess_attempts
+                    .iter()
+                    .map(|a| {
+                        format!(
+                            "guess {} {} ({} it.)",
+                            a.guess_speed_fraction,
+                            if a.failure.is_none() { "ok" } else { "failed" },
+                            a.iterations
+                        )
+                    })
+                    .collect();
                 eprintln!(
-                    "helix {} views N = {n}: {} iterations, total {:.0} ms (setup {:.1}, discretise {:.1}, update {:.1}, clarabel {:.1}, verify {:.1} ms)",
+                    "helix {} views N = {n}: [{}] taken run {} iterations, total {:.0} ms (setup {:.1}, discretise {:.1}, update {:.1}, clarabel {:.1}, verify {:.1} ms)",
                     n / 5,
+                    attempts.join(", "),
                     t.iterations(),
                     tm.total_s * 1e3,
                     tm.setup_s * 1e3,
