@@ -388,6 +388,18 @@ fn run_plan(
             "  verification: every constraint within tolerance ({} samples)",
             report.verification_samples
         );
+        let ip = &report.in_passing;
+        println!(
+            "  images in passing: {} (cells covered at the poses the trajectory reaches: views {} → {} of {}; by ≥ {} images {} → {}), {:.2} s",
+            ip.images,
+            ip.covered_by_views,
+            ip.covered_with_in_passing,
+            ip.coverable_cells,
+            mission.views.in_passing_k.max(mission.views.k),
+            ip.covered_robust_by_views,
+            ip.covered_robust_with_in_passing,
+            t.in_passing_s
+        );
         println!("  wrote {}", out.display());
         println!("{}", serde_json::to_string_pretty(&files)?);
     }

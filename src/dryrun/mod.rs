@@ -456,7 +456,7 @@ impl std::fmt::Display for DryRunReport {
         )?;
         writeln!(
             f,
-            "  captures: {} of {} planned views ({} triggers); position error max {:.2} m, camera axis error max {:.2}°",
+            "  captures: {} of {} planned images ({} triggers); position error max {:.2} m, camera axis error max {:.2}°",
             c.captured, c.planned, c.triggers, c.max_position_error_m, c.max_axis_error_deg
         )?;
         writeln!(
