@@ -161,8 +161,8 @@ enum Command {
         /// With --fly: hold at each baseline image waypoint, s (QGC practice: 0).
         #[arg(long, default_value_t = 0.0)]
         baseline_hold_s: f64,
-        /// With --fly: hold at each of our view waypoints, s (the dry run's 1 s).
-        #[arg(long, default_value_t = 1.0)]
+        /// With --fly: hold at each of our view waypoints, s (as the baselines: 0; the dry run holds 1 s).
+        #[arg(long, default_value_t = 0.0)]
         ours_hold_s: f64,
     },
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).

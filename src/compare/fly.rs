@@ -25,12 +25,11 @@
 //! waypoint is reached. Our plan uploads its SCvx trajectory exactly as
 //! `scanplan dry-run` does.
 //!
-//! **Same items, one exception.** All plans use the same [`MissionConfig`]
-//! (flavour, 0.5 m thinning, 1 m acceptance radius, gimbal v2, NAV_LAND at the
-//! end, which is home for every plan) except the hold at the image waypoints:
-//! ours holds `ours_hold_s` (1 s, the dry run's default, so the camera settles
-//! on its few planned poses), the baselines `baseline_hold_s` (0 s: QGC's
-//! Survey / Structure Scan do not stop per image).
+//! **Same items.** All plans use the same [`MissionConfig`] (flavour, 0.5 m
+//! thinning, 1 m acceptance radius, gimbal v2, NAV_LAND at the end, which is
+//! home for every plan) and by default the same hold at the image waypoints,
+//! none (QGC's Survey / Structure Scan do not stop per image): `ours_hold_s`
+//! and `baseline_hold_s` change that (`scanplan dry-run` holds ours 1 s).
 //!
 //! **The gate.** Orbits and the structure scan pass through the keep-outs of
 //! the built-in scene (negative clearance): they are flown anyway, and the
@@ -98,7 +97,7 @@ impl FlyConfig {
             personality,
             speedup: 10.0,
             seed: 0,
-            ours_hold_s: 1.0,
+            ours_hold_s: 0.0,
             baseline_hold_s: 0.0,
             parallel: true,
             out_dir: None,

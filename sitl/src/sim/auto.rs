@@ -8,6 +8,15 @@
 //! face the next waypoint), NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LAND, NAV_RETURN_TO_LAUNCH,
 //! DO_CHANGE_SPEED, DO_GIMBAL_MANAGER_PITCHYAW, DO_MOUNT_CONTROL, IMAGE_START/STOP_CAPTURE,
 //! DO_DIGICAM_CONTROL, DO_SET_CAM_TRIGG_DIST, CONDITION_YAW (ArduPilot).
+//!
+//! Pass-through waypoints (as PX4's and ArduPilot's waypoint navigation fly them, not as a
+//! stop at each): a NAV_WAYPOINT with no hold whose next NAV item is another waypoint with
+//! no CONDITION_YAW between them is flown with a velocity command toward it of
+//! v = min(cruise, √(v_turn² + 2·a_brake·max(0, d − r_acc))), d the distance to go, so the
+//! vehicle brakes only as much as the corner needs: v_turn = √(a_turn · R) with R = r_acc /
+//! tan(α/2) the radius of the arc tangent to both legs at the acceptance radius (α the
+//! deflection between the legs; straight on: cruise), a_turn = 2.5 m/s², a_brake = 2.5 m/s².
+//! A waypoint with a hold, the last one, or one before a CONDITION_YAW is still stopped at.
 use mavlink::dialects::common::{
     GimbalManagerFlags, MavCmd, MavSeverity, MissionState, MISSION_ITEM_INT_DATA,
 };
@@ -18,6 +27,11 @@ use crate::geo::GeoPoint;
 use crate::mission::{is_global_frame, is_relative_frame};
 use crate::personality::{FlightMode, Personality};
 use crate::vehicle::{wrap_pi, Setpoint};
+
+/// Lateral acceleration allowed through a pass-through corner, m/s².
+const PASS_TURN_M_S2: f64 = 2.5;
+/// Braking toward a pass-through corner, m/s².
+const PASS_BRAKE_M_S2: f64 = 2.5;
 
 /// Phase of the current mission item.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -40,6 +54,8 @@ pub(super) struct AutoState {
     pub yaw: f64,
     pub hold_until_s: f64,
     pub accept_m: f64,
+    /// Speed at which the current waypoint may be passed, m/s (0 = stop there).
+    pub pass_m_s: f64,
     pub descending: bool,
     pub idle_on_ground: bool,
 }
@@ -217,6 +233,54 @@ impl Sim {
         }
     }
 
+    /// The speed at which waypoint `it` (at `t`, flown to from `p`) may be passed, m/s: 0
+    /// when it holds, is the last NAV item, or a CONDITION_YAW / non-waypoint NAV item
+    /// follows; else the corner speed of the module doc.
+    fn pass_speed_m_s(
+        &self,
+        it: &MISSION_ITEM_INT_DATA,
+        t: Vector3<f64>,
+        p: Vector3<f64>,
+        accept_m: f64,
+    ) -> f64 {
+        use MavCmd::*;
+        if it.param1 > 0.0 {
+            return 0.0;
+        }
+        let items = self.missions.mission();
+        let next = items.iter().skip(usize::from(it.seq) + 1).find(|x| {
+            !matches!(
+                x.command,
+                MAV_CMD_DO_CHANGE_SPEED
+                    | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+                    | MAV_CMD_DO_MOUNT_CONTROL
+                    | MAV_CMD_IMAGE_START_CAPTURE
+                    | MAV_CMD_IMAGE_STOP_CAPTURE
+                    | MAV_CMD_DO_DIGICAM_CONTROL
+                    | MAV_CMD_DO_SET_CAM_TRIGG_DIST
+            )
+        });
+        let Some(next) = next else { return 0.0 };
+        if next.command != MAV_CMD_NAV_WAYPOINT {
+            return 0.0;
+        }
+        let t_next = self.item_position(next);
+        let (Some(a), Some(b)) = (
+            (t - p).try_normalize(1e-6),
+            (t_next - t).try_normalize(1e-6),
+        ) else {
+            return 0.0;
+        };
+        let alpha = a.dot(&b).clamp(-1.0, 1.0).acos();
+        if alpha < 1e-3 {
+            return self.cruise_speed_m_s;
+        }
+        let radius_m = accept_m / (0.5 * alpha).tan();
+        (PASS_TURN_M_S2 * radius_m)
+            .sqrt()
+            .min(self.cruise_speed_m_s)
+    }
+
     /// Flies the item `it`; returns guidance while it runs, `None` when it completed.
     fn nav_step(&mut self, it: &MISSION_ITEM_INT_DATA) -> Option<Guidance> {
         use MavCmd::*;
@@ -257,6 +321,11 @@ impl Sim {
                         self.accept_radius_m()
                     };
                     self.auto.accept_m = accept;
+                    self.auto.pass_m_s = if it.command == MAV_CMD_NAV_WAYPOINT {
+                        self.pass_speed_m_s(it, t, p, accept)
+                    } else {
+                        0.0
+                    };
                     let d = t - p;
                     let toward = if d.x.hypot(d.y) > 1.0 {
                         d.y.atan2(d.x)
@@ -300,6 +369,24 @@ impl Sim {
                 }
                 let mut sp = Setpoint::hold(t, self.auto.yaw);
                 sp.max_speed_h_m_s = self.cruise_speed_m_s;
+                let dist = d.norm();
+                if self.auto.phase == AutoPhase::Active && self.auto.pass_m_s > 0.0 && dist > 1e-6 {
+                    let v = (self.auto.pass_m_s.powi(2)
+                        + 2.0 * PASS_BRAKE_M_S2 * (dist - self.auto.accept_m).max(0.0))
+                    .sqrt()
+                    .min(self.cruise_speed_m_s);
+                    // Velocity toward the waypoint (it homes on it from wherever the
+                    // vehicle is), no position term: the speed is the profile's.
+                    let u = d / dist;
+                    sp.pos_ned_m = [None; 3];
+                    sp.vel_ned_m_s = [Some(u.x * v), Some(u.y * v), Some(u.z * v)];
+                    if v < self.cruise_speed_m_s && dist > self.auto.accept_m {
+                        // On the braking curve: its deceleration as feed-forward, so the
+                        // velocity loop does not lag the profile into the corner.
+                        let a = -u * PASS_BRAKE_M_S2;
+                        sp.acc_ned_m_s2 = [Some(a.x), Some(a.y), Some(a.z)];
+                    }
+                }
                 Some(Guidance::Track(sp))
             }
             MAV_CMD_NAV_LAND => {

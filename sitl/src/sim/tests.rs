@@ -1251,3 +1251,72 @@ fn wind_gusts_and_noise_track_within_bounds_and_are_seeded() {
     let e = (sim.quad().state.pos_ned_m - nalgebra::Vector3::new(20.0, 0.0, -10.0)).norm();
     assert!(e < 0.3, "steady-wind hover error {e} m");
 }
+
+/// Pass-through waypoints keep their speed straight on and slow to the
+/// corner speed at a 90° turn.
+#[test]
+fn px4_pass_through_waypoints_keep_speed_and_slow_for_corners() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let wp = |sim: &Sim, n: f64, e: f64, hold: f32| {
+        let (lat, lon) = ll(sim, n, e);
+        item(
+            0,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [hold, 0.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            10.0,
+        )
+    };
+    let mut m = vec![item(
+        0,
+        MAV_CMD_NAV_TAKEOFF,
+        REL,
+        [0.0, 0.0, 0.0, f32::NAN],
+        0,
+        0,
+        10.0,
+    )];
+    m.push(wp(&sim, 40.0, 0.0, 0.0)); // 1: straight on to 2
+    m.push(wp(&sim, 80.0, 0.0, 0.0)); // 2: a 90° corner toward 3
+    m.push(wp(&sim, 80.0, 40.0, 2.0)); // 3: held 2 s
+    m.push(wp(&sim, 80.0, 80.0, 0.0)); // 4
+    let (lat, lon) = ll(&sim, 80.0, 80.0);
+    m.push(item(
+        0,
+        MAV_CMD_NAV_LOITER_UNLIM,
+        REL,
+        [0.0; 4],
+        lat,
+        lon,
+        10.0,
+    ));
+    for (i, it) in m.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    let mut speed_at = [None::<f64>; 6];
+    let mut t = 0.0;
+    while t < 120.0 && speed_at[4].is_none() {
+        let out = sim.step(0.02);
+        t += 0.02;
+        for msg in &out {
+            if let MavMessage::MISSION_ITEM_REACHED(r) = msg {
+                let v = sim.quad().state.vel_ned_m_s.xy().norm();
+                speed_at[usize::from(r.seq)].get_or_insert(v);
+            }
+        }
+    }
+    let [_, Some(v1), Some(v2), Some(_), Some(_), _] = speed_at else {
+        panic!("waypoints not reached: {speed_at:?}");
+    };
+    // Straight on: near cruise (5 m/s); a position-target stop would give
+    // ≈ 3.8 m/s here (the P gain × the 2 m radius, with the velocity loop's lag).
+    assert!(v1 > 4.5, "straight-on pass at {v1} m/s");
+    // A 90° corner with the 2 m default acceptance radius: √(2.5 · 2) ≈ 2.2 m/s.
+    assert!(v2 > 1.5 && v2 < 3.5, "corner at {v2} m/s");
+    assert!(v2 < v1);
+}
