@@ -72,6 +72,12 @@ pub struct VehicleSection {
     pub max_torque_nm: f64,
     /// Largest rate of change of thrust, N/s.
     pub max_thrust_rate_n_s: f64,
+    /// Largest climb rate, m/s (the autopilot's, e.g. PX4 MPC_Z_VEL_MAX_UP;
+    /// the emulator's 3); absent: only the speed limit.
+    pub max_climb_m_s: Option<f64>,
+    /// Largest descent rate, m/s (e.g. PX4 MPC_Z_VEL_MAX_DN; the emulator's
+    /// 1.5); absent: only the speed limit.
+    pub max_descent_m_s: Option<f64>,
     /// Lowest gimbal pitch, degrees (−90 = straight down).
     pub gimbal_pitch_min_deg: f64,
     /// Highest gimbal pitch, degrees (0 = horizontal, positive = up).
@@ -95,6 +101,8 @@ impl Default for VehicleSection {
             max_rate_deg_s: v.max_rate_rad_s.to_degrees(),
             max_torque_nm: v.max_torque_nm,
             max_thrust_rate_n_s: v.max_thrust_rate_n_s,
+            max_climb_m_s: None,
+            max_descent_m_s: None,
             gimbal_pitch_min_deg: -90.0,
             gimbal_pitch_max_deg: 30.0,
             max_alt_m: 120.0,
@@ -124,6 +132,8 @@ impl VehicleSection {
             max_rate_rad_s: self.max_rate_deg_s.to_radians(),
             max_torque_nm: self.max_torque_nm,
             max_thrust_rate_n_s: self.max_thrust_rate_n_s,
+            max_climb_m_s: self.max_climb_m_s.unwrap_or(f64::INFINITY),
+            max_descent_m_s: self.max_descent_m_s.unwrap_or(f64::INFINITY),
         }
     }
 
@@ -163,6 +173,14 @@ impl VehicleSection {
         positive("vehicle.max_rate_deg_s", self.max_rate_deg_s)?;
         positive("vehicle.max_torque_nm", self.max_torque_nm)?;
         positive("vehicle.max_thrust_rate_n_s", self.max_thrust_rate_n_s)?;
+        for (field, x) in [
+            ("vehicle.max_climb_m_s", self.max_climb_m_s),
+            ("vehicle.max_descent_m_s", self.max_descent_m_s),
+        ] {
+            if let Some(x) = x {
+                positive(field, x)?;
+            }
+        }
         let lo = self.gimbal_pitch_min_deg;
         let hi = self.gimbal_pitch_max_deg;
         if !(lo.is_finite() && (-90.0..=90.0).contains(&lo)) {

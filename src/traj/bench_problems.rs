@@ -72,6 +72,7 @@ pub fn openscvx_gates(nodes: usize) -> TrajectoryProblem {
             max_rate_rad_s: 10.0,
             max_torque_nm: 18.665,
             max_thrust_rate_n_s: 400.0,
+            ..VehicleParams::default()
         },
         los: LosParams {
             psi_max_rad: std::f64::consts::PI / 6.0,

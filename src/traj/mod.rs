@@ -61,6 +61,10 @@ pub struct VehicleParams {
     pub max_torque_nm: f64,
     /// Largest rate of change of thrust, N/s (eq. 4.14).
     pub max_thrust_rate_n_s: f64,
+    /// Largest climb rate (ENU v_z), m/s; infinite: no limit beyond the speed.
+    pub max_climb_m_s: f64,
+    /// Largest descent rate (−v_z), m/s; infinite: no limit beyond the speed.
+    pub max_descent_m_s: f64,
 }
 
 impl Default for VehicleParams {
@@ -76,6 +80,8 @@ impl Default for VehicleParams {
             max_rate_rad_s: 120f64.to_radians(),
             max_torque_nm: 0.5,
             max_thrust_rate_n_s: 60.0,
+            max_climb_m_s: f64::INFINITY,
+            max_descent_m_s: f64::INFINITY,
         }
     }
 }

@@ -21,7 +21,9 @@
 //! cos ψ_max − cᵀ (r_t − r)/‖r_t − r‖ with c = R(q) e₁ the camera boresight
 //! (body x, eq. 4.12); speed ‖v‖²/v_max² − 1 (4.6); rate ‖ω‖²/ω_max² − 1 (4.8);
 //! tilt (q_x² + q_y²)/sin²(θ_max/2) − 1, i.e. 1 − 2(q_x² + q_y²) ≥ cos θ_max
-//! (4.7); altitude (z_min − z)/L; slow zone (triggered mode only).
+//! (4.7); altitude (z_min − z)/L; slow zone (triggered mode only); climb
+//! v_z/v_up − 1 and descent −v_z/v_down − 1 (an autopilot's vertical speed
+//! limits, e.g. PX4's MPC_Z_VEL_MAX_UP / _DN; the constant −1 when unlimited).
 //! Jacobians are analytic (checked against finite differences in
 //! `tests/it/traj.rs`).
 //!
@@ -53,13 +55,15 @@ pub type MatB = SMatrix<f64, NX, NU>;
 
 /// The names of the path constraints in the CTCS sum, in [`Model::path_constraints`] order
 /// after the keep-outs.
-pub const PATH_NAMES: [&str; 6] = [
+pub const PATH_NAMES: [&str; 8] = [
     "line_of_sight",
     "speed",
     "rate",
     "tilt",
     "altitude",
     "slow_zone",
+    "climb_rate",
+    "descent_rate",
 ];
 
 /// Index of the slow-zone term after the keep-outs.
@@ -95,6 +99,10 @@ pub struct Model {
     pub zone_radius_m: f64,
     /// Speed limit inside a trigger zone, m/s.
     pub slow_speed_m_s: f64,
+    /// Climb-rate limit (ENU v_z), m/s (infinite: none).
+    pub max_climb_m_s: f64,
+    /// Descent-rate limit (−v_z), m/s (infinite: none).
+    pub max_descent_m_s: f64,
 }
 
 /// Rotation matrix body → ENU of a unit quaternion [w, x, y, z].
@@ -257,6 +265,15 @@ impl Model {
             visit(sig * c, &gx);
         } else {
             visit(if triggered { 0.0 } else { -1.0 }, &gx);
+        }
+        for (limit, sign) in [(self.max_climb_m_s, 1.0), (self.max_descent_m_s, -1.0)] {
+            let mut gx = State::zeros();
+            if limit.is_finite() {
+                gx[5] = sign / limit;
+                visit(sign * v.z / limit - 1.0, &gx);
+            } else {
+                visit(-1.0, &gx);
+            }
         }
     }
 

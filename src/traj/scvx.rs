@@ -457,6 +457,15 @@ impl Ctx<'_> {
             }
             let row = out.row(-self.p.min_altitude_m / self.dx[2]);
             out.put(row, lay.x(k, 2), -1.0);
+            // vertical speed: v_z ≤ v_up, −v_z ≤ v_down
+            if veh.max_climb_m_s.is_finite() {
+                let row = out.row(veh.max_climb_m_s / self.dx[5]);
+                out.put(row, lay.x(k, 5), 1.0);
+            }
+            if veh.max_descent_m_s.is_finite() {
+                let row = out.row(veh.max_descent_m_s / self.dx[5]);
+                out.put(row, lay.x(k, 5), -1.0);
+            }
             if self.p.max_altitude_m.is_finite() {
                 let row = out.row(self.p.max_altitude_m / self.dx[2]);
                 out.put(row, lay.x(k, 2), 1.0);
@@ -768,6 +777,8 @@ pub fn model_of(p: &TrajectoryProblem) -> Model {
         },
         zone_radius_m: ZONE_MARGIN * p.los.trigger_radius_m,
         slow_speed_m_s: p.los.slow_speed_m_s,
+        max_climb_m_s: v.max_climb_m_s,
+        max_descent_m_s: v.max_descent_m_s,
     }
 }
 
@@ -893,6 +904,17 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
     pos("vehicle.max_rate_rad_s", v.max_rate_rad_s)?;
     pos("vehicle.max_torque_nm", v.max_torque_nm)?;
     pos("vehicle.max_thrust_rate_n_s", v.max_thrust_rate_n_s)?;
+    for (name, x) in [
+        ("vehicle.max_climb_m_s", v.max_climb_m_s),
+        ("vehicle.max_descent_m_s", v.max_descent_m_s),
+    ] {
+        if x.is_nan() || x <= 0.0 {
+            return Err(invalid(
+                name,
+                format!("is {x}, expected > 0 (infinite: no limit)"),
+            ));
+        }
+    }
     pos("los.psi_max_rad", p.los.psi_max_rad)?;
     pos("los.view_psi_rad", p.los.view_psi_rad)?;
     pos("view_tolerance_m", p.view_tolerance_m)?;
@@ -1311,6 +1333,18 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
     let yaw_only = |d: Vector3<f64>| look_quaternion(&Vector3::new(d.x, d.y, 0.0));
     // segment times of the guess: uniform, or (triggered) slow inside the
     // zones and fast between them
+    // slow enough for the vertical speed limits on its steepest segment
+    let dt_vertical = (0..n - 1)
+        .map(|k| {
+            let dz = xs[k + 1][2] - xs[k][2];
+            if dz > 0.0 {
+                dz / (0.8 * veh.max_climb_m_s)
+            } else {
+                -dz / (0.8 * veh.max_descent_m_s)
+            }
+        })
+        .fold(0.0, f64::max);
+    let dt0 = dt0.max(dt_vertical.min(smax));
     let seg_dt: Vec<f64> = match p.los.mode {
         LosMode::Always => vec![dt0; n - 1],
         LosMode::Triggered => triggered_segment_times_s(&model, p, &xs),

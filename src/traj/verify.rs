@@ -225,6 +225,12 @@ pub fn verify(
                 );
             }
             w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
+            if veh.max_climb_m_s.is_finite() {
+                w.see("climb_rate", v.z, veh.max_climb_m_s, ts, tol.speed_m_s);
+            }
+            if veh.max_descent_m_s.is_finite() {
+                w.see("descent_rate", -v.z, veh.max_descent_m_s, ts, tol.speed_m_s);
+            }
             w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);
             w.see("tilt", tilt_of(&q), veh.max_tilt_rad, ts, tol.tilt_rad);
             w.see("altitude", p.min_altitude_m - r.z, 0.0, ts, tol.altitude_m);

@@ -107,6 +107,8 @@ fn model_jacobians_match_finite_differences() {
     model.max_rate_rad_s = 0.5;
     model.sin2_half_tilt = 0.01;
     model.cos_los = 0.99;
+    model.max_climb_m_s = 0.3;
+    model.max_descent_m_s = 0.3;
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for _ in 0..5 {
         let (x, u) = random_state(&mut rng);
@@ -686,4 +688,49 @@ fn stopped_early_is_not_converged_and_names_the_slack() {
     assert!(!t.converged);
     let nc = t.not_converged.as_ref().unwrap();
     assert_eq!(nc.iterations, 3);
+}
+
+/// Vertical speed limits (PX4's MPC_Z_VEL_MAX_UP / _DN): the 4-view ring climbs
+/// 3 m and comes down 3 m; with 1 m/s up and 0.6 m/s down the plan converges,
+/// verifies the limits between nodes and flies longer than without them.
+#[test]
+fn vertical_speed_limits_hold_between_nodes() {
+    let free = problem(4, 24);
+    let mut limited = free.clone();
+    limited.vehicle.max_climb_m_s = 1.0;
+    limited.vehicle.max_descent_m_s = 0.6;
+    let set = ScvxSettings::default();
+    let t_free = solve(&free, &set).unwrap_or_else(|e| panic!("free: {e}"));
+    let t = solve(&limited, &set).unwrap_or_else(|e| panic!("limited: {e}"));
+    let vz = |t: &scanplan::traj::Trajectory| {
+        let s = t.sampled(100.0);
+        s.samples.iter().fold((0.0f64, 0.0f64), |(up, dn), x| {
+            (up.max(x.velocity_enu_m_s.z), dn.max(-x.velocity_enu_m_s.z))
+        })
+    };
+    let (up_free, dn_free) = vz(&t_free);
+    assert!(
+        up_free > 1.2 || dn_free > 0.8,
+        "the limits would not bind: {up_free} / {dn_free}"
+    );
+    let (up, dn) = vz(&t);
+    assert!(up <= 1.0 + 0.02 && dn <= 0.6 + 0.02, "{up} / {dn} m/s");
+    for name in ["climb_rate", "descent_rate"] {
+        let v = t
+            .report
+            .get(name)
+            .unwrap_or_else(|| panic!("{name} in the report"));
+        assert!(v.excess() <= v.tolerance, "{v:?}");
+    }
+    assert!(t_free.report.get("climb_rate").is_none());
+    assert!(t.final_time_s() > t_free.final_time_s());
+    // and a mission file asks for them by name
+    let text = "[vehicle]\nmax_descent_m_s = -1.0\n";
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.toml");
+    std::fs::write(&path, format!("[origin]\nlat_deg = 47.0\nlon_deg = 8.0\nalt_m = 400.0\n[scene]\nsource = \"builtin\"\n{text}")).unwrap();
+    let e = scanplan::mission::Mission::from_file(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("vehicle.max_descent_m_s"), "{e}");
 }
