@@ -171,25 +171,35 @@ pub fn is_relative_frame(f: MavFrame) -> bool {
     )
 }
 
-/// Commands the emulator can execute inside a mission (per personality).
-pub fn mission_command_supported(p: Personality, c: MavCmd) -> bool {
+/// The DO items the emulator runs between NAV items (speed, gimbal, camera):
+/// no position, and they complete at once.
+pub fn is_do_action(c: MavCmd) -> bool {
     use MavCmd::*;
-    let common = matches!(
+    matches!(
         c,
-        MAV_CMD_NAV_WAYPOINT
-            | MAV_CMD_NAV_TAKEOFF
-            | MAV_CMD_NAV_LAND
-            | MAV_CMD_NAV_RETURN_TO_LAUNCH
-            | MAV_CMD_NAV_LOITER_TIME
-            | MAV_CMD_NAV_LOITER_UNLIM
-            | MAV_CMD_DO_CHANGE_SPEED
+        MAV_CMD_DO_CHANGE_SPEED
             | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
             | MAV_CMD_DO_MOUNT_CONTROL
             | MAV_CMD_IMAGE_START_CAPTURE
             | MAV_CMD_IMAGE_STOP_CAPTURE
             | MAV_CMD_DO_DIGICAM_CONTROL
             | MAV_CMD_DO_SET_CAM_TRIGG_DIST
-    );
+    )
+}
+
+/// Commands the emulator can execute inside a mission (per personality).
+pub fn mission_command_supported(p: Personality, c: MavCmd) -> bool {
+    use MavCmd::*;
+    let common = is_do_action(c)
+        || matches!(
+            c,
+            MAV_CMD_NAV_WAYPOINT
+                | MAV_CMD_NAV_TAKEOFF
+                | MAV_CMD_NAV_LAND
+                | MAV_CMD_NAV_RETURN_TO_LAUNCH
+                | MAV_CMD_NAV_LOITER_TIME
+                | MAV_CMD_NAV_LOITER_UNLIM
+        );
     common || (p == Personality::ArduPilot && c == MAV_CMD_CONDITION_YAW)
 }
 
@@ -215,18 +225,11 @@ fn validate(
     if !cmd_ok {
         return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED);
     }
-    let positional = !matches!(
-        item.command,
-        MAV_CMD_DO_CHANGE_SPEED
-            | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
-            | MAV_CMD_DO_MOUNT_CONTROL
-            | MAV_CMD_IMAGE_START_CAPTURE
-            | MAV_CMD_IMAGE_STOP_CAPTURE
-            | MAV_CMD_DO_DIGICAM_CONTROL
-            | MAV_CMD_DO_SET_CAM_TRIGG_DIST
-            | MAV_CMD_CONDITION_YAW
-            | MAV_CMD_NAV_RETURN_TO_LAUNCH
-    );
+    let positional = !(is_do_action(item.command)
+        || matches!(
+            item.command,
+            MAV_CMD_CONDITION_YAW | MAV_CMD_NAV_RETURN_TO_LAUNCH
+        ));
     if positional && !(is_global_frame(item.frame) || item.frame == MavFrame::MAV_FRAME_MISSION) {
         return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME);
     }

@@ -24,7 +24,7 @@ use nalgebra::Vector3;
 
 use super::{Guidance, Sim};
 use crate::geo::GeoPoint;
-use crate::mission::{is_global_frame, is_relative_frame};
+use crate::mission::{is_do_action, is_global_frame, is_relative_frame};
 use crate::personality::{FlightMode, Personality};
 use crate::vehicle::{wrap_pi, Setpoint};
 
@@ -248,18 +248,11 @@ impl Sim {
             return 0.0;
         }
         let items = self.missions.mission();
-        let next = items.iter().skip(usize::from(it.seq) + 1).find(|x| {
-            !matches!(
-                x.command,
-                MAV_CMD_DO_CHANGE_SPEED
-                    | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
-                    | MAV_CMD_DO_MOUNT_CONTROL
-                    | MAV_CMD_IMAGE_START_CAPTURE
-                    | MAV_CMD_IMAGE_STOP_CAPTURE
-                    | MAV_CMD_DO_DIGICAM_CONTROL
-                    | MAV_CMD_DO_SET_CAM_TRIGG_DIST
-            )
-        });
+        // the next item that is not a DO action (a CONDITION_YAW stops the vehicle)
+        let next = items
+            .iter()
+            .skip(usize::from(it.seq) + 1)
+            .find(|x| !is_do_action(x.command));
         let Some(next) = next else { return 0.0 };
         if next.command != MAV_CMD_NAV_WAYPOINT {
             return 0.0;
