@@ -382,18 +382,7 @@ pub fn compare_on(
                 .ok()
                 .map(|(_, sampled)| fly::MissionSource {
                     trajectory: sampled.clone(),
-                    planned_poses: ours
-                        .views
-                        .iter()
-                        .map(|v| {
-                            Pose::look_at(v.position_m, v.look_at_m).unwrap_or(Pose {
-                                position_m: v.position_m.coords.into(),
-                                yaw_rad: 0.0,
-                                pitch_rad: 0.0,
-                            })
-                        })
-                        .chain(ours.in_passing_poses.iter().copied())
-                        .collect(),
+                    planned_poses: crate::plan::image_poses(&ours.views, &ours.in_passing_poses),
                     ours: true,
                 });
             (samples_of_scvx(traj, rate_hz), images, d, mission)

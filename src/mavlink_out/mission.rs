@@ -544,10 +544,7 @@ pub fn build_mission(
         }
         let (g, alt) = alt_of(&d.p);
         // Images in passing fill gaps on the way: never held at.
-        let hold = if d
-            .view
-            .is_some_and(|vi| traj.views[vi].kind == CaptureKind::View)
-        {
+        let hold = if d.view.is_some_and(|vi| held(&traj.views[vi])) {
             cfg.hold_at_views_s as f32
         } else {
             0.0

@@ -352,24 +352,31 @@ impl PlanOutcome {
     /// `ViewEvent::view_id`: the selected views (looking at their targets,
     /// as the mission aims the gimbal), then the images in passing.
     pub fn image_poses(&self) -> Vec<Pose> {
-        self.views
-            .planned
-            .iter()
-            .map(|v| {
-                Pose::look_at(v.position_m, v.look_at_m).unwrap_or(Pose {
-                    position_m: v.position_m.coords.into(),
-                    yaw_rad: 0.0,
-                    pitch_rad: -std::f64::consts::FRAC_PI_2,
-                })
-            })
-            .chain(self.in_passing_poses.iter().copied())
-            .collect()
+        image_poses(&self.views.planned, &self.in_passing_poses)
     }
 
     /// The verification report.
     pub fn report(&self) -> &VerificationReport {
         &self.trajectory.report
     }
+}
+
+/// The camera pose planned for every image, indexed by `ViewEvent::view_id`:
+/// the views `planned` looking at their targets (as the mission aims the
+/// gimbal; a view at its own target, which the views stage never makes,
+/// looks level), then the images `in_passing`.
+pub fn image_poses(planned: &[PlannedView], in_passing: &[Pose]) -> Vec<Pose> {
+    planned
+        .iter()
+        .map(|v| {
+            Pose::look_at(v.position_m, v.look_at_m).unwrap_or(Pose {
+                position_m: v.position_m.coords.into(),
+                yaw_rad: 0.0,
+                pitch_rad: 0.0,
+            })
+        })
+        .chain(in_passing.iter().copied())
+        .collect()
 }
 
 /// A local frame centred at `home_enu_m` of the mission frame (the MAVLink home).
