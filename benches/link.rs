@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use mavlink::dialects::common::MavMissionType;
+use mavlink::dialects::ardupilotmega::MavMissionType;
 use scanplan::frames::{Geodetic, LocalFrame};
 use scanplan::link::offboard::StreamConfig;
 use scanplan::link::Link;
@@ -95,7 +95,7 @@ fn stream_2_s_at_50_hz(b: divan::Bencher) {
     let stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();
     let cfg = StreamConfig {
         pre_stream_s: 0.2,
-        hold_at_end: false,
+        end: scanplan::link::offboard::StreamEnd::Leave,
         ..StreamConfig::default()
     };
     let stop = AtomicBool::new(false);

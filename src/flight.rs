@@ -6,7 +6,7 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use mavlink::dialects::common::MavMissionType;
+use mavlink::dialects::ardupilotmega::MavMissionType;
 
 use crate::frames::LocalFrame;
 use crate::link::offboard::{StreamConfig, StreamReport};
@@ -29,19 +29,43 @@ pub struct Guard {
     pub safety: SafetyContext,
     /// `Some`: upload a fence with the mission (keep-outs as, breach action).
     pub fence: Option<(KeepOutFence, FenceAction)>,
+    /// Where the flown trajectory's frame origin (the vehicle's home, the
+    /// take-off point) lies in the frame of `safety` (the mission origin's
+    /// local ENU, metres): the gate and the fence move the trajectory by it.
+    /// Zero when the trajectory is in the mission frame already.
+    pub home_enu_m: nalgebra::Point3<f64>,
+    /// `Some`: before an upload, the vehicle's home must lie within this
+    /// horizontal distance of the plan's take-off point, metres (the mission's
+    /// relative altitudes and the take-off are measured from the vehicle's home).
+    pub home_tolerance_m: Option<f64>,
 }
 
-/// Runs the safety gate on `traj`; the CLI calls it before it opens a link.
+/// The default [`Guard::home_tolerance_m`]: a few metres of GPS and placement.
+pub const HOME_TOLERANCE_M: f64 = 3.0;
+
+impl Guard {
+    /// `traj` (about the vehicle's home) in the frame of the safety context.
+    fn in_mission_frame(&self, traj: &SampledTrajectory) -> SampledTrajectory {
+        crate::plan::shifted(traj, &nalgebra::Point3::from(-self.home_enu_m.coords))
+    }
+}
+
+/// Runs the safety gate on `traj` (about the vehicle's home, see
+/// [`Guard::home_enu_m`]); the CLI calls it before it opens a link.
 pub fn gate(traj: &SampledTrajectory, guard: &Guard) -> Result<SafetyReport, FlightError> {
-    Ok(safety::check(traj, &guard.safety)?)
+    Ok(safety::check(&guard.in_mission_frame(traj), &guard.safety)?)
 }
 
-/// The fence items `guard` asks for (None when it asks for none).
+/// The fence items `guard` asks for (None when it asks for none); `traj` and
+/// `frame` about the vehicle's home.
 pub fn fence_for(
     traj: &SampledTrajectory,
     frame: &LocalFrame,
     guard: &Guard,
 ) -> Result<Option<FencePlan>, ExportError> {
+    let mission_frame =
+        LocalFrame::new(frame.enu_to_geodetic(&nalgebra::Point3::from(-guard.home_enu_m.coords)));
+    let traj = guard.in_mission_frame(traj);
     guard
         .fence
         .map(|(keep_outs, action)| {
@@ -51,8 +75,8 @@ pub fn fence_for(
                 &s.keep_outs,
                 keep_outs,
                 action,
-                frame,
-                Some(traj),
+                &mission_frame,
+                Some(&traj),
             )
         })
         .transpose()
@@ -67,6 +91,8 @@ pub struct FlightOutputs {
     pub plan: MissionPlan,
     /// The offboard stream.
     pub stream: SetpointStream,
+    /// The fence items uploaded with the mission (and written into `.plan`), if any.
+    pub fence: Option<FencePlan>,
 }
 
 /// Builds mission and stream for `traj`.
@@ -79,6 +105,7 @@ pub fn build(
     Ok(FlightOutputs {
         plan: build_mission(traj, &frame, mission)?,
         stream: resample(traj, &frame, setpoints)?,
+        fence: None,
         frame,
     })
 }
@@ -89,7 +116,14 @@ pub fn export_all(
     traj: &SampledTrajectory,
     out: &FlightOutputs,
 ) -> Result<ExportFiles, ExportError> {
-    export::write_all(dir, traj, &out.plan, &out.stream, &out.frame)
+    export::write_all(
+        dir,
+        traj,
+        &out.plan,
+        out.fence.as_ref(),
+        &out.stream,
+        &out.frame,
+    )
 }
 
 /// What an upload job did.
@@ -157,12 +191,22 @@ pub fn upload_with(
         ..*mission
     };
     let plan = build_mission(traj, &frame, &cfg)?;
-    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
-    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
+    if let Some(tol) = guard.home_tolerance_m {
+        check_home(&mut link, &frame, tol)?;
+    }
+    check_payload_params(
+        &mut link,
+        !traj.views.is_empty(),
+        !traj.views.is_empty()
+            && cfg.gimbal == crate::mavlink_out::mission::GimbalCommand::ManagerPitchYaw,
+    )?;
+    // The fence first: a mission must never be flyable without its fence.
     if let Some(f) = &fence {
         link.upload(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
         link.verify(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
     }
+    link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
+    link.verify(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)?;
     let summary = UploadSummary {
         sysid: v.sysid,
         flavour: v.flavour,
@@ -199,6 +243,11 @@ pub fn stream(
 
 /// [`stream`] for a caller that has already run the safety gate on the
 /// trajectory `out` was built from (the dry run does, with its own report).
+///
+/// A vehicle on the ground is taken off first ([`Link::take_off_to`]: GUIDED
+/// and arm on ArduPilot, arm on PX4, NAV_TAKEOFF to the first setpoint's
+/// height, the climb watched) and the stream starts only at that height; a
+/// vehicle already flying is streamed to from where it is.
 pub fn stream_gated(
     link: &mut Link,
     out: &FlightOutputs,
@@ -212,9 +261,124 @@ pub fn stream_gated(
         .first()
         .ok_or_else(|| FlightError::Link(LinkError::Invalid("empty setpoint stream".into())))?;
     let alt = (-first.position_ned_m.z).max(2.0);
-    link.arm(arm_within)?;
-    link.takeoff(alt, out.frame.origin().alt_amsl_m)?;
+    // Fresh telemetry: is it flying, and where is its home?
+    let end = std::time::Instant::now() + Duration::from_secs(3);
+    while link.state.relative_alt_m.is_none() && std::time::Instant::now() < end {
+        link.idle(Duration::from_millis(100))?;
+    }
+    check_payload_params(
+        link,
+        !out.stream.triggers.is_empty(),
+        !out.stream.triggers.is_empty() || out.stream.gimbal_every > 0,
+    )?;
+    if !link.state.airborne() {
+        let home_amsl_m = link
+            .state
+            .home
+            .map_or(out.frame.origin().alt_amsl_m, |h| h.alt_amsl_m);
+        // Slowest default climb of the two autopilots is ~1 m/s; allow 3× that.
+        let climb_within = Duration::from_secs_f64(20.0 + 3.0 * alt);
+        link.take_off_to(alt, home_amsl_m, arm_within, climb_within)?;
+    }
     Ok(link.stream_offboard(&out.stream, &out.frame, cfg, stop)?)
+}
+
+/// The autopilot parameters a plan's camera and gimbal need, per flavour:
+/// (name, what it switches on, accepted when, what to set).
+fn payload_params(
+    flavour: Flavour,
+) -> [(&'static str, &'static str, fn(f64) -> bool, &'static str); 2] {
+    match flavour {
+        Flavour::Px4 => [
+            (
+                "TRIG_MODE",
+                "camera trigger",
+                |v| v > 0.0,
+                "4 (MAVLink-triggered)",
+            ),
+            (
+                "MNT_MODE_IN",
+                "gimbal input",
+                |v| v >= 0.0,
+                "4 (MAVLink gimbal v2)",
+            ),
+        ],
+        Flavour::ArduPilot => [
+            (
+                "CAM1_TYPE",
+                "camera",
+                |v| v > 0.0,
+                "1 (servo) or your camera's type, then reboot",
+            ),
+            (
+                "MNT1_TYPE",
+                "mount (gimbal)",
+                |v| v > 0.0,
+                "1 (servo) or your gimbal's type, then reboot",
+            ),
+        ],
+    }
+}
+
+/// Reads the parameters that switch on the vehicle's camera (when
+/// `camera`) and gimbal (when `gimbal`) and refuses with
+/// [`FlightError::PayloadParam`] naming the one that is off (or missing):
+/// otherwise every image of the plan would silently not be taken.
+pub fn check_payload_params(
+    link: &mut Link,
+    camera: bool,
+    gimbal: bool,
+) -> Result<(), FlightError> {
+    let flavour = link.vehicle()?.flavour;
+    let [cam, gim] = payload_params(flavour);
+    for ((name, what, ok, fix), needed) in [(cam, camera), (gim, gimbal)] {
+        if !needed {
+            continue;
+        }
+        let value = match link.param_get(name) {
+            Ok(v) => Some(v),
+            Err(LinkError::Param { .. }) => None,
+            Err(e) => return Err(e.into()),
+        };
+        if !value.is_some_and(ok) {
+            return Err(FlightError::PayloadParam {
+                flavour,
+                name,
+                what,
+                value,
+                fix,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Asks the vehicle for its home and checks it against the plan's take-off
+/// point (`frame`'s origin): [`FlightError::HomeMismatch`] beyond `tolerance_m`
+/// horizontally, [`FlightError::NoHome`] when the vehicle has none yet.
+pub fn check_home(
+    link: &mut Link,
+    frame: &LocalFrame,
+    tolerance_m: f64,
+) -> Result<(), FlightError> {
+    let Some(home) = link.home_position()? else {
+        return Err(FlightError::NoHome);
+    };
+    let plan = frame.origin();
+    let d = frame.geodetic_to_enu(&home);
+    let horizontal_m = d.x.hypot(d.y);
+    if horizontal_m > tolerance_m {
+        return Err(FlightError::HomeMismatch {
+            horizontal_m,
+            bearing_deg: crate::frames::yaw_ned_deg_0_360(crate::frames::yaw_enu_to_ned(
+                d.y.atan2(d.x),
+            )),
+            vehicle: home,
+            plan,
+            tolerance_m,
+        });
+    }
+    Ok(())
 }
 
 /// A failed job: building/exporting or the link.
@@ -229,4 +393,35 @@ pub enum FlightError {
     /// The safety gate refused the plan.
     #[error(transparent)]
     Safety(#[from] SafetyError),
+    /// The vehicle's home is not the plan's take-off point.
+    #[error("the vehicle's home ({:.7}°, {:.7}°, {:.1} m AMSL) is {horizontal_m:.1} m from the plan's take-off point ({:.7}°, {:.7}°; bearing {bearing_deg:.0}° from it), more than {tolerance_m} m: every altitude and the take-off are measured from the vehicle's home — place the vehicle at the take-off point (or reboot it there so its home is set there), or plan from where it stands", .vehicle.lat_deg, .vehicle.lon_deg, .vehicle.alt_amsl_m, .plan.lat_deg, .plan.lon_deg)]
+    HomeMismatch {
+        /// Horizontal distance, metres.
+        horizontal_m: f64,
+        /// Bearing of the vehicle's home from the plan's take-off point, degrees from north.
+        bearing_deg: f64,
+        /// The vehicle's home.
+        vehicle: crate::frames::Geodetic,
+        /// The plan's take-off point.
+        plan: crate::frames::Geodetic,
+        /// The tolerance, metres.
+        tolerance_m: f64,
+    },
+    /// A parameter the plan's camera or gimbal needs is off or missing.
+    #[error("{flavour:?} parameter {name} is {}: the vehicle's {what} is off, so the plan's images would not be taken as planned — set {name} to {fix}", .value.map_or("missing (no PARAM_VALUE)".to_string(), |v| format!("{v}")))]
+    PayloadParam {
+        /// The autopilot.
+        flavour: Flavour,
+        /// The parameter.
+        name: &'static str,
+        /// What it switches on.
+        what: &'static str,
+        /// Its value (None: the vehicle has no such parameter).
+        value: Option<f64>,
+        /// What to set it to.
+        fix: &'static str,
+    },
+    /// The vehicle reports no home yet.
+    #[error("the vehicle reports no home position (HOME_POSITION) yet: wait for its GPS fix, then upload again")]
+    NoHome,
 }

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use scanplan::flight;
 use scanplan::frames::{AltitudeFrame, LocalFrame};
-use scanplan::link::offboard::StreamConfig;
+use scanplan::link::offboard::{StreamConfig, StreamEnd};
 use scanplan::mavlink_out::synthetic::orbit;
 use scanplan::mavlink_out::{Flavour, MissionConfig, MissionEnd, SetpointConfig};
 use scanplan::mission::Mission;
@@ -118,6 +118,14 @@ enum Command {
         /// Send SET_POSITION_TARGET_GLOBAL_INT (relative altitude) instead of _LOCAL_NED.
         #[arg(long)]
         global: bool,
+        /// What the vehicle does when the stream ends (or Ctrl-C stops it).
+        #[arg(long, value_enum, default_value = "hold")]
+        at_end: StreamEnd,
+    },
+    /// The vehicle's mission list: clear it, or choose the item it flies next.
+    Mission {
+        #[command(subcommand)]
+        action: MissionAction,
     },
     /// Plan: scene → views → cover → tour → SCvx trajectory → verification; writes
     /// trajectory.csv, plan.json and the MAVLink exports (exit 2, and only
@@ -214,6 +222,25 @@ struct PlanArgs {
     rate_hz: f64,
 }
 
+#[derive(Subcommand)]
+enum MissionAction {
+    /// Remove the mission (and with --fence, the fence) from the vehicle.
+    Clear {
+        #[command(flatten)]
+        link: LinkArgs,
+        /// Clear the fence list too.
+        #[arg(long)]
+        fence: bool,
+    },
+    /// Make item SEQ the current one (the next the vehicle flies to).
+    SetCurrent {
+        /// Mission item sequence number.
+        seq: u16,
+        #[command(flatten)]
+        link: LinkArgs,
+    },
+}
+
 #[derive(Args)]
 struct LinkArgs {
     /// udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD.
@@ -232,9 +259,27 @@ struct LinkArgs {
     /// Signing link id of this connection.
     #[arg(long, default_value_t = 0)]
     signing_link_id: u8,
+    /// Refuse an upload when the vehicle's home is farther than this from the
+    /// plan's take-off point, m (horizontal).
+    #[arg(long, default_value_t = flight::HOME_TOLERANCE_M)]
+    home_tolerance_m: f64,
+    /// Do not compare the vehicle's home with the plan's take-off point.
+    #[arg(long)]
+    no_home_check: bool,
 }
 
 impl LinkArgs {
+    fn home_tolerance_m(&self) -> Option<f64> {
+        (!self.no_home_check).then_some(self.home_tolerance_m)
+    }
+
+    /// Connects and discovers the vehicle.
+    fn open(&self) -> Result<scanplan::link::Link> {
+        let mut l = scanplan::link::Link::connect_with(&self.connect, self.link_config()?)?;
+        l.discover(self.sysid, Duration::from_secs_f64(self.wait_s))?;
+        Ok(l)
+    }
+
     fn link_config(&self) -> Result<scanplan::link::LinkConfig> {
         let mut cfg = scanplan::link::LinkConfig::default();
         if let Some(p) = &self.signing_key {
@@ -249,8 +294,16 @@ impl LinkArgs {
 }
 
 impl PlanArgs {
-    /// The trajectory in the frame of its home, and that frame.
-    fn trajectory(&self) -> Result<(scanplan::traj::SampledTrajectory, LocalFrame)> {
+    /// The trajectory in the frame of its home, that frame, and where the home
+    /// lies in the mission frame (the safety gate's).
+    fn trajectory(
+        &self,
+    ) -> Result<(
+        scanplan::traj::SampledTrajectory,
+        LocalFrame,
+        nalgebra::Point3<f64>,
+    )> {
+        let zero = nalgebra::Point3::origin();
         let mission_origin = || -> Result<LocalFrame> {
             Ok(match &self.mission {
                 Some(p) => LocalFrame::from_origin(&Mission::from_file(p)?.origin),
@@ -267,8 +320,9 @@ impl PlanArgs {
                 Some(h) => (
                     scanplan::plan::shifted(&f.trajectory, &h),
                     scanplan::plan::home_frame(&frame, &h),
+                    h,
                 ),
-                None => (f.trajectory, frame),
+                None => (f.trajectory, frame, zero),
             });
         }
         if let Some(path) = &self.plan {
@@ -279,6 +333,7 @@ impl PlanArgs {
             return Ok((
                 scanplan::plan::shifted(&o.sampled, &o.home_enu_m),
                 scanplan::plan::home_frame(&frame, &o.home_enu_m),
+                o.home_enu_m,
             ));
         }
         let Some(orbit_spec) = &self.orbit else {
@@ -295,17 +350,21 @@ impl PlanArgs {
         if !(r > 0.0 && alt > 0.0 && dur > 0.0 && views >= 0.0) {
             anyhow::bail!("--orbit {orbit_spec:?}: radius, altitude and duration must be positive");
         }
-        Ok((orbit(r, alt, dur, views as usize), mission_origin()?))
+        Ok((orbit(r, alt, dur, views as usize), mission_origin()?, zero))
     }
 
+    /// The trajectory (about its home), its MAVLink outputs, the mission
+    /// settings, and the guard (safety gate, fence) about the same home; with
+    /// `--mission` and `geofence.upload` the fence is in the outputs too.
     fn build(
         &self,
     ) -> Result<(
         scanplan::traj::SampledTrajectory,
         flight::FlightOutputs,
         MissionConfig,
+        flight::Guard,
     )> {
-        let (traj, frame) = self.trajectory()?;
+        let (traj, frame, home_enu_m) = self.trajectory()?;
         let mut mc = MissionConfig::new(self.flavour);
         mc.max_deviation_m = self.max_deviation_m;
         if self.land {
@@ -315,19 +374,23 @@ impl PlanArgs {
             rate_hz: self.rate_hz,
             ..SetpointConfig::default()
         };
-        let out = flight::build(&traj, frame, &mc, &sc)?;
-        Ok((traj, out, mc))
+        let mut out = flight::build(&traj, frame, &mc, &sc)?;
+        let guard = self.guard(home_enu_m)?;
+        out.fence = flight::fence_for(&traj, &out.frame, &guard)?;
+        Ok((traj, out, mc, guard))
     }
 
     /// The safety gate's context: with `--mission`, its [geofence] and
     /// [vehicle] over its scene (ground, keep-outs), and its fence uploaded
     /// when `geofence.upload`; without, the defaults over flat ground, no fence.
-    fn guard(&self) -> Result<flight::Guard> {
+    fn guard(&self, home_enu_m: nalgebra::Point3<f64>) -> Result<flight::Guard> {
         let Some(p) = &self.mission else {
             let m = Mission::builtin();
             return Ok(flight::Guard {
                 safety: scanplan::safety::SafetyContext::new(&m.geofence, &m.vehicle, None),
                 fence: None,
+                home_enu_m,
+                home_tolerance_m: Some(flight::HOME_TOLERANCE_M),
             });
         };
         let m = Mission::from_file(p)?;
@@ -336,6 +399,8 @@ impl PlanArgs {
         Ok(flight::Guard {
             safety: scanplan::safety::SafetyContext::new(g, &m.vehicle, Some(&scene)),
             fence: g.upload.then_some((g.keep_outs, g.action)),
+            home_enu_m,
+            home_tolerance_m: Some(flight::HOME_TOLERANCE_M),
         })
     }
 }
@@ -458,6 +523,8 @@ fn run_dry_run(
             Some(scene),
         ),
         fence: None,
+        home_enu_m: nalgebra::Point3::origin(),
+        home_tolerance_m: None,
     };
     let gate = flight::gate(&o.sampled, &guard)?;
     if !json {
@@ -471,7 +538,8 @@ fn run_dry_run(
         &o.views.plan,
         poses,
         args.personality,
-    );
+    )
+    .with_home(o.home_enu_m);
     let mode = match args.mode {
         DryMode::Mission => DryRunMode::Mission,
         DryMode::Offboard => DryRunMode::Offboard,
@@ -502,12 +570,15 @@ fn run_dry_run(
     Ok(v)
 }
 
-fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> {
+fn run_upload(
+    plan: &PlanArgs,
+    link: &LinkArgs,
+) -> Result<(scanplan::link::Link, scanplan::mavlink_out::MissionPlan)> {
     // The link settings (a signing key file) first: cheap, and a bad key
     // should not wait for a plan.
     let link_cfg = link.link_config()?;
-    let (traj, out, mc) = plan.build()?;
-    let guard = plan.guard()?;
+    let (traj, out, mc, mut guard) = plan.build()?;
+    guard.home_tolerance_m = link.home_tolerance_m();
     let (l, p, summary) = flight::upload_with(
         &link.connect,
         link_cfg,
@@ -525,7 +596,7 @@ fn run_upload(plan: &PlanArgs, link: &LinkArgs) -> Result<scanplan::link::Link> 
         "uploaded and verified {} items to system {} ({:?}) in {:.2} s; mission path within {:.2} m of the trajectory",
         summary.items, summary.sysid, summary.flavour, summary.elapsed_s, p.max_deviation_m
     );
-    Ok(l)
+    Ok((l, p))
 }
 
 /// Set by Ctrl-C while streaming: the streamer stops and the vehicle holds.
@@ -713,7 +784,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Export { plan, out } => {
-            let (traj, o, _) = plan.build()?;
+            let (traj, o, _, _) = plan.build()?;
             let files = flight::export_all(&out, &traj, &o)?;
             println!(
                 "{} mission items ({:?}), {} waypoints within {:.2} m of the trajectory, {} setpoints at {} Hz",
@@ -729,31 +800,40 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Upload { plan, link } => run_upload(&plan, &link).map(|_| ()),
         Command::Fly { plan, link, watch } => {
-            let mut l = run_upload(&plan, &link)?;
+            let (mut l, p) = run_upload(&plan, &link)?;
             flight::fly(&mut l, Duration::from_secs(60))?;
             println!("armed; mission started");
             if watch {
-                let n = l
-                    .download(mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION)?
-                    .len() as u16;
-                let r = l.monitor_mission(n, Duration::from_secs(3600), Duration::from_secs(3))?;
+                let r =
+                    l.monitor_mission(&p.items, Duration::from_secs(3600), Duration::from_secs(3))?;
                 println!(
-                    "mission flown: {} items reached in {:.1} s",
+                    "mission flown: {} of {} items reached, {} images reported, {} in {:.1} s",
                     r.reached.len(),
+                    p.items.len(),
+                    r.images,
+                    if r.landed {
+                        "landed and disarmed"
+                    } else {
+                        "holding at the end"
+                    },
                     r.elapsed_s
                 );
             }
             Ok(())
         }
-        Command::Stream { plan, link, global } => {
-            let link_cfg = link.link_config()?;
-            let (traj, o, _) = plan.build()?;
-            let guard = plan.guard()?;
+        Command::Stream {
+            plan,
+            link,
+            global,
+            at_end,
+        } => {
+            link.link_config()?; // a bad signing key should not wait for a plan
+            let (traj, o, _, guard) = plan.build()?;
             print!("{}", flight::gate(&traj, &guard)?);
-            let mut l = scanplan::link::Link::connect_with(&link.connect, link_cfg)?;
-            l.discover(link.sysid, Duration::from_secs_f64(link.wait_s))?;
+            let mut l = link.open()?;
             let cfg = StreamConfig {
                 global: global.then_some(AltitudeFrame::Relative),
+                end: at_end,
                 ..StreamConfig::default()
             };
             install_ctrl_c();
@@ -767,9 +847,48 @@ fn run(cli: Cli) -> Result<()> {
                 &STOP,
             )?;
             if r.interrupted {
-                println!("interrupted (Ctrl-C): vehicle switched to hold");
+                println!("interrupted (Ctrl-C): vehicle told to {at_end:?}");
             }
+            println!(
+                "streamed {} setpoints; {} of {} camera triggers and {} of {} gimbal commands accepted",
+                r.setpoints_sent, r.captures_accepted, r.captures_sent, r.gimbal_accepted, r.gimbal_sent
+            );
             println!("{}", serde_json::to_string_pretty(&r)?);
+            Ok(())
+        }
+        Command::Mission { action } => {
+            use mavlink::dialects::ardupilotmega::MavMissionType;
+            match action {
+                MissionAction::Clear { link, fence } => {
+                    let mut l = link.open()?;
+                    l.clear(MavMissionType::MAV_MISSION_TYPE_MISSION)?;
+                    if fence {
+                        l.clear(MavMissionType::MAV_MISSION_TYPE_FENCE)?;
+                    }
+                    let n = l.download(MavMissionType::MAV_MISSION_TYPE_MISSION)?.len();
+                    println!(
+                        "mission cleared{}; the vehicle now holds {n} mission items{}",
+                        if fence { " (and the fence)" } else { "" },
+                        if n == 1 {
+                            " (ArduPilot keeps its home as item 0)"
+                        } else {
+                            ""
+                        }
+                    );
+                }
+                MissionAction::SetCurrent { seq, link } => {
+                    let mut l = link.open()?;
+                    let n = l.download(MavMissionType::MAV_MISSION_TYPE_MISSION)?.len();
+                    if usize::from(seq) >= n {
+                        anyhow::bail!(
+                            "mission set-current {seq}: the vehicle holds {n} items (0..={})",
+                            n.saturating_sub(1)
+                        );
+                    }
+                    l.set_current(seq)?;
+                    println!("item {seq} of {n} is current");
+                }
+            }
             Ok(())
         }
         Command::Compare {

@@ -42,7 +42,15 @@ where
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).map_err(io)?;
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(io)?;
+    // Created with mode 0666 so the process umask decides the final mode, as for
+    // any file a program creates (a plain temp file would be 0600 whatever the umask).
+    let mut builder = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(&dir).map_err(io)?;
     {
         let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
         write(&mut buf).map_err(io)?;
@@ -63,4 +71,29 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), Out
         w.write_all(text.as_bytes())?;
         w.write_all(b"\n")
     })
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    #[test]
+    fn outputs_take_the_umask_mode_not_0600() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.json");
+        write_json(&path, &[1, 2]).unwrap();
+        // SAFETY: umask only reads and sets the process mask; restored at once.
+        let umask = unsafe {
+            let m = libc::umask(0o022);
+            libc::umask(m);
+            m
+        };
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+        assert_eq!(
+            mode,
+            0o666 & !(umask as u32),
+            "mode {mode:o}, umask {umask:o}"
+        );
+    }
 }

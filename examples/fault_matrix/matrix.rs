@@ -21,7 +21,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{MavMissionType, MISSION_ITEM_INT_DATA};
+use mavlink::dialects::ardupilotmega::{MavMissionType, MISSION_ITEM_INT_DATA};
 use scanplan::frames::{Geodetic, LocalFrame};
 use scanplan::link::{Link, LinkConfig, LinkError};
 use scanplan::mavlink_out::mission::MissionItem;

@@ -3,7 +3,7 @@
 //! and 2, unknown ids and bad CRCs skipped as the server skips them) handed
 //! to `Sim::handle`, with the vehicle stepped between messages.
 use libfuzzer_sys::fuzz_target;
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::error::MessageReadError;
 use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;

@@ -11,7 +11,7 @@
 //! zone (union, `Geofence::isInsidePolygonOrCircle`); ArduPilot requires it to be inside every
 //! inclusion zone (intersection, `AC_PolyFence_loader::breached`). Both: never inside an
 //! exclusion zone.
-use mavlink::dialects::common::{MavCmd, MavMissionResult, MISSION_ITEM_INT_DATA};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMissionResult, MISSION_ITEM_INT_DATA};
 use nalgebra::Vector2;
 
 use crate::geo::{GeoOrigin, GeoPoint};

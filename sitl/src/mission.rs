@@ -15,7 +15,7 @@
 // The legacy MISSION_ITEM / MISSION_REQUEST and the *_INT frames are deprecated in the XML but
 // real autopilots and GCSs still use them: emulating them is the point.
 #![allow(deprecated)]
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA,
     MISSION_COUNT_DATA, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_DATA,
     MISSION_REQUEST_INT_DATA,

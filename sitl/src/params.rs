@@ -22,7 +22,7 @@
 //! - Both refuse values outside the documented range (the firmwares leave this to the GCS's
 //!   metadata; the emulator is stricter so that a plan relying on an out-of-range value is
 //!   caught in the dry run).
-use mavlink::dialects::common::{MavMessage, MavParamType, PARAM_VALUE_DATA};
+use mavlink::dialects::ardupilotmega::{MavMessage, MavParamType, PARAM_VALUE_DATA};
 
 use crate::personality::Personality;
 
@@ -406,7 +406,7 @@ impl Params {
     /// refused write with ([`Params::value_msg`]), if it does.
     pub fn on_set(
         &mut self,
-        d: &mavlink::dialects::common::PARAM_SET_DATA,
+        d: &mavlink::dialects::ardupilotmega::PARAM_SET_DATA,
     ) -> Result<(usize, f64, f64), (Option<usize>, ParamSetError)> {
         let name = name_of(&d.param_id);
         let px4 = self.personality == Personality::Px4;
@@ -445,7 +445,7 @@ impl std::fmt::Display for ParamSetError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::PARAM_SET_DATA;
+    use mavlink::dialects::ardupilotmega::PARAM_SET_DATA;
 
     fn set_msg(name: &str, value: f32, t: MavParamType) -> PARAM_SET_DATA {
         PARAM_SET_DATA {

@@ -5,7 +5,7 @@
 //! AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7; AUTO sub: READY 1, TAKEOFF 2, LOITER 3,
 //! MISSION 4, RTL 5, LAND 6). ArduPilot Copter uses plain numbers (STABILIZE 0, ALT_HOLD 2,
 //! AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9, POSHOLD 16).
-use mavlink::dialects::common::MavAutopilot;
+use mavlink::dialects::ardupilotmega::MavAutopilot;
 
 /// Personality of the emulated autopilot: which firmware's conventions it follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -26,7 +26,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::SystemTime;
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MAVLinkMessageRaw, MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, Message};
 
 use crate::error::SitlError;
@@ -335,7 +335,7 @@ pub fn sign_frame(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::{MavCmd, COMMAND_LONG_DATA};
+    use mavlink::dialects::ardupilotmega::{MavCmd, COMMAND_LONG_DATA};
 
     fn msg() -> MavMessage {
         MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {

@@ -98,6 +98,17 @@ pub struct DryRunInput {
     pub visibility: VisibilityModel,
     /// Cells seen by at least one candidate (rows of A with a nonzero), ascending.
     pub coverable_cells: Vec<u32>,
+    /// The take-off point, on the ground (local ENU of `frame`): the vehicle's
+    /// home. The mission and the stream are built about it, as `plan`,
+    /// `upload` and `fly` build them (relative altitudes above this point),
+    /// and the emulator starts there.
+    pub home_enu_m: Point3<f64>,
+}
+
+/// The take-off point when none is given: under the trajectory's start, at z = 0.
+pub fn default_home_enu_m(trajectory: &SampledTrajectory) -> Point3<f64> {
+    let s = trajectory.samples[0].position_enu_m;
+    Point3::new(s.x, s.y, 0.0)
 }
 
 impl DryRunInput {
@@ -118,6 +129,7 @@ impl DryRunInput {
         coverable_cells: Vec<u32>,
     ) -> Self {
         Self {
+            home_enu_m: default_home_enu_m(&trajectory),
             trajectory,
             frame,
             mission,
@@ -143,6 +155,7 @@ impl DryRunInput {
     ) -> Self {
         let a = &view_plan.viewability;
         Self {
+            home_enu_m: default_home_enu_m(&trajectory),
             trajectory,
             frame,
             mission: MissionConfig {
@@ -156,6 +169,20 @@ impl DryRunInput {
                 .filter(|&i| a.views_per_cell[i as usize] > 0)
                 .collect(),
         }
+    }
+
+    /// The same input with the take-off point `home_enu_m` (the plan's
+    /// `PlanOutcome::home_enu_m`).
+    pub fn with_home(self, home_enu_m: Point3<f64>) -> Self {
+        Self { home_enu_m, ..self }
+    }
+
+    /// The trajectory and frame the vehicle flies: about its home.
+    fn flown_frame(&self) -> (SampledTrajectory, LocalFrame) {
+        (
+            crate::plan::shifted(&self.trajectory, &self.home_enu_m),
+            crate::plan::home_frame(&self.frame, &self.home_enu_m),
+        )
     }
 }
 
@@ -588,10 +615,7 @@ fn fly_on_emulator(
     seed: u64,
     timeout: Duration,
 ) -> Result<(FlightLog, Outcome, String), DryRunError> {
-    let start = input.trajectory.samples[0].position_enu_m;
-    let home = input
-        .frame
-        .enu_to_geodetic(&Point3::new(start.x, start.y, 0.0));
+    let home = input.frame.enu_to_geodetic(&input.home_enu_m);
     let mut sc = SimConfig::new(match personality {
         Flavour::Px4 => Personality::Px4,
         Flavour::ArduPilot => Personality::ArduPilot,
@@ -644,14 +668,15 @@ fn fly(
     let discover = Duration::from_secs(10);
     // Pre-arm checks (GPS / EKF) settle within seconds; a real vehicle may take longer.
     let arm_within = Duration::from_secs(60);
-    let traj = &input.trajectory;
+    let (traj, frame) = input.flown_frame();
+    let traj = &traj;
     let v = link.discover(sysid, discover)?;
     if link.tap.is_some() {
         // A connected vehicle's log is its telemetry: ask for positions at ≥ 50 Hz
         // of vehicle time (MAV_CMD_SET_MESSAGE_INTERVAL, GLOBAL_POSITION_INT = 33).
         let interval_us = (1e6 / (50.0 * cfg.speedup)).max(1000.0) as f32;
         link.command(
-            mavlink::dialects::common::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             [33.0, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
         )?;
     }
@@ -667,15 +692,15 @@ fn fly(
     };
     match cfg.mode {
         DryRunMode::Mission => {
-            let plan = crate::mavlink_out::build_mission(traj, &input.frame, &mission_cfg)
+            let plan = crate::mavlink_out::build_mission(traj, &frame, &mission_cfg)
                 .map_err(FlightError::from)?;
             link.upload(
                 &plan.items,
-                mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
             )?;
             link.verify(
                 &plan.items,
-                mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
             )?;
             outcome.mission_items = plan.items.len();
             flight::fly(link, arm_within)?;
@@ -687,14 +712,14 @@ fn fly(
                 rate_hz: traj_rate,
                 ..input.setpoints
             };
-            let mut out = flight::build(traj, input.frame, &mission_cfg, &sp_cfg)
-                .map_err(FlightError::from)?;
+            let mut out =
+                flight::build(traj, frame, &mission_cfg, &sp_cfg).map_err(FlightError::from)?;
             out.stream.rate_hz = traj_rate * cfg.speedup;
             let scfg = StreamConfig {
                 global: Some(AltitudeFrame::Relative),
                 pre_stream_s: 1.0,
                 telemetry_timeout: Duration::from_secs(3),
-                hold_at_end: true,
+                end: crate::link::offboard::StreamEnd::Hold,
             };
             let never = AtomicBool::new(false);
             let rep = flight::stream_gated(link, &out, arm_within, &scfg, &never)?;
@@ -799,22 +824,79 @@ fn log_from_emulator(records: &[LogRecord], captures: &[Capture], frame: &LocalF
     FlightLog { states, captures }
 }
 
+/// The camera attitude (NED) of an ArduPilot CAMERA_FEEDBACK: the gimbal's
+/// last GIMBAL_DEVICE_ATTITUDE_STATUS (its yaw turned by the vehicle's heading
+/// unless the gimbal reports an earth-frame yaw), or, with no gimbal report,
+/// the vehicle's own attitude from the feedback (a body-fixed camera).
+fn feedback_attitude(
+    f: &mavlink::dialects::ardupilotmega::CAMERA_FEEDBACK_DATA,
+    gimbal: Option<&mavlink::dialects::ardupilotmega::GIMBAL_DEVICE_ATTITUDE_STATUS_DATA>,
+) -> UnitQuaternion<f64> {
+    use mavlink::dialects::ardupilotmega::GimbalDeviceFlags;
+    let vehicle_yaw = f64::from(f.yaw).to_radians();
+    match gimbal {
+        Some(g) => {
+            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                f64::from(g.q[0]),
+                f64::from(g.q[1]),
+                f64::from(g.q[2]),
+                f64::from(g.q[3]),
+            ));
+            if g.flags
+                .contains(GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
+            {
+                q
+            } else {
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), vehicle_yaw) * q
+            }
+        }
+        None => UnitQuaternion::from_euler_angles(
+            f64::from(f.roll).to_radians(),
+            f64::from(f.pitch).to_radians(),
+            vehicle_yaw,
+        ),
+    }
+}
+
 /// A flight log from a connected vehicle's telemetry: GLOBAL_POSITION_INT
-/// (position, velocity, heading) and CAMERA_IMAGE_CAPTURED (position, camera
-/// attitude), stamped with the vehicle's time_boot_ms.
+/// (position, velocity, heading), CAMERA_IMAGE_CAPTURED (PX4, cameras:
+/// position, camera attitude) and CAMERA_FEEDBACK (ArduPilot: position and
+/// vehicle attitude, the camera's from the gimbal's attitude report), stamped
+/// with the vehicle's time_boot_ms.
 fn log_from_telemetry(
-    msgs: &[mavlink::dialects::common::MavMessage],
+    msgs: &[mavlink::dialects::ardupilotmega::MavMessage],
     frame: &LocalFrame,
 ) -> FlightLog {
-    use mavlink::dialects::common::MavMessage;
+    use mavlink::dialects::ardupilotmega::MavMessage;
     let mut log = FlightLog::default();
     let mut armed = false;
+    let mut gimbal = None;
     for m in msgs {
         match m {
+            MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(g) => gimbal = Some(g.clone()),
+            MavMessage::CAMERA_FEEDBACK(f) => {
+                let index = i32::from(f.img_idx);
+                if log.captures.iter().any(|k| k.index == index) {
+                    continue;
+                }
+                log.captures.push(FlownCapture {
+                    index,
+                    t_s: log.states.last().map_or(0.0, |s| s.t_s),
+                    pose: pose_of(
+                        geo_to_enu(
+                            frame,
+                            frames::e7_to_deg(f.lat),
+                            frames::e7_to_deg(f.lng),
+                            f64::from(f.alt_msl),
+                        ),
+                        &feedback_attitude(f, gimbal.as_ref()),
+                    ),
+                });
+            }
             MavMessage::HEARTBEAT(h) => {
-                armed = h
-                    .base_mode
-                    .contains(mavlink::dialects::common::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+                armed = h.base_mode.contains(
+                    mavlink::dialects::ardupilotmega::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+                )
             }
             MavMessage::GLOBAL_POSITION_INT(g) => {
                 let t_s = f64::from(g.time_boot_ms) * 1e-3;

@@ -9,9 +9,12 @@
 
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_LONG_DATA};
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_LONG_DATA,
+};
 
 use super::{Link, LinkError};
+use crate::mavlink_out::mission::MissionItem;
 use crate::mavlink_out::Flavour;
 
 /// A COMMAND_LONG body.
@@ -34,10 +37,16 @@ pub fn command_long(cmd: MavCmd, p: [f32; 7], target: (u8, u8), confirmation: u8
 /// What [`Link::monitor_mission`] saw.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct MissionReport {
-    /// MISSION_ITEM_REACHED seq values while monitoring, in order.
+    /// Distinct MISSION_ITEM_REACHED seq values while monitoring, in the order
+    /// first reported.
     pub reached: Vec<u16>,
     /// Seconds monitored.
     pub elapsed_s: f64,
+    /// Whether the mission ended with a landing that was watched to the disarm.
+    pub landed: bool,
+    /// Images the vehicle reported taken meanwhile (CAMERA_IMAGE_CAPTURED or
+    /// CAMERA_FEEDBACK, each index once).
+    pub images: usize,
 }
 
 /// Flight modes scanplan uses, mapped per flavour.
@@ -140,24 +149,46 @@ impl Link {
     }
 
     /// Sends `cmd` like [`Link::command`]; while the vehicle answers
-    /// TEMPORARILY_REJECTED or DENIED (GPS fix / EKF / pre-arm checks not
-    /// passed yet) it is asked again every second until `within` has passed,
-    /// and the last refusal is returned after that.
+    /// TEMPORARILY_REJECTED, DENIED or FAILED (GPS fix / EKF / pre-arm checks
+    /// not passed yet: PX4 says TEMPORARILY_REJECTED or DENIED, ArduPilot
+    /// FAILED with a "PreArm: …" / "Arm: …" STATUSTEXT) it is asked again
+    /// every second until `within` has passed. After that the last refusal is
+    /// returned as [`LinkError::NotReady`] with the vehicle's reason (or as
+    /// the plain [`LinkError::CommandRejected`] when `within` is zero).
     pub fn command_when_ready(
         &mut self,
         cmd: MavCmd,
         params: [f32; 7],
         within: Duration,
     ) -> Result<(), LinkError> {
-        let end = Instant::now() + within;
+        let t0 = Instant::now();
+        let end = t0 + within;
         loop {
             match self.command(cmd, params) {
                 Err(LinkError::CommandRejected {
+                    command,
                     result:
-                        MavResult::MAV_RESULT_TEMPORARILY_REJECTED | MavResult::MAV_RESULT_DENIED,
-                    ..
-                }) if Instant::now() + Duration::from_secs(1) < end => {
-                    std::thread::sleep(Duration::from_secs(1));
+                        result @ (MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                        | MavResult::MAV_RESULT_DENIED
+                        | MavResult::MAV_RESULT_FAILED),
+                    text,
+                }) => {
+                    if Instant::now() + Duration::from_secs(1) < end {
+                        std::thread::sleep(Duration::from_secs(1));
+                    } else if within.is_zero() {
+                        return Err(LinkError::CommandRejected {
+                            command,
+                            result,
+                            text,
+                        });
+                    } else {
+                        return Err(LinkError::NotReady {
+                            command,
+                            waited_s: t0.elapsed().as_secs_f64(),
+                            result,
+                            text,
+                        });
+                    }
                 }
                 other => return other,
             }
@@ -165,13 +196,27 @@ impl Link {
     }
 
     /// Arms (MAV_CMD_COMPONENT_ARM_DISARM 1), asking again while pre-arm
-    /// checks refuse it, until `within` has passed.
+    /// checks refuse it, until `within` has passed; then waits (≤ 3 s) for a
+    /// HEARTBEAT that says armed, so that a later disarm can be told apart.
     pub fn arm(&mut self, within: Duration) -> Result<(), LinkError> {
         self.command_when_ready(
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             within,
-        )
+        )?;
+        let end = Instant::now() + Duration::from_secs(3);
+        while !self.state.armed && Instant::now() < end {
+            self.recv_timeout(Duration::from_millis(50))?;
+        }
+        if self.state.armed {
+            Ok(())
+        } else {
+            Err(LinkError::Disarmed {
+                during: "arming (ARM accepted, but no HEARTBEAT says armed)",
+                relative_alt_m: self.state.relative_alt_m,
+                text: self.last_statustext(),
+            })
+        }
     }
 
     /// Disarms (refused in the air unless the vehicle allows it).
@@ -212,11 +257,68 @@ impl Link {
                 alt_rel_m
             }
         };
+        // param4 yaw, param5 / param6 position: NaN = current (PX4 would fly to
+        // a finite 0, 0); ArduPilot reads only param7.
         let nan = f32::NAN;
         self.command(
             MavCmd::MAV_CMD_NAV_TAKEOFF,
             [0.0, 0.0, 0.0, nan, nan, nan, alt as f32],
         )
+    }
+
+    /// From the ground to `alt_rel_m` above home, watched: ArduPilot is put in
+    /// GUIDED first (accepted while disarmed, also after a landing in LAND,
+    /// where it refuses to arm), then armed; PX4 is armed in its current mode.
+    /// Both get NAV_TAKEOFF, and the climb is watched until the vehicle is
+    /// within 0.5 m (or 10 %) of the height: a disarm on the way is
+    /// [`LinkError::Disarmed`], no climb within `climb_within` is
+    /// [`LinkError::TakeoffStalled`]. Arming waits up to `arm_within`.
+    pub fn take_off_to(
+        &mut self,
+        alt_rel_m: f64,
+        home_amsl_m: f64,
+        arm_within: Duration,
+        climb_within: Duration,
+    ) -> Result<(), LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        let end = Instant::now() + arm_within;
+        if flavour == Flavour::ArduPilot {
+            self.set_mode_when_ready(FlightMode::Offboard, arm_within)?;
+        }
+        self.arm(end.saturating_duration_since(Instant::now()))?;
+        self.takeoff(alt_rel_m, home_amsl_m)?;
+        let t0 = Instant::now();
+        let close = (alt_rel_m - (0.1 * alt_rel_m).max(0.5)).max(0.5);
+        let mut highest: f64 = 0.0;
+        loop {
+            self.recv_timeout(Duration::from_millis(50))?;
+            if let Some(h) = self.state.relative_alt_m {
+                highest = highest.max(h);
+                if h >= close {
+                    return Ok(());
+                }
+            } else if t0.elapsed() > Duration::from_secs(5) {
+                return Err(LinkError::NoTelemetry("GLOBAL_POSITION_INT"));
+            }
+            if !self.state.armed {
+                return Err(LinkError::Disarmed {
+                    during: "take-off",
+                    relative_alt_m: self.state.relative_alt_m,
+                    text: self.last_statustext(),
+                });
+            }
+            let age = self.heartbeat_age_s();
+            if age > 3.0 {
+                return Err(LinkError::TelemetryLost { silent_s: age });
+            }
+            if t0.elapsed() > climb_within {
+                return Err(LinkError::TakeoffStalled {
+                    target_m: alt_rel_m,
+                    reached_m: highest,
+                    waited_s: t0.elapsed().as_secs_f64(),
+                });
+            }
+        }
     }
 
     /// MAV_CMD_MISSION_START from the first item (PX4: → AUTO.MISSION;
@@ -240,38 +342,74 @@ impl Link {
         self.mission_start()
     }
 
-    /// Watches a started mission of `n_items` items until MISSION_ITEM_REACHED reports the
-    /// last one. Stops with [`LinkError::ModeLost`] if the vehicle leaves its mission mode
-    /// (PX4 AUTO.MISSION, ArduPilot AUTO) before that — or never enters it within
-    /// `telemetry_timeout` — with [`LinkError::TelemetryLost`] if its HEARTBEAT is older than
-    /// `telemetry_timeout`, and with [`LinkError::Timeout`] after `timeout`.
+    /// Watches a started mission (`items` as uploaded) to its end. Progress is
+    /// MISSION_ITEM_REACHED (each item counted once: PX4 repeats the last one)
+    /// and MISSION_CURRENT. A mission that ends with NAV_RETURN_TO_LAUNCH or
+    /// NAV_LAND is watched to the landing (the vehicle disarmed), whatever
+    /// mode the autopilot runs that end in (PX4 AUTO.RTL, ArduPilot AUTO /
+    /// AUTO_RTL / RTL / LAND); any other mission ends when its last item is
+    /// reached. Before the end, leaving the mission mode (or never entering it
+    /// within `telemetry_timeout`) is [`LinkError::ModeLost`], a disarm
+    /// [`LinkError::Disarmed`], a HEARTBEAT older than `telemetry_timeout`
+    /// [`LinkError::TelemetryLost`], and `timeout` [`LinkError::Timeout`].
     pub fn monitor_mission(
         &mut self,
-        n_items: u16,
+        items: &[MissionItem],
         timeout: Duration,
         telemetry_timeout: Duration,
     ) -> Result<MissionReport, LinkError> {
         let flavour = self.vehicle()?.flavour;
         let t0 = Instant::now();
         let first = self.state.reached.len();
-        let last = n_items.saturating_sub(1);
+        let first_image = self.state.images.len();
+        let last = u16::try_from(items.len().saturating_sub(1)).unwrap_or(u16::MAX);
+        let lands = items.last().is_some_and(|i| {
+            matches!(
+                i.command,
+                MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH | MavCmd::MAV_CMD_NAV_LAND
+            )
+        });
         let mut seen_mode = false;
+        let mut end_phase = false;
         loop {
             self.recv_timeout(Duration::from_millis(50))?;
-            let reached = &self.state.reached[first..];
-            if reached.contains(&last) {
-                return Ok(MissionReport {
-                    reached: reached.to_vec(),
-                    elapsed_s: t0.elapsed().as_secs_f64(),
-                });
-            }
+            let reached = self.state.reached_distinct(first);
             let in_mode = FlightMode::Mission.matches(flavour, self.state.custom_mode);
             seen_mode |= in_mode;
-            if (seen_mode && !in_mode) || (!seen_mode && t0.elapsed() > telemetry_timeout) {
-                return Err(LinkError::ModeLost {
-                    expected: format!("{flavour:?} Mission mode"),
-                    custom_mode: self.state.custom_mode,
+            let at_end = reached.contains(&last)
+                || (seen_mode && self.state.mission_current.is_some_and(|c| c >= last));
+            end_phase |= lands
+                && (at_end
+                    || (seen_mode
+                        && (FlightMode::Rtl.matches(flavour, self.state.custom_mode)
+                            || FlightMode::Land.matches(flavour, self.state.custom_mode))));
+            let done = if lands {
+                end_phase && !self.state.armed
+            } else {
+                reached.contains(&last)
+            };
+            if done {
+                return Ok(MissionReport {
+                    reached,
+                    elapsed_s: t0.elapsed().as_secs_f64(),
+                    landed: lands,
+                    images: self.state.images.len() - first_image,
                 });
+            }
+            if !end_phase {
+                if (seen_mode && !in_mode) || (!seen_mode && t0.elapsed() > telemetry_timeout) {
+                    return Err(LinkError::ModeLost {
+                        expected: format!("{flavour:?} Mission mode"),
+                        custom_mode: self.state.custom_mode,
+                    });
+                }
+                if seen_mode && !self.state.armed {
+                    return Err(LinkError::Disarmed {
+                        during: "mission",
+                        relative_alt_m: self.state.relative_alt_m,
+                        text: self.last_statustext(),
+                    });
+                }
             }
             let age = self.heartbeat_age_s();
             if age > telemetry_timeout.as_secs_f64() {
@@ -279,7 +417,11 @@ impl Link {
             }
             if t0.elapsed() > timeout {
                 return Err(LinkError::Timeout {
-                    what: format!("MISSION_ITEM_REACHED {last} (end of the mission)"),
+                    what: if end_phase {
+                        "the landing at the end of the mission (vehicle still armed)".into()
+                    } else {
+                        format!("MISSION_ITEM_REACHED {last} (end of the mission)")
+                    },
                     attempts: 1,
                     timeout_ms: timeout.as_millis() as u64,
                 });

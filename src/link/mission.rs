@@ -18,7 +18,7 @@
 
 use std::time::Instant;
 
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA,
     MISSION_COUNT_DATA, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
     MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
@@ -317,8 +317,9 @@ impl Link {
     }
 
     /// Downloads list `mission_type` and compares it item by item with
-    /// `expected`. ArduPilot's mission seq 0 is home, which the vehicle
-    /// replaces with its own: only its command is compared.
+    /// `expected`, each as the vehicle's autopilot stores it
+    /// ([`super::stored`]). ArduPilot's mission seq 0 is home, which the
+    /// vehicle replaces with its own: only its command is compared.
     pub fn verify(
         &mut self,
         expected: &[MissionItem],
@@ -347,7 +348,7 @@ impl Link {
                     Err(format!("home command {:?} != {:?}", g.command, e.command))
                 }
             } else {
-                e.same_as(g)
+                super::stored::compare(e, g, flavour, mission_type)
             };
             r.map_err(|detail| LinkError::VerifyMismatch {
                 mission_type,

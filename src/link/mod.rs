@@ -13,6 +13,8 @@
 //! - [`command`]: COMMAND_LONG with COMMAND_ACK and retries; arm, take-off,
 //!   mode changes per flavour, mission start.
 //! - [`offboard`]: the offboard setpoint streamer.
+//! - [`telemetry`]: telemetry requests, the vehicle's home, parameters.
+//! - [`stored`]: how each autopilot stores mission items (what verification compares).
 //! - [`signing`]: MAVLink 2 signing (key files, signed links, SETUP_SIGNING).
 //!
 //! Timeouts follow the mission protocol: 1500 ms per wait, at most 5 retries.
@@ -22,19 +24,22 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavMessage, MavMissionResult, MavMissionType, MavModeFlag,
-    MavProtocolCapability, MavResult, MavState, MavType, HEARTBEAT_DATA,
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavCmd, MavLandedState, MavMessage, MavMissionResult, MavMissionType,
+    MavModeFlag, MavProtocolCapability, MavResult, MavState, MavType, HEARTBEAT_DATA,
 };
 use mavlink::error::MessageReadError;
 use mavlink::{Connectable, MavConnection, MavHeader, MavlinkVersion};
 
+use crate::frames::Geodetic;
 use crate::mavlink_out::Flavour;
 
 pub mod command;
 pub mod mission;
 pub mod offboard;
 pub mod signing;
+pub mod stored;
+pub mod telemetry;
 
 /// Protocol wait before a retry (mission protocol default).
 pub const TIMEOUT: Duration = Duration::from_millis(1500);
@@ -136,6 +141,68 @@ pub enum LinkError {
         result: MavResult,
         /// The vehicle's last STATUSTEXT, if any.
         text: String,
+    },
+    /// The vehicle kept refusing a command it refuses while not ready (pre-arm
+    /// checks, no position estimate) until the wait ran out.
+    #[error("{command:?} still refused after {waited_s:.0} s ({result:?}{}): the vehicle is not ready — wait for its GPS fix and estimator, or fix what the message names", if .text.is_empty() { String::new() } else { format!(": {}", .text) })]
+    NotReady {
+        /// The command.
+        command: MavCmd,
+        /// Seconds spent asking.
+        waited_s: f64,
+        /// The last refusal.
+        result: MavResult,
+        /// The vehicle's last STATUSTEXT (the pre-arm reason), if any.
+        text: String,
+    },
+    /// The vehicle disarmed while we still needed it flying.
+    #[error("vehicle disarmed during {during}{}{}", .relative_alt_m.map(|h| format!(" at {h:.1} m above home")).unwrap_or_default(), if .text.is_empty() { String::new() } else { format!(" ({})", .text) })]
+    Disarmed {
+        /// What was going on: "take-off", "offboard stream", "mission".
+        during: &'static str,
+        /// Height above home when it was seen disarmed, metres.
+        relative_alt_m: Option<f64>,
+        /// The vehicle's last STATUSTEXT.
+        text: String,
+    },
+    /// A take-off did not reach its height in time.
+    #[error(
+        "take-off to {target_m:.1} m above home reached only {reached_m:.1} m in {waited_s:.0} s"
+    )]
+    TakeoffStalled {
+        /// Height asked for, metres above home.
+        target_m: f64,
+        /// Highest height seen, metres above home.
+        reached_m: f64,
+        /// Seconds waited.
+        waited_s: f64,
+    },
+    /// The vehicle sends no message the job needs to watch it.
+    #[error("the vehicle sends no {0}: cannot watch it (enable that telemetry stream)")]
+    NoTelemetry(&'static str),
+    /// Camera or gimbal commands of a stream were refused.
+    #[error("{refused} of {sent} {what} refused by the vehicle (first: {result:?}{}){}", if .text.is_empty() { String::new() } else { format!(", {}", .text) }, .hint)]
+    PayloadRefused {
+        /// "camera triggers" / "gimbal commands".
+        what: &'static str,
+        /// How many were refused.
+        refused: usize,
+        /// How many were sent.
+        sent: usize,
+        /// The first refusal.
+        result: MavResult,
+        /// The vehicle's STATUSTEXT at the first refusal.
+        text: String,
+        /// What to change (a parameter to set), with a leading "; ".
+        hint: String,
+    },
+    /// A parameter read failed or the vehicle lacks the parameter.
+    #[error("parameter {name}: {reason}")]
+    Param {
+        /// The parameter id.
+        name: String,
+        /// What happened.
+        reason: String,
     },
     /// The mode is not available for this flavour.
     #[error("mode {mode} does not exist on {flavour:?}")]
@@ -311,6 +378,42 @@ pub struct VehicleState {
     pub reached: Vec<u16>,
     /// STATUSTEXT texts, in order.
     pub statustexts: Vec<String>,
+    /// Height above home, metres (GLOBAL_POSITION_INT.relative_alt).
+    pub relative_alt_m: Option<f64>,
+    /// EXTENDED_SYS_STATE.landed_state.
+    pub landed: Option<MavLandedState>,
+    /// The vehicle's home (HOME_POSITION), WGS84.
+    pub home: Option<Geodetic>,
+    /// Every COMMAND_ACK from the vehicle, in order.
+    pub acks: Vec<(MavCmd, MavResult)>,
+    /// Images the vehicle reported taken: CAMERA_IMAGE_CAPTURED (PX4, cameras)
+    /// and CAMERA_FEEDBACK (ArduPilot), by image index.
+    pub images: Vec<i32>,
+}
+
+impl VehicleState {
+    /// Whether the vehicle is flying: EXTENDED_SYS_STATE says so, or (where the
+    /// vehicle sends no landed state) it is armed and over 1 m above home.
+    pub fn airborne(&self) -> bool {
+        match self.landed {
+            Some(MavLandedState::MAV_LANDED_STATE_IN_AIR)
+            | Some(MavLandedState::MAV_LANDED_STATE_TAKEOFF)
+            | Some(MavLandedState::MAV_LANDED_STATE_LANDING) => self.armed,
+            Some(MavLandedState::MAV_LANDED_STATE_ON_GROUND) => false,
+            _ => self.armed && self.relative_alt_m.is_some_and(|h| h > 1.0),
+        }
+    }
+
+    /// MISSION_ITEM_REACHED seq values from index `from` on, each once, in the
+    /// order first reported (PX4 repeats the last one about once a second).
+    pub fn reached_distinct(&self, from: usize) -> Vec<u16> {
+        let mut seen = std::collections::BTreeSet::new();
+        self.reached[from.min(self.reached.len())..]
+            .iter()
+            .copied()
+            .filter(|s| seen.insert(*s))
+            .collect()
+    }
 }
 
 type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
@@ -543,6 +646,29 @@ impl Link {
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             }
             MavMessage::MISSION_CURRENT(c) => self.state.mission_current = Some(c.seq),
+            MavMessage::COMMAND_ACK(a) => self.state.acks.push((a.command, a.result)),
+            MavMessage::GLOBAL_POSITION_INT(g) => {
+                self.state.relative_alt_m = Some(f64::from(g.relative_alt) * 1e-3)
+            }
+            MavMessage::EXTENDED_SYS_STATE(e) => self.state.landed = Some(e.landed_state),
+            MavMessage::HOME_POSITION(hp) => {
+                self.state.home = Some(Geodetic {
+                    lat_deg: f64::from(hp.latitude) * 1e-7,
+                    lon_deg: f64::from(hp.longitude) * 1e-7,
+                    alt_amsl_m: f64::from(hp.altitude) * 1e-3,
+                })
+            }
+            MavMessage::CAMERA_IMAGE_CAPTURED(c) => {
+                if !self.state.images.contains(&c.image_index) {
+                    self.state.images.push(c.image_index)
+                }
+            }
+            MavMessage::CAMERA_FEEDBACK(c) => {
+                let index = i32::from(c.img_idx);
+                if !self.state.images.contains(&index) {
+                    self.state.images.push(index)
+                }
+            }
             MavMessage::MISSION_ITEM_REACHED(r) => self.state.reached.push(r.seq),
             MavMessage::STATUSTEXT(t) => {
                 let text = t.text.to_str().unwrap_or("").to_string();
@@ -653,6 +779,7 @@ impl Link {
                 "MAV_PROTOCOL_CAPABILITY_MISSION_INT",
             ));
         }
+        self.request_telemetry()?;
         self.vehicle()
     }
 

@@ -8,23 +8,33 @@
 //! 3. Setpoint k goes out at `start + k / rate_hz` (absolute deadlines: no
 //!    drift); gimbal commands every `gimbal_every` setpoints and at views,
 //!    IMAGE_START_CAPTURE at the view setpoints.
+//!    Camera triggers are DO_DIGICAM_CONTROL to the autopilot (what both
+//!    accept from a GCS); before the first, the stream takes gimbal control
+//!    (DO_GIMBAL_MANAGER_CONFIGURE with our own ids: PX4 denies gimbal
+//!    commands from anyone not in control).
 //! 4. Watched throughout: vehicle HEARTBEAT age (stop with
-//!    [`LinkError::TelemetryLost`]) and, once the vehicle reported the mode,
-//!    the mode itself (stop with [`LinkError::ModeLost`]). A raised `stop`
-//!    flag (Ctrl-C) ends the stream early.
-//! 5. At the end (or on `stop`) the vehicle is switched to its hold mode.
+//!    [`LinkError::TelemetryLost`]), armed state (a disarm stops with
+//!    [`LinkError::Disarmed`] at once) and, once the vehicle reported the
+//!    mode, the mode itself (stop with [`LinkError::ModeLost`]). A raised
+//!    `stop` flag (Ctrl-C) ends the stream early.
+//! 5. At the end (or on `stop`) the vehicle is switched to the mode
+//!    [`StreamConfig::end`] asks for (hold by default). Every camera and gimbal
+//!    command's COMMAND_ACK is counted; any refusal is then an error
+//!    ([`LinkError::PayloadRefused`], naming the parameter to set).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{MavCmd, MavMessage, MavModeFlag, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
 
 use super::command::{command_long, FlightMode};
 use super::{Link, LinkError};
 use crate::frames::{AltitudeFrame, LocalFrame};
 use crate::mavlink_out::setpoints::{
-    capture_command, gimbal_command, global_int_message, local_ned_message, SetpointStream,
+    capture_command, gimbal_command, gimbal_configure_command, global_int_message,
+    local_ned_message, SetpointStream,
 };
+use crate::mavlink_out::Flavour;
 
 /// Streaming options.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,8 +45,34 @@ pub struct StreamConfig {
     pub pre_stream_s: f64,
     /// Stop when the vehicle's HEARTBEAT is older than this.
     pub telemetry_timeout: Duration,
-    /// Switch to the hold mode when done.
-    pub hold_at_end: bool,
+    /// What the vehicle does when the stream ends.
+    pub end: StreamEnd,
+}
+
+/// What the vehicle is told when a stream ends (or is stopped).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum StreamEnd {
+    /// Hold position (PX4 AUTO.LOITER, ArduPilot LOITER).
+    Hold,
+    /// Land where it is (PX4 AUTO.LAND, ArduPilot LAND).
+    Land,
+    /// Return to launch and land (PX4 AUTO.RTL, ArduPilot RTL).
+    Rtl,
+    /// Nothing: stay in the offboard mode (PX4 then holds after its timeout).
+    Leave,
+}
+
+impl StreamEnd {
+    /// The mode to switch to, if any.
+    pub fn mode(self) -> Option<FlightMode> {
+        match self {
+            StreamEnd::Hold => Some(FlightMode::Hold),
+            StreamEnd::Land => Some(FlightMode::Land),
+            StreamEnd::Rtl => Some(FlightMode::Rtl),
+            StreamEnd::Leave => None,
+        }
+    }
 }
 
 impl Default for StreamConfig {
@@ -45,7 +81,7 @@ impl Default for StreamConfig {
             global: None,
             pre_stream_s: 1.0,
             telemetry_timeout: Duration::from_secs(3),
-            hold_at_end: true,
+            end: StreamEnd::Hold,
         }
     }
 }
@@ -59,8 +95,12 @@ pub struct StreamReport {
     pub trajectory_setpoints_sent: usize,
     /// Camera triggers sent.
     pub captures_sent: usize,
+    /// Camera triggers the vehicle accepted (COMMAND_ACK ACCEPTED).
+    pub captures_accepted: usize,
     /// Gimbal commands sent.
     pub gimbal_sent: usize,
+    /// Gimbal commands the vehicle accepted.
+    pub gimbal_accepted: usize,
     /// Mean period, ms.
     pub period_mean_ms: f64,
     /// Standard deviation of the period (jitter), ms.
@@ -127,7 +167,18 @@ impl Link {
                 attempt.min(255) as u8,
             )
         };
+        if !stream.triggers.is_empty() || stream.gimbal_every > 0 {
+            self.take_gimbal_control()?;
+        }
         self.drain()?;
+        let first_ack = self.state.acks.len();
+        if !self.state.armed {
+            return Err(LinkError::Disarmed {
+                during: "offboard stream (not armed when it was to start)",
+                relative_alt_m: self.state.relative_alt_m,
+                text: self.last_statustext(),
+            });
+        }
         let start = Instant::now();
         let mut sent_at = Vec::with_capacity(pre + stream.setpoints.len());
         let mut max_late = 0.0f64;
@@ -139,7 +190,9 @@ impl Link {
             setpoints_sent: 0,
             trajectory_setpoints_sent: 0,
             captures_sent: 0,
+            captures_accepted: 0,
             gimbal_sent: 0,
+            gimbal_accepted: 0,
             period_mean_ms: 0.0,
             period_std_ms: 0.0,
             max_late_ms: 0.0,
@@ -231,6 +284,13 @@ impl Link {
                     }
                 }
                 if let MavMessage::HEARTBEAT(hb) = &m {
+                    if h.component_id == v.compid && !self.state.armed {
+                        result = Err(LinkError::Disarmed {
+                            during: "offboard stream",
+                            relative_alt_m: self.state.relative_alt_m,
+                            text: self.last_statustext(),
+                        });
+                    }
                     if h.component_id == v.compid {
                         let in_mode = FlightMode::Offboard.matches(v.flavour, hb.custom_mode);
                         if mode_acked && in_mode {
@@ -258,9 +318,95 @@ impl Link {
         report.period_std_ms = std;
         report.max_late_ms = max_late;
         result?;
-        if cfg.hold_at_end {
-            self.set_mode(FlightMode::Hold)?;
+        if let Some(mode) = cfg.end.mode() {
+            self.set_mode(mode)?;
         }
+        // Late answers to the last commands.
+        self.idle(Duration::from_millis(300))?;
+        self.check_payload_acks(first_ack, &mut report)?;
         Ok(report)
+    }
+
+    /// DO_GIMBAL_MANAGER_CONFIGURE: this ground station takes primary control
+    /// of the gimbals. PX4 must accept it (else gimbal commands are denied:
+    /// the error names MNT_MODE_IN); ArduPilot gives control without it, so
+    /// its answer is not needed.
+    pub fn take_gimbal_control(&mut self) -> Result<(), LinkError> {
+        let v = self.vehicle()?;
+        let me = (self.config().sysid, self.config().compid);
+        let MavMessage::COMMAND_LONG(c) = gimbal_configure_command(me, (v.sysid, v.compid)) else {
+            unreachable!("gimbal_configure_command builds a COMMAND_LONG")
+        };
+        let params = [
+            c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+        ];
+        match (self.command(c.command, params), v.flavour) {
+            (Ok(()), _) | (Err(_), Flavour::ArduPilot) => Ok(()),
+            (Err(LinkError::CommandRejected { result, text, .. }), Flavour::Px4) => {
+                Err(LinkError::PayloadRefused {
+                    what: "gimbal control requests (DO_GIMBAL_MANAGER_CONFIGURE)",
+                    refused: 1,
+                    sent: 1,
+                    result,
+                    text,
+                    hint: "; PX4 runs its gimbal manager only with MNT_MODE_IN = 4 (MAVLink gimbal v2)".into(),
+                })
+            }
+            (Err(e), Flavour::Px4) => Err(e),
+        }
+    }
+
+    /// Counts the COMMAND_ACKs since `first_ack` of the stream's camera and
+    /// gimbal commands into `report`; a refusal is [`LinkError::PayloadRefused`].
+    fn check_payload_acks(
+        &self,
+        first_ack: usize,
+        report: &mut StreamReport,
+    ) -> Result<(), LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        let acks = &self.state.acks[first_ack.min(self.state.acks.len())..];
+        let of = |cmd: MavCmd| acks.iter().filter(move |(c, _)| *c == cmd).map(|(_, r)| *r);
+        let ok = |r: &MavResult| *r == MavResult::MAV_RESULT_ACCEPTED;
+        report.captures_accepted = of(MavCmd::MAV_CMD_DO_DIGICAM_CONTROL).filter(ok).count();
+        report.gimbal_accepted = of(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW)
+            .filter(ok)
+            .count();
+        let text = self.last_statustext();
+        let refusal = |cmd, what, sent, hint: &str| -> Result<(), LinkError> {
+            let refused: Vec<MavResult> = of(cmd).filter(|r| !ok(r)).collect();
+            match refused.first() {
+                None => Ok(()),
+                Some(&result) => Err(LinkError::PayloadRefused {
+                    what,
+                    refused: refused.len(),
+                    sent,
+                    result,
+                    text: text.clone(),
+                    hint: hint.to_string(),
+                }),
+            }
+        };
+        let (camera_hint, gimbal_hint) = match flavour {
+            Flavour::Px4 => (
+                "; PX4 triggers the camera only with TRIG_MODE > 0 (4: MAVLink) and TRIG_INTERFACE set",
+                "; PX4 needs MNT_MODE_IN = 4 and gimbal control taken (DO_GIMBAL_MANAGER_CONFIGURE)",
+            ),
+            Flavour::ArduPilot => (
+                "; ArduPilot needs a camera: CAM1_TYPE ≠ 0",
+                "; ArduPilot needs a mount: MNT1_TYPE ≠ 0",
+            ),
+        };
+        refusal(
+            MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
+            "camera triggers (DO_DIGICAM_CONTROL)",
+            report.captures_sent,
+            camera_hint,
+        )?;
+        refusal(
+            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            "gimbal commands (DO_GIMBAL_MANAGER_PITCHYAW)",
+            report.gimbal_sent,
+            gimbal_hint,
+        )
     }
 }

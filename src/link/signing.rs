@@ -17,7 +17,7 @@
 
 use std::path::Path;
 
-use mavlink::dialects::common::{MavMessage, SETUP_SIGNING_DATA};
+use mavlink::dialects::ardupilotmega::{MavMessage, SETUP_SIGNING_DATA};
 
 use super::{Link, LinkError};
 

@@ -21,10 +21,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use mavlink::dialects::common::{MavCmd, MavFrame};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavFrame};
 use num_traits::{FromPrimitive, ToPrimitive};
 use serde_json::{json, Value};
 
+use super::fence::FencePlan;
 use super::mission::{MissionItem, MissionPlan};
 use super::setpoints::SetpointStream;
 use super::{ExportError, Flavour};
@@ -81,7 +82,7 @@ fn xy_deg(it: &MissionItem) -> (f64, f64) {
 }
 
 /// The `.plan` document for `plan`.
-pub fn plan_json(plan: &MissionPlan) -> Value {
+pub fn plan_json(plan: &MissionPlan, fence: Option<&FencePlan>) -> Value {
     let skip = usize::from(plan.flavour == Flavour::ArduPilot);
     let items: Vec<Value> = plan
         .items
@@ -129,14 +130,59 @@ pub fn plan_json(plan: &MissionPlan) -> Value {
             "plannedHomePosition": [h.lat_deg, h.lon_deg, h.alt_amsl_m],
             "items": items,
         },
-        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "geoFence": fence_json(fence),
         "rallyPoints": {"version": 2, "points": []},
     })
 }
 
-/// Writes `plan` as a QGroundControl `.plan` file.
-pub fn write_plan(path: &Path, plan: &MissionPlan) -> Result<(), ExportError> {
-    let text = serde_json::to_string_pretty(&plan_json(plan)).map_err(|e| {
+/// QGroundControl's `geoFence` object of `fence`: polygons (runs of
+/// FENCE_POLYGON_VERTEX items, param1 = vertex count) and circles (param1 =
+/// radius), each with `inclusion`.
+pub fn fence_json(fence: Option<&FencePlan>) -> Value {
+    let (mut circles, mut polygons) = (Vec::new(), Vec::new());
+    let items = fence.map_or(&[][..], |f| &f.items[..]);
+    let mut i = 0;
+    while i < items.len() {
+        let it = &items[i];
+        let (lat, lon) = (frames::e7_to_deg(it.x), frames::e7_to_deg(it.y));
+        match it.command {
+            MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+            | MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
+                let n = (it.params[0].max(1.0) as usize).min(items.len() - i);
+                let vertices: Vec<Value> = items[i..i + n]
+                    .iter()
+                    .map(|v| json!([frames::e7_to_deg(v.x), frames::e7_to_deg(v.y)]))
+                    .collect();
+                polygons.push(json!({
+                    "inclusion": it.command == MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                    "polygon": vertices,
+                    "version": 1,
+                }));
+                i += n;
+                continue;
+            }
+            MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+            | MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION => {
+                circles.push(json!({
+                    "circle": {"center": [lat, lon], "radius": f32_json(it.params[0])},
+                    "inclusion": it.command == MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                    "version": 1,
+                }));
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    json!({"version": 2, "circles": circles, "polygons": polygons})
+}
+
+/// Writes `plan` (and its `fence`) as a QGroundControl `.plan` file.
+pub fn write_plan(
+    path: &Path,
+    plan: &MissionPlan,
+    fence: Option<&FencePlan>,
+) -> Result<(), ExportError> {
+    let text = serde_json::to_string_pretty(&plan_json(plan, fence)).map_err(|e| {
         crate::output::OutputError::Serialise {
             path: path.to_path_buf(),
             message: e.to_string(),
@@ -552,6 +598,7 @@ pub fn write_all(
     dir: &Path,
     traj: &SampledTrajectory,
     plan: &MissionPlan,
+    fence: Option<&FencePlan>,
     stream: &SetpointStream,
     frame: &LocalFrame,
 ) -> Result<ExportFiles, ExportError> {
@@ -562,7 +609,7 @@ pub fn write_all(
         geojson: dir.join("flight.geojson"),
         kml: dir.join("flight.kml"),
     };
-    write_plan(&f.plan, plan)?;
+    write_plan(&f.plan, plan, fence)?;
     write_wpl(&f.waypoints, plan)?;
     write_setpoints_csv(&f.setpoints_csv, stream, frame)?;
     write_geojson(&f.geojson, traj, plan, frame)?;

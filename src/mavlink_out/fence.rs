@@ -17,7 +17,7 @@
 //! in [`FencePlan::overflown_keep_outs`] and the 3-D safety gate still
 //! guards it. Items are MAV_FRAME_GLOBAL with z = 0 (unused by fences).
 
-use mavlink::dialects::common::{MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA};
 use nalgebra::Point3;
 
 use super::mission::MissionItem;

@@ -6,16 +6,23 @@
 //! [ArduPilot only] seq 0: home (NAV_WAYPOINT, MAV_FRAME_GLOBAL, AMSL)
 //! NAV_TAKEOFF to the first waypoint's height above home (over home)
 //! DO_CHANGE_SPEED (the first leg's speed)
+//! [PX4, gimbal v2, any view] DO_GIMBAL_MANAGER_CONFIGURE (−2, −2: the mission takes control)
 //! for each thinned waypoint k:
 //!     [speed changed by > speed_step] DO_CHANGE_SPEED (leg k−1 → k)
-//!     [ArduPilot] CONDITION_YAW (heading at k, absolute, degrees 0..360)
 //!     [view at k] gimbal pitch/yaw toward the look-at point
 //!                 (DO_GIMBAL_MANAGER_PITCHYAW with the yaw in the earth frame,
 //!                 or DO_MOUNT_CONTROL with the yaw relative to the vehicle)
+//!     [ArduPilot] CONDITION_YAW (heading at k, absolute, degrees 0..360) — last:
+//!                 it blocks ArduPilot's DO queue until the heading is reached
 //!     NAV_WAYPOINT k (acceptance radius, pass-through; PX4: heading in param4)
 //!     [view at k] IMAGE_START_CAPTURE (one image, sequence = view index + 1)
 //! NAV_RETURN_TO_LAUNCH, or NAV_LAND at the last waypoint
 //! ```
+//!
+//! What each autopilot accepts and keeps: ArduPilot refuses NaN in every
+//! param but param4 of NAV_WAYPOINT / LAND / TAKEOFF and stores gimbal angles
+//! in whole degrees and holds in whole seconds, so its items carry 0 for "no
+//! rate", rounded angles and holds rounded up; PX4 keeps what it is sent.
 //!
 //! Both autopilots run the DO / CONDITION items that stand between two NAV
 //! items when the first NAV item completes (= the second starts), so a DO item
@@ -37,7 +44,7 @@
 //! largest distance from any dense trajectory point to the mission polyline
 //! over its leg is reported in [`MissionPlan::max_deviation_m`] (≤ tolerance).
 
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     GimbalManagerFlags, MavCmd, MavFrame, MavMissionType, MISSION_ITEM_INT_DATA,
 };
 use nalgebra::Point3;
@@ -479,6 +486,19 @@ pub fn build_mission(
         1.0
     };
     items.push(speed_cmd(current_speed));
+    if cfg.flavour == Flavour::Px4
+        && cfg.gimbal == GimbalCommand::ManagerPitchYaw
+        && !traj.views.is_empty()
+    {
+        // PX4's gimbal manager denies pitch / yaw until someone takes control:
+        // param1 / param2 −2 = the mission itself (primary), param3 / param4 −1 =
+        // secondary unchanged, param7 (z) gimbal device 0 = all.
+        items.push(MissionItem::command(
+            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+            [-2.0, -2.0, -1.0, -1.0],
+            0.0,
+        ));
+    }
 
     let mut waypoints = Vec::with_capacity(kept.len());
     let mut view_waypoints = Vec::new();
@@ -493,14 +513,6 @@ pub fn build_mission(
         }
         let st = sample_at(traj, d.t_s);
         let yaw_deg = frames::yaw_ned_deg_0_360(frames::yaw_enu_to_ned(st.yaw_enu_rad)) as f32;
-        if cfg.flavour == Flavour::ArduPilot {
-            // param1 angle, param2 rate (0 = default), param3 direction (0 = shortest), param4 0 = absolute.
-            items.push(MissionItem::command(
-                MavCmd::MAV_CMD_CONDITION_YAW,
-                [yaw_deg, 0.0, 0.0, 0.0],
-                0.0,
-            ));
-        }
         if let Some(vi) = d.view {
             let v = &traj.views[vi];
             // Aimed from where the picture is taken (the waypoint may lead it).
@@ -523,11 +535,19 @@ pub fn build_mission(
                     let _ = yaw_deg;
                     let flags = GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK
                         | GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME;
+                    // ArduPilot stores whole degrees and refuses NaN rates (0 = no rate
+                    // limit there); PX4 keeps the angles and NaN = "no rate given".
+                    let (pitch, yaw, rate) = match cfg.flavour {
+                        Flavour::ArduPilot => {
+                            (pitch_deg.round(), cam_yaw_ned_deg.round() as f32, 0.0)
+                        }
+                        Flavour::Px4 => (pitch_deg, cam_yaw_ned_deg as f32, f32::NAN),
+                    };
                     MissionItem {
                         x: flags.bits() as i32,
                         ..MissionItem::command(
                             MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                            [pitch_deg, cam_yaw_ned_deg as f32, f32::NAN, f32::NAN],
+                            [pitch, yaw, rate, rate],
                             0.0,
                         )
                     }
@@ -542,10 +562,25 @@ pub fn build_mission(
                 ),
             });
         }
+        if cfg.flavour == Flavour::ArduPilot {
+            // Last of the leg's DO / CONDITION items: ArduPilot holds its DO queue until
+            // a CONDITION_YAW's heading is reached and drops what is still queued when the
+            // waypoint completes, so nothing may stand behind it.
+            // param1 angle, param2 rate (0 = default), param3 direction (0 = shortest), param4 0 = absolute.
+            items.push(MissionItem::command(
+                MavCmd::MAV_CMD_CONDITION_YAW,
+                [yaw_deg, 0.0, 0.0, 0.0],
+                0.0,
+            ));
+        }
         let (g, alt) = alt_of(&d.p);
         // Images in passing fill gaps on the way: never held at.
         let hold = if d.view.is_some_and(|vi| held(&traj.views[vi])) {
-            cfg.hold_at_views_s as f32
+            match cfg.flavour {
+                // ArduPilot keeps the hold in whole seconds: round up, never drop it.
+                Flavour::ArduPilot => cfg.hold_at_views_s.ceil() as f32,
+                Flavour::Px4 => cfg.hold_at_views_s as f32,
+            }
         } else {
             0.0
         };
@@ -738,6 +773,80 @@ mod tests {
         let mount = MavCmd::MAV_CMD_DO_MOUNT_CONTROL;
         assert_eq!(plan.count(mount), 4);
         assert_eq!(plan.items.last().unwrap().command, MavCmd::MAV_CMD_NAV_LAND);
+    }
+
+    #[test]
+    fn ardupilot_items_survive_its_storage_and_nothing_waits_behind_condition_yaw() {
+        let traj = orbit(20.0, 10.0, 60.0, 6);
+        let mut cfg = MissionConfig::new(Flavour::ArduPilot);
+        cfg.hold_at_views_s = 0.5;
+        let plan = build_mission(&traj, &frame(), &cfg).unwrap();
+        let nan_ok = |it: &MissionItem, k: usize| {
+            k == 3
+                && matches!(
+                    it.command,
+                    MavCmd::MAV_CMD_NAV_WAYPOINT
+                        | MavCmd::MAV_CMD_NAV_LAND
+                        | MavCmd::MAV_CMD_NAV_TAKEOFF
+                )
+        };
+        for (seq, it) in plan.items.iter().enumerate() {
+            for (k, p) in it.params.iter().enumerate() {
+                assert!(
+                    !p.is_nan() || nan_ok(it, k),
+                    "item {seq} {:?} param{} NaN",
+                    it.command,
+                    k + 1
+                );
+            }
+            if it.command == MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW {
+                assert_eq!(
+                    it.params[0],
+                    it.params[0].round(),
+                    "item {seq}: whole degrees"
+                );
+                assert_eq!(
+                    it.params[1],
+                    it.params[1].round(),
+                    "item {seq}: whole degrees"
+                );
+            }
+            if it.command == MavCmd::MAV_CMD_NAV_WAYPOINT && it.params[0] > 0.0 {
+                assert_eq!(
+                    it.params[0], 1.0,
+                    "a 0.5 s hold is kept as 1 s, not dropped"
+                );
+            }
+            if it.command == MavCmd::MAV_CMD_CONDITION_YAW {
+                assert_eq!(
+                    plan.items[seq + 1].command,
+                    MavCmd::MAV_CMD_NAV_WAYPOINT,
+                    "item {seq}"
+                );
+            }
+        }
+        assert_eq!(
+            plan.count(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE),
+            0,
+            "AP_Mission refuses 1001"
+        );
+    }
+
+    #[test]
+    fn px4_mission_takes_gimbal_control_before_the_first_gimbal_item() {
+        let traj = orbit(20.0, 10.0, 60.0, 3);
+        let plan = build_mission(&traj, &frame(), &MissionConfig::new(Flavour::Px4)).unwrap();
+        let pos = |c| plan.items.iter().position(|i| i.command == c).unwrap();
+        let configure = pos(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE);
+        assert!(configure < pos(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW));
+        assert_eq!(plan.items[configure].params[..2], [-2.0, -2.0]);
+        let none = build_mission(
+            &orbit(20.0, 10.0, 60.0, 0),
+            &frame(),
+            &MissionConfig::new(Flavour::Px4),
+        )
+        .unwrap();
+        assert_eq!(none.count(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE), 0);
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //! view the trigger carries the exact pitch / yaw from the camera position to
 //! the view's look-at point, relative to the vehicle heading at that instant.
 
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     GimbalManagerFlags, MavCmd, MavFrame, MavMessage, PositionTargetTypemask, COMMAND_LONG_DATA,
     SET_POSITION_TARGET_GLOBAL_INT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
@@ -303,6 +303,7 @@ pub fn local_ned_message(
 }
 
 /// SET_POSITION_TARGET_GLOBAL_INT for `sp`, altitude relative to home or AMSL.
+#[allow(deprecated)] // the _INT frames: what PX4 requires
 pub fn global_int_message(
     sp: &Setpoint,
     fields: SetpointFields,
@@ -328,9 +329,11 @@ pub fn global_int_message(
         type_mask: fields.type_mask(),
         target_system: target.0,
         target_component: target.1,
+        // The _INT frames: PX4 drops SET_POSITION_TARGET_GLOBAL_INT in frames 0 / 3
+        // ("invalid coordinate frame"); ArduPilot takes both.
         coordinate_frame: match alt {
-            AltitudeFrame::Relative => MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
-            AltitudeFrame::Amsl => MavFrame::MAV_FRAME_GLOBAL,
+            AltitudeFrame::Relative => MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            AltitudeFrame::Amsl => MavFrame::MAV_FRAME_GLOBAL_INT,
         },
     })
 }
@@ -353,18 +356,42 @@ pub fn gimbal_command(pitch_rad: f64, yaw_rad: f64, target: (u8, u8)) -> MavMess
     })
 }
 
-/// COMMAND_LONG MAV_CMD_IMAGE_START_CAPTURE: one image, all cameras;
-/// `sequence` (1-based) lets the camera drop duplicates.
+/// COMMAND_LONG MAV_CMD_DO_DIGICAM_CONTROL with param5 = 1 (take one picture),
+/// addressed to the autopilot: the trigger both autopilots accept from a GCS
+/// (PX4's camera trigger with TRIG_MODE > 0, ArduPilot's camera with
+/// CAM1_TYPE set). IMAGE_START_CAPTURE to the autopilot is refused by PX4
+/// (it forwards that only from missions, to a camera component).
+/// `sequence` (1-based) goes in param6, the command identity.
 pub fn capture_command(sequence: u32, target: (u8, u8)) -> MavMessage {
     MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
         param1: 0.0,
         param2: 0.0,
-        param3: 1.0,
-        param4: sequence as f32,
+        param3: 0.0,
+        param4: 0.0,
+        param5: 1.0,
+        param6: sequence as f32,
+        param7: 0.0,
+        command: MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
+        target_system: target.0,
+        target_component: target.1,
+        confirmation: 0,
+    })
+}
+
+/// COMMAND_LONG MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE: `controller` (this
+/// ground station's system / component id) takes primary control of all
+/// gimbals, secondary unchanged. PX4 denies gimbal commands from anyone not
+/// in control.
+pub fn gimbal_configure_command(controller: (u8, u8), target: (u8, u8)) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: f32::from(controller.0),
+        param2: f32::from(controller.1),
+        param3: -1.0,
+        param4: -1.0,
         param5: 0.0,
         param6: 0.0,
         param7: 0.0,
-        command: MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+        command: MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
         target_system: target.0,
         target_component: target.1,
         confirmation: 0,

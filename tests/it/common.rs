@@ -9,7 +9,7 @@ use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use nalgebra::Point3;
 use scanplan::frames::{Geodetic, LocalFrame};
@@ -112,7 +112,7 @@ pub fn raw_vehicle<S: Send + 'static>(
     mut state: S,
     mut on_frame: impl FnMut(&mut S, &MavMessage, &dyn Fn(&MavMessage)) + Send + 'static,
 ) -> (u16, Arc<AtomicBool>, JoinHandle<S>) {
-    use mavlink::dialects::common::*;
+    use mavlink::dialects::ardupilotmega::*;
     use mavlink::MavConnection;
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = sock.local_addr().unwrap().port();

@@ -723,7 +723,7 @@ fn builtin_every_plan_flies_on_the_emulator() {
 /// mission builder's items: one NAV_WAYPOINT + gimbal + capture per image.
 #[test]
 fn waypoint_mission_becomes_a_trajectory_with_a_trigger_per_image() {
-    use mavlink::dialects::common::MavCmd;
+    use mavlink::dialects::ardupilotmega::MavCmd;
     use scanplan::compare::fly::waypoint_trajectory;
     use scanplan::frames::{Geodetic, LocalFrame};
     use scanplan::mavlink_out::{build_mission, Flavour, MissionConfig};

@@ -133,6 +133,7 @@ fn plan() -> &'static DryRunInput {
             .filter(|&i| vp.viewability.views_per_cell[i as usize] > 0)
             .collect();
         DryRunInput {
+            home_enu_m: scanplan::dryrun::default_home_enu_m(&trajectory),
             trajectory,
             frame: LocalFrame::from_origin(&mission.origin),
             // A 1 s hold at each view: the vehicle settles on the view point before

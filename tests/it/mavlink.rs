@@ -12,7 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType};
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType,
+};
 use mavlink::MavHeader;
 use nalgebra::Point3;
 use scanplan::frames::Geodetic;
@@ -321,8 +323,11 @@ fn arm_takeoff_and_stream(personality: Personality, global: bool) {
         c.prearm_settle_s = 0.5;
     });
     let mut link = link_to(v.port);
-    link.arm(Duration::from_secs(10)).expect("arm");
-    link.takeoff(10.0, 30.0).expect("takeoff");
+    // Up first, watched to the height: real ArduPilot drops a NAV_TAKEOFF the
+    // moment a position target arrives, and ignores targets on the ground.
+    link.take_off_to(10.0, 30.0, Duration::from_secs(10), Duration::from_secs(30))
+        .expect("take-off");
+    assert!(link.state.relative_alt_m.unwrap() > 9.0, "{:?}", link.state);
     // A short orbit streamed at 50 Hz.
     let traj = orbit(5.0, 10.0, 3.0, 2);
     let stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();
@@ -341,10 +346,100 @@ fn arm_takeoff_and_stream(personality: Personality, global: bool) {
         .expect("stream");
     assert_eq!(rep.trajectory_setpoints_sent, stream.setpoints.len());
     assert_eq!(rep.captures_sent, 2);
+    assert_eq!(rep.captures_accepted, 2, "{rep:?}");
+    assert_eq!(rep.gimbal_accepted, rep.gimbal_sent, "{rep:?}");
     assert!((rep.period_mean_ms - 20.0).abs() < 1.0, "{rep:?}");
     assert!(link
         .wait_mode(FlightMode::Hold, Duration::from_secs(3))
         .unwrap());
+}
+
+/// `flight::stream_gated` as the CLI runs it: from the ground (take-off
+/// first, stream at the height), again from the air, and after a landing
+/// (ArduPilot refuses to arm in LAND: GUIDED first).
+fn stream_from_ground_air_and_after_landing(personality: Personality) {
+    use scanplan::link::offboard::{StreamConfig, StreamEnd};
+    let v = sitl(personality, |c| {
+        c.speedup = 4.0;
+        c.prearm_settle_s = 0.5;
+    });
+    let mut link = link_to(v.port);
+    let traj = orbit(5.0, 8.0, 3.0, 1);
+    let sc = SetpointConfig {
+        rate_hz: 50.0,
+        ..SetpointConfig::default()
+    };
+    let mut out =
+        scanplan::flight::build(&traj, frame(), &MissionConfig::new(Flavour::Px4), &sc).unwrap();
+    out.stream.rate_hz *= 4.0; // trajectory time at the emulator's speed-up
+    let stop = AtomicBool::new(false);
+    let cfg = |end| StreamConfig {
+        pre_stream_s: 0.5,
+        end,
+        ..StreamConfig::default()
+    };
+    let arm = Duration::from_secs(10);
+    for (what, end) in [("ground", StreamEnd::Hold), ("air", StreamEnd::Land)] {
+        let r = scanplan::flight::stream_gated(&mut link, &out, arm, &cfg(end), &stop)
+            .unwrap_or_else(|e| panic!("{personality:?} from the {what}: {e}"));
+        assert_eq!(r.captures_accepted, 1, "{personality:?} {what}: {r:?}");
+    }
+    // Landed by the second stream's end: wait for the disarm, then once more.
+    let t0 = Instant::now();
+    while link.state.armed && t0.elapsed() < Duration::from_secs(20) {
+        link.idle(Duration::from_millis(100)).unwrap();
+    }
+    assert!(
+        !link.state.armed,
+        "{personality:?}: not disarmed after LAND"
+    );
+    scanplan::flight::stream_gated(&mut link, &out, arm, &cfg(StreamEnd::Hold), &stop)
+        .unwrap_or_else(|e| panic!("{personality:?} after a landing: {e}"));
+}
+
+#[test]
+fn sitl_px4_stream_takes_off_first_from_ground_air_and_after_landing() {
+    stream_from_ground_air_and_after_landing(Personality::Px4);
+}
+
+#[test]
+fn sitl_ardupilot_stream_takes_off_first_from_ground_air_and_after_landing() {
+    stream_from_ground_air_and_after_landing(Personality::ArduPilot);
+}
+
+/// A vehicle that disarms mid-stream ends the stream at once with an error
+/// that says so (the old streamer went on sending to a disarmed vehicle and
+/// exited 0): the setpoints here lead it down to the ground, where it lands
+/// and auto-disarms.
+#[test]
+fn sitl_a_disarm_during_the_stream_is_an_error_at_once() {
+    let v = sitl(Personality::ArduPilot, |c| {
+        c.speedup = 2.0;
+        c.prearm_settle_s = 0.5;
+    });
+    let mut link = link_to(v.port);
+    link.take_off_to(5.0, 30.0, Duration::from_secs(10), Duration::from_secs(30))
+        .expect("take-off");
+    let mut traj = orbit(3.0, 5.0, 40.0, 0);
+    for s in &mut traj.samples {
+        s.position_enu_m.z = (5.0 - s.t_s).max(0.0);
+        s.velocity_enu_m_s = nalgebra::Vector3::zeros();
+        s.accel_enu_m_s2 = nalgebra::Vector3::zeros();
+    }
+    let mut stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();
+    stream.rate_hz *= 2.0;
+    let stop = AtomicBool::new(false);
+    let t0 = Instant::now();
+    let e = link
+        .stream_offboard(&stream, &frame(), &Default::default(), &stop)
+        .unwrap_err();
+    assert!(matches!(e, LinkError::Disarmed { .. }), "{e}");
+    assert!(
+        e.to_string().contains("disarmed during offboard stream"),
+        "{e}"
+    );
+    // Well before the 20 s (wall) the stream would have taken.
+    assert!(t0.elapsed() < Duration::from_secs(12), "{:?}", t0.elapsed());
 }
 
 #[test]
@@ -522,7 +617,7 @@ fn exports_parse_back() {
         let plan = build_mission(&traj, &fr, &MissionConfig::new(flavour)).unwrap();
         let stream = resample(&traj, &fr, &SetpointConfig::default()).unwrap();
         let sub = dir.path().join(format!("{flavour:?}"));
-        let files = export::write_all(&sub, &traj, &plan, &stream, &fr).unwrap();
+        let files = export::write_all(&sub, &traj, &plan, None, &stream, &fr).unwrap();
 
         // .plan: the fields QGroundControl writes, and our reader gives the items back.
         let text = std::fs::read_to_string(&files.plan).unwrap();
@@ -665,7 +760,37 @@ fn cli_export_upload_and_bad_input() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--orbit"));
     assert!(!dir.path().join("bad").exists(), "no partial output");
 
-    let v = sitl(Personality::ArduPilot, |_| {});
+    // A vehicle whose home is not the plan's take-off point (the built-in
+    // mission's origin, ~270 m away) is refused before anything is uploaded.
+    let v = sitl(Personality::ArduPilot, |c| c.prearm_settle_s = 0.2);
+    let out = Command::new(bin)
+        .args([
+            "upload",
+            "--orbit",
+            "15,8,30,4",
+            "--wait-s",
+            "5",
+            "--connect",
+        ])
+        .arg(format!("udpout:127.0.0.1:{}", v.port))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("m from the plan's take-off point") && stderr.contains("more than 3 m"),
+        "{stderr}"
+    );
+    drop(v);
+    let origin = scanplan::mission::Mission::builtin().origin;
+    let v = sitl(Personality::ArduPilot, |c| {
+        c.prearm_settle_s = 0.2;
+        c.home = scanplan_sitl::geo::GeoPoint {
+            lat_deg: origin.lat_deg,
+            lon_deg: origin.lon_deg,
+            alt_m: origin.alt_m,
+        };
+    });
     let out = Command::new(bin)
         .args([
             "upload",
@@ -729,9 +854,17 @@ fn fly_orbit_mission(personality: Personality) {
         .rposition(|i| i.command == MavCmd::MAV_CMD_IMAGE_START_CAPTURE)
         .unwrap() as u16;
     while Instant::now() < end && captures < 8 {
-        if let Some(m) = link
+        // PX4 reports CAMERA_IMAGE_CAPTURED, ArduPilot CAMERA_FEEDBACK.
+        if let Some((lat, lon, alt_amsl_m)) = link
             .recv_until(Duration::from_millis(200), |_, m| match m {
-                MavMessage::CAMERA_IMAGE_CAPTURED(c) => Some(c.clone()),
+                MavMessage::CAMERA_IMAGE_CAPTURED(c) => {
+                    assert_eq!(
+                        c.capture_result,
+                        mavlink::dialects::ardupilotmega::MavBool::MAV_BOOL_TRUE
+                    );
+                    Some((c.lat, c.lon, f64::from(c.alt) / 1000.0))
+                }
+                MavMessage::CAMERA_FEEDBACK(f) => Some((f.lat, f.lng, f64::from(f.alt_msl))),
                 _ => None,
             })
             .unwrap()
@@ -740,19 +873,15 @@ fn fly_orbit_mission(personality: Personality) {
             // Our geodesy against the emulator's: the capture happens where the view is
             // (within the 1 m acceptance radius plus the vehicle's tracking error).
             let p = frame().geodetic_to_enu(&Geodetic {
-                lat_deg: scanplan::frames::e7_to_deg(m.lat),
-                lon_deg: scanplan::frames::e7_to_deg(m.lon),
-                alt_amsl_m: f64::from(m.alt) / 1000.0,
+                lat_deg: scanplan::frames::e7_to_deg(lat),
+                lon_deg: scanplan::frames::e7_to_deg(lon),
+                alt_amsl_m,
             });
             let nearest = views
                 .iter()
                 .map(|v| (v.position_enu_m - p).norm())
                 .fold(f64::INFINITY, f64::min);
             worst = worst.max(nearest);
-            assert_eq!(
-                m.capture_result,
-                mavlink::dialects::common::MavBool::MAV_BOOL_TRUE
-            );
         }
     }
     assert_eq!(
@@ -985,4 +1114,45 @@ fn upload_and_verify_over_a_serial_pty() {
     vehicle.join().unwrap();
     reader.join().unwrap();
     drop(slave);
+}
+
+/// `scanplan mission clear` and `mission set-current` on both personalities:
+/// the vehicle's list is what the command says afterwards.
+#[test]
+fn cli_mission_clear_and_set_current() {
+    let bin = env!("CARGO_BIN_EXE_scanplan");
+    for p in [Personality::Px4, Personality::ArduPilot] {
+        let v = sitl(p, |c| c.prearm_settle_s = 0.2);
+        let mut link = link_to(v.port);
+        let plan = orbit_plan(link.vehicle().unwrap().flavour);
+        link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
+            .unwrap();
+        drop(link);
+        let addr = format!("udpout:127.0.0.1:{}", v.port);
+        let run = |args: &[&str]| {
+            let out = Command::new(bin)
+                .args(args)
+                .args(["--wait-s", "5", "--connect", &addr])
+                .output()
+                .unwrap();
+            (
+                out.status.code(),
+                String::from_utf8_lossy(&out.stdout).to_string()
+                    + &String::from_utf8_lossy(&out.stderr),
+            )
+        };
+        let (code, text) = run(&["mission", "set-current", "3"]);
+        assert_eq!(code, Some(0), "{p:?}: {text}");
+        assert!(text.contains("item 3 of"), "{text}");
+        let (code, text) = run(&["mission", "set-current", "9999"]);
+        assert_eq!(code, Some(2), "{p:?}: {text}");
+        assert!(text.contains("holds") && text.contains("items"), "{text}");
+        let (code, text) = run(&["mission", "clear"]);
+        assert_eq!(code, Some(0), "{p:?}: {text}");
+        let left = usize::from(p == Personality::ArduPilot);
+        assert!(
+            text.contains(&format!("now holds {left} mission items")),
+            "{p:?}: {text}"
+        );
+    }
 }

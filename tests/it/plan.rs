@@ -369,14 +369,14 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
     let mut held = 0;
     let mut passed = 0;
     for (i, item) in plan.items.iter().enumerate() {
-        if item.command != mavlink::dialects::common::MavCmd::MAV_CMD_IMAGE_START_CAPTURE {
+        if item.command != mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_IMAGE_START_CAPTURE {
             continue;
         }
         let vi = item.params[3] as usize - 1;
         let wp = plan.items[..i]
             .iter()
             .rev()
-            .find(|x| x.command == mavlink::dialects::common::MavCmd::MAV_CMD_NAV_WAYPOINT)
+            .find(|x| x.command == mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_NAV_WAYPOINT)
             .unwrap();
         match o.sampled.views[vi].kind {
             CaptureKind::View => {

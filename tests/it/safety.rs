@@ -6,7 +6,7 @@
 use std::process::Command;
 use std::time::Duration;
 
-use mavlink::dialects::common::{MavCmd, MavFrame, MavMessage, MavMissionType};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavFrame, MavMessage, MavMissionType};
 use nalgebra::{Point3, Vector3};
 use scanplan::flight::{self, FlightError, Guard};
 use scanplan::frames::{e7_to_deg, Geodetic};
@@ -452,6 +452,8 @@ fn flight_upload_gates_then_uploads_mission_and_fence() {
         let guard = Guard {
             safety: ctx(),
             fence: Some((KeepOutFence::Polygon, FenceAction::Rtl)),
+            home_enu_m: nalgebra::Point3::origin(),
+            home_tolerance_m: None,
         };
         let addr = format!("udpout:127.0.0.1:{}", v.port);
         let (mut link, plan, s) = flight::upload(
@@ -491,6 +493,8 @@ fn a_refused_plan_never_reaches_the_vehicle() {
     let guard = Guard {
         safety: c,
         fence: None,
+        home_enu_m: nalgebra::Point3::origin(),
+        home_tolerance_m: None,
     };
     let addr = format!("udpout:127.0.0.1:{}", v.port);
     let e = flight::upload(

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     MavCmd, MavMessage, MavMissionResult, MavMissionType, MavModeFlag, COMMAND_LONG_DATA,
     MISSION_ITEM_INT_DATA,
 };
@@ -515,11 +515,7 @@ fn leaving_auto_during_a_mission_is_reported_by_the_monitor() {
         other_gcs_sets_mode(port, Flavour::Px4, FlightMode::Hold);
     });
     let e = link
-        .monitor_mission(
-            items.len() as u16,
-            Duration::from_secs(120),
-            Duration::from_secs(3),
-        )
+        .monitor_mission(&items, Duration::from_secs(120), Duration::from_secs(3))
         .unwrap_err();
     switcher.join().unwrap();
     match e {
@@ -554,13 +550,14 @@ fn monitor_follows_a_mission_to_its_end() {
         .unwrap();
     link.fly_mission(Duration::from_secs(10)).unwrap();
     let r = link
-        .monitor_mission(
-            items.len() as u16,
-            Duration::from_secs(120),
-            Duration::from_secs(3),
-        )
+        .monitor_mission(&items, Duration::from_secs(120), Duration::from_secs(3))
         .expect("mission flown to its end");
-    assert!(r.reached.contains(&(items.len() as u16 - 1)), "{r:?}");
+    // It ends with RTL: watched to the landing, each item counted once.
+    assert!(r.landed && !link.state.armed, "{r:?}");
+    let mut distinct = r.reached.clone();
+    distinct.dedup();
+    assert_eq!(distinct, r.reached, "{r:?}");
+    assert!(r.reached.len() >= 4, "{r:?}");
 }
 
 // ----- bad links --------------------------------------------------------------------------
@@ -572,7 +569,7 @@ fn scripted_vehicle(
     at: u16,
     result: Option<MavMissionResult>,
 ) -> (u16, Arc<AtomicBool>, JoinHandle<(u32, bool)>) {
-    use mavlink::dialects::common::*;
+    use mavlink::dialects::ardupilotmega::*;
     let req = |seq| {
         MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
             seq,

@@ -17,7 +17,7 @@
 //! tan(α/2) the radius of the arc tangent to both legs at the acceptance radius (α the
 //! deflection between the legs; straight on: cruise), a_turn = 2.5 m/s², a_brake = 2.5 m/s².
 //! A waypoint with a hold, the last one, or one before a CONDITION_YAW is still stopped at.
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     GimbalManagerFlags, MavCmd, MavSeverity, MissionState, MISSION_ITEM_INT_DATA,
 };
 use nalgebra::Vector3;

@@ -5,7 +5,7 @@
 //! confirmation and packet sequence number) or a retransmission of it (higher confirmation).
 //! A fresh attempt (new sequence number, same confirmation) is executed again, so a GCS may
 //! retry a refused command once conditions changed. Commands the emulator does not implement get MAV_RESULT_UNSUPPORTED.
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     GimbalManagerFlags, MavCmd, MavMessage, MavModeFlag, MavResult, MavSeverity, COMMAND_ACK_DATA,
     COMMAND_INT_DATA,
 };

@@ -11,7 +11,7 @@
 //!
 //! A breach triggers once when the vehicle crosses out of the allowed region (STATUSTEXT, a
 //! `fence_breach` log event, the action); it re-arms when the vehicle is back inside.
-use mavlink::dialects::common::MavSeverity;
+use mavlink::dialects::ardupilotmega::MavSeverity;
 
 use super::Sim;
 use crate::fence::{self, Breach, Limits};
@@ -39,7 +39,7 @@ impl Sim {
     pub(super) fn fence_reload(&mut self) {
         let items = &self
             .missions
-            .store(mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_FENCE)
+            .store(mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_FENCE)
             .items;
         // The list was validated when it was stored; a failure here leaves no zones.
         self.fence_zones = fence::compile(items, &self.origin).unwrap_or_default();

@@ -18,7 +18,7 @@ mod telemetry;
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::common::{
+use mavlink::dialects::ardupilotmega::{
     MavMessage, MavMissionType, MavSeverity, MissionState, MISSION_ITEM_REACHED_DATA,
     STATUSTEXT_DATA,
 };
@@ -1112,9 +1112,9 @@ impl Sim {
 
     fn on_local_target(
         &mut self,
-        d: &mavlink::dialects::common::SET_POSITION_TARGET_LOCAL_NED_DATA,
+        d: &mavlink::dialects::ardupilotmega::SET_POSITION_TARGET_LOCAL_NED_DATA,
     ) {
-        use mavlink::dialects::common::{MavFrame, PositionTargetTypemask as M};
+        use mavlink::dialects::ardupilotmega::{MavFrame, PositionTargetTypemask as M};
         let m = d.type_mask;
         let p = self.pos();
         let yaw = self.yaw();
@@ -1176,9 +1176,9 @@ impl Sim {
 
     fn on_global_target(
         &mut self,
-        d: &mavlink::dialects::common::SET_POSITION_TARGET_GLOBAL_INT_DATA,
+        d: &mavlink::dialects::ardupilotmega::SET_POSITION_TARGET_GLOBAL_INT_DATA,
     ) {
-        use mavlink::dialects::common::{MavFrame, PositionTargetTypemask as M};
+        use mavlink::dialects::ardupilotmega::{MavFrame, PositionTargetTypemask as M};
         let rel = match d.coordinate_frame {
             MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => false,
             MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT

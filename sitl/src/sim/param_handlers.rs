@@ -1,6 +1,8 @@
 //! PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET on the vehicle, and the values the
 //! flight code reads from the parameter table (see [`crate::params`]).
-use mavlink::dialects::common::{MavMessage, MavSeverity, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA};
+use mavlink::dialects::ardupilotmega::{
+    MavMessage, MavSeverity, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA,
+};
 
 use super::Sim;
 use crate::personality::Personality;

@@ -3,7 +3,7 @@
 //! field values, out-of-range commands, mission transfers out of sequence and with counts 0 or
 //! beyond capacity. The vehicle never panics, always answers a command addressed to it with
 //! exactly one COMMAND_ACK for that command, and never ends with a partial mission stored.
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use proptest::prelude::*;
 

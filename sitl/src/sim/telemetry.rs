@@ -1,6 +1,6 @@
 //! Telemetry: message builders and the stream scheduler (link-time intervals, changed by
 //! MAV_CMD_SET_MESSAGE_INTERVAL, one-shot by MAV_CMD_REQUEST_MESSAGE).
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use rand::Rng;
 
 use super::{Capture, Sim};

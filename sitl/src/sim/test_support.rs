@@ -1,6 +1,6 @@
 //! Set-up shared by the vehicle's unit tests (`tests` and `robust_tests`): the ground
 //! station's header and the messages both build the same way.
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::MavHeader;
 
 /// The ground station's header: system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).

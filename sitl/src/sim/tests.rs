@@ -1,4 +1,4 @@
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::MavHeader;
 
 use super::test_support::{command_long, mission_count, GCS};

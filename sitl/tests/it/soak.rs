@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, Message};
 use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
 use scanplan_sitl::sim::{Sim, SimConfig};

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::*;
+use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavConnection, MavHeader};
 use scanplan_sitl::server::{RunSummary, Server};
 use scanplan_sitl::SitlError;
