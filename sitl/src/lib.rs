@@ -16,6 +16,7 @@ pub mod fence;
 pub mod geo;
 pub mod log;
 pub mod mission;
+pub mod mission_rules;
 pub mod params;
 pub mod personality;
 pub mod serial;

@@ -187,28 +187,43 @@ pub fn is_do_action(c: MavCmd) -> bool {
     )
 }
 
-/// Commands the emulator can execute inside a mission (per personality).
+/// Whether the personality's firmware accepts command `c` in a mission (in the frame it
+/// takes it in: MAV_FRAME_MISSION for PX4 DO items, a global frame for navigation items).
 pub fn mission_command_supported(p: Personality, c: MavCmd) -> bool {
-    use MavCmd::*;
-    let common = is_do_action(c)
-        || matches!(
-            c,
-            MAV_CMD_NAV_WAYPOINT
-                | MAV_CMD_NAV_TAKEOFF
-                | MAV_CMD_NAV_LAND
-                | MAV_CMD_NAV_RETURN_TO_LAUNCH
-                | MAV_CMD_NAV_LOITER_TIME
-                | MAV_CMD_NAV_LOITER_UNLIM
-        );
-    common || (p == Personality::ArduPilot && c == MAV_CMD_CONDITION_YAW)
+    let probe = |frame| MISSION_ITEM_INT_DATA {
+        command: c,
+        frame,
+        ..MISSION_ITEM_INT_DATA::DEFAULT
+    };
+    match p {
+        Personality::ArduPilot => {
+            crate::mission_rules::ardupilot_store(&probe(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT))
+                .is_ok()
+        }
+        Personality::Px4 => {
+            crate::mission_rules::px4_accept(&probe(MavFrame::MAV_FRAME_MISSION)).is_ok()
+                || crate::mission_rules::px4_accept(&probe(
+                    MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                ))
+                .is_ok()
+        }
+    }
 }
 
+/// Whether `c` is a navigation item (it moves the vehicle or waits in place; everything
+/// else is a DO / condition item): `AP_Mission::is_nav_cmd` (ids up to NAV_LAST, 95), the
+/// same set for PX4.
+pub fn is_nav_command(c: MavCmd) -> bool {
+    (c as u32) <= 95
+}
+
+/// Checks an uploaded item the way the personality's firmware does and returns it as stored
+/// (see [`crate::mission_rules`]), or the MISSION_ACK error.
 fn validate(
     p: Personality,
     t: MavMissionType,
     item: &MISSION_ITEM_INT_DATA,
-    seq0_is_home: bool,
-) -> Result<(), MavMissionResult> {
+) -> Result<MISSION_ITEM_INT_DATA, MavMissionResult> {
     use MavCmd::*;
     let cmd_ok = match t {
         MavMissionType::MAV_MISSION_TYPE_FENCE => matches!(
@@ -220,20 +235,28 @@ fn validate(
                 | MAV_CMD_NAV_FENCE_RETURN_POINT
         ),
         MavMissionType::MAV_MISSION_TYPE_RALLY => item.command == MAV_CMD_NAV_RALLY_POINT,
-        _ => (seq0_is_home && item.seq == 0) || mission_command_supported(p, item.command),
+        _ => true,
     };
     if !cmd_ok {
         return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED);
     }
-    let positional = !(is_do_action(item.command)
-        || matches!(
-            item.command,
-            MAV_CMD_CONDITION_YAW | MAV_CMD_NAV_RETURN_TO_LAUNCH
-        ));
-    if positional && !(is_global_frame(item.frame) || item.frame == MavFrame::MAV_FRAME_MISSION) {
+    let mission = type_index(t) == 0;
+    if mission && p == Personality::ArduPilot {
+        // AP_Mission's own checks and storage format (seq 0 too: it is checked, then
+        // replaced by home).
+        return crate::mission_rules::ardupilot_store(item);
+    }
+    if mission {
+        crate::mission_rules::px4_accept(item)?;
+    }
+    let positional = is_global_frame(item.frame)
+        && (!mission || crate::mission_rules::ardupilot_has_location(item.command));
+    if !(mission || is_global_frame(item.frame) || item.frame == MavFrame::MAV_FRAME_MISSION) {
         return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME);
     }
-    if positional && is_global_frame(item.frame) {
+    if positional {
+        // The emulator needs a finite position to fly to (PX4 leaves this to its
+        // feasibility check after the upload).
         let lat_ok = item.x.abs() <= 900_000_000;
         let lon_ok = item.y.abs() <= 1_800_000_000;
         if !lat_ok {
@@ -246,7 +269,10 @@ fn validate(
             return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM7);
         }
     }
-    Ok(())
+    let mut stored = item.clone();
+    stored.target_system = 0;
+    stored.target_component = 0;
+    Ok(stored)
 }
 
 impl MissionServer {
@@ -392,7 +418,6 @@ impl MissionServer {
         now_s: f64,
     ) -> (Vec<MavMessage>, Option<MissionEvent>) {
         let personality = self.personality;
-        let seq0_home = self.seq0_is_home(item.mission_type);
         let Some(u) = &mut self.upload else {
             // The final ACK may have been lost and the GCS repeats the last item: ack again.
             if let Some((t, count, p)) = self.last_done {
@@ -440,16 +465,16 @@ impl MissionServer {
             let req = self.request(peer, t, expected);
             return (vec![req], None);
         }
-        if let Err(r) = validate(personality, t, item, seq0_home) {
-            self.upload = None;
-            return (
-                vec![Self::ack(peer, t, r, 0)],
-                Some(MissionEvent::UploadFailed(t, r)),
-            );
-        }
-        let mut stored = item.clone();
-        stored.target_system = 0;
-        stored.target_component = 0;
+        let stored = match validate(personality, t, item) {
+            Ok(s) => s,
+            Err(r) => {
+                self.upload = None;
+                return (
+                    vec![Self::ack(peer, t, r, 0)],
+                    Some(MissionEvent::UploadFailed(t, r)),
+                );
+            }
+        };
         u.items.push(stored);
         u.retries = 0;
         u.last_request_s = now_s;
@@ -541,8 +566,18 @@ impl MissionServer {
         })]
     }
 
-    /// The item `seq` of `t` as it is downloaded (ArduPilot seq 0 = current home).
+    /// The item `seq` of `t` as MISSION_REQUEST_INT downloads it (ArduPilot seq 0 = current
+    /// home; PX4 global items in the _INT frames).
     pub fn download_item(&self, t: MavMissionType, seq: u16) -> Option<MISSION_ITEM_INT_DATA> {
+        self.download_item_as(t, seq, true)
+    }
+
+    fn download_item_as(
+        &self,
+        t: MavMissionType,
+        seq: u16,
+        int: bool,
+    ) -> Option<MISSION_ITEM_INT_DATA> {
         if seq >= self.count(t) {
             return None;
         }
@@ -565,7 +600,10 @@ impl MissionServer {
                 ..MISSION_ITEM_INT_DATA::DEFAULT
             });
         }
-        stored
+        match self.personality {
+            Personality::Px4 => stored.map(|s| crate::mission_rules::px4_download(&s, int)),
+            Personality::ArduPilot => stored,
+        }
     }
 
     /// MISSION_REQUEST_INT (`int = true`) or MISSION_REQUEST for item `seq`.
@@ -582,7 +620,7 @@ impl MissionServer {
                 return vec![];
             }
         }
-        match self.download_item(t, seq) {
+        match self.download_item_as(t, seq, int) {
             None => vec![Self::ack(
                 peer,
                 t,
@@ -799,7 +837,8 @@ mod tests {
         }
         // A terrain-frame waypoint is accepted at upload and its lat/lon survive the legacy
         // float conversion as degrees (not as local metres).
-        let mut s = MissionServer::new(Personality::Px4, 10);
+        // (ArduPilot keeps terrain frames; PX4 refuses them.)
+        let mut s = MissionServer::new(Personality::ArduPilot, 10);
         let it = MISSION_ITEM_INT_DATA {
             frame: MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
             ..wp(0, 476_551_234)

@@ -24,7 +24,7 @@ use nalgebra::Vector3;
 
 use super::{Guidance, Sim};
 use crate::geo::GeoPoint;
-use crate::mission::{is_do_action, is_global_frame, is_relative_frame};
+use crate::mission::{is_global_frame, is_nav_command, is_relative_frame};
 use crate::personality::{FlightMode, Personality};
 use crate::vehicle::{wrap_pi, Setpoint};
 
@@ -58,6 +58,20 @@ pub(super) struct AutoState {
     pub pass_m_s: f64,
     pub descending: bool,
     pub idle_on_ground: bool,
+    /// ArduPilot: the DO / condition items of the current leg not yet run (run beside the
+    /// NAV item; dropped when it completes).
+    pub do_queue: std::collections::VecDeque<u16>,
+    /// ArduPilot: the front of `do_queue` has been started (CONDITION_YAW / _DELAY wait).
+    pub do_started: bool,
+    /// ArduPilot: end of a CONDITION_DELAY, simulated s.
+    pub do_until_s: f64,
+    /// ArduPilot: heading held by CONDITION_YAW until the next NAV item starts (slewing
+    /// toward `fixed_yaw_target` at `fixed_yaw_rate` rad/s, 0 = at once).
+    pub fixed_yaw: Option<f64>,
+    pub fixed_yaw_target: f64,
+    pub fixed_yaw_rate: f64,
+    /// PX4: the mission's NAV_RETURN_TO_LAUNCH hands over to the RTL mode.
+    pub px4_rtl: bool,
 }
 
 impl Sim {
@@ -134,26 +148,167 @@ impl Sim {
         }
     }
 
+    /// ArduPilot (`AP_Mission::advance_current_nav_cmd`): from item `from` on, the DO /
+    /// condition items up to the next NAV item become the leg's DO queue (what was left of
+    /// the previous one is dropped) and that NAV item becomes current. Without a further NAV
+    /// item the first DO item found still starts, the rest are not run, and the mission ends.
+    fn ap_load_leg(&mut self, from: u16) {
+        for seq in std::mem::take(&mut self.auto.do_queue) {
+            self.event("do_dropped", seq.to_string());
+        }
+        self.auto.do_started = false;
+        self.auto.fixed_yaw = None;
+        let items = self.missions.mission();
+        let nav = items
+            .iter()
+            .skip(usize::from(from))
+            .find(|x| is_nav_command(x.command))
+            .map(|x| x.seq);
+        let end = nav.map_or(items.len(), usize::from);
+        let queue: Vec<u16> = (usize::from(from)..end).map(|i| i as u16).collect();
+        self.auto.phase = AutoPhase::Start;
+        match nav {
+            Some(seq) => {
+                self.auto.do_queue = queue.into();
+                self.set_mission_seq(seq);
+            }
+            None => {
+                if let Some(&first) = queue.first() {
+                    self.auto.do_queue = [first].into();
+                    self.ap_run_do_queue(0.0);
+                    for &seq in &queue[1..] {
+                        self.event("do_dropped", seq.to_string());
+                    }
+                    self.auto.do_queue.clear();
+                }
+                self.mission_seq = self.missions.mission().len().saturating_sub(1) as u16;
+                self.finish_mission();
+            }
+        }
+    }
+
+    /// ArduPilot: runs the leg's DO queue in order; CONDITION_YAW (until the heading is
+    /// within 2°) and CONDITION_DELAY block the items behind them. Copter reports
+    /// MISSION_ITEM_REACHED for the DO items its own `verify_command` completes (speed,
+    /// mount, ROI, conditions), not for the camera / gimbal-manager ones AP_Mission verifies.
+    fn ap_run_do_queue(&mut self, h: f64) {
+        use MavCmd::*;
+        while let Some(&seq) = self.auto.do_queue.front() {
+            let Some(it) = self.missions.mission().get(usize::from(seq)).cloned() else {
+                self.auto.do_queue.clear();
+                return;
+            };
+            let p = [it.param1, it.param2, it.param3, it.param4].map(f64::from);
+            let start = !self.auto.do_started;
+            self.auto.do_started = true;
+            let done = match it.command {
+                MAV_CMD_CONDITION_YAW => {
+                    if start {
+                        let cur = self.yaw();
+                        let mut target = p[0].to_radians();
+                        if p[3] >= 1.0 {
+                            let dir = if p[2] < 0.0 { -1.0 } else { 1.0 };
+                            target = cur + dir * target;
+                        }
+                        // Copter's set_fixed_yaw: the target slews at param2 deg/s (0 =
+                        // the vehicle's own rate).
+                        self.auto.fixed_yaw_target = wrap_pi(target);
+                        self.auto.fixed_yaw_rate = p[1].max(0.0).to_radians();
+                        self.auto.fixed_yaw = Some(if self.auto.fixed_yaw_rate > 0.0 {
+                            cur
+                        } else {
+                            self.auto.fixed_yaw_target
+                        });
+                    }
+                    let goal = self.auto.fixed_yaw_target;
+                    let mut y = self.auto.fixed_yaw.unwrap_or(goal);
+                    let rest = wrap_pi(goal - y);
+                    let step = self.auto.fixed_yaw_rate * h;
+                    y = if self.auto.fixed_yaw_rate <= 0.0 || rest.abs() <= step {
+                        goal
+                    } else {
+                        wrap_pi(y + step * rest.signum())
+                    };
+                    self.auto.fixed_yaw = Some(y);
+                    y == goal && wrap_pi(self.yaw() - goal).abs() < 2f64.to_radians()
+                }
+                MAV_CMD_CONDITION_DELAY => {
+                    if start {
+                        self.auto.do_until_s = self.time_s + p[0].max(0.0);
+                    }
+                    self.time_s >= self.auto.do_until_s
+                }
+                _ => self.run_do(&it),
+            };
+            if !done {
+                return;
+            }
+            self.auto.do_queue.pop_front();
+            self.auto.do_started = false;
+            let ap_mission_verifies = matches!(
+                it.command,
+                MAV_CMD_DO_GRIPPER
+                    | MAV_CMD_DO_SET_SERVO
+                    | MAV_CMD_DO_SET_RELAY
+                    | MAV_CMD_DO_REPEAT_SERVO
+                    | MAV_CMD_DO_REPEAT_RELAY
+                    | MAV_CMD_DO_DIGICAM_CONFIGURE
+                    | MAV_CMD_DO_DIGICAM_CONTROL
+                    | MAV_CMD_DO_SET_CAM_TRIGG_DIST
+                    | MAV_CMD_DO_PARACHUTE
+                    | MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+                    | MAV_CMD_JUMP_TAG
+                    | MAV_CMD_IMAGE_START_CAPTURE
+                    | MAV_CMD_IMAGE_STOP_CAPTURE
+                    | MAV_CMD_SET_CAMERA_ZOOM
+                    | MAV_CMD_SET_CAMERA_FOCUS
+                    | MAV_CMD_SET_CAMERA_SOURCE
+                    | MAV_CMD_VIDEO_START_CAPTURE
+                    | MAV_CMD_VIDEO_STOP_CAPTURE
+            );
+            if !ap_mission_verifies {
+                self.item_reached(seq);
+            }
+        }
+    }
+
+    fn finish_mission(&mut self) {
+        self.auto.phase = AutoPhase::Done;
+        self.mission_state = MissionState::MISSION_STATE_COMPLETE;
+        self.event("mission_done", self.mission_seq.to_string());
+        let airborne = self.airborne;
+        let text = if self.cfg.personality == Personality::Px4 {
+            if airborne {
+                "Mission finished, loitering"
+            } else {
+                "Mission finished, landed"
+            }
+        } else {
+            "Mission complete"
+        };
+        self.statustext(MavSeverity::MAV_SEVERITY_INFO, text);
+        self.hold_pos = self.pos();
+        self.hold_yaw = self.yaw();
+        if self.cfg.personality == Personality::Px4 && std::mem::take(&mut self.auto.px4_rtl) {
+            // The mission's RTL item: commander switches to AUTO.RTL ("Returning to launch").
+            self.statustext(MavSeverity::MAV_SEVERITY_INFO, "Returning to launch");
+            self.enter_mode(FlightMode::Rtl);
+        } else if self.cfg.personality == Personality::Px4 && airborne {
+            self.enter_mode(FlightMode::Hold);
+        }
+        self.outbox.push(self.mission_current_msg());
+    }
+
     fn advance(&mut self) {
+        if self.cfg.personality == Personality::ArduPilot {
+            let from = self.mission_seq + 1;
+            self.ap_load_leg(from);
+            return;
+        }
         let next = self.mission_seq + 1;
         self.auto.phase = AutoPhase::Start;
         if usize::from(next) >= self.missions.mission().len() {
-            self.auto.phase = AutoPhase::Done;
-            self.mission_state = MissionState::MISSION_STATE_COMPLETE;
-            self.event("mission_done", self.mission_seq.to_string());
-            let airborne = self.airborne;
-            let text = if self.cfg.personality == Personality::Px4 {
-                "Mission finished, loitering"
-            } else {
-                "Mission complete"
-            };
-            self.statustext(MavSeverity::MAV_SEVERITY_INFO, text);
-            self.hold_pos = self.pos();
-            self.hold_yaw = self.yaw();
-            if self.cfg.personality == Personality::Px4 && airborne {
-                self.enter_mode(FlightMode::Hold);
-            }
-            self.outbox.push(self.mission_current_msg());
+            self.finish_mission();
         } else {
             self.set_mission_seq(next);
         }
@@ -163,49 +318,65 @@ impl Sim {
     fn run_do(&mut self, it: &MISSION_ITEM_INT_DATA) -> bool {
         use MavCmd::*;
         let p = [it.param1, it.param2, it.param3, it.param4].map(f64::from);
+        let px4 = self.cfg.personality == Personality::Px4;
+        let own = (self.cfg.sysid, self.cfg.compid);
+        let gimbal = self.gimbal_enabled();
+        let camera = self.camera_enabled();
         match it.command {
-            MAV_CMD_DO_CHANGE_SPEED if p[1] > 0.0 && p[1].is_finite() => {
+            // speed type 0 / 1 (air / ground) is horizontal
+            MAV_CMD_DO_CHANGE_SPEED if p[1] > 0.0 && p[1].is_finite() && p[0] < 2.0 => {
                 self.cruise_speed_m_s = p[1].min(super::MAX_CRUISE_M_S);
                 self.event("speed", format!("{:.2}", p[1]));
             }
-            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
-                let flags = GimbalManagerFlags::from_bits_retain(it.x as u32);
-                let lock = flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
-                    || flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
-                self.set_gimbal(p[0], p[1], lock);
+            MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE if px4 && gimbal => {
+                // The navigator sends it as the autopilot itself.
+                self.gimbal_configure(it.param1, it.param2, own);
             }
-            MAV_CMD_DO_MOUNT_CONTROL => self.set_gimbal(p[0], p[2], false),
-            MAV_CMD_IMAGE_START_CAPTURE => self.start_capture(p[1], p[2].max(0.0) as u32),
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW if gimbal => {
+                if px4 && self.gimbal_primary != own {
+                    self.event(
+                        "gimbal",
+                        format!(
+                            "mission PITCHYAW {} denied, in control: {}/{}",
+                            it.seq, self.gimbal_primary.0, self.gimbal_primary.1
+                        ),
+                    );
+                } else {
+                    let flags = GimbalManagerFlags::from_bits_retain(it.x as u32);
+                    let lock = flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
+                        || flags
+                            .contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
+                    self.set_gimbal(p[0], p[1], lock);
+                }
+            }
+            MAV_CMD_DO_MOUNT_CONTROL if gimbal => {
+                if px4 {
+                    // navigator: acquire_gimbal_control(); the v2 input moves only in
+                    // MAVLINK_TARGETING (z = 2).
+                    self.gimbal_configure(-2.0, -2.0, own);
+                    if it.z.round() == 2.0 {
+                        self.set_gimbal(p[0], p[2], false);
+                    }
+                } else {
+                    self.set_gimbal(p[0], p[2], false);
+                }
+            }
+            MAV_CMD_IMAGE_START_CAPTURE if camera => self.start_capture(p[1], p[2].max(0.0) as u32),
             MAV_CMD_IMAGE_STOP_CAPTURE => self.camera.interval_s = 0.0,
-            MAV_CMD_DO_DIGICAM_CONTROL if it.x == 1 => self.capture(),
-            MAV_CMD_DO_SET_CAM_TRIGG_DIST => {
+            MAV_CMD_DO_DIGICAM_CONTROL if camera && it.x == 1 => self.capture(),
+            MAV_CMD_DO_SET_CAM_TRIGG_DIST if camera => {
                 self.camera.trigger_dist_m = p[0].max(0.0);
                 self.camera.last_trigger_pos = Some(self.pos());
                 if p[2] >= 1.0 {
                     self.capture();
                 }
             }
-            MAV_CMD_CONDITION_YAW if !p[0].is_finite() => {} // nothing to turn to
-            MAV_CMD_CONDITION_YAW => {
-                if self.auto.phase == AutoPhase::Start {
-                    let cur = self.yaw();
-                    let mut target = p[0].to_radians();
-                    if p[3] >= 1.0 {
-                        let dir = if p[2] < 0.0 { -1.0 } else { 1.0 };
-                        target = cur + dir * target;
-                    }
-                    self.auto.yaw = wrap_pi(target);
-                    self.auto.target = self.hold_pos;
-                    self.auto.phase = AutoPhase::Active;
-                }
-                return wrap_pi(self.yaw() - self.auto.yaw).abs() < 2f64.to_radians();
-            }
             _ => {}
         }
         true
     }
 
-    pub(super) fn auto_guidance(&mut self, _h: f64) -> Guidance {
+    pub(super) fn auto_guidance(&mut self, h: f64) -> Guidance {
         // Process DO items (and finished NAV items) until a NAV item needs flying.
         for _ in 0..64 {
             if self.auto.phase == AutoPhase::Done {
@@ -220,16 +391,39 @@ impl Sim {
                 self.auto.phase = AutoPhase::Done;
                 break;
             };
+            let ap = self.cfg.personality == Personality::ArduPilot;
+            if ap && !is_nav_command(it.command) && self.auto.phase == AutoPhase::Start {
+                // Started (or set current) on a DO item: it heads the leg's DO queue.
+                self.ap_load_leg(it.seq);
+                continue;
+            }
             match self.nav_step(&it) {
-                Some(g) => return g,
+                Some(g) => {
+                    if ap {
+                        self.ap_run_do_queue(h);
+                    }
+                    return self.with_fixed_yaw(g);
+                }
                 None => self.advance(),
             }
         }
         self.auto.idle_on_ground = !self.airborne;
         if self.airborne {
-            Guidance::Track(Setpoint::hold(self.hold_pos, self.hold_yaw))
+            let g = Guidance::Track(Setpoint::hold(self.hold_pos, self.hold_yaw));
+            self.with_fixed_yaw(g)
         } else {
             Guidance::Idle
+        }
+    }
+
+    /// ArduPilot: a CONDITION_YAW heading overrides the NAV item's for the rest of the leg.
+    fn with_fixed_yaw(&self, g: Guidance) -> Guidance {
+        match (g, self.auto.fixed_yaw) {
+            (Guidance::Track(mut sp), Some(y)) => {
+                sp.yaw_rad = y;
+                Guidance::Track(sp)
+            }
+            (g, _) => g,
         }
     }
 
@@ -248,11 +442,11 @@ impl Sim {
             return 0.0;
         }
         let items = self.missions.mission();
-        // the next item that is not a DO action (a CONDITION_YAW stops the vehicle)
+        // the next NAV item (DO / condition items do not stop the vehicle)
         let next = items
             .iter()
             .skip(usize::from(it.seq) + 1)
-            .find(|x| !is_do_action(x.command));
+            .find(|x| is_nav_command(x.command));
         let Some(next) = next else { return 0.0 };
         if next.command != MAV_CMD_NAV_WAYPOINT {
             return 0.0;
@@ -344,7 +538,6 @@ impl Sim {
                     && d.x.hypot(d.y) <= self.auto.accept_m
                     && d.z.abs() <= 1.0
                 {
-                    self.item_reached(it.seq);
                     self.auto.phase = AutoPhase::Holding;
                     let hold = match it.command {
                         MAV_CMD_NAV_LOITER_UNLIM => f64::INFINITY,
@@ -353,6 +546,8 @@ impl Sim {
                     self.auto.hold_until_s = self.time_s + hold;
                 }
                 if self.auto.phase == AutoPhase::Holding && self.time_s >= self.auto.hold_until_s {
+                    // Both firmwares report the waypoint when its hold time is over.
+                    self.item_reached(it.seq);
                     self.hold_pos = t;
                     self.hold_yaw = self.auto.yaw;
                     return None;
@@ -362,6 +557,8 @@ impl Sim {
                 }
                 let mut sp = Setpoint::hold(t, self.auto.yaw);
                 sp.max_speed_h_m_s = self.cruise_speed_m_s;
+                sp.max_climb_m_s = self.auto_climb_m_s();
+                sp.max_descent_m_s = self.auto_descent_m_s();
                 let dist = d.norm();
                 if self.auto.phase == AutoPhase::Active && self.auto.pass_m_s > 0.0 && dist > 1e-6 {
                     let v = (self.auto.pass_m_s.powi(2)
@@ -371,6 +568,17 @@ impl Sim {
                     // Velocity toward the waypoint (it homes on it from wherever the
                     // vehicle is), no position term: the speed is the profile's.
                     let u = d / dist;
+                    // the vertical part within the climb / descent limits
+                    let vz_max = if u.z < 0.0 {
+                        sp.max_climb_m_s
+                    } else {
+                        sp.max_descent_m_s
+                    };
+                    let v = if u.z.abs() * v > vz_max {
+                        vz_max / u.z.abs()
+                    } else {
+                        v
+                    };
                     sp.pos_ned_m = [None; 3];
                     sp.vel_ned_m_s = [Some(u.x * v), Some(u.y * v), Some(u.z * v)];
                     if v < self.cruise_speed_m_s && dist > self.auto.accept_m {
@@ -413,6 +621,33 @@ impl Sim {
                 Some(Guidance::Track(
                     self.land_setpoint((t.x, t.y), self.auto.yaw),
                 ))
+            }
+            MAV_CMD_NAV_RETURN_TO_LAUNCH if self.cfg.personality == Personality::Px4 => {
+                // PX4: reached at once; the commander switches to AUTO.RTL, which ends the
+                // mission (climb to RTL_RETURN_ALT, return, land, disarm).
+                self.item_reached(it.seq);
+                self.auto.px4_rtl = true;
+                self.mission_seq = self.missions.mission().len().saturating_sub(1) as u16;
+                None
+            }
+            MAV_CMD_NAV_DELAY => {
+                if start {
+                    self.auto.target = self.hold_pos;
+                    self.auto.yaw = self.hold_yaw;
+                    self.auto.hold_until_s = self.time_s + f64::from(it.param1).max(0.0);
+                    self.auto.phase = AutoPhase::Active;
+                }
+                if self.time_s >= self.auto.hold_until_s {
+                    self.item_reached(it.seq);
+                    return None;
+                }
+                if !self.airborne {
+                    return Some(Guidance::Idle);
+                }
+                Some(Guidance::Track(Setpoint::hold(
+                    self.auto.target,
+                    self.auto.yaw,
+                )))
             }
             MAV_CMD_NAV_RETURN_TO_LAUNCH => {
                 if start {

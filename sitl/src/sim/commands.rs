@@ -11,7 +11,7 @@ use mavlink::dialects::common::{
 };
 use nalgebra::Vector3;
 
-use super::{CachedAck, Sim};
+use super::{CachedAck, Peer, Sim};
 use crate::personality::{FlightMode, Personality};
 
 /// `param2` value that forces arming/disarming (bypasses checks), as in both firmwares.
@@ -48,7 +48,13 @@ impl Sim {
             }
         }
         let mut extra = Vec::new();
-        let result = self.execute(command, params, int, &mut extra);
+        self.no_ack = false;
+        let result = self.execute(command, params, int, peer, &mut extra);
+        if std::mem::take(&mut self.no_ack) {
+            // Nothing on the firmware handles it (its module is not running): no ACK at all.
+            self.event("command", format!("{command:?} -> no ack"));
+            return extra;
+        }
         self.event("command", format!("{command:?} -> {result:?}"));
         let mut reply = vec![MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command,
@@ -83,6 +89,7 @@ impl Sim {
         command: MavCmd,
         p: [f32; 7],
         int: Option<&COMMAND_INT_DATA>,
+        peer: super::Peer,
         extra: &mut Vec<MavMessage>,
     ) -> MavResult {
         use MavCmd::*;
@@ -96,13 +103,15 @@ impl Sim {
                         return MAV_RESULT_ACCEPTED;
                     }
                     if !self.home_set && !force {
+                        // ArduPilot: every arming failure is MAV_RESULT_FAILED, the checks'
+                        // texts prefixed "Arm: " when run by an arming request.
                         return if px4 {
                             self.deny(
                                 MAV_RESULT_TEMPORARILY_REJECTED,
                                 "Preflight Fail: GPS fix / EKF not ready",
                             )
                         } else {
-                            self.deny(MAV_RESULT_DENIED, "PreArm: Need 3D Fix")
+                            self.deny(MAV_RESULT_FAILED, "Arm: Need Position Estimate")
                         };
                     }
                     if !px4
@@ -112,7 +121,11 @@ impl Sim {
                         )
                         && !force
                     {
-                        return self.deny(MAV_RESULT_DENIED, "Arm: Mode not armable");
+                        let text = format!(
+                            "Arm: {} mode not armable",
+                            self.mode.name(Personality::ArduPilot)
+                        );
+                        return self.deny(MAV_RESULT_FAILED, &text);
                     }
                     if px4 && self.mode == FlightMode::Guided && !self.external_stream_ok() {
                         return self.deny(MAV_RESULT_DENIED, "Arming denied: no offboard signal");
@@ -124,6 +137,9 @@ impl Sim {
                         return MAV_RESULT_ACCEPTED;
                     }
                     if self.airborne && !force {
+                        if !px4 {
+                            return MAV_RESULT_FAILED; // Copter: silently refused in the air
+                        }
                         return self.deny(MAV_RESULT_DENIED, "Disarm denied: vehicle in air");
                     }
                     self.disarm("command");
@@ -132,10 +148,17 @@ impl Sim {
             }
             MAV_CMD_NAV_TAKEOFF => {
                 if !self.armed {
+                    if !px4 {
+                        return MAV_RESULT_FAILED; // do_user_takeoff: not armed
+                    }
                     return self.deny(MAV_RESULT_DENIED, "Takeoff denied: disarmed");
                 }
                 if !px4 && self.mode != FlightMode::Guided {
                     return self.deny(MAV_RESULT_FAILED, "Takeoff: mode must be GUIDED");
+                }
+                if !px4 && (self.airborne || self.takeoff_target.is_some()) {
+                    // Copter's do_user_takeoff: "can't takeoff again" unless landed.
+                    return MAV_RESULT_FAILED;
                 }
                 let home_alt = self.cfg.home.alt_m;
                 // COMMAND_INT says its frame; COMMAND_LONG follows the firmware: PX4 param7 is
@@ -232,7 +255,36 @@ impl Sim {
                 }
                 MAV_RESULT_ACCEPTED
             }
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+            | MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
+            | MAV_CMD_DO_MOUNT_CONTROL
+                if !self.gimbal_enabled() =>
+            {
+                // PX4 MNT_MODE_IN -1: the gimbal module is not running and the commander
+                // leaves gimbal commands to it, so nothing answers. ArduPilot MNT1_TYPE 0:
+                // AP_Mount has no backend → FAILED.
+                if px4 {
+                    self.no_ack = true;
+                }
+                MAV_RESULT_FAILED
+            }
+            MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE => {
+                if px4 {
+                    self.gimbal_configure(p[0], p[1], peer);
+                }
+                MAV_RESULT_ACCEPTED
+            }
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
+                if px4 && self.gimbal_primary != peer {
+                    self.event(
+                        "gimbal",
+                        format!(
+                            "PITCHYAW from {}/{} denied, in control: {}/{}",
+                            peer.0, peer.1, self.gimbal_primary.0, self.gimbal_primary.1
+                        ),
+                    );
+                    return MAV_RESULT_DENIED;
+                }
                 let flags = GimbalManagerFlags::from_bits_retain(p[4] as u32);
                 let lock = flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
                     || flags.contains(GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
@@ -240,8 +292,23 @@ impl Sim {
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_DO_MOUNT_CONTROL => {
-                self.set_gimbal(p[0].into(), p[2].into(), false);
+                // PX4 (gimbal v2 input) moves only in MAV_MOUNT_MODE_MAVLINK_TARGETING (param7 2).
+                if !px4 || p[6].round() == 2.0 {
+                    self.set_gimbal(p[0].into(), p[2].into(), false);
+                }
                 MAV_RESULT_ACCEPTED
+            }
+            MAV_CMD_IMAGE_START_CAPTURE | MAV_CMD_IMAGE_STOP_CAPTURE if px4 => {
+                // PX4's commander answers camera-protocol commands sent to the autopilot
+                // itself: they are meant for a MAVLink camera component.
+                MAV_RESULT_UNSUPPORTED
+            }
+            MAV_CMD_DO_DIGICAM_CONTROL | MAV_CMD_DO_SET_CAM_TRIGG_DIST
+                if px4 && !self.camera_enabled() =>
+            {
+                // TRIG_MODE 0: camera_trigger is not started; nothing answers.
+                self.no_ack = true;
+                MAV_RESULT_FAILED
             }
             MAV_CMD_IMAGE_START_CAPTURE => {
                 let (interval, count) = (p[1], p[2]);
@@ -249,6 +316,12 @@ impl Sim {
                     || (interval == 0.0 && count > super::MAX_BURST as f32)
                 {
                     return MAV_RESULT_DENIED;
+                }
+                if p[0] < 0.0 {
+                    return MAV_RESULT_UNSUPPORTED;
+                }
+                if !self.camera_enabled() {
+                    return MAV_RESULT_FAILED; // AP_Camera: no backend took the picture
                 }
                 self.start_capture(interval.into(), count as u32);
                 MAV_RESULT_ACCEPTED
@@ -258,16 +331,18 @@ impl Sim {
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_DO_DIGICAM_CONTROL => {
-                if p[4] >= 1.0 {
+                if p[4].round() == 1.0 && self.camera_enabled() {
                     self.capture();
                 }
                 MAV_RESULT_ACCEPTED
             }
             MAV_CMD_DO_SET_CAM_TRIGG_DIST => {
-                self.camera.trigger_dist_m = f64::from(p[0]).max(0.0);
-                self.camera.last_trigger_pos = Some(self.pos());
-                if p[2] >= 1.0 {
-                    self.capture();
+                if self.camera_enabled() {
+                    self.camera.trigger_dist_m = f64::from(p[0]).max(0.0);
+                    self.camera.last_trigger_pos = Some(self.pos());
+                    if p[2] >= 1.0 {
+                        self.capture();
+                    }
                 }
                 MAV_RESULT_ACCEPTED
             }
@@ -300,6 +375,35 @@ impl Sim {
                 }
             }
             _ => MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// PX4 DO_GIMBAL_MANAGER_CONFIGURE (command or mission item from `source`): param1 /
+    /// param2 = new primary sysid / compid; −1 leave, −2 the autopilot itself, −3 release if
+    /// `source` is in control; 0..255 that id.
+    pub(super) fn gimbal_configure(&mut self, sysid: f32, compid: f32, source: Peer) {
+        let own = (self.cfg.sysid, self.cfg.compid);
+        let pick = |v: f32, cur: u8, me: u8, src: u8| -> u8 {
+            match v.round() as i64 {
+                n @ 0..=255 => n as u8,
+                -2 => me,
+                -3 if cur == src => 0,
+                _ => cur,
+            }
+        };
+        let new = (
+            pick(sysid, self.gimbal_primary.0, own.0, source.0),
+            pick(compid, self.gimbal_primary.1, own.1, source.1),
+        );
+        if new != self.gimbal_primary {
+            self.event(
+                "gimbal",
+                format!(
+                    "primary control {}/{} -> {}/{}",
+                    self.gimbal_primary.0, self.gimbal_primary.1, new.0, new.1
+                ),
+            );
+            self.gimbal_primary = new;
         }
     }
 

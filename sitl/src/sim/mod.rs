@@ -108,7 +108,11 @@ impl SimConfig {
                 Personality::Px4 => 30.0,
                 Personality::ArduPilot => 15.0,
             },
-            cruise_speed_m_s: 5.0,
+            // PX4 MPC_XY_CRUISE 5 m/s, ArduPilot WPNAV_SPEED 1000 cm/s (firmware defaults).
+            cruise_speed_m_s: match personality {
+                Personality::Px4 => 5.0,
+                Personality::ArduPilot => 10.0,
+            },
             quad: QuadParams::default(),
             wind_ned_m_s: Vector3::zeros(),
             gust_m_s: 0.0,
@@ -242,6 +246,12 @@ pub struct Sim {
     env_rng: ChaCha8Rng,
     gust_ned_m_s: Vector3<f64>,
     est_err_ned_m: Vector3<f64>,
+    /// Set by a command handler when nothing on the firmware would answer (no COMMAND_ACK).
+    no_ack: bool,
+    /// PX4 gimbal manager primary control (sysid, compid); (0, 0) = nobody.
+    gimbal_primary: Peer,
+    /// PX4: last reached mission item, its repeats sent and when the next is due (link s).
+    reached_repeat: Option<(u16, u32, f64)>,
 }
 
 impl Sim {
@@ -301,6 +311,9 @@ impl Sim {
             env_rng: ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5749_4e44_0000_0000),
             gust_ned_m_s: Vector3::zeros(),
             est_err_ned_m: Vector3::zeros(),
+            no_ack: false,
+            gimbal_primary: (0, 0),
+            reached_repeat: None,
             cfg,
         }
     }
@@ -424,6 +437,21 @@ impl Sim {
         self.outbox.push(MavMessage::MISSION_ITEM_REACHED(
             MISSION_ITEM_REACHED_DATA { seq },
         ));
+        if self.cfg.personality == Personality::Px4 {
+            // PX4's mission manager repeats the last reached item at 1 Hz, 10 times.
+            self.reached_repeat = Some((seq, 0, self.link_s + 1.0));
+        }
+    }
+
+    fn repeat_item_reached(&mut self) {
+        if let Some((seq, n, due)) = self.reached_repeat {
+            if self.link_s + 1e-9 >= due {
+                self.outbox.push(MavMessage::MISSION_ITEM_REACHED(
+                    MISSION_ITEM_REACHED_DATA { seq },
+                ));
+                self.reached_repeat = (n + 1 < 10).then_some((seq, n + 1, due + 1.0));
+            }
+        }
     }
 
     // ----- mode machine -------------------------------------------------------------------
@@ -573,6 +601,7 @@ impl Sim {
         if let Some(ev) = ev {
             self.on_mission_event(ev);
         }
+        self.repeat_item_reached();
         self.run_streams();
         std::mem::take(&mut self.outbox)
     }
@@ -891,9 +920,40 @@ impl Sim {
                 c.gimbal_pitch_rad.to_degrees()
             ),
         );
-        let msg = self.image_captured_msg(&c);
+        match self.cfg.personality {
+            Personality::Px4 => {
+                // camera_trigger: CAMERA_TRIGGER, then the capture feedback.
+                self.outbox.push(MavMessage::CAMERA_TRIGGER(
+                    mavlink::dialects::common::CAMERA_TRIGGER_DATA {
+                        time_usec: (c.t_s * 1e6) as u64,
+                        seq: c.index as u32,
+                    },
+                ));
+                let msg = self.image_captured_msg(&c);
+                self.outbox.push(msg);
+            }
+            Personality::ArduPilot => {
+                // AP_Camera sends CAMERA_FEEDBACK (ardupilotmega dialect, id 180; this
+                // emulator speaks `common`, so it is logged, not sent) and never
+                // CAMERA_IMAGE_CAPTURED.
+                let (r, pt, y) = self.quad.state.euler_rad();
+                self.event(
+                    "camera_feedback",
+                    format!(
+                        "img_idx={} lat={} lon={} alt_msl={:.2} alt_rel={:.2} roll={:.1} pitch={:.1} yaw={:.1}",
+                        c.index + 1,
+                        c.geo.lat_deg_e7(),
+                        c.geo.lon_deg_e7(),
+                        c.geo.alt_m,
+                        -c.pos_ned_m.z,
+                        r.to_degrees(),
+                        pt.to_degrees(),
+                        y.to_degrees()
+                    ),
+                );
+            }
+        }
         self.captures.push(c);
-        self.outbox.push(msg);
     }
 
     fn run_camera(&mut self) {
@@ -1086,6 +1146,30 @@ impl Sim {
             MavMessage::PARAM_SET(d) => out.extend(self.on_param_set(d)),
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => self.on_local_target(d),
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => self.on_global_target(d),
+            MavMessage::GIMBAL_MANAGER_SET_PITCHYAW(d) => {
+                // PX4: only from the primary controller (others are ignored, no answer).
+                let allowed = self.gimbal_enabled()
+                    && (self.cfg.personality == Personality::ArduPilot
+                        || self.gimbal_primary == peer);
+                if allowed {
+                    use mavlink::dialects::common::GimbalManagerFlags as G;
+                    let lock = d.flags.contains(G::GIMBAL_MANAGER_FLAGS_YAW_LOCK)
+                        || d.flags.contains(G::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME);
+                    self.set_gimbal(
+                        f64::from(d.pitch).to_degrees(),
+                        f64::from(d.yaw).to_degrees(),
+                        lock,
+                    );
+                } else {
+                    self.event(
+                        "gimbal",
+                        format!(
+                            "GIMBAL_MANAGER_SET_PITCHYAW from {}/{} ignored",
+                            peer.0, peer.1
+                        ),
+                    );
+                }
+            }
             _ => {}
         }
         out.extend(std::mem::take(&mut self.outbox));
@@ -1102,6 +1186,16 @@ impl Sim {
             Personality::Px4 => true,
             Personality::ArduPilot => self.mode == FlightMode::Guided && self.armed,
         };
+        if accept && self.cfg.personality == Personality::ArduPilot && !self.airborne {
+            // Copter GUIDED on the ground: a target cancels a take-off in progress, and
+            // while landed the vehicle ignores it (it sits and auto-disarms).
+            if self.takeoff_target.take().is_some() {
+                self.event("guided", "take-off cancelled by a position target".into());
+            } else {
+                self.event("guided", "target ignored: landed".into());
+            }
+            return;
+        }
         if accept {
             self.external = Some(e);
             if self.mode == FlightMode::Guided {
@@ -1118,6 +1212,21 @@ impl Sim {
         let m = d.type_mask;
         let p = self.pos();
         let yaw = self.yaw();
+        if self.cfg.personality == Personality::Px4
+            && !matches!(
+                d.coordinate_frame,
+                MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_BODY_NED
+            )
+        {
+            let text = format!(
+                "SET_POSITION_TARGET_LOCAL_NED coordinate frame {} unsupported",
+                d.coordinate_frame as u8
+            );
+            self.statustext(MavSeverity::MAV_SEVERITY_CRITICAL, &text);
+            return;
+        }
+        let px4_body = self.cfg.personality == Personality::Px4
+            && d.coordinate_frame == MavFrame::MAV_FRAME_BODY_NED;
         let (offset, rotate) = match d.coordinate_frame {
             MavFrame::MAV_FRAME_LOCAL_NED => (Vector3::zeros(), 0.0),
             MavFrame::MAV_FRAME_LOCAL_OFFSET_NED => (p, 0.0),
@@ -1136,7 +1245,7 @@ impl Sim {
             [0, 1, 2].map(|i| (!m.contains(bits[i]) && v[i].is_finite()).then_some(v[i]))
         };
         let force = m.contains(M::POSITION_TARGET_TYPEMASK_FORCE_SET);
-        let e = ExternalSetpoint {
+        let mut e = ExternalSetpoint {
             pos: pick(
                 pos,
                 [
@@ -1171,6 +1280,10 @@ impl Sim {
                 && d.yaw_rate.is_finite())
             .then_some(d.yaw_rate.into()),
         };
+        if px4_body {
+            // PX4 BODY_NED: velocity / acceleration only, the position is ignored.
+            e.pos = [None; 3];
+        }
         self.record_external(e);
     }
 
@@ -1179,10 +1292,27 @@ impl Sim {
         d: &mavlink::dialects::common::SET_POSITION_TARGET_GLOBAL_INT_DATA,
     ) {
         use mavlink::dialects::common::{MavFrame, PositionTargetTypemask as M};
+        let px4 = self.cfg.personality == Personality::Px4;
         let rel = match d.coordinate_frame {
-            MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => false,
-            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => true,
+            // PX4 takes only the _INT frames (terrain = home-relative on flat ground).
+            MavFrame::MAV_FRAME_GLOBAL_INT => false,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+            | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+                if px4 =>
+            {
+                true
+            }
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => true,
+            MavFrame::MAV_FRAME_GLOBAL if !px4 => false,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT if !px4 => true,
+            f if px4 => {
+                let text = format!(
+                    "SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame {}",
+                    f as u8
+                );
+                self.statustext(MavSeverity::MAV_SEVERITY_CRITICAL, &text);
+                return;
+            }
             _ => return,
         };
         let alt = f64::from(d.alt) + if rel { self.cfg.home.alt_m } else { 0.0 };

@@ -90,4 +90,36 @@ impl Sim {
                 .map_or(self.cfg.rtl_alt_m, |cm| cm / 100.0),
         }
     }
+
+    /// Climb speed limit in AUTO, m/s (PX4 MPC_Z_V_AUTO_UP, ArduPilot WPNAV_SPEED_UP cm/s).
+    pub(super) fn auto_climb_m_s(&self) -> f64 {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.get_or("MPC_Z_V_AUTO_UP", 3.0),
+            Personality::ArduPilot => self.params.get_or("WPNAV_SPEED_UP", 250.0) / 100.0,
+        }
+    }
+
+    /// Descent speed limit in AUTO, m/s (PX4 MPC_Z_V_AUTO_DN, ArduPilot WPNAV_SPEED_DN cm/s).
+    pub(super) fn auto_descent_m_s(&self) -> f64 {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.get_or("MPC_Z_V_AUTO_DN", 1.5),
+            Personality::ArduPilot => self.params.get_or("WPNAV_SPEED_DN", 150.0) / 100.0,
+        }
+    }
+
+    /// Whether a camera is configured (PX4 TRIG_MODE > 0, ArduPilot CAM1_TYPE != 0).
+    pub(super) fn camera_enabled(&self) -> bool {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.get_or("TRIG_MODE", 4.0) > 0.0,
+            Personality::ArduPilot => self.params.get_or("CAM1_TYPE", 1.0) != 0.0,
+        }
+    }
+
+    /// Whether a gimbal is configured (PX4 MNT_MODE_IN >= 0, ArduPilot MNT1_TYPE != 0).
+    pub(super) fn gimbal_enabled(&self) -> bool {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.get_or("MNT_MODE_IN", 4.0) >= 0.0,
+            Personality::ArduPilot => self.params.get_or("MNT1_TYPE", 1.0) != 0.0,
+        }
+    }
 }

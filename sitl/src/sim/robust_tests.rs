@@ -433,10 +433,14 @@ fn unknown_command_and_bad_mode_answers() {
             ack(&mut sim, &long(MAV_CMD_REQUEST_MESSAGE, f32::NAN, 0.0), 5),
             Some(MAV_RESULT_DENIED)
         );
-        // Takeoff while disarmed is refused.
+        // Takeoff while disarmed is refused (Copter: FAILED, like every refused take-off).
+        let refused = match p {
+            Personality::Px4 => MAV_RESULT_DENIED,
+            Personality::ArduPilot => MAV_RESULT_FAILED,
+        };
         assert_eq!(
             ack(&mut sim, &long(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0), 6),
-            Some(MAV_RESULT_DENIED)
+            Some(refused)
         );
         // Count 0 clears and is accepted; a huge count is NO_SPACE.
         let count = |n| mission_count(n, MavMissionType::MAV_MISSION_TYPE_MISSION);

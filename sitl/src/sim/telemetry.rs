@@ -247,10 +247,30 @@ impl Sim {
             health.remove(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS);
             health.remove(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK);
         }
+        // Geofence: present once a fence list is stored (ArduPilot also with FENCE_ENABLE),
+        // enabled when enforced (PX4: always; ArduPilot: FENCE_ENABLE = 1), healthy unless
+        // breached.
+        let fence = MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+        let uploaded = !self.fence_zones.is_empty();
+        let enforced = match self.cfg.personality {
+            Personality::Px4 => uploaded,
+            Personality::ArduPilot => self.params.get_or("FENCE_ENABLE", 0.0) >= 1.0,
+        };
+        let mut present = all;
+        let mut enabled = all;
+        if uploaded || enforced {
+            present |= fence;
+        }
+        if enforced {
+            enabled |= fence;
+            if self.fence_breached.is_none() {
+                health |= fence;
+            }
+        }
         let (v, a, pct) = self.battery();
         MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-            onboard_control_sensors_present: all,
-            onboard_control_sensors_enabled: all,
+            onboard_control_sensors_present: present,
+            onboard_control_sensors_enabled: enabled,
             onboard_control_sensors_health: health,
             load: 250,
             voltage_battery: (v * 1000.0) as u16,

@@ -186,7 +186,12 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
             0,
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
             MIS,
-            [-30.0, 0.0, nan, nan],
+            // ArduPilot refuses NaN rates (INVALID_PARAM3); PX4 takes NaN = "no rate".
+            if home_item {
+                [-30.0, 0.0, 0.0, 0.0]
+            } else {
+                [-30.0, 0.0, nan, nan]
+            },
             0,
             0,
             0.0,
@@ -212,6 +217,26 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
         item(0, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
     ];
     v.extend(body);
+    if !home_item {
+        // PX4: the mission takes gimbal control before pointing it (without it the
+        // gimbal manager denies the mission's PITCHYAW, as real PX4 does).
+        let at = v
+            .iter()
+            .position(|x| x.command == MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW)
+            .unwrap();
+        v.insert(
+            at,
+            item(
+                0,
+                MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+                MIS,
+                [-2.0, -2.0, -1.0, -1.0],
+                0,
+                0,
+                0.0,
+            ),
+        );
+    }
     for (i, it) in v.iter_mut().enumerate() {
         it.seq = i as u16;
     }
@@ -250,7 +275,11 @@ fn px4_prearm_then_flies_the_mission_with_capture_and_lands() {
             _ => None,
         })
         .collect();
-    assert_eq!(reached, vec![0, 2, 5, 6]);
+    // NAV items only, each repeated about once a second while it is the last reached.
+    let mut firsts = reached.clone();
+    firsts.dedup();
+    assert_eq!(firsts, vec![0, 2, 6, 7]);
+    assert!(reached.len() > firsts.len(), "repeated: {reached:?}");
     assert_eq!(sim.mission_state(), MissionState::MISSION_STATE_COMPLETE);
     // The capture happened at waypoint A, heading east (param4 = 90°), camera 30° down.
     assert_eq!(sim.captures().len(), 1);
@@ -269,6 +298,9 @@ fn px4_prearm_then_flies_the_mission_with_capture_and_lands() {
     assert!(out
         .iter()
         .any(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(i) if i.image_index == 0)));
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::CAMERA_TRIGGER(t) if t.seq == 0)));
     // Landed at waypoint B.
     let p = sim.quad().state.pos_ned_m;
     // NAV_LAND without lat/lon lands where it is: within the acceptance radius (2 m) of B.
@@ -428,12 +460,12 @@ fn ardupilot_guided_takeoff_then_auto_with_condition_yaw() {
         item(5, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
     ];
     upload(&mut sim, &items);
-    // ArduPilot: arming before the fix is DENIED; arming in AUTO is refused.
+    // ArduPilot: arming before the fix FAILS (Copter reports every arming failure as
+    // MAV_RESULT_FAILED) with an "Arm: " text.
     let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-    assert_eq!(
-        cmd(&mut sim, MAV_CMD_COMPONENT_ARM_DISARM, arm).0,
-        MavResult::MAV_RESULT_DENIED
-    );
+    let (r, out) = cmd(&mut sim, MAV_CMD_COMPONENT_ARM_DISARM, arm);
+    assert_eq!(r, MavResult::MAV_RESULT_FAILED);
+    assert!(has_text(&out, "Arm: "), "{out:?}");
     run(&mut sim, 5.5);
     let guided = [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     assert_eq!(
@@ -534,7 +566,7 @@ fn mission_set_current_and_clear() {
     );
     assert!(out
         .iter()
-        .any(|m| matches!(m, MavMessage::MISSION_CURRENT(c) if c.seq == 2 && c.total == 7)));
+        .any(|m| matches!(m, MavMessage::MISSION_CURRENT(c) if c.seq == 2 && c.total == 8)));
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
@@ -673,6 +705,13 @@ fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
 #[test]
 fn gimbal_commands_show_in_status_and_captures() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    // PX4: take gimbal control first (the sender's own sysid / compid).
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     // Pitch −45°, yaw 30° right of the nose.
     let (r, _) = cmd(
         &mut sim,
@@ -696,11 +735,12 @@ fn gimbal_commands_show_in_status_and_captures() {
             && (yaw.to_degrees() - 30.0).abs() < 1e-3
     );
     assert!((f64::from(g.delta_yaw).to_degrees() - 30.0).abs() < 1e-3);
-    // A capture now records that camera orientation; boresight = camera x axis.
+    // A capture now records that camera orientation; boresight = camera x axis. (PX4 takes
+    // pictures through camera_trigger: DO_DIGICAM_CONTROL with param5 = 1.)
     let (r, out) = cmd(
         &mut sim,
-        MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let Some(MavMessage::CAMERA_IMAGE_CAPTURED(c)) = out
@@ -1319,4 +1359,1104 @@ fn px4_pass_through_waypoints_keep_speed_and_slow_for_corners() {
     // A 90° corner with the 2 m default acceptance radius: √(2.5 · 2) ≈ 2.2 m/s.
     assert!(v2 > 1.5 && v2 < 3.5, "corner at {v2} m/s");
     assert!(v2 < v1);
+}
+
+// ----- firmware-exact behaviour (see /work/shared/REAL_FIRMWARE.md and the firmware sources) --
+
+fn reached_seqs(out: &[MavMessage]) -> Vec<u16> {
+    out.iter()
+        .filter_map(|m| match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
+            _ => None,
+        })
+        .collect()
+}
+
+fn download_int(sim: &mut Sim, seq: u16) -> MISSION_ITEM_INT_DATA {
+    let out = sim.handle(
+        &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }),
+        &GCS,
+    );
+    out.into_iter()
+        .find_map(|m| match m {
+            MavMessage::MISSION_ITEM_INT(i) => Some(i),
+            _ => None,
+        })
+        .expect("MISSION_ITEM_INT")
+}
+
+fn ack_of(out: &[MavMessage], command: MavCmd) -> Option<MavResult> {
+    out.iter().find_map(|m| match m {
+        MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+        _ => None,
+    })
+}
+
+#[test]
+fn ardupilot_upload_refuses_nan_params_and_unknown_commands_and_keeps_the_old_mission() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let good = straight_mission(&sim, 20.0, true);
+    upload(&mut sim, &good);
+    let nan = f32::NAN;
+    let cases = [
+        // NaN param4 is allowed on NAV_WAYPOINT / TAKEOFF / LAND only.
+        (
+            item(
+                0,
+                MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                MIS,
+                [-30.0, 0.0, 0.0, nan],
+                0,
+                0,
+                0.0,
+            ),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM4,
+        ),
+        (
+            item(
+                0,
+                MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                MIS,
+                [nan, 0.0, 0.0, 0.0],
+                0,
+                0,
+                0.0,
+            ),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM1,
+        ),
+        (
+            item(
+                0,
+                MAV_CMD_NAV_WAYPOINT,
+                REL,
+                [0.0, nan, 0.0, nan],
+                1,
+                1,
+                5.0,
+            ),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM2,
+        ),
+        (
+            item(
+                0,
+                MAV_CMD_IMAGE_START_CAPTURE,
+                MIS,
+                [0.0, 0.0, f32::INFINITY, 0.0],
+                0,
+                0,
+                0.0,
+            ),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM3,
+        ),
+        (
+            item(0, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], 1, 1, nan),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM7,
+        ),
+        (
+            item(0, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], 950_000_000, 1, 5.0),
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
+        ),
+        (
+            item(
+                0,
+                MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+                MIS,
+                [-2.0, -2.0, -1.0, -1.0],
+                0,
+                0,
+                0.0,
+            ),
+            MavMissionResult::MAV_MISSION_UNSUPPORTED,
+        ),
+    ];
+    for (bad, want) in cases {
+        let items = vec![home_placeholder(), bad];
+        let r = upload_typed(&mut sim, &items, MavMissionType::MAV_MISSION_TYPE_MISSION);
+        assert_eq!(r, want);
+        assert_eq!(
+            sim.missions().mission().len(),
+            good.len(),
+            "old mission kept"
+        );
+    }
+    // NaN param4 on a waypoint, take-off and land is fine.
+    let ok = vec![
+        home_placeholder(),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0, 0.0, 0.0, nan], 0, 0, 5.0),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0, 0.0, 0.0, nan],
+            1,
+            1,
+            5.0,
+        ),
+        item(3, MAV_CMD_NAV_LAND, REL, [0.0, 0.0, 0.0, nan], 0, 0, 0.0),
+    ];
+    let r = upload_typed(&mut sim, &ok, MavMissionType::MAV_MISSION_TYPE_MISSION);
+    assert_eq!(r, MavMissionResult::MAV_MISSION_ACCEPTED);
+}
+
+#[test]
+fn ardupilot_download_returns_items_as_ap_mission_stores_them() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (lat, lon) = ll(&sim, 10.0, 5.0);
+    let items = vec![
+        home_placeholder(),
+        item(
+            1,
+            MAV_CMD_NAV_TAKEOFF,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            10.0,
+        ),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [2.9, 1.5, 0.5, 90.0],
+            lat,
+            lon,
+            12.345,
+        ),
+        item(
+            3,
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            MIS,
+            [-30.7, 10.9, 0.0, 0.0],
+            16,
+            0,
+            0.0,
+        ),
+        item(
+            4,
+            MAV_CMD_CONDITION_YAW,
+            MIS,
+            [90.0, 20.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            5,
+            MAV_CMD_DO_CHANGE_SPEED,
+            MIS,
+            [1.0, 4.0, -1.0, 3.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            6,
+            MAV_CMD_IMAGE_START_CAPTURE,
+            MIS,
+            [0.0, 0.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            7,
+            MAV_CMD_DO_MOUNT_CONTROL,
+            MIS,
+            [-45.0, 0.0, 0.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            8,
+            MAV_CMD_NAV_WAYPOINT,
+            MavFrame::MAV_FRAME_GLOBAL_INT,
+            [0.0; 4],
+            lat,
+            lon,
+            42.0,
+        ),
+        item(
+            9,
+            MAV_CMD_NAV_LAND,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            0.0,
+        ),
+    ];
+    upload(&mut sim, &items);
+    let wp = download_int(&mut sim, 2);
+    assert_eq!(wp.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT);
+    assert_eq!(
+        [wp.param1, wp.param2, wp.param3, wp.param4],
+        [2.0, 0.0, 0.0, 0.0]
+    );
+    assert_eq!((wp.x, wp.y), (lat, lon));
+    assert_eq!(wp.z, 1234.0f32 * 0.01, "int32 centimetres");
+    let g = download_int(&mut sim, 3);
+    assert_eq!(g.frame, MavFrame::MAV_FRAME_GLOBAL, "frame 0 on DO items");
+    assert_eq!((g.param1, g.param2, g.x, g.z), (-30.0, 10.0, 16, 0.0));
+    let y = download_int(&mut sim, 4);
+    assert_eq!(
+        (y.frame, y.param1, y.param3),
+        (MavFrame::MAV_FRAME_GLOBAL, 90.0, 1.0)
+    );
+    let sp = download_int(&mut sim, 5);
+    assert_eq!(
+        [sp.param1, sp.param2, sp.param3, sp.param4],
+        [1.0, 4.0, -1.0, 0.0]
+    );
+    let m = download_int(&mut sim, 7);
+    assert_eq!(
+        (m.param1, m.z),
+        (-45.0, 2.0),
+        "MAV_MOUNT_MODE_MAVLINK_TARGETING in z"
+    );
+    assert_eq!(download_int(&mut sim, 8).frame, MavFrame::MAV_FRAME_GLOBAL);
+    let land = download_int(&mut sim, 9);
+    assert_eq!(land.param4, 1.0, "NaN yaw direction → +1");
+    // seq 0 is the vehicle's own home.
+    let home = download_int(&mut sim, 0);
+    assert_eq!(
+        (home.x, home.y),
+        (
+            sim.config().home.lat_deg_e7(),
+            sim.config().home.lon_deg_e7()
+        )
+    );
+}
+
+#[test]
+fn ardupilot_arming_failures_are_failed_with_arm_text() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (r, out) = arm(&mut sim);
+    assert_eq!(r, MavResult::MAV_RESULT_FAILED);
+    assert!(has_text(&out, "Arm: "), "{out:?}");
+    run(&mut sim, 5.5);
+    let m = straight_mission(&sim, 20.0, true);
+    upload(&mut sim, &m);
+    for mode in [3.0, 6.0, 9.0] {
+        let (r, _) = cmd(
+            &mut sim,
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, mode, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "mode {mode}");
+        let (r, out) = arm(&mut sim);
+        assert_eq!(r, MavResult::MAV_RESULT_FAILED, "mode {mode}");
+        assert!(has_text(&out, "mode not armable"), "{out:?}");
+        assert!(!sim.armed());
+    }
+}
+
+#[test]
+fn ardupilot_guided_on_the_ground_ignores_targets_and_a_target_cancels_the_takeoff() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    run(&mut sim, 5.5);
+    let guided = [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    // GUIDED is accepted while disarmed.
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, guided).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert!(!sim.armed());
+    let target = |sim: &mut Sim| {
+        sim.handle(
+            &MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: 5.0,
+                y: 0.0,
+                z: -10.0,
+                type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                target_system: 1,
+                target_component: 1,
+                ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+            }),
+            &GCS,
+        )
+    };
+    // Armed on the ground: a position target is ignored, the vehicle stays down and
+    // disarms itself ~10 s after arming.
+    assert_eq!(arm(&mut sim).0, MavResult::MAV_RESULT_ACCEPTED);
+    target(&mut sim);
+    run(&mut sim, 3.0);
+    assert!(!sim.airborne() && sim.quad().state.pos_ned_m.z > -0.1);
+    run_until(&mut sim, 9.0, |s| !s.armed());
+    // Take-off, then a target right after it: the take-off is cancelled and, still on the
+    // ground, the vehicle sits and auto-disarms.
+    assert_eq!(arm(&mut sim).0, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(takeoff(&mut sim, 10.0).0, MavResult::MAV_RESULT_ACCEPTED);
+    target(&mut sim);
+    run_until(&mut sim, 12.0, |s| !s.armed());
+    assert!(sim.quad().state.pos_ned_m.z > -0.5);
+    // Airborne: NAV_TAKEOFF again FAILS; a target during the climb cancels it and is flown.
+    assert_eq!(arm(&mut sim).0, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(takeoff(&mut sim, 20.0).0, MavResult::MAV_RESULT_ACCEPTED);
+    run_until(&mut sim, 10.0, |s| s.quad().state.pos_ned_m.z < -3.0);
+    assert_eq!(takeoff(&mut sim, 20.0).0, MavResult::MAV_RESULT_FAILED);
+    target(&mut sim);
+    run(&mut sim, 15.0);
+    let p = sim.quad().state.pos_ned_m;
+    assert!(
+        (p - nalgebra::Vector3::new(5.0, 0.0, -10.0)).norm() < 0.5,
+        "{p:?}"
+    );
+}
+
+#[test]
+fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_next_waypoint() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
+    let (b_lat, b_lon) = ll(&sim, 12.0, 0.0);
+    let items = vec![
+        home_placeholder(),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+        // Leg A → B (4 m): speed, a slow 180° turn, then a picture behind it.
+        item(
+            3,
+            MAV_CMD_DO_CHANGE_SPEED,
+            MIS,
+            [1.0, 2.0, -1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            4,
+            MAV_CMD_CONDITION_YAW,
+            MIS,
+            [180.0, 10.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(5, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
+        item(
+            6,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [3.0, 0.0, 0.0, 0.0],
+            b_lat,
+            b_lon,
+            6.0,
+        ),
+        // Leg B → land: yaw to 90° (quick), then the picture.
+        item(
+            7,
+            MAV_CMD_CONDITION_YAW,
+            MIS,
+            [90.0, 0.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(8, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
+        item(
+            9,
+            MAV_CMD_NAV_LOITER_TIME,
+            REL,
+            [20.0, 0.0, 0.0, 0.0],
+            b_lat,
+            b_lon,
+            6.0,
+        ),
+        item(10, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    arm_and_start(&mut sim);
+    let out = run_until(&mut sim, 150.0, |s| !s.armed());
+    let reached = reached_seqs(&out);
+    // Copter reports DO items it verifies itself (speed, CONDITION_YAW), not camera items.
+    assert!(reached.contains(&3), "{reached:?}");
+    assert!(
+        !reached.contains(&4),
+        "the slow turn never finished: {reached:?}"
+    );
+    assert!(reached.contains(&7) && !reached.contains(&5) && !reached.contains(&8));
+    let log = sim.drain_log();
+    let dropped: Vec<String> = log
+        .iter()
+        .filter_map(|r| match r {
+            LogRecord::Event(e) if e.kind == "do_dropped" => Some(e.detail.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        dropped.contains(&"4".to_string()) && dropped.contains(&"5".to_string()),
+        "{dropped:?}"
+    );
+    // Only the second picture was taken, facing east once the heading was reached.
+    assert_eq!(sim.captures().len(), 1);
+    let c = &sim.captures()[0];
+    assert!(wrap_pi(c.vehicle_yaw_rad - 90f64.to_radians()).abs() < 2.5f64.to_radians());
+}
+
+#[test]
+fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_them() {
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (r, out) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(sim.captures().len(), 1);
+    assert!(!out
+        .iter()
+        .any(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(_))));
+    assert!(sim
+        .drain_log()
+        .iter()
+        .any(|r| matches!(r, LogRecord::Event(e)
+        if e.kind == "camera_feedback" && e.detail.starts_with("img_idx=1 "))));
+    let gimbal = [-30.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, gimbal).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    // CAM1_TYPE / MNT1_TYPE 0: no camera / mount backend.
+    param_set(
+        &mut sim,
+        "CAM1_TYPE",
+        0.0,
+        MavParamType::MAV_PARAM_TYPE_INT8,
+    );
+    param_set(
+        &mut sim,
+        "MNT1_TYPE",
+        0.0,
+        MavParamType::MAV_PARAM_TYPE_INT8,
+    );
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_FAILED);
+    assert_eq!(sim.captures().len(), 1);
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        [-60.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_FAILED);
+    assert!((sim.gimbal().pitch_rad + 30f64.to_radians()).abs() < 1e-9);
+}
+
+#[test]
+fn ardupilot_wpnav_defaults_limit_climb_and_descent_in_auto() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    for (n, v) in [
+        ("WPNAV_SPEED", 1000.0),
+        ("WPNAV_SPEED_UP", 250.0),
+        ("WPNAV_SPEED_DN", 150.0),
+        ("WPNAV_ACCEL", 250.0),
+        ("WPNAV_RADIUS", 200.0),
+    ] {
+        assert_eq!(sim.params().get(n), Some(v), "{n}");
+    }
+    let (lat, lon) = ll(&sim, 5.0, 0.0);
+    let items = vec![
+        home_placeholder(),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 3.0),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 30.0),
+        item(3, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 5.0),
+        item(4, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    arm_and_start(&mut sim);
+    let (mut up, mut down) = (0.0f64, 0.0f64);
+    while sim.armed() && sim.time_s() < 200.0 {
+        sim.step(0.02);
+        if sim.mission_seq() == 2 || sim.mission_seq() == 3 {
+            let vz = sim.quad().state.vel_ned_m_s.z;
+            up = up.max(-vz);
+            down = down.max(vz);
+        }
+    }
+    assert!(up > 1.5 && up < 2.5 * 1.1, "climb {up}");
+    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
+}
+
+#[test]
+fn px4_accepts_its_mission_commands_and_rejects_others() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let (lat, lon) = ll(&sim, 10.0, 0.0);
+    let ok = vec![
+        item(
+            0,
+            MAV_CMD_NAV_TAKEOFF,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            5.0,
+        ),
+        item(
+            0,
+            MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+            MIS,
+            [-2.0, -2.0, -1.0, -1.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            0,
+            MAV_CMD_NAV_DELAY,
+            MIS,
+            [1.0, -1.0, -1.0, -1.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(0, MAV_CMD_VIDEO_START_CAPTURE, MIS, [0.0; 4], 0, 0, 0.0),
+        item(0, MAV_CMD_VIDEO_STOP_CAPTURE, MIS, [0.0; 4], 0, 0, 0.0),
+        item(
+            0,
+            MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
+            MIS,
+            [0.0; 4],
+            0,
+            0,
+            0.0,
+        ),
+        item(0, MAV_CMD_CONDITION_DELAY, MIS, [0.0; 4], 0, 0, 0.0),
+        item(
+            0,
+            MAV_CMD_NAV_LOITER_TIME,
+            REL,
+            [1.0, 0.0, 0.0, 0.0],
+            lat,
+            lon,
+            5.0,
+        ),
+        item(0, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+    ];
+    assert_eq!(
+        upload_typed(&mut sim, &ok, MavMissionType::MAV_MISSION_TYPE_MISSION),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    for (bad, want) in [
+        (
+            item(0, MAV_CMD_CONDITION_YAW, MIS, [0.0; 4], 0, 0, 0.0),
+            MavMissionResult::MAV_MISSION_UNSUPPORTED,
+        ),
+        (
+            item(0, MAV_CMD_NAV_RETURN_TO_LAUNCH, REL, [0.0; 4], 0, 0, 0.0),
+            MavMissionResult::MAV_MISSION_UNSUPPORTED,
+        ),
+        (
+            item(0, MAV_CMD_NAV_WAYPOINT, MIS, [0.0; 4], 0, 0, 5.0),
+            MavMissionResult::MAV_MISSION_UNSUPPORTED,
+        ),
+        (
+            item(
+                0,
+                MAV_CMD_NAV_WAYPOINT,
+                MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+                [0.0; 4],
+                lat,
+                lon,
+                5.0,
+            ),
+            MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME,
+        ),
+    ] {
+        let items = vec![ok[0].clone(), bad];
+        assert_eq!(
+            upload_typed(&mut sim, &items, MavMissionType::MAV_MISSION_TYPE_MISSION),
+            want
+        );
+        assert_eq!(sim.missions().mission().len(), ok.len(), "old mission kept");
+    }
+}
+
+#[test]
+fn px4_download_returns_relative_items_in_frame_6_and_the_rest_as_uploaded() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let (lat, lon) = ll(&sim, 10.0, 0.0);
+    let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
+    let items = vec![
+        item(
+            0,
+            MAV_CMD_NAV_TAKEOFF,
+            rel,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            5.0,
+        ),
+        item(
+            1,
+            MAV_CMD_NAV_WAYPOINT,
+            rel,
+            [1.0, 2.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            5.25,
+        ),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            MavFrame::MAV_FRAME_GLOBAL,
+            [0.0; 4],
+            lat,
+            lon,
+            40.0,
+        ),
+        item(
+            3,
+            MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            MIS,
+            [-30.5, 0.0, f32::NAN, f32::NAN],
+            12,
+            0,
+            0.0,
+        ),
+    ];
+    upload(&mut sim, &items);
+    let wp = download_int(&mut sim, 1);
+    assert_eq!(wp.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
+    assert_eq!(
+        (wp.x, wp.y, wp.z, wp.param1, wp.param2),
+        (lat, lon, 5.25, 1.0, 2.0)
+    );
+    assert!(wp.param4.is_nan());
+    assert_eq!(
+        download_int(&mut sim, 2).frame,
+        MavFrame::MAV_FRAME_GLOBAL_INT
+    );
+    let g = download_int(&mut sim, 3);
+    assert_eq!((g.frame, g.param1, g.x), (MIS, -30.5, 12));
+    assert!(g.param3.is_nan() && g.param4.is_nan());
+}
+
+fn global_target(sim: &mut Sim, frame: MavFrame, n: f64, alt: f32) -> Vec<MavMessage> {
+    let (lat, lon) = ll(sim, n, 0.0);
+    sim.handle(
+        &MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            lat_int: lat,
+            lon_int: lon,
+            alt,
+            type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
+            coordinate_frame: frame,
+            target_system: 1,
+            target_component: 1,
+            ..SET_POSITION_TARGET_GLOBAL_INT_DATA::DEFAULT
+        }),
+        &GCS,
+    )
+}
+
+#[test]
+fn px4_drops_global_targets_in_non_int_frames_with_a_statustext() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    run(&mut sim, 5.5);
+    let out = global_target(&mut sim, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, 5.0, 8.0);
+    assert!(
+        has_text(&out, "SET_POSITION_TARGET_GLOBAL_INT invalid coordinate"),
+        "{out:?}"
+    );
+    let out = global_target(&mut sim, MavFrame::MAV_FRAME_GLOBAL, 5.0, 38.0);
+    assert!(has_text(&out, "invalid coordinate"), "{out:?}");
+    // Dropped: no stream, OFFBOARD refused.
+    let offboard = [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
+        MavResult::MAV_RESULT_DENIED
+    );
+    // The _INT frames stream fine.
+    for _ in 0..5 {
+        let out = global_target(
+            &mut sim,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            5.0,
+            8.0,
+        );
+        assert!(!has_text(&out, "invalid"));
+        run(&mut sim, 0.1);
+    }
+    assert_eq!(
+        cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, offboard).0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+}
+
+#[test]
+fn px4_camera_goes_through_camera_trigger_and_trig_mode() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    assert_eq!(sim.params().get("TRIG_MODE"), Some(4.0));
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(
+        r,
+        MavResult::MAV_RESULT_UNSUPPORTED,
+        "IMAGE_START_CAPTURE to the autopilot"
+    );
+    assert!(sim.captures().is_empty());
+    let digicam = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+    let (r, out) = cmd(&mut sim, MavCmd::MAV_CMD_DO_DIGICAM_CONTROL, digicam);
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::CAMERA_TRIGGER(_))));
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(_))));
+    // TRIG_MODE 0: camera_trigger is not running; nobody answers, nothing is taken.
+    param_set(
+        &mut sim,
+        "TRIG_MODE",
+        f32::from_bits(0),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    );
+    let out = sim.handle(
+        &command_long(MavCmd::MAV_CMD_DO_DIGICAM_CONTROL, digicam, 0),
+        &MavHeader {
+            sequence: 200,
+            ..GCS
+        },
+    );
+    assert_eq!(ack_of(&out, MavCmd::MAV_CMD_DO_DIGICAM_CONTROL), None);
+    assert_eq!(sim.captures().len(), 1);
+}
+
+#[test]
+fn px4_mission_captures_fire_only_with_trig_mode() {
+    let fly = |trig: i32| {
+        let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+        param_set(
+            &mut sim,
+            "TRIG_MODE",
+            f32::from_bits(trig as u32),
+            MavParamType::MAV_PARAM_TYPE_INT32,
+        );
+        let m = scan_mission(&sim, false);
+        upload(&mut sim, &m);
+        arm_and_start(&mut sim);
+        run_until(&mut sim, 120.0, |s| !s.armed());
+        sim.captures().len()
+    };
+    assert_eq!(fly(4), 1);
+    assert_eq!(fly(0), 0);
+}
+
+#[test]
+fn px4_gimbal_is_denied_until_configure_takes_control() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let pitchyaw = [-45.0, 0.0, f32::NAN, f32::NAN, 0.0, 0.0, 0.0];
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        pitchyaw,
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_DENIED);
+    let set = |sim: &mut Sim, pitch_deg: f32| {
+        sim.handle(
+            &MavMessage::GIMBAL_MANAGER_SET_PITCHYAW(GIMBAL_MANAGER_SET_PITCHYAW_DATA {
+                pitch: pitch_deg.to_radians(),
+                yaw: 0.0,
+                pitch_rate: f32::NAN,
+                yaw_rate: f32::NAN,
+                target_system: 1,
+                target_component: 1,
+                ..GIMBAL_MANAGER_SET_PITCHYAW_DATA::DEFAULT
+            }),
+            &GCS,
+        )
+    };
+    set(&mut sim, -20.0);
+    assert_eq!(sim.gimbal().pitch_rad, 0.0, "ignored without control");
+    // −2 hands control to the autopilot itself: the GCS is still denied.
+    let (r, _) = cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        [-2.0, -2.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        cmd(
+            &mut sim,
+            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            pitchyaw
+        )
+        .0,
+        MavResult::MAV_RESULT_DENIED
+    );
+    // The sender's own ids: accepted, and the streamed message works too.
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+    );
+    assert_eq!(
+        cmd(
+            &mut sim,
+            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+            pitchyaw
+        )
+        .0,
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    assert!((sim.gimbal().pitch_rad + 45f64.to_radians()).abs() < 1e-9);
+    set(&mut sim, -20.0);
+    assert!((sim.gimbal().pitch_rad + 20f64.to_radians()).abs() < 1e-6);
+    // MNT_MODE_IN −1: no gimbal module, nobody answers.
+    param_set(
+        &mut sim,
+        "MNT_MODE_IN",
+        f32::from_bits((-1i32) as u32),
+        MavParamType::MAV_PARAM_TYPE_INT32,
+    );
+    let out = sim.handle(
+        &command_long(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, pitchyaw, 0),
+        &MavHeader {
+            sequence: 201,
+            ..GCS
+        },
+    );
+    assert_eq!(
+        ack_of(&out, MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW),
+        None
+    );
+    // A mission without its own DO_GIMBAL_MANAGER_CONFIGURE cannot point the gimbal.
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let mut m = scan_mission(&sim, false);
+    m.retain(|x| x.command != MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE);
+    for (i, it) in m.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+    upload(&mut sim, &m);
+    arm_and_start(&mut sim);
+    run_until(&mut sim, 120.0, |s| !s.armed());
+    assert_eq!(sim.captures()[0].gimbal_pitch_rad, 0.0);
+}
+
+#[test]
+fn px4_item_reached_repeats_for_nav_items_and_rtl_item_switches_to_auto_rtl() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    let (lat, lon) = ll(&sim, 15.0, 0.0);
+    let items = vec![
+        item(
+            0,
+            MAV_CMD_NAV_TAKEOFF,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            5.0,
+        ),
+        item(
+            1,
+            MAV_CMD_DO_CHANGE_SPEED,
+            MIS,
+            [1.0, 4.0, -1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            5.0,
+        ),
+        item(3, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    arm_and_start(&mut sim);
+    let out = run_until(&mut sim, 60.0, |s| s.mode() == FlightMode::Rtl);
+    let reached = reached_seqs(&out);
+    assert!(
+        !reached.contains(&1),
+        "no MISSION_ITEM_REACHED for DO items: {reached:?}"
+    );
+    // Seq 0 is repeated about once a second until seq 2 is reached.
+    assert!(
+        reached.iter().filter(|&&s| s == 0).count() >= 3,
+        "{reached:?}"
+    );
+    assert_eq!(reached.last(), Some(&3));
+    assert_eq!(
+        sim.config().personality.encode_mode(sim.mode()),
+        (4 << 16) | (5 << 24)
+    );
+    // RTL climbs to RTL_RETURN_ALT (30 m) first, then lands at home and disarms.
+    let mut top = 0.0f64;
+    let mut repeats = 0;
+    let t0 = sim.link_s();
+    while sim.armed() && sim.time_s() < 200.0 {
+        let out = sim.step(0.02);
+        repeats += reached_seqs(&out).iter().filter(|&&s| s == 3).count();
+        top = top.max(-sim.quad().state.pos_ned_m.z);
+    }
+    assert!(!sim.armed());
+    assert!(top > 29.0, "climbed to {top}");
+    assert!(sim.quad().state.pos_ned_m.norm() < 1.0);
+    assert!(
+        sim.link_s() - t0 > 10.0 && repeats == 10,
+        "10 more repeats of seq 3: {repeats}"
+    );
+}
+
+#[test]
+fn px4_offboard_loss_holds_and_nothing_lands_it() {
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    run(&mut sim, 5.5);
+    let sp = |sim: &mut Sim| {
+        sim.handle(
+            &MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                z: -6.0,
+                type_mask: PositionTargetTypemask::from_bits_retain(0x0DF8),
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                target_system: 1,
+                target_component: 1,
+                ..SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+            }),
+            &GCS,
+        );
+        run(sim, 0.1);
+    };
+    for _ in 0..5 {
+        sp(&mut sim);
+    }
+    cmd(
+        &mut sim,
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
+    arm(&mut sim);
+    for _ in 0..100 {
+        sp(&mut sim);
+    }
+    assert_eq!(sim.mode(), FlightMode::Guided);
+    run(&mut sim, 2.0);
+    assert_eq!(sim.mode(), FlightMode::Hold);
+    run(&mut sim, 120.0);
+    assert_eq!(sim.mode(), FlightMode::Hold);
+    assert!(sim.armed() && sim.airborne());
+    assert!((sim.quad().state.pos_ned_m.z + 6.0).abs() < 0.5);
+}
+
+#[test]
+fn px4_mpc_defaults_limit_climb_and_descent_in_auto() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
+    for (n, v) in [
+        ("MPC_XY_CRUISE", 5.0),
+        ("MPC_Z_V_AUTO_UP", 3.0),
+        ("MPC_Z_V_AUTO_DN", 1.5),
+        ("MPC_ACC_HOR", 3.0),
+    ] {
+        assert_eq!(sim.params().get(n), Some(v), "{n}");
+    }
+    let (lat, lon) = ll(&sim, 5.0, 0.0);
+    let items = vec![
+        item(
+            0,
+            MAV_CMD_NAV_TAKEOFF,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0,
+            0,
+            3.0,
+        ),
+        item(
+            1,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            35.0,
+        ),
+        item(
+            2,
+            MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0, 0.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            5.0,
+        ),
+        item(3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    arm_and_start(&mut sim);
+    let (mut up, mut down) = (0.0f64, 0.0f64);
+    while sim.armed() && sim.time_s() < 200.0 {
+        sim.step(0.02);
+        if sim.mission_seq() == 1 || sim.mission_seq() == 2 {
+            let vz = sim.quad().state.vel_ned_m_s.z;
+            up = up.max(-vz);
+            down = down.max(vz);
+        }
+    }
+    assert!(up > 2.0 && up < 3.0 * 1.1, "climb {up}");
+    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
+}
+
+#[test]
+fn sys_status_reports_the_geofence_once_uploaded() {
+    let geofence = MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+    let status = |sim: &mut Sim| match sim.build_message(1) {
+        Some(MavMessage::SYS_STATUS(s)) => s,
+        other => panic!("{other:?}"),
+    };
+    for p in [Personality::Px4, Personality::ArduPilot] {
+        let mut sim = Sim::new(SimConfig::new(p));
+        let s = status(&mut sim);
+        assert!(
+            !s.onboard_control_sensors_present.contains(geofence),
+            "{p:?}"
+        );
+        let fence = square_fence(&sim, 50.0, true);
+        assert_eq!(
+            upload_typed(&mut sim, &fence, MavMissionType::MAV_MISSION_TYPE_FENCE),
+            MavMissionResult::MAV_MISSION_ACCEPTED
+        );
+        if p == Personality::ArduPilot {
+            let s = status(&mut sim);
+            assert!(s.onboard_control_sensors_present.contains(geofence));
+            assert!(!s.onboard_control_sensors_enabled.contains(geofence));
+            param_set(
+                &mut sim,
+                "FENCE_ENABLE",
+                1.0,
+                MavParamType::MAV_PARAM_TYPE_INT8,
+            );
+        }
+        let s = status(&mut sim);
+        assert!(
+            s.onboard_control_sensors_present.contains(geofence),
+            "{p:?}"
+        );
+        assert!(
+            s.onboard_control_sensors_enabled.contains(geofence),
+            "{p:?}"
+        );
+        assert!(s.onboard_control_sensors_health.contains(geofence), "{p:?}");
+    }
 }
