@@ -427,8 +427,25 @@ fn flight(personality: &str) {
         "MISSION_REQUEST"
     };
     assert_eq!(r["request_types"], serde_json::json!([legacy]), "{r}");
-    assert_eq!(r["download_identical"], true, "{r}");
     assert_eq!(r["download_count"], if px4 { 5 } else { 6 }, "{r}");
+    if px4 {
+        // PX4 returns the relative-altitude INT items and the MISSION-frame items as sent.
+        assert_eq!(r["download_identical"], true, "{r}");
+    } else {
+        // ArduPilot returns what AP_Mission stored: frame 3 (not 6) on the location items,
+        // frame 0 on DO / RTL items, NAV_WAYPOINT with param1 only.
+        assert_eq!(r["download_identical"], false, "{r}");
+        assert_eq!(
+            r["download_frames"],
+            serde_json::json!([0, 3, 3, 0, 3, 0]),
+            "{r}"
+        );
+        assert_eq!(
+            r["download_params"][2],
+            serde_json::json!([0.0, 0.0, 0.0, 0.0]),
+            "{r}"
+        );
+    }
     if !px4 {
         assert_eq!(
             r["home_item"],
@@ -439,14 +456,19 @@ fn flight(personality: &str) {
         assert_eq!(r["mission_custom_mode"], 3);
     } else {
         assert_eq!(r["start_ack"], ACCEPTED);
-        assert_eq!(r["mission_custom_mode"], (4 << 16) | (4 << 24));
+        // AUTO.MISSION, or already AUTO.RTL (the mission's RTL item hands over to it).
+        let mode = r["mission_custom_mode"].as_u64().unwrap();
+        assert!(
+            mode == (4 << 16) | (4 << 24) || mode == (4 << 16) | (5 << 24),
+            "{r}"
+        );
     }
     // Pre-arm: first attempt refused with a reason (no 3D fix yet), later accepted.
     assert!(r["fix_before_first_arm"].as_u64().unwrap() < 3, "{r}");
     assert_eq!(
         r["first_arm"],
-        if px4 { 1 } else { 2 },
-        "TEMPORARILY_REJECTED / DENIED: {r}"
+        if px4 { 1 } else { 4 },
+        "TEMPORARILY_REJECTED / FAILED: {r}"
     );
     assert!(!r["prearm_text"].as_array().unwrap().is_empty(), "{r}");
     assert_eq!(r["arm"], ACCEPTED);
@@ -454,8 +476,22 @@ fn flight(personality: &str) {
     // All NAV items reached, one capture, landed at home, mission complete.
     let off = if px4 { 0 } else { 1 };
     let reached: Vec<u64> = [0, 1, 3, 4].iter().map(|s| s + off).collect();
-    assert_eq!(r["reached"], serde_json::json!(reached), "{r}");
-    assert_eq!(r["captures"], serde_json::json!([0]), "{r}");
+    // PX4 repeats the last reached item about once a second: compare first sightings.
+    let mut got: Vec<u64> = r["reached"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    got.dedup();
+    assert_eq!(got, reached, "{r}");
+    // PX4 sends CAMERA_IMAGE_CAPTURED; ArduPilot only CAMERA_FEEDBACK (not in `common`).
+    let captures = if px4 {
+        serde_json::json!([0])
+    } else {
+        serde_json::json!([])
+    };
+    assert_eq!(r["captures"], captures, "{r}");
     assert_eq!(r["final_rel_alt_mm"], 0);
     let dlat = r["final_lat"].as_i64().unwrap() - 476_550_000;
     let dlon = r["final_lon"].as_i64().unwrap() + 1_223_080_000;

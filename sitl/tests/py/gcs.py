@@ -152,13 +152,20 @@ def item(command, frame, p, x=0, y=0, z=0.0):
     return {"command": command, "frame": frame, "p": [float(v) for v in p], "x": x, "y": y, "z": float(z)}
 
 
-def same(a, b):
-    def norm(v):
-        return None if isinstance(v, float) and math.isnan(v) else v
+def nan_none(v):
+    return None if isinstance(v, float) and math.isnan(v) else v
 
-    return all(
-        a[k] == b[k] for k in ("frame", "command", "x", "y")
-    ) and abs(a["z"] - b["z"]) < 1e-6 and [norm(v) for v in a["p"]] == [norm(v) for v in b["p"]]
+
+def same(a, b, personality="px4"):
+    """Downloaded item `a` equals uploaded `b`. ArduPilot stores location items in the
+    non-INT frames: a waypoint uploaded in 6 / 5 comes back in 3 / 0."""
+    frame = b["frame"]
+    if personality == "ardupilot":
+        frame = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                 M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL}.get(frame, frame)
+    return a["frame"] == frame and all(
+        a[k] == b[k] for k in ("command", "x", "y")
+    ) and abs(a["z"] - b["z"]) < 1e-6 and [nan_none(v) for v in a["p"]] == [nan_none(v) for v in b["p"]]
 
 
 REL = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -206,6 +213,8 @@ def scenario_flight(g, personality):
     result["download_identical"] = len(down) == len(mission) and all(
         same(x, y) for x, y in zip(down[first:], mission[first:])
     )
+    result["download_frames"] = [x["frame"] for x in down]
+    result["download_params"] = [[nan_none(v) for v in x["p"]] for x in down]
     if personality == "ardupilot":
         result["home_item"] = [down[0]["x"], down[0]["y"], down[0]["z"]]
     # Arm: refused until the pre-arm checks (GPS fix, EKF) settle, then accepted.
@@ -244,7 +253,7 @@ def scenario_flight(g, personality):
     result["captures"] = g.captures
     cur = g.wait(lambda x: x.get_type() == "MISSION_CURRENT", 3, "MISSION_CURRENT")
     result["mission_state"] = cur.mission_state
-    result["prearm_text"] = [t for t in g.statustexts if "Pre" in t]
+    result["prearm_text"] = [t for t in g.statustexts if "Pre" in t or t.startswith("Arm: ")]
     return result
 
 
@@ -266,7 +275,7 @@ def scenario_drop_first(g, personality):
         "rerequest_delay_s": delay,
         "upload_s": time.time() - t0,
         # ArduPilot reports its home as seq 0, whatever was uploaded there.
-        "identical": len(down) == 4 and all(same(x, y) for x, y in zip(down[first:], mission[first:])),
+        "identical": len(down) == 4 and all(same(x, y, personality) for x, y in zip(down[first:], mission[first:])),
     }
 
 
@@ -288,7 +297,7 @@ def scenario_cancel(g, personality):
     g.m.mav.mission_count_send(1, 1, 60000, 0)
     no_space = g.wait(lambda x: x.get_type() == "MISSION_ACK", 3, "NO_SPACE ack").type
     after_nospace, _ = g.download()
-    keep = lambda d: len(d) == 3 and all(same(x, y) for x, y in zip(d[first:], old[first:]))
+    keep = lambda d: len(d) == 3 and all(same(x, y, personality) for x, y in zip(d[first:], old[first:]))
     return {
         "ack_old": ack_old,
         "gcs_cancel": gcs_cancel,
