@@ -204,7 +204,18 @@ fn same(stored: &[MISSION_ITEM_INT_DATA], expected: &[MissionItem], ardupilot: b
             if i == 0 && ardupilot {
                 s.command == e.command
             } else {
-                e.same_as(&s).is_ok()
+                let flavour = if ardupilot {
+                    scanplan::mavlink_out::Flavour::ArduPilot
+                } else {
+                    scanplan::mavlink_out::Flavour::Px4
+                };
+                scanplan::link::stored::compare(
+                    e,
+                    &s,
+                    flavour,
+                    mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                )
+                .is_ok()
             }
         })
 }

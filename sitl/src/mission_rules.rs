@@ -467,7 +467,8 @@ mod tests {
             frame,
             current: 0,
             autocontinue: 1,
-            mission_type: mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
+            mission_type:
+                mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
         }
     }
     const REL_INT: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;

@@ -196,27 +196,17 @@ impl Link {
     }
 
     /// Arms (MAV_CMD_COMPONENT_ARM_DISARM 1), asking again while pre-arm
-    /// checks refuse it, until `within` has passed; then waits (≤ 3 s) for a
-    /// HEARTBEAT that says armed, so that a later disarm can be told apart.
+    /// checks refuse it, until `within` has passed. The accepted ARM counts as
+    /// armed at once (the vehicle sends its ACK after arming, so every later
+    /// HEARTBEAT is newer): a HEARTBEAT that then says disarmed is a disarm.
     pub fn arm(&mut self, within: Duration) -> Result<(), LinkError> {
         self.command_when_ready(
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             within,
         )?;
-        let end = Instant::now() + Duration::from_secs(3);
-        while !self.state.armed && Instant::now() < end {
-            self.recv_timeout(Duration::from_millis(50))?;
-        }
-        if self.state.armed {
-            Ok(())
-        } else {
-            Err(LinkError::Disarmed {
-                during: "arming (ARM accepted, but no HEARTBEAT says armed)",
-                relative_alt_m: self.state.relative_alt_m,
-                text: self.last_statustext(),
-            })
-        }
+        self.state.armed = true;
+        Ok(())
     }
 
     /// Disarms (refused in the air unless the vehicle allows it).

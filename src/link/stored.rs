@@ -218,10 +218,23 @@ fn param_name(command: MavCmd, i: usize) -> String {
     }
 }
 
-/// Checks the downloaded `got` against `sent` as `flavour` stores it. The
-/// error names the command and field, with the value sent, the value the
-/// autopilot would store and the value it holds.
+/// Checks the downloaded `got` against `sent`: the vehicle holds the item
+/// if it holds it as sent, or as `flavour` stores it. The error names the
+/// command and field, with the value sent, the value the autopilot would
+/// store and the value it holds.
 pub fn compare(
+    sent: &MissionItem,
+    got: &MissionItem,
+    flavour: Flavour,
+    mission_type: MavMissionType,
+) -> Result<(), String> {
+    if sent.same_as(got).is_ok() {
+        return Ok(());
+    }
+    compare_stored(sent, got, flavour, mission_type)
+}
+
+fn compare_stored(
     sent: &MissionItem,
     got: &MissionItem,
     flavour: Flavour,

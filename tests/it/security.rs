@@ -277,7 +277,14 @@ fn cli_upload_with_a_signing_key_to_a_vehicle_that_requires_it() {
     std::fs::write(&key, format!("{}\n", hex(&KEY))).unwrap();
     let emu = Emu::signed(true);
     let out = scanplan()
-        .args(["upload", "--orbit", "15,8,30,2", "--wait-s", "5"])
+        .args([
+            "upload",
+            "--orbit",
+            "15,8,30,2",
+            "--wait-s",
+            "5",
+            "--no-home-check",
+        ])
         .arg("--connect")
         .arg(format!("udpout:127.0.0.1:{}", emu.port))
         .arg("--signing-key")

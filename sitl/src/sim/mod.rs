@@ -933,15 +933,15 @@ impl Sim {
                 self.outbox.push(msg);
             }
             Personality::ArduPilot => {
-                // AP_Camera sends CAMERA_FEEDBACK (ardupilotmega dialect, id 180; this
-                // emulator speaks `common`, so it is logged, not sent) and never
-                // CAMERA_IMAGE_CAPTURED.
+                // AP_Camera sends CAMERA_FEEDBACK (image index from 1, the vehicle's
+                // attitude, not the camera's) and never CAMERA_IMAGE_CAPTURED.
                 let (r, pt, y) = self.quad.state.euler_rad();
+                let img_idx = (c.index + 1).clamp(0, i32::from(u16::MAX)) as u16;
                 self.event(
                     "camera_feedback",
                     format!(
                         "img_idx={} lat={} lon={} alt_msl={:.2} alt_rel={:.2} roll={:.1} pitch={:.1} yaw={:.1}",
-                        c.index + 1,
+                        img_idx,
                         c.geo.lat_deg_e7(),
                         c.geo.lon_deg_e7(),
                         c.geo.alt_m,
@@ -951,6 +951,24 @@ impl Sim {
                         y.to_degrees()
                     ),
                 );
+                self.outbox.push(MavMessage::CAMERA_FEEDBACK(
+                    mavlink::dialects::ardupilotmega::CAMERA_FEEDBACK_DATA {
+                        time_usec: (c.t_s * 1e6) as u64,
+                        lat: c.geo.lat_deg_e7(),
+                        lng: c.geo.lon_deg_e7(),
+                        alt_msl: c.geo.alt_m as f32,
+                        alt_rel: (-c.pos_ned_m.z) as f32,
+                        roll: r.to_degrees() as f32,
+                        pitch: pt.to_degrees() as f32,
+                        yaw: y.to_degrees() as f32,
+                        foc_len: 0.0,
+                        img_idx,
+                        target_system: 0,
+                        cam_idx: 0,
+                        flags: mavlink::dialects::ardupilotmega::CameraFeedbackFlags::CAMERA_FEEDBACK_PHOTO,
+                        completed_captures: img_idx,
+                    },
+                ));
             }
         }
         self.captures.push(c);

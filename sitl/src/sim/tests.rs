@@ -1815,6 +1815,15 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
     assert!(!out
         .iter()
         .any(|m| matches!(m, MavMessage::CAMERA_IMAGE_CAPTURED(_))));
+    let fb = out
+        .iter()
+        .find_map(|m| match m {
+            MavMessage::CAMERA_FEEDBACK(f) => Some(f.clone()),
+            _ => None,
+        })
+        .expect("CAMERA_FEEDBACK");
+    assert_eq!(fb.img_idx, 1);
+    assert_eq!(fb.lat, sim.captures()[0].geo.lat_deg_e7());
     assert!(sim
         .drain_log()
         .iter()
