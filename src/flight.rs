@@ -202,6 +202,13 @@ pub fn upload_with(
     )?;
     // The fence first: a mission must never be flyable without its fence.
     if let Some(f) = &fence {
+        let most = crate::mavlink_out::fence::PX4_MAX_FENCE_ITEMS;
+        if v.flavour == Flavour::Px4 && f.items.len() > most {
+            return Err(FlightError::Export(ExportError::Mission(format!(
+                "the fence has {} items and PX4 stores at most {most}: set [geofence] keep_outs = \"circle\" (one item per keep-out) or fewer keep-outs",
+                f.items.len()
+            ))));
+        }
         link.upload(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
         link.verify(&f.items, MavMissionType::MAV_MISSION_TYPE_FENCE)?;
     }

@@ -86,6 +86,9 @@ fn type_index(t: MavMissionType) -> usize {
 }
 
 /// Converts a legacy float MISSION_ITEM into the integer form (degrees → degE7 for global frames).
+/// Fence points PX4 stores (dataman `DM_KEY_FENCE_POINTS_MAX`).
+pub const PX4_FENCE_POINTS_MAX: usize = 64;
+
 pub fn item_from_float(m: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
     let global = is_global_frame(m.frame);
     let conv = |v: f32| {
@@ -378,7 +381,14 @@ impl MissionServer {
                 return (vec![req], None);
             }
         }
-        if usize::from(d.count) > self.capacity {
+        // PX4's dataman holds 64 fence points (DM_KEY_FENCE_POINTS_MAX).
+        let capacity = match (self.personality, t) {
+            (Personality::Px4, MavMissionType::MAV_MISSION_TYPE_FENCE) => {
+                self.capacity.min(PX4_FENCE_POINTS_MAX)
+            }
+            _ => self.capacity,
+        };
+        if usize::from(d.count) > capacity {
             self.upload = None;
             let ack = Self::ack(peer, t, MavMissionResult::MAV_MISSION_NO_SPACE, 0);
             return (
@@ -601,6 +611,14 @@ impl MissionServer {
             });
         }
         match self.personality {
+            // Fence and rally points are stored without autocontinue (dataman's
+            // mission_fence_point_s / mission_safe_point_s).
+            Personality::Px4 if t != MavMissionType::MAV_MISSION_TYPE_MISSION => {
+                stored.map(|s| MISSION_ITEM_INT_DATA {
+                    autocontinue: 0,
+                    ..crate::mission_rules::px4_download(&s, int)
+                })
+            }
             Personality::Px4 => stored.map(|s| crate::mission_rules::px4_download(&s, int)),
             Personality::ArduPilot => stored,
         }
@@ -848,6 +866,36 @@ mod tests {
         assert!((f64::from(f.x) - 47.655_123_4).abs() < 1e-5, "{}", f.x);
         assert!((item_from_float(&f).y + 1_223_080_000).abs() < 100);
         assert!(is_relative_frame(MAV_FRAME_GLOBAL_TERRAIN_ALT));
+    }
+
+    #[test]
+    fn px4_holds_64_fence_points_without_autocontinue() {
+        let mut s = MissionServer::new(Personality::Px4, 1000);
+        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+        let (out, _) = s.on_count(
+            &MISSION_COUNT_DATA {
+                count: 65,
+                mission_type: fence,
+                ..count(65)
+            },
+            (255, 190),
+            0.0,
+        );
+        assert!(out.iter().any(|m| matches!(m, MavMessage::MISSION_ACK(a)
+            if a.mavtype == MavMissionResult::MAV_MISSION_NO_SPACE)));
+        let v = MISSION_ITEM_INT_DATA {
+            command: MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            param1: 100.0,
+            autocontinue: 1,
+            mission_type: fence,
+            ..wp(0, 476_550_000)
+        };
+        s.stores[type_index(fence)].items = vec![v];
+        let got = s.download_item(fence, 0).unwrap();
+        assert_eq!(got.autocontinue, 0);
+        assert_eq!(got.frame, MavFrame::MAV_FRAME_GLOBAL_INT);
+        assert_eq!(got.param1, 100.0);
     }
 
     #[test]

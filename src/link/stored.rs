@@ -13,10 +13,12 @@
 //!   heading); gimbal-manager angles as whole degrees (int8 pitch, int16 yaw,
 //!   truncated); `autocontinue` always 1. Fence items (AC_PolyFence) keep only
 //!   their command, vertex count or radius and position, in frame 0.
-//! - **PX4** stores every field as sent (NaN included) but returns items with
-//!   a position in the `_INT` frames: GLOBAL (0) → GLOBAL_INT (5),
+//! - **PX4** stores every mission field as sent (NaN included) but returns
+//!   items with a position in the `_INT` frames: GLOBAL (0) → GLOBAL_INT (5),
 //!   GLOBAL_RELATIVE_ALT (3) → GLOBAL_RELATIVE_ALT_INT (6), GLOBAL_TERRAIN_ALT
-//!   (10) → GLOBAL_TERRAIN_ALT_INT (11).
+//!   (10) → GLOBAL_TERRAIN_ALT_INT (11). Fence and rally points keep only
+//!   their command, frame, position and vertex count or radius (param1), and
+//!   come back with `autocontinue` 0.
 //!
 //! [`stored_form`] maps an item to the form its autopilot stores it in;
 //! [`compare`] checks a downloaded item against that form and names the field
@@ -190,6 +192,20 @@ pub fn stored_form(
     match (flavour, mission_type) {
         (Flavour::ArduPilot, MavMissionType::MAV_MISSION_TYPE_FENCE) => ardupilot_fence_item(item),
         (Flavour::ArduPilot, _) => ardupilot_mission_item(item),
+        // Fence points and rally points keep command, frame, position and the
+        // vertex count / radius only (mission_fence_point_s, mission_safe_point_s).
+        (Flavour::Px4, MavMissionType::MAV_MISSION_TYPE_FENCE) => MissionItem {
+            frame: px4_int_frame(item.frame),
+            params: [item.params[0], 0.0, 0.0, 0.0],
+            autocontinue: false,
+            ..*item
+        },
+        (Flavour::Px4, MavMissionType::MAV_MISSION_TYPE_RALLY) => MissionItem {
+            frame: px4_int_frame(item.frame),
+            params: [0.0; 4],
+            autocontinue: false,
+            ..*item
+        },
         (Flavour::Px4, _) if is_global_frame(item.frame) => MissionItem {
             frame: px4_int_frame(item.frame),
             ..*item

@@ -6,7 +6,11 @@
 //!   one MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION (param1 = radius, x/y = centre);
 //! - each keep-out, by [`KeepOutFence`]: an exclusion polygon of its hull's
 //!   ground footprint (2-D convex hull of the hull vertices' x, y; Andrew's
-//!   monotone chain, counter-clockwise), or an exclusion circle of its
+//!   monotone chain, counter-clockwise), with more than
+//!   [`MAX_EXCLUSION_VERTICES`] vertices replaced by the smallest of a few
+//!   circumscribed octagons (eight support lines of the hull, the octagon
+//!   turned in 5° steps), which contains the footprint: autopilots hold few
+//!   fence points (PX4: 64 in all), or an exclusion circle of its
 //!   bounding vertical cylinder (MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
 //!   param1 = radius, margin included).
 //!
@@ -91,6 +95,56 @@ pub fn convex_hull_2d(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
         hull.pop(); // the last point starts the other chain
     }
     hull
+}
+
+/// Most vertices of one keep-out's exclusion polygon.
+pub const MAX_EXCLUSION_VERTICES: usize = 8;
+
+/// Most fence items PX4 stores (dataman `DM_KEY_FENCE_POINTS_MAX`).
+pub const PX4_MAX_FENCE_ITEMS: usize = 64;
+
+/// A convex polygon (CCW) with at most [`MAX_EXCLUSION_VERTICES`] vertices
+/// that contains the convex `hull` (CCW): the hull itself when small enough,
+/// else the smallest-area octagon bounded by the hull's support lines in
+/// eight directions 45° apart, the directions turned in 5° steps.
+pub fn enclosing_polygon(hull: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    if hull.len() <= MAX_EXCLUSION_VERTICES {
+        return hull.to_vec();
+    }
+    let k = 8;
+    let area = |v: &[[f64; 2]]| {
+        0.5 * (0..v.len())
+            .map(|i| {
+                let (a, b) = (v[i], v[(i + 1) % v.len()]);
+                a[0] * b[1] - a[1] * b[0]
+            })
+            .sum::<f64>()
+    };
+    let octagon = |rot: f64| -> Vec<[f64; 2]> {
+        let lines: Vec<([f64; 2], f64)> = (0..k)
+            .map(|i| {
+                let th = rot + std::f64::consts::TAU * i as f64 / k as f64;
+                let n = [th.cos(), th.sin()];
+                let h = hull
+                    .iter()
+                    .map(|p| n[0] * p[0] + n[1] * p[1])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (n, h)
+            })
+            .collect();
+        // Consecutive support lines meet at the octagon's vertices (CCW).
+        (0..k)
+            .map(|i| {
+                let ((a, ha), (b, hb)) = (lines[i], lines[(i + 1) % k]);
+                let det = a[0] * b[1] - a[1] * b[0];
+                [(ha * b[1] - hb * a[1]) / det, (a[0] * hb - b[0] * ha) / det]
+            })
+            .collect()
+    };
+    (0..9)
+        .map(|s| octagon((s as f64 * 5.0).to_radians()))
+        .min_by(|a, b| area(a).total_cmp(&area(b)))
+        .unwrap_or_else(|| hull.to_vec())
 }
 
 fn global_item(frame: &LocalFrame, command: MavCmd, param1: f32, x: f64, y: f64) -> MissionItem {
@@ -185,11 +239,22 @@ pub fn build_fence(
                     overflown.push(k.cluster_id);
                     continue;
                 }
-                items.extend(polygon_items(
-                    frame,
-                    MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-                    &hull,
-                ));
+                let outline = enclosing_polygon(&hull);
+                if path.iter().any(|p| point_in_polygon(&outline, p[0], p[1])) {
+                    // The path passes between the footprint and its octagon: the
+                    // exact hull, as many points as it takes.
+                    items.extend(polygon_items(
+                        frame,
+                        MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                        &hull,
+                    ));
+                } else {
+                    items.extend(polygon_items(
+                        frame,
+                        MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                        &outline,
+                    ));
+                }
                 exclusions += 1;
             }
             KeepOutFence::Circle => {
@@ -228,6 +293,35 @@ pub fn build_fence(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_enclosing_octagon_contains_the_hull_and_stays_close() {
+        // A 60-gon on a circle of radius 5 about (10, -3).
+        let hull: Vec<[f64; 2]> = (0..60)
+            .map(|i| {
+                let t = std::f64::consts::TAU * i as f64 / 60.0;
+                [10.0 + 5.0 * t.cos(), -3.0 + 5.0 * t.sin()]
+            })
+            .collect();
+        let o = enclosing_polygon(&hull);
+        assert_eq!(o.len(), 8);
+        for p in &hull {
+            // Inside or on the boundary: every octagon edge has p on its left.
+            for i in 0..8 {
+                let (a, b) = (o[i], o[(i + 1) % 8]);
+                let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+                assert!(cross >= -1e-9, "{p:?} outside edge {i}");
+            }
+        }
+        // A regular octagon about a circle: vertices at r / cos(22.5°).
+        let far = o
+            .iter()
+            .map(|v| (v[0] - 10.0).hypot(v[1] + 3.0))
+            .fold(0.0, f64::max);
+        assert!(far < 5.0 / (22.5f64.to_radians().cos()) + 1e-6, "{far}");
+        let small = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        assert_eq!(enclosing_polygon(&small), small.to_vec());
+    }
 
     #[test]
     fn hull_of_a_square_with_inner_and_collinear_points() {
