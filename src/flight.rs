@@ -267,7 +267,9 @@ pub fn stream_gated(
         .setpoints
         .first()
         .ok_or_else(|| FlightError::Link(LinkError::Invalid("empty setpoint stream".into())))?;
-    let alt = (-first.position_ned_m.z).max(2.0);
+    // Not below 3 m: PX4 takes off to at least MIS_TAKEOFF_ALT (2.5 m), and a
+    // take-off of a metre or two is lost in the height noise after a landing.
+    let alt = (-first.position_ned_m.z).max(3.0);
     // Fresh telemetry: is it flying, and where is its home?
     let end = std::time::Instant::now() + Duration::from_secs(3);
     while link.state.relative_alt_m.is_none() && std::time::Instant::now() < end {

@@ -85,10 +85,10 @@ fn type_index(t: MavMissionType) -> usize {
     }
 }
 
-/// Converts a legacy float MISSION_ITEM into the integer form (degrees → degE7 for global frames).
 /// Fence points PX4 stores (dataman `DM_KEY_FENCE_POINTS_MAX`).
 pub const PX4_FENCE_POINTS_MAX: usize = 64;
 
+/// Converts a legacy float MISSION_ITEM into the integer form (degrees → degE7 for global frames).
 pub fn item_from_float(m: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
     let global = is_global_frame(m.frame);
     let conv = |v: f32| {

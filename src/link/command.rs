@@ -10,7 +10,7 @@
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_LONG_DATA,
+    MavCmd, MavLandedState, MavMessage, MavModeFlag, MavResult, COMMAND_LONG_DATA,
 };
 
 use super::{Link, LinkError};
@@ -278,13 +278,21 @@ impl Link {
         self.arm(end.saturating_duration_since(Instant::now()))?;
         self.takeoff(alt_rel_m, home_amsl_m)?;
         let t0 = Instant::now();
-        let close = (alt_rel_m - (0.1 * alt_rel_m).max(0.5)).max(0.5);
+        // Barometric heights after a landing drift by a metre (PX4 SITL: −1.1 …
+        // +0.85 m seen), so "there" is within 0.7 m or 15 %, or PX4 saying it
+        // is done (in the air, out of AUTO.TAKEOFF).
+        let close = (alt_rel_m - (0.15 * alt_rel_m).max(0.7)).max(0.5);
+        let px4_takeoff = (4u32 << 16) | (2 << 24);
         let mut highest: f64 = 0.0;
         loop {
             self.recv_timeout(Duration::from_millis(50))?;
+            let px4_done = flavour == Flavour::Px4
+                && t0.elapsed() > Duration::from_secs(2)
+                && self.state.custom_mode & 0xFFFF_0000 != px4_takeoff
+                && self.state.landed == Some(MavLandedState::MAV_LANDED_STATE_IN_AIR);
             if let Some(h) = self.state.relative_alt_m {
                 highest = highest.max(h);
-                if h >= close {
+                if h >= close || px4_done {
                     return Ok(());
                 }
             } else if t0.elapsed() > Duration::from_secs(5) {

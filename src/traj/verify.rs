@@ -30,8 +30,12 @@ use super::{LosMode, TrajectoryError, TrajectoryProblem};
 pub struct Tolerances {
     /// Largest check step, s (≤ 0.01 for 100 Hz).
     pub check_dt_s: f64,
-    /// Keep-out: allowed 1 − (r − c)ᵀQ⁻¹(r − c).
-    pub keep_out: f64,
+    /// Keep-out: allowed depth inside an ellipsoid, metres (checked as
+    /// 1 − (r − c)ᵀQ⁻¹(r − c) ≤ 2·depth / (its smallest semi-axis), the
+    /// first-order depth of a point just inside). The ellipsoids already
+    /// carry the scene's keep-out margin; the safety gate checks the real
+    /// clearance to the hulls.
+    pub keep_out_m: f64,
     /// Line of sight: allowed c₁ = cos ψ_max − cos ψ.
     pub line_of_sight: f64,
     /// Speed, m/s.
@@ -58,7 +62,7 @@ impl Default for Tolerances {
     fn default() -> Self {
         Self {
             check_dt_s: 0.01,
-            keep_out: 1e-3,
+            keep_out_m: 0.05,
             line_of_sight: 1e-3,
             speed_m_s: 0.02,
             rate_rad_s: 0.02,
@@ -171,6 +175,15 @@ pub fn verify(
     let mut samples = 0;
     let mut zone_samples = 0;
     let triggered = p.los.mode == LosMode::Triggered;
+    // 1 − (1 − δ/a)² ≈ 2δ/a for a depth δ inside the smallest semi-axis a = 1/√λ_max(Q⁻¹).
+    let keep_out_tol: Vec<f64> = model
+        .keep_outs
+        .iter()
+        .map(|(_, qi)| {
+            let lambda_max = qi.symmetric_eigenvalues().max().max(1e-12);
+            2.0 * tol.keep_out_m * lambda_max.sqrt()
+        })
+        .collect();
     for k in 0..dt_s.len() {
         let dt = dt_s[k];
         let steps = (dt / tol.check_dt_s).ceil().max(1.0) as usize;
@@ -191,7 +204,7 @@ pub fn verify(
                     1.0 - d.dot(&(qi * d)),
                     0.0,
                     ts,
-                    tol.keep_out,
+                    keep_out_tol[i],
                 );
             }
             let qn = q / q.norm();
