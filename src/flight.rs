@@ -13,6 +13,7 @@ use crate::link::offboard::{StreamConfig, StreamReport};
 use crate::link::{Link, LinkConfig, LinkError, Vehicle};
 use crate::mavlink_out::export::{self, ExportFiles};
 use crate::mavlink_out::fence::{build_fence, FencePlan};
+use crate::mavlink_out::limits::{retime, AutopilotLimits};
 use crate::mavlink_out::{
     build_mission, resample, ExportError, Flavour, MissionConfig, MissionPlan, SetpointConfig,
     SetpointStream,
@@ -87,6 +88,10 @@ pub fn fence_for(
 pub struct FlightOutputs {
     /// The local frame (origin = home).
     pub frame: LocalFrame,
+    /// The autopilot limits the mission and the stream were retimed to.
+    pub limits: AutopilotLimits,
+    /// The flight as the vehicle is asked to fly it: the trajectory retimed to `limits`.
+    pub flown: SampledTrajectory,
     /// The mission.
     pub plan: MissionPlan,
     /// The offboard stream.
@@ -95,18 +100,60 @@ pub struct FlightOutputs {
     pub fence: Option<FencePlan>,
 }
 
-/// Builds mission and stream for `traj`.
+/// Builds mission and stream for `traj`, retimed to the default limits of
+/// the mission's autopilot ([`AutopilotLimits::defaults`]).
 pub fn build(
     traj: &SampledTrajectory,
     frame: LocalFrame,
     mission: &MissionConfig,
     setpoints: &SetpointConfig,
 ) -> Result<FlightOutputs, ExportError> {
+    build_within(
+        traj,
+        frame,
+        mission,
+        setpoints,
+        AutopilotLimits::defaults(mission.flavour),
+    )
+}
+
+/// [`build`] retimed to `limits` (e.g. read from the vehicle: [`vehicle_limits`]).
+pub fn build_within(
+    traj: &SampledTrajectory,
+    frame: LocalFrame,
+    mission: &MissionConfig,
+    setpoints: &SetpointConfig,
+    limits: AutopilotLimits,
+) -> Result<FlightOutputs, ExportError> {
+    let flown = retime(traj, &limits);
     Ok(FlightOutputs {
-        plan: build_mission(traj, &frame, mission)?,
-        stream: resample(traj, &frame, setpoints)?,
+        plan: build_mission(&flown, &frame, mission)?,
+        stream: resample(&flown, &frame, setpoints)?,
         fence: None,
         frame,
+        limits,
+        flown,
+    })
+}
+
+/// The vehicle's speed limits from its parameters (PX4 `MPC_XY_CRUISE`,
+/// `MPC_Z_V_AUTO_UP` / `_DN`; ArduPilot `WPNAV_SPEED`, `WPNAV_SPEED_UP` /
+/// `_DN`), each parameter the vehicle lacks at its firmware default.
+pub fn vehicle_limits(link: &mut Link) -> Result<AutopilotLimits, FlightError> {
+    let flavour = link.vehicle()?.flavour;
+    let d = AutopilotLimits::defaults(flavour);
+    let mut got = [d.horizontal_m_s, d.climb_m_s, d.descent_m_s];
+    for (slot, (name, scale)) in got.iter_mut().zip(AutopilotLimits::parameters(flavour)) {
+        match link.param_get(name) {
+            Ok(v) if v.is_finite() && v > 0.0 => *slot = v * scale,
+            Ok(_) | Err(LinkError::Param { .. }) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(AutopilotLimits {
+        horizontal_m_s: got[0],
+        climb_m_s: got[1],
+        descent_m_s: got[2],
     })
 }
 
@@ -190,7 +237,8 @@ pub fn upload_with(
         flavour: v.flavour,
         ..*mission
     };
-    let plan = build_mission(traj, &frame, &cfg)?;
+    let limits = vehicle_limits(&mut link)?;
+    let plan = build_mission(&retime(traj, &limits), &frame, &cfg)?;
     if let Some(tol) = guard.home_tolerance_m {
         check_home(&mut link, &frame, tol)?;
     }
@@ -245,7 +293,27 @@ pub fn stream(
     stop: &AtomicBool,
 ) -> Result<StreamReport, FlightError> {
     gate(traj, guard)?;
-    stream_gated(link, out, arm_within, cfg, stop)
+    // Retimed to this vehicle's own limits.
+    let limits = vehicle_limits(link)?;
+    let out = FlightOutputs {
+        stream: resample(
+            &retime(traj, &limits),
+            &out.frame,
+            &setpoints_of(&out.stream),
+        )?,
+        limits,
+        ..out.clone()
+    };
+    stream_gated(link, &out, arm_within, cfg, stop)
+}
+
+/// The resampling settings a stream was made with.
+fn setpoints_of(s: &SetpointStream) -> SetpointConfig {
+    SetpointConfig {
+        rate_hz: s.rate_hz,
+        fields: s.fields,
+        gimbal_every: s.gimbal_every,
+    }
 }
 
 /// [`stream`] for a caller that has already run the safety gate on the

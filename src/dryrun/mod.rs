@@ -435,6 +435,9 @@ pub struct DryRunReport {
     pub coverage: CoverageComparison,
     /// Planned flight time (trajectory duration), s.
     pub flight_time_planned_s: f64,
+    /// The planned trajectory's duration retimed to the vehicle's speed
+    /// limits (what it was asked to fly), s.
+    pub flight_time_within_limits_s: f64,
     /// Flown time from departure at the start to arrival at the end, simulated s.
     pub flight_time_flown_s: f64,
     /// Simulated time of the whole run (boot → disarmed), s.
@@ -488,8 +491,8 @@ impl std::fmt::Display for DryRunReport {
         )?;
         writeln!(
             f,
-            "  flight time: planned {:.1} s, flown {:.1} s",
-            self.flight_time_planned_s, self.flight_time_flown_s
+            "  flight time: planned {:.1} s ({:.1} s within the autopilot's speed limits), flown {:.1} s",
+            self.flight_time_planned_s, self.flight_time_within_limits_s, self.flight_time_flown_s
         )?;
         write!(
             f,
@@ -606,6 +609,9 @@ struct Outcome {
     mission_items: usize,
     setpoints_sent: usize,
     sim_time_s: f64,
+    /// The planned trajectory retimed to the vehicle's limits (mission frame):
+    /// what it was asked to fly, and what the flight is compared with.
+    within_limits: SampledTrajectory,
 }
 
 fn fly_on_emulator(
@@ -679,12 +685,32 @@ fn fly(
             mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
             [33.0, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
         )?;
+        // The gimbal's attitude (GIMBAL_DEVICE_ATTITUDE_STATUS = 285): ArduPilot's
+        // CAMERA_FEEDBACK carries the vehicle's attitude, the camera's comes from
+        // this, and ArduPilot sends it only when asked. Best effort: a vehicle
+        // without a gimbal may refuse.
+        let _ = link.command(
+            mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [
+                285.0,
+                (1e6 / (10.0 * cfg.speedup)).max(1000.0) as f32,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+        );
     }
+    // What the vehicle is asked to fly: the plan retimed to its own limits.
+    let limits = flight::vehicle_limits(link)?;
+    let traj = &crate::mavlink_out::limits::retime(traj, &limits);
     let mut outcome = Outcome {
         flavour: v.flavour,
         mission_items: 0,
         setpoints_sent: 0,
         sim_time_s: 0.0,
+        within_limits: crate::mavlink_out::limits::retime(&input.trajectory, &limits),
     };
     let mission_cfg = MissionConfig {
         flavour: v.flavour,
@@ -716,7 +742,9 @@ fn fly(
                 flight::build(traj, frame, &mission_cfg, &sp_cfg).map_err(FlightError::from)?;
             out.stream.rate_hz = traj_rate * cfg.speedup;
             let scfg = StreamConfig {
-                global: Some(AltitudeFrame::Relative),
+                // PX4 follows either; ArduPilot drops the acceleration feed-forward
+                // of GLOBAL_INT targets (real ArduCopter overshot by 6 m in height).
+                global: (v.flavour == Flavour::Px4).then_some(AltitudeFrame::Relative),
                 pre_stream_s: 1.0,
                 telemetry_timeout: Duration::from_secs(3),
                 end: crate::link::offboard::StreamEnd::Hold,
@@ -1223,7 +1251,7 @@ fn compare(
             0.0,
         )
     } else {
-        tracking(&airborne, &input.trajectory)
+        tracking(&airborne, &outcome.within_limits)
     };
     let captures = match_captures(input, &log.captures);
     let coverage = coverage(input, &log.captures, cfg.coverage_margin);
@@ -1239,6 +1267,7 @@ fn compare(
         passed: coverage.passed,
         coverage,
         flight_time_planned_s: input.trajectory.duration_s(),
+        flight_time_within_limits_s: outcome.within_limits.duration_s(),
         flight_time_flown_s: flown_s,
         sim_time_s: if outcome.sim_time_s > 0.0 {
             outcome.sim_time_s

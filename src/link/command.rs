@@ -209,6 +209,20 @@ impl Link {
         Ok(())
     }
 
+    /// PX4 lands back into OFFBOARD after a stream and then refuses to arm
+    /// ("Resolve system health failures first": no setpoints): a PX4 on the
+    /// ground in OFFBOARD is switched to Hold first.
+    fn leave_offboard_before_arming(&mut self) -> Result<(), LinkError> {
+        let flavour = self.vehicle()?.flavour;
+        if flavour == Flavour::Px4
+            && !self.state.armed
+            && FlightMode::Offboard.matches(flavour, self.state.custom_mode)
+        {
+            self.set_mode(FlightMode::Hold)?;
+        }
+        Ok(())
+    }
+
     /// Disarms (refused in the air unless the vehicle allows it).
     pub fn disarm(&mut self) -> Result<(), LinkError> {
         self.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])
@@ -275,7 +289,14 @@ impl Link {
         if flavour == Flavour::ArduPilot {
             self.set_mode_when_ready(FlightMode::Offboard, arm_within)?;
         }
+        self.leave_offboard_before_arming()?;
         self.arm(end.saturating_duration_since(Instant::now()))?;
+        // PX4 sets its home again when it arms (a landing earlier moves it by a
+        // metre or two): the take-off's sea-level target comes from the new one.
+        let home_amsl_m = match flavour {
+            Flavour::Px4 => self.home_position()?.map_or(home_amsl_m, |h| h.alt_amsl_m),
+            Flavour::ArduPilot => home_amsl_m,
+        };
         self.takeoff(alt_rel_m, home_amsl_m)?;
         let t0 = Instant::now();
         // Barometric heights after a landing drift by a metre (PX4 SITL: −1.1 …
@@ -336,6 +357,7 @@ impl Link {
         if self.vehicle()?.flavour == Flavour::ArduPilot {
             self.set_mode_when_ready(FlightMode::Offboard, arm_within)?;
         }
+        self.leave_offboard_before_arming()?;
         self.arm(end.saturating_duration_since(Instant::now()))?;
         self.mission_start()
     }

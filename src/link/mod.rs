@@ -376,8 +376,10 @@ pub struct VehicleState {
     pub mission_current: Option<u16>,
     /// MISSION_ITEM_REACHED.seq values, in order.
     pub reached: Vec<u16>,
-    /// STATUSTEXT texts, in order.
+    /// STATUSTEXT texts, in order (chunked texts joined).
     pub statustexts: Vec<String>,
+    /// The id of the last STATUSTEXT, when it was chunked.
+    pub statustext_id: Option<u16>,
     /// Height above home, metres (GLOBAL_POSITION_INT.relative_alt).
     pub relative_alt_m: Option<f64>,
     /// EXTENDED_SYS_STATE.landed_state.
@@ -671,8 +673,18 @@ impl Link {
             }
             MavMessage::MISSION_ITEM_REACHED(r) => self.state.reached.push(r.seq),
             MavMessage::STATUSTEXT(t) => {
-                let text = t.text.to_str().unwrap_or("").to_string();
-                self.state.statustexts.push(text);
+                let text = t.text.to_str().unwrap_or("").trim_end().to_string();
+                // A long text comes in 50-byte chunks with one id (PX4 splits its
+                // arming refusals): the later chunks continue the last text.
+                match (t.id, self.state.statustext_id) {
+                    (id, Some(last)) if id != 0 && id == last && t.chunk_seq > 0 => {
+                        if let Some(prev) = self.state.statustexts.last_mut() {
+                            prev.push_str(&text);
+                        }
+                    }
+                    _ => self.state.statustexts.push(text),
+                }
+                self.state.statustext_id = (t.id != 0).then_some(t.id);
             }
             _ => {}
         }

@@ -17,6 +17,7 @@ use std::path::PathBuf;
 
 pub mod export;
 pub mod fence;
+pub mod limits;
 pub mod mission;
 pub mod setpoints;
 pub mod synthetic;

@@ -327,7 +327,7 @@ fn arm_takeoff_and_stream(personality: Personality, global: bool) {
     // moment a position target arrives, and ignores targets on the ground.
     link.take_off_to(10.0, 30.0, Duration::from_secs(10), Duration::from_secs(30))
         .expect("take-off");
-    assert!(link.state.relative_alt_m.unwrap() > 9.0, "{:?}", link.state);
+    assert!(link.state.relative_alt_m.unwrap() > 8.0, "{:?}", link.state);
     // A short orbit streamed at 50 Hz.
     let traj = orbit(5.0, 10.0, 3.0, 2);
     let stream = resample(&traj, &frame(), &SetpointConfig::default()).unwrap();

@@ -652,7 +652,7 @@ fn stopped_early_is_not_converged_and_names_the_slack() {
     let set = ScvxSettings {
         max_iterations: 3,
         tolerances: Tolerances {
-            keep_out: inf,
+            keep_out_m: inf,
             line_of_sight: inf,
             speed_m_s: inf,
             rate_rad_s: inf,

@@ -54,6 +54,11 @@ pub(super) struct AutoState {
     pub yaw: f64,
     pub hold_until_s: f64,
     pub accept_m: f64,
+    /// ArduPilot: earliest completion of the current waypoint, s. AC_WPNav calls a
+    /// waypoint reached when its own target, moving along the leg at the
+    /// speed limit, has arrived — never at the instant the leg starts, even
+    /// when the vehicle is already within WPNAV_RADIUS.
+    pub leg_done_s: f64,
     /// Speed at which the current waypoint may be passed, m/s (0 = stop there).
     pub pass_m_s: f64,
     pub descending: bool,
@@ -508,6 +513,12 @@ impl Sim {
                         self.accept_radius_m()
                     };
                     self.auto.accept_m = accept;
+                    self.auto.leg_done_s = match self.cfg.personality {
+                        Personality::ArduPilot => {
+                            self.time_s + (t - p).norm() / self.cruise_speed_m_s.max(0.1)
+                        }
+                        Personality::Px4 => self.time_s,
+                    };
                     self.auto.pass_m_s = if it.command == MAV_CMD_NAV_WAYPOINT {
                         self.pass_speed_m_s(it, t, p, accept)
                     } else {
@@ -537,6 +548,7 @@ impl Sim {
                 if self.auto.phase == AutoPhase::Active
                     && d.x.hypot(d.y) <= self.auto.accept_m
                     && d.z.abs() <= 1.0
+                    && self.time_s >= self.auto.leg_done_s
                 {
                     self.auto.phase = AutoPhase::Holding;
                     let hold = match it.command {

@@ -1802,6 +1802,57 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
     assert!(wrap_pi(c.vehicle_yaw_rad - 90f64.to_radians()).abs() < 2.5f64.to_radians());
 }
 
+/// Two waypoints 1 m apart, well inside WPNAV_RADIUS (2 m): AC_WPNav still flies
+/// its target along the short leg, so the second is not reached at the instant the
+/// leg starts and the DO items between them run (the emulator used to drop them).
+#[test]
+fn ardupilot_waypoints_closer_than_the_radius_still_run_the_items_between() {
+    use MavCmd::*;
+    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
+    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
+    let (b_lat, b_lon) = ll(&sim, 9.0, 0.0);
+    let items = vec![
+        home_placeholder(),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+        item(3, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
+        item(
+            4,
+            MAV_CMD_DO_CHANGE_SPEED,
+            MIS,
+            [1.0, 2.0, -1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(
+            5,
+            MAV_CMD_CONDITION_YAW,
+            MIS,
+            [0.0, 0.0, 1.0, 0.0],
+            0,
+            0,
+            0.0,
+        ),
+        item(6, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], b_lat, b_lon, 6.0),
+        item(7, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
+        item(8, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    ];
+    upload(&mut sim, &items);
+    arm_and_start(&mut sim);
+    run_until(&mut sim, 150.0, |s| !s.armed());
+    assert_eq!(sim.captures().len(), 2, "both pictures taken");
+    let dropped: Vec<String> = sim
+        .drain_log()
+        .iter()
+        .filter_map(|r| match r {
+            LogRecord::Event(e) if e.kind == "do_dropped" => Some(e.detail.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(!dropped.contains(&"3".to_string()), "{dropped:?}");
+}
+
 #[test]
 fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_them() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
