@@ -360,11 +360,12 @@ pub fn stream_gated(
     Ok(link.stream_offboard(&out.stream, &out.frame, cfg, stop)?)
 }
 
-/// The autopilot parameters a plan's camera and gimbal need, per flavour:
-/// (name, what it switches on, accepted when, what to set).
-fn payload_params(
-    flavour: Flavour,
-) -> [(&'static str, &'static str, fn(f64) -> bool, &'static str); 2] {
+/// A parameter that switches a payload on: (name, what it switches on,
+/// accepted when, what to set).
+type PayloadParam = (&'static str, &'static str, fn(f64) -> bool, &'static str);
+
+/// The autopilot parameters a plan's camera and gimbal need, per flavour.
+fn payload_params(flavour: Flavour) -> [PayloadParam; 2] {
     match flavour {
         Flavour::Px4 => [
             (

@@ -660,16 +660,13 @@ impl Link {
                     alt_amsl_m: f64::from(hp.altitude) * 1e-3,
                 })
             }
-            MavMessage::CAMERA_IMAGE_CAPTURED(c) => {
-                if !self.state.images.contains(&c.image_index) {
-                    self.state.images.push(c.image_index)
-                }
+            MavMessage::CAMERA_IMAGE_CAPTURED(c) if !self.state.images.contains(&c.image_index) => {
+                self.state.images.push(c.image_index)
             }
-            MavMessage::CAMERA_FEEDBACK(c) => {
-                let index = i32::from(c.img_idx);
-                if !self.state.images.contains(&index) {
-                    self.state.images.push(index)
-                }
+            MavMessage::CAMERA_FEEDBACK(c)
+                if !self.state.images.contains(&i32::from(c.img_idx)) =>
+            {
+                self.state.images.push(i32::from(c.img_idx))
             }
             MavMessage::MISSION_ITEM_REACHED(r) => self.state.reached.push(r.seq),
             MavMessage::STATUSTEXT(t) => {

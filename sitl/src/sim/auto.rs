@@ -56,8 +56,8 @@ pub(super) struct AutoState {
     pub accept_m: f64,
     /// ArduPilot: earliest completion of the current waypoint, s. AC_WPNav calls a
     /// waypoint reached when its own target, moving along the leg at the
-    /// speed limit, has arrived — never at the instant the leg starts, even
-    /// when the vehicle is already within WPNAV_RADIUS.
+    /// speed limit, has come within WPNAV_RADIUS — never at the instant the
+    /// leg starts, even when the vehicle is already that close.
     pub leg_done_s: f64,
     /// Speed at which the current waypoint may be passed, m/s (0 = stop there).
     pub pass_m_s: f64,
@@ -514,8 +514,11 @@ impl Sim {
                     };
                     self.auto.accept_m = accept;
                     self.auto.leg_done_s = match self.cfg.personality {
+                        // The target covers the leg up to the radius at the speed
+                        // limit, and never in less than 0.5 s.
                         Personality::ArduPilot => {
-                            self.time_s + (t - p).norm() / self.cruise_speed_m_s.max(0.1)
+                            let leg = ((t - p).norm() - accept).max(0.0);
+                            self.time_s + (leg / self.cruise_speed_m_s.max(0.1)).max(0.5)
                         }
                         Personality::Px4 => self.time_s,
                     };
