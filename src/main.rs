@@ -481,9 +481,10 @@ struct DryRunArgs {
     /// Emulator personality (ignored with --connect).
     #[arg(long, default_value = "px4")]
     personality: Flavour,
-    /// Simulated seconds per wall second of the in-process emulator.
-    #[arg(long, default_value_t = 10.0)]
-    speedup: f64,
+    /// Simulated seconds per wall second of the vehicle (default: 10 for the
+    /// in-process emulator, 1 for a vehicle given with --connect).
+    #[arg(long)]
+    speedup: Option<f64>,
     /// Largest allowed coverage loss, fraction of the coverable cells.
     #[arg(long, default_value_t = 0.01)]
     coverage_margin: f64,
@@ -556,7 +557,9 @@ fn run_dry_run(
             seed: args.seed,
         };
     }
-    cfg.speedup = args.speedup;
+    cfg.speedup = args
+        .speedup
+        .unwrap_or(if args.connect.is_some() { 1.0 } else { 10.0 });
     cfg.coverage_margin = args.coverage_margin;
     let dir = out.join("dryrun");
     cfg.out_dir = Some(dir.clone());

@@ -209,16 +209,17 @@ impl Link {
         Ok(())
     }
 
-    /// PX4 lands back into OFFBOARD after a stream and then refuses to arm
-    /// ("Resolve system health failures first": no setpoints): a PX4 on the
-    /// ground in OFFBOARD is switched to Hold first.
+    /// PX4 goes back to the last mode a ground station chose after it lands
+    /// (OFFBOARD after a stream, LAND after `--at-end land`) and then refuses
+    /// to arm ("Resolve system health failures first"): a disarmed PX4 not in
+    /// Hold is switched to Hold (AUTO.LOITER) first, which arms from anywhere.
     fn leave_offboard_before_arming(&mut self) -> Result<(), LinkError> {
         let flavour = self.vehicle()?.flavour;
         if flavour == Flavour::Px4
             && !self.state.armed
-            && FlightMode::Offboard.matches(flavour, self.state.custom_mode)
+            && !FlightMode::Hold.matches(flavour, self.state.custom_mode)
         {
-            self.set_mode(FlightMode::Hold)?;
+            self.set_mode_when_ready(FlightMode::Hold, Duration::from_secs(10))?;
         }
         Ok(())
     }
@@ -359,7 +360,13 @@ impl Link {
         }
         self.leave_offboard_before_arming()?;
         self.arm(end.saturating_duration_since(Instant::now()))?;
-        self.mission_start()
+        // PX4 checks an uploaded mission's feasibility in the background and
+        // denies MISSION_START ("No valid mission") until it has: asked again.
+        self.command_when_ready(
+            MavCmd::MAV_CMD_MISSION_START,
+            [0.0; 7],
+            Duration::from_secs(10),
+        )
     }
 
     /// Watches a started mission (`items` as uploaded) to its end. Progress is

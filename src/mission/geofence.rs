@@ -15,7 +15,7 @@
 //! min_keep_out_clearance_m = 1.0 # least distance to any keep-out hull
 //! action = "rtl"                 # rtl | hold | land | report
 //! upload = true                  # upload the fence items with the mission
-//! keep_outs = "polygon"          # keep-outs as exclusion polygons | circles | none
+//! keep_outs = "none"             # keep-outs as exclusion polygons | circles | none
 //! ```
 //!
 //! Defaults, when the section or a key is missing:
@@ -27,7 +27,13 @@
 //! - `min_keep_out_clearance_m` 1 m, measured from the keep-out *hull*
 //!   (not from its inflated zone), so a plan made with the default 2 m
 //!   keep-out margin passes with 1 m to spare;
-//! - `action` rtl, `upload` true, `keep_outs` polygon.
+//! - `action` rtl, `upload` true, `keep_outs` none: an autopilot's fence is
+//!   2-D (an exclusion bars the whole column over its footprint) and
+//!   predictive (PX4 brakes when its stopping point would cross a boundary),
+//!   so an exclusion around a keep-out the plan passes at its clearance trips
+//!   the vehicle's failsafe mid-flight (seen on real PX4 SITL: the stream was
+//!   switched to Hold); keep-outs are guarded by the 3-D safety gate, and
+//!   `polygon` / `circle` are there for zones the plan keeps well away from.
 //!
 //! The breach action is what the vehicle's own fence should do (PX4
 //! `GF_ACTION`, ArduPilot `FENCE_ACTION`); it is reported with the fence
@@ -97,7 +103,7 @@ impl Default for GeofenceSection {
             min_keep_out_clearance_m: 1.0,
             action: FenceAction::Rtl,
             upload: true,
-            keep_outs: KeepOutFence::Polygon,
+            keep_outs: KeepOutFence::None,
         }
     }
 }
