@@ -620,6 +620,20 @@ impl MissionServer {
                 })
             }
             Personality::Px4 => stored.map(|s| crate::mission_rules::px4_download(&s, int)),
+            // AC_PolyFence keeps a fence point's command, vertex count / radius and
+            // position; MissionItemProtocol_Fence returns it in frame 0 with
+            // autocontinue 0.
+            Personality::ArduPilot if t == MavMissionType::MAV_MISSION_TYPE_FENCE => {
+                stored.map(|s| MISSION_ITEM_INT_DATA {
+                    param2: 0.0,
+                    param3: 0.0,
+                    param4: 0.0,
+                    z: 0.0,
+                    frame: MavFrame::MAV_FRAME_GLOBAL,
+                    autocontinue: 0,
+                    ..s
+                })
+            }
             Personality::ArduPilot => stored,
         }
     }

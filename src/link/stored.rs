@@ -12,7 +12,8 @@
 //!   (param1, whole seconds: Copter has no per-item acceptance radius or
 //!   heading); gimbal-manager angles as whole degrees (int8 pitch, int16 yaw,
 //!   truncated); `autocontinue` always 1. Fence items (AC_PolyFence) keep only
-//!   their command, vertex count or radius and position, in frame 0.
+//!   their command, vertex count or radius and position, in frame 0, with
+//!   `autocontinue` 0.
 //! - **PX4** stores every mission field as sent (NaN included) but returns
 //!   items with a position in the `_INT` frames: GLOBAL (0) → GLOBAL_INT (5),
 //!   GLOBAL_RELATIVE_ALT (3) → GLOBAL_RELATIVE_ALT_INT (6), GLOBAL_TERRAIN_ALT
@@ -168,7 +169,8 @@ fn ardupilot_fence_item(it: &MissionItem) -> MissionItem {
         x: it.x,
         y: it.y,
         z: 0.0,
-        autocontinue: true,
+        // MissionItemProtocol_Fence builds the item with autocontinue 0.
+        autocontinue: false,
     }
 }
 
@@ -423,6 +425,31 @@ mod tests {
         assert!(
             compare(&g, &s, Flavour::Px4, MISSION).is_ok(),
             "NaN equals NaN"
+        );
+    }
+
+    #[test]
+    fn fence_points_come_back_with_param1_only_and_no_autocontinue() {
+        // Both seen on real firmware: an item-by-item check of a fence that did not
+        // model this failed on "autocontinue: sent true, vehicle holds false".
+        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+        let c = MissionItem {
+            command: MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+            params: [100.0, 0.0, 0.0, 0.0],
+            ..wp(MAV_FRAME_GLOBAL, 0.0)
+        };
+        for f in [Flavour::ArduPilot, Flavour::Px4] {
+            let s = stored_form(&c, f, fence);
+            assert!(!s.autocontinue, "{f:?}");
+            assert_eq!(s.params, [100.0, 0.0, 0.0, 0.0]);
+        }
+        assert_eq!(
+            stored_form(&c, Flavour::Px4, fence).frame,
+            MAV_FRAME_GLOBAL_INT
+        );
+        assert_eq!(
+            stored_form(&c, Flavour::ArduPilot, fence).frame,
+            MAV_FRAME_GLOBAL
         );
     }
 
