@@ -853,9 +853,11 @@ fn log_from_emulator(records: &[LogRecord], captures: &[Capture], frame: &LocalF
 }
 
 /// The camera attitude (NED) of an ArduPilot CAMERA_FEEDBACK: the gimbal's
-/// last GIMBAL_DEVICE_ATTITUDE_STATUS (its yaw turned by the vehicle's heading
-/// unless the gimbal reports an earth-frame yaw), or, with no gimbal report,
-/// the vehicle's own attitude from the feedback (a body-fixed camera).
+/// last GIMBAL_DEVICE_ATTITUDE_STATUS — in the earth frame, or horizon-held
+/// (roll / pitch lock flags) with its yaw turned by the vehicle's heading, or
+/// else relative to the vehicle's body (turned by the vehicle's attitude) —
+/// or, with no gimbal report, the vehicle's own attitude from the feedback (a
+/// body-fixed camera).
 fn feedback_attitude(
     f: &mavlink::dialects::ardupilotmega::CAMERA_FEEDBACK_DATA,
     gimbal: Option<&mavlink::dialects::ardupilotmega::GIMBAL_DEVICE_ATTITUDE_STATUS_DATA>,
@@ -870,12 +872,24 @@ fn feedback_attitude(
                 f64::from(g.q[2]),
                 f64::from(g.q[3]),
             ));
+            let horizon = g.flags.intersects(
+                GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_ROLL_LOCK
+                    | GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_PITCH_LOCK,
+            );
             if g.flags
                 .contains(GimbalDeviceFlags::GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
             {
                 q
-            } else {
+            } else if horizon {
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), vehicle_yaw) * q
+            } else {
+                // Neither roll nor pitch held to the horizon (ArduPilot's servo
+                // mount): the angles are relative to the vehicle's body.
+                UnitQuaternion::from_euler_angles(
+                    f64::from(f.roll).to_radians(),
+                    f64::from(f.pitch).to_radians(),
+                    vehicle_yaw,
+                ) * q
             }
         }
         None => UnitQuaternion::from_euler_angles(

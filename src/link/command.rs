@@ -127,10 +127,9 @@ impl Link {
                         end = Instant::now() + timeout * 2;
                     }
                     Some(result) => {
-                        // Give the STATUSTEXT that usually follows a refusal a moment.
-                        let _ = self.recv_until(Duration::from_millis(30), |_, m| {
-                            matches!(m, MavMessage::STATUSTEXT(_)).then_some(())
-                        });
+                        // The STATUSTEXT that says why follows the refusal (PX4: ~140 ms
+                        // later, in 50-byte chunks): collect it for 300 ms.
+                        let _ = self.recv_until(Duration::from_millis(300), |_, _| None::<()>);
                         return Err(LinkError::CommandRejected {
                             command: cmd,
                             result,

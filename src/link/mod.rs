@@ -756,16 +756,23 @@ impl Link {
                     && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
                     && sysid.is_none_or(|s| u32::from(s) == h.system_id) =>
             {
-                Some((h.system_id as u8, h.component_id, hb.autopilot))
+                Some((h.system_id as u8, h.component_id, hb.clone()))
             }
             _ => None,
         })?;
-        let Some((sys, comp, autopilot)) = found else {
+        let Some((sys, comp, hb)) = found else {
             return Err(LinkError::NoVehicle {
                 sysid,
                 waited_s: t0.elapsed().as_secs_f64(),
             });
         };
+        let autopilot = hb.autopilot;
+        // The state of that first HEARTBEAT: a job may act on it at once (PX4 in
+        // OFFBOARD is put in Hold before arming).
+        self.state.custom_mode = hb.custom_mode;
+        self.state.armed = hb
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
         let flavour = match autopilot {
             MavAutopilot::MAV_AUTOPILOT_PX4 => Flavour::Px4,
             MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Flavour::ArduPilot,

@@ -3,7 +3,8 @@
 //!
 //! - the inclusion area: one MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION per
 //!   vertex (param1 = vertex count, the polygon's vertices consecutive), or
-//!   one MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION (param1 = radius, x/y = centre);
+//!   one MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION (param1 = radius, x/y = centre),
+//!   which goes after the exclusions (PX4 misreads polygons after a circle);
 //! - each keep-out, by [`KeepOutFence`]: an exclusion polygon of its hull's
 //!   ground footprint (2-D convex hull of the hull vertices' x, y; Andrew's
 //!   monotone chain, counter-clockwise), with more than
@@ -275,6 +276,13 @@ pub fn build_fence(
                 exclusions += 1;
             }
         }
+    }
+    // An inclusion circle goes last: PX4's geofence (Geofence::_updateFence, main
+    // of 2026-03) carries a circle flag over into the polygons after it and then
+    // misreads them (false breaches on real PX4 SITL); after them it is harmless.
+    if let Inclusion::Circle { .. } = inclusion {
+        let circle = items.remove(0);
+        items.push(circle);
     }
     if items.len() > usize::from(u16::MAX) {
         return Err(ExportError::Mission(format!(

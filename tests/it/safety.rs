@@ -326,21 +326,22 @@ fn fence_items_golden_values() {
     )
     .unwrap();
     assert_eq!(f.items.len(), 3);
-    assert_eq!(
-        f.items[0].command,
-        MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
-    );
-    assert_eq!(f.items[0].params[0], 80.0);
-    assert_eq!((f.items[0].x, f.items[0].y), (476_550_000, -1_223_080_000));
+    // The inclusion circle last (PX4 misreads polygons after a circle).
     assert_eq!(
         f.items[2].command,
+        MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+    );
+    assert_eq!(f.items[2].params[0], 80.0);
+    assert_eq!((f.items[2].x, f.items[2].y), (476_550_000, -1_223_080_000));
+    assert_eq!(
+        f.items[1].command,
         MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
     );
     // Smallest circle around a 4 × 2 m footprint, plus the 1 m margin.
     assert!(
-        (f.items[2].params[0] - (5f32.sqrt() + 1.0)).abs() < 1e-4,
+        (f.items[1].params[0] - (5f32.sqrt() + 1.0)).abs() < 1e-4,
         "{}",
-        f.items[2].params[0]
+        f.items[1].params[0]
     );
 }
 
@@ -473,8 +474,12 @@ fn flight_upload_gates_then_uploads_mission_and_fence() {
             .download(MavMissionType::MAV_MISSION_TYPE_FENCE)
             .unwrap();
         assert_eq!(fence.len(), 5);
-        assert_eq!(fence[0].command, MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION);
-        assert_eq!(fence[0].params[0] as f64, 100.0);
+        let last = fence.len() - 1;
+        assert_eq!(
+            fence[last].command,
+            MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+        );
+        assert_eq!(fence[last].params[0] as f64, 100.0);
         assert_eq!(
             link.download(MavMissionType::MAV_MISSION_TYPE_MISSION)
                 .unwrap()
