@@ -21,6 +21,7 @@ pub mod mavlink_out;
 pub mod mission;
 pub mod output;
 pub mod plan;
+pub mod progress;
 pub mod report;
 pub mod safety;
 pub mod scene;

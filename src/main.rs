@@ -417,6 +417,7 @@ fn run_plan(
     json: bool,
 ) -> Result<(scanplan::plan::PlanOutcome, serde_json::Value)> {
     use scanplan::plan::{self, PlanError};
+    scanplan::progress::idle();
     let o = match r {
         Ok(o) => o,
         Err(e) => {
@@ -564,6 +565,7 @@ fn run_dry_run(
     let dir = out.join("dryrun");
     cfg.out_dir = Some(dir.clone());
     let report = dryrun::run(&input, &cfg)?;
+    scanplan::progress::idle();
     if !json {
         println!("{report}");
         println!("  wrote {}", dir.display());
@@ -631,6 +633,7 @@ fn run_scene(
     let scene = scene::pipeline::process_mission(mission)?;
     let summary = scene::export::SceneSummary::of(&scene);
     let files = scene::export::write_scene(&scene, &out)?;
+    scanplan::progress::idle();
     if !json {
         println!("{summary}");
         println!(
@@ -1001,11 +1004,24 @@ fn main() -> ExitCode {
         2 => tracing::Level::DEBUG,
         _ => tracing::Level::TRACE,
     };
-    tracing_subscriber::fmt()
-        .with_max_level(level)
-        .with_writer(std::io::stderr)
-        .init();
-    match run(cli) {
+    {
+        use tracing_subscriber::layer::SubscriberExt;
+        use tracing_subscriber::util::SubscriberInitExt;
+        use tracing_subscriber::Layer;
+        let logs = tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+            .with_filter(tracing_subscriber::filter::LevelFilter::from_level(level));
+        // -v prints the progress events as lines: no bar then
+        let bar = scanplan::progress::BarLayer::new(cli.verbose > 0).with_filter(
+            tracing_subscriber::filter::Targets::new()
+                .with_target(scanplan::progress::TARGET, tracing::Level::INFO),
+        );
+        tracing_subscriber::registry().with(logs).with(bar).init();
+    }
+    let result = run(cli);
+    scanplan::progress::idle();
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // The typed errors embed their source in their own message, so

@@ -402,6 +402,12 @@ pub fn shifted(traj: &SampledTrajectory, home_enu_m: &Point3<f64>) -> SampledTra
 /// Runs scene → views → cover → tour + trajectory → verification → sampling.
 pub fn run(mission: &Mission, opts: &PlanOptions) -> Result<PlanOutcome, PlanError> {
     let t = Instant::now();
+    crate::progress::report(
+        "scene",
+        0,
+        0,
+        "reading the cloud, outliers, ground, clusters, keep-outs",
+    );
     let scene = crate::scene::pipeline::process_mission(mission)?;
     run_on_scene(&scene, t.elapsed().as_secs_f64(), mission, opts)
 }
@@ -456,6 +462,12 @@ pub fn run_on_views(
     sampled.views.retain(|v| v.view_id < n_views);
     times.sampling_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
+    crate::progress::report(
+        "images in passing",
+        0,
+        0,
+        "scanning the trajectory for cells the views miss",
+    );
     let (in_passing_poses, in_passing) = captures::add_in_passing(
         &mut sampled,
         n_views,
@@ -542,6 +554,7 @@ pub fn run_views(
             .map_err(|e| PlanError::Method(e.to_string()))?,
     };
     let t = Instant::now();
+    crate::progress::report("views", 0, 0, "surface cells, candidate views");
     let plan = crate::views::plan(scene, &mission.views, &mission.vehicle)?;
     let views_s = t.elapsed().as_secs_f64();
     let t = Instant::now();

@@ -20,9 +20,11 @@
 pub mod bench_problems;
 pub mod csv;
 pub mod discretize;
+pub mod guess;
 pub mod model;
 pub mod sampled;
 pub mod scvx;
+pub mod snap;
 pub mod tour;
 pub mod verify;
 
@@ -248,6 +250,9 @@ pub enum TrajectoryError {
         /// Iterations run.
         iterations: usize,
     },
+    /// The initial guess could not be built (a degenerate tour).
+    #[error("initial guess: {0}")]
+    Guess(String),
     /// The convex solver failed on a subproblem.
     #[error("convex subproblem failed at SCvx iteration {iteration}: {status}")]
     Solver {

@@ -66,6 +66,7 @@ use clarabel::solver::{
 use nalgebra::{Point3, Vector3, Vector4};
 
 use super::discretize::{segment, Segment};
+use super::guess;
 use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX, SLOW_ZONE};
 use super::tour::{self, Tour};
 use super::verify::{self, Tolerances, VerificationReport};
@@ -122,8 +123,21 @@ pub struct ScvxSettings {
     pub guess_speed_fraction: f64,
     /// [`TrustUpdate::Geometric`]: factor per iteration.
     pub w_trust_growth: f64,
+    /// The first guess (line of sight everywhere).
+    pub guess: GuessKind,
     /// [`TrustUpdate::Geometric`]: largest weight as a multiple of `w_trust`.
     pub w_trust_max_factor: f64,
+}
+
+/// How the first guess of Problem 1 is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GuessKind {
+    /// Minimum-snap polynomial through the tour mapped through differential
+    /// flatness ([`super::guess`]).
+    Flat,
+    /// Piecewise-linear positions at constant speed, camera aimed at the
+    /// target, hover thrust (dynamically inconsistent at the corners).
+    Linear,
 }
 
 /// Trust-region update rule.
@@ -161,6 +175,7 @@ impl Default for ScvxSettings {
             trust: TrustUpdate::Ratio,
             guess_speed_fraction: 0.8,
             w_trust_growth: 1.4,
+            guess: GuessKind::Linear,
             w_trust_max_factor: 100.0,
         }
     }
@@ -270,7 +285,13 @@ struct Iterate {
 
 struct Layout {
     n: usize,
+    /// Keep-out ellipsoids (all of them are in the CTCS integral).
     n_ko: usize,
+    /// The (node, keep-out) pairs with a linearised row, by node: keep-outs
+    /// far from a node's reference are left to the CTCS integral.
+    ko_pairs: Vec<(usize, usize)>,
+    /// `ko_pairs[ko_start[k]..ko_start[k + 1]]` are node k's.
+    ko_start: Vec<usize>,
     n_views: usize,
     /// Slow-zone rows (n in the triggered mode, else 0).
     n_slow: usize,
@@ -298,34 +319,34 @@ impl Layout {
     fn nu_m(&self, k: usize, i: usize) -> usize {
         self.ivm + k * NX + i
     }
-    // buffers: CTCS (n−1), keep-out (n·n_ko), LoS (n), view look (n_views)
+    // buffers: CTCS (n−1), keep-out (one per pair), LoS (n), view look (n_views)
     fn b_ctcs(&self, k: usize) -> usize {
         self.ib + k
     }
-    fn b_ko(&self, k: usize, e: usize) -> usize {
-        self.ib + (self.n - 1) + k * self.n_ko + e
+    fn b_ko(&self, pair: usize) -> usize {
+        self.ib + (self.n - 1) + pair
     }
     fn b_los(&self, k: usize) -> usize {
-        self.ib + (self.n - 1) + self.n * self.n_ko + k
+        self.ib + (self.n - 1) + self.ko_pairs.len() + k
     }
     fn b_view(&self, v: usize) -> usize {
-        self.ib + (self.n - 1) + self.n * self.n_ko + self.n + v
+        self.ib + (self.n - 1) + self.ko_pairs.len() + self.n + v
     }
     fn b_slow(&self, k: usize) -> usize {
-        self.ib + (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + k
+        self.ib + (self.n - 1) + self.ko_pairs.len() + self.n + self.n_views + k
     }
     /// Start column and length of each buffer group.
     fn groups(&self) -> [(usize, usize); 5] {
         [
             (self.b_ctcs(0), self.n - 1),
-            (self.ib + (self.n - 1), self.n * self.n_ko),
+            (self.ib + (self.n - 1), self.ko_pairs.len()),
             (self.b_los(0), self.n),
             (self.b_view(0), self.n_views),
             (self.b_slow(0), self.n_slow),
         ]
     }
     fn n_buffers(&self) -> usize {
-        (self.n - 1) + self.n * self.n_ko + self.n + self.n_views + self.n_slow
+        (self.n - 1) + self.ko_pairs.len() + self.n + self.n_views + self.n_slow
     }
 }
 
@@ -498,12 +519,13 @@ impl Ctx<'_> {
         for k in 0..n {
             let xk = &re.x[k];
             let pcs = self.model.path_constraints(xk);
-            for (e, (g, gx)) in pcs.iter().enumerate().take(lay.n_ko) {
+            for pair in lay.ko_start[k]..lay.ko_start[k + 1] {
+                let (g, gx) = &pcs[lay.ko_pairs[pair].1];
                 let row = out.row(gx.dot(xk) - g);
                 for i in 0..3 {
                     out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
                 }
-                out.put(row, lay.b_ko(k, e), -1.0);
+                out.put(row, lay.b_ko(pair), -1.0);
             }
             let (g, gx) = &pcs[lay.n_ko];
             let row = out.row(gx.dot(xk) - g);
@@ -709,7 +731,7 @@ impl Ctx<'_> {
         match g {
             0 => format!("ctcs (segment {index})"),
             1 => {
-                let (k, e) = (index / self.lay.n_ko.max(1), index % self.lay.n_ko.max(1));
+                let (k, e) = self.lay.ko_pairs.get(index).copied().unwrap_or_default();
                 format!("keep_out[{e}] (node {k})")
             }
             2 => format!("line_of_sight (node {index})"),
@@ -1130,9 +1152,11 @@ pub struct NotConverged {
 /// The fallback initial-guess speed, as a fraction of the speed limit.
 pub const FALLBACK_GUESS_SPEED_FRACTION: f64 = 0.5;
 
-/// One SCvx run from one initial-guess speed.
+/// One SCvx run from one initial guess.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GuessAttempt {
+    /// The kind of guess: `"linear"` or `"flat"` ([`GuessKind`]).
+    pub guess: &'static str,
     /// Guess speed as a fraction of the speed limit.
     pub guess_speed_fraction: f64,
     /// SCvx met its convergence test.
@@ -1148,9 +1172,19 @@ pub struct GuessAttempt {
     pub failure: Option<String>,
 }
 
+impl GuessKind {
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            GuessKind::Flat => "flat",
+            GuessKind::Linear => "linear",
+        }
+    }
+}
+
 impl GuessAttempt {
-    fn of(f: f64, t: &Trajectory, tol: &Tolerances) -> Self {
-        let checked = verify::check(&t.report, tol);
+    fn of(set: &ScvxSettings, t: &Trajectory) -> Self {
+        let checked = verify::check(&t.report, &set.tolerances);
         let verified = checked.is_ok();
         let failure = match (checked, &t.not_converged) {
             (Err(e), _) => Some(format!("verification: {e}")),
@@ -1161,7 +1195,8 @@ impl GuessAttempt {
             (Ok(()), None) => None,
         };
         Self {
-            guess_speed_fraction: f,
+            guess: set.guess.name(),
+            guess_speed_fraction: set.guess_speed_fraction,
             converged: t.converged,
             verified,
             iterations: t.iterations(),
@@ -1176,13 +1211,16 @@ impl GuessAttempt {
 /// `set.tolerances`) and [`Trajectory::not_converged`] set when SCvx did not
 /// converge (for callers that verify and refuse themselves).
 ///
-/// Line of sight everywhere (Problem 1): SCvx starts from a guess at
+/// Line of sight everywhere (Problem 1): SCvx starts from `set.guess` at
 /// `set.guess_speed_fraction` of the speed limit (a guess near the limit
 /// ends near a fast local optimum: the trust region moves the final time
 /// only slowly); when it does not converge from there, fails in the convex
-/// solver, or ends outside the tolerances, it runs once more from
-/// [`FALLBACK_GUESS_SPEED_FRACTION`]. [`Trajectory::guess_attempts`] lists
-/// the runs.
+/// solver, or ends outside the tolerances, it runs again from the other kind
+/// of guess ([`GuessKind`]: the flatness guess starts with near-zero defects
+/// where the linear one's corners are far from dynamically feasible), and
+/// then from the linear guess at [`FALLBACK_GUESS_SPEED_FRACTION`]. The first
+/// run that converges and verifies is taken, else the last one that ran.
+/// [`Trajectory::guess_attempts`] lists the runs.
 pub fn solve_unchecked(
     p: &TrajectoryProblem,
     set: &ScvxSettings,
@@ -1194,49 +1232,86 @@ pub fn solve_unchecked(
             format!("is {f0}, expected in (0, 1]"),
         ));
     }
-    let run = |f: f64| {
-        solve_once(
-            p,
-            &ScvxSettings {
-                guess_speed_fraction: f,
+    let mut plans = vec![*set];
+    if p.los.mode == LosMode::Always {
+        let other = match set.guess {
+            GuessKind::Linear => GuessKind::Flat,
+            GuessKind::Flat => GuessKind::Linear,
+        };
+        plans.push(ScvxSettings {
+            guess: other,
+            ..*set
+        });
+        if f0 > FALLBACK_GUESS_SPEED_FRACTION {
+            plans.push(ScvxSettings {
+                guess: GuessKind::Linear,
+                guess_speed_fraction: FALLBACK_GUESS_SPEED_FRACTION,
                 ..*set
-            },
-        )
-    };
-    let fallback = (p.los.mode == LosMode::Always && f0 > FALLBACK_GUESS_SPEED_FRACTION)
-        .then_some(FALLBACK_GUESS_SPEED_FRACTION);
-    let first = run(f0);
-    let Some(f1) = fallback else {
-        // No fallback: the first run is the answer, whatever it is.
-        let mut t = first?;
-        t.guess_attempts = vec![GuessAttempt::of(f0, &t, &set.tolerances)];
-        return Ok(t);
-    };
-    let mut attempts = Vec::with_capacity(2);
-    match first {
-        Ok(mut t) => {
-            let a = GuessAttempt::of(f0, &t, &set.tolerances);
-            if a.failure.is_none() {
-                t.guess_attempts = vec![a];
-                return Ok(t);
-            }
-            attempts.push(a);
+            });
         }
-        // only the solver can fare differently from another guess
-        Err(e @ TrajectoryError::Solver { .. }) => attempts.push(GuessAttempt {
-            guess_speed_fraction: f0,
-            converged: false,
-            verified: false,
-            iterations: 0,
-            final_time_s: None,
-            failure: Some(e.to_string()),
-        }),
-        Err(e) => return Err(e),
     }
-    let mut t = run(f1)?;
-    attempts.push(GuessAttempt::of(f1, &t, &set.tolerances));
+    let mut attempts = Vec::with_capacity(plans.len());
+    let mut last: Option<Result<Trajectory, TrajectoryError>> = None;
+    for (i, s) in plans.iter().enumerate() {
+        if i > 0 {
+            crate::progress::report(
+                "trajectory",
+                0,
+                0,
+                &format!(
+                    "SCvx attempt {} of {}: from the {} guess at {:.0} % of the speed limit (the last: {})",
+                    i + 1,
+                    plans.len(),
+                    s.guess.name(),
+                    100.0 * s.guess_speed_fraction,
+                    attempts
+                        .last()
+                        .and_then(|a: &GuessAttempt| a.failure.clone())
+                        .unwrap_or_default()
+                ),
+            );
+        }
+        match solve_once(p, s) {
+            Ok(t) => {
+                let a = GuessAttempt::of(s, &t);
+                let good = a.failure.is_none();
+                attempts.push(a);
+                last = Some(Ok(t));
+                if good {
+                    break;
+                }
+            }
+            // only the solver (or a degenerate guess) can fare differently
+            // from another guess
+            Err(e @ (TrajectoryError::Solver { .. } | TrajectoryError::Guess(_))) => {
+                attempts.push(GuessAttempt {
+                    guess: s.guess.name(),
+                    guess_speed_fraction: s.guess_speed_fraction,
+                    converged: false,
+                    verified: false,
+                    iterations: 0,
+                    final_time_s: None,
+                    failure: Some(e.to_string()),
+                });
+                // a run that ran beats a solver failure
+                if !matches!(last, Some(Ok(_))) {
+                    last = Some(Err(e));
+                }
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    // the last run that ran (or the last failure when none did)
+    let mut t = match last {
+        Some(r) => r?,
+        None => unreachable_attempts()?,
+    };
     t.guess_attempts = attempts;
     Ok(t)
+}
+
+fn unreachable_attempts() -> Result<Trajectory, TrajectoryError> {
+    Err(TrajectoryError::Guess("no SCvx attempt ran".into()))
 }
 
 /// One SCvx run from the guess speed in `set`.
@@ -1384,6 +1459,27 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
             LosMode::Triggered => seg_dt.iter().map(|dt| dt / dtau).collect(),
         },
     };
+    let mut t0 = t0;
+    if p.los.mode == LosMode::Always && set.guess == GuessKind::Flat {
+        let wp_views: Vec<Option<usize>> = std::iter::once(None)
+            .chain(tour.order.iter().map(|&i| Some(i)))
+            .chain([None])
+            .collect();
+        let g = guess::flat(
+            &model,
+            p,
+            &wps,
+            &wp_nodes,
+            &wp_views,
+            set.guess_speed_fraction,
+        )?;
+        t0 = g.segment_dt_s.iter().sum();
+        init = Iterate {
+            x: g.x,
+            u: g.u,
+            s: g.segment_dt_s.iter().map(|dt| dt / dtau).collect(),
+        };
+    }
     let x_start = init.x[0];
 
     let lay = {
@@ -1393,9 +1489,12 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
         let ivp = is + (n - 1);
         let ivm = ivp + (n - 1) * NX;
         let ib = ivm + (n - 1) * NX;
+        let (ko_pairs, ko_start) = keep_out_pairs(p, &init.x);
         let mut l = Layout {
             n,
             n_ko,
+            ko_pairs,
+            ko_start,
             n_views,
             n_slow: if p.los.mode == LosMode::Triggered {
                 n
@@ -1525,6 +1624,18 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
     let mut last_state = (f64::INFINITY, f64::INFINITY);
     // SCANPLAN_SCVX_TRACE=1 prints one line per iteration to stderr
     let trace = std::env::var_os("SCANPLAN_SCVX_TRACE").is_some();
+    crate::progress::report(
+        "trajectory",
+        0,
+        set.max_iterations as u64,
+        &format!(
+            "SCvx: {n_views} views, {n} nodes, {} variables, up to {} iterations (guess at {:.0} % of the speed limit, setup {:.1} s)",
+            ctx.lay.nvar,
+            set.max_iterations,
+            100.0 * set.guess_speed_fraction,
+            setup_s + guess_s
+        ),
+    );
     for it in 0..set.max_iterations {
         let t_update = Instant::now();
         if it > 0 {
@@ -1659,6 +1770,22 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
             update_s,
             ipm_iterations: solver.solution.iterations,
         });
+        {
+            let elapsed_s = t_iters.elapsed().as_secs_f64();
+            let per_it = elapsed_s / (it + 1) as f64;
+            crate::progress::report(
+                "trajectory",
+                (it + 1) as u64,
+                set.max_iterations as u64,
+                &format!(
+                    "SCvx iteration {}/{}: ν {nu_l1:.2e}, step {step:.1e}, trust weight {w_used:.1e}, merit {j_ref:.5e}{}, {elapsed_s:.1} s, ≤ {:.0} s left",
+                    it + 1,
+                    set.max_iterations,
+                    if accepted { "" } else { " (rejected)" },
+                    per_it * (set.max_iterations - it - 1) as f64
+                ),
+            );
+        }
         // honest convergence: the step, the virtual control and every
         // buffer on a linearised constraint below tolerance
         let slack: Vec<usize> = (0..5)
@@ -1767,6 +1894,39 @@ fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, T
         timing,
         guess_attempts: Vec::new(),
     })
+}
+
+/// A keep-out gets a linearised row at a node when the node's first guess
+/// is within this distance of the ellipsoid (beyond its largest semi-axis),
+/// plus twice the guess's longest segment. The rest are far enough that the
+/// trust region does not bring the node near them; they stay in the CTCS
+/// integral and in the verification, so a node that does get near one is
+/// still penalised and refused. On a small scene every pair has a row.
+pub const KEEP_OUT_ROW_REACH_M: f64 = 15.0;
+
+/// The (node, keep-out) pairs of the linearised keep-out rows, by node, and
+/// where each node's pairs start.
+fn keep_out_pairs(p: &TrajectoryProblem, xs: &[State]) -> (Vec<(usize, usize)>, Vec<usize>) {
+    let longest_m = xs
+        .windows(2)
+        .map(|w| (w[1].fixed_rows::<3>(0) - w[0].fixed_rows::<3>(0)).norm())
+        .fold(0.0, f64::max);
+    let reach_m = KEEP_OUT_ROW_REACH_M + 2.0 * longest_m;
+    let mut pairs = Vec::new();
+    let mut start = Vec::with_capacity(xs.len() + 1);
+    for (k, x) in xs.iter().enumerate() {
+        start.push(pairs.len());
+        let r = x.fixed_rows::<3>(0).into_owned();
+        for (e, ko) in p.keep_outs.iter().enumerate() {
+            let c = Vector3::from(ko.centre_m);
+            let a = ko.semi_axes_m.iter().copied().fold(0.0, f64::max);
+            if (r - c).norm() - a <= reach_m {
+                pairs.push((k, e));
+            }
+        }
+    }
+    start.push(pairs.len());
+    (pairs, start)
 }
 
 fn trace_views() -> bool {

@@ -256,12 +256,25 @@ pub fn viewability_of_poses(
 ) -> Viewability {
     let candidates = poses;
     let (centre, radius) = target_ball(surface);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let total = candidates.len();
+    let step = (total / 20).max(1);
     let columns: Vec<Column> = candidates
         .par_iter()
         .map_init(Scratch::default, |s, pose| {
-            column(
+            let c = column(
                 points_m, surface, pose, params, occluders, &centre, radius, s,
-            )
+            );
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if k % step == 0 || k == total {
+                crate::progress::report(
+                    "visibility",
+                    k as u64,
+                    total as u64,
+                    &format!("{} target cells, camera poses seen", surface.len()),
+                );
+            }
+            c
         })
         .collect();
     let mut col_start = Vec::with_capacity(candidates.len() + 1);
