@@ -62,9 +62,7 @@ fn falling(j: usize, r: usize) -> f64 {
 fn basis_row(r: usize, tau_is_one: bool) -> [f64; 8] {
     let mut row = [0.0; 8];
     for (j, v) in row.iter_mut().enumerate() {
-        *v = if tau_is_one {
-            falling(j, r)
-        } else if j == r {
+        *v = if tau_is_one || j == r {
             falling(j, r)
         } else {
             0.0
@@ -155,8 +153,7 @@ impl Snap {
                 Vector3::zeros(),
             );
         }
-        for w in 1..m {
-            let fixed = accel_m_s2[w];
+        for (w, &fixed) in accel_m_s2.iter().enumerate().take(m).skip(1) {
             for r in 1..=6 {
                 match (fixed, r) {
                     (Some(acc), 2) => {

@@ -258,7 +258,7 @@ pub fn viewability_of_poses(
     let (centre, radius) = target_ball(surface);
     let done = std::sync::atomic::AtomicUsize::new(0);
     let total = candidates.len();
-    let step = (total / 20).max(1);
+    let step = (total / 10).max(1);
     let columns: Vec<Column> = candidates
         .par_iter()
         .map_init(Scratch::default, |s, pose| {
@@ -266,7 +266,7 @@ pub fn viewability_of_poses(
                 points_m, surface, pose, params, occluders, &centre, radius, s,
             );
             let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if k % step == 0 || k == total {
+            if k.is_multiple_of(step) || k == total {
                 crate::progress::report(
                     "visibility",
                     k as u64,
