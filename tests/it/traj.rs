@@ -734,3 +734,82 @@ fn vertical_speed_limits_hold_between_nodes() {
         .to_string();
     assert!(e.contains("vehicle.max_descent_m_s"), "{e}");
 }
+
+#[test]
+fn the_flatness_guess_alone_converges_and_verifies() {
+    use scanplan::traj::scvx::{solve_unchecked, GuessKind};
+    let p = problem(4, 30);
+    let set = ScvxSettings {
+        guess: GuessKind::Flat,
+        ..ScvxSettings::default()
+    };
+    let t = solve_unchecked(&p, &set).expect("solves");
+    let first = &t.guess_attempts[0];
+    assert_eq!(first.guess, "flat");
+    assert!(
+        first.failure.is_none(),
+        "the flat guess did not converge and verify: {:?}",
+        t.guess_attempts
+    );
+    assert_eq!(t.guess_attempts.len(), 1);
+    // it starts near dynamically feasible: the first iteration's virtual
+    // control is far below the linear guess's
+    let lin = solve_unchecked(
+        &p,
+        &ScvxSettings {
+            guess: GuessKind::Linear,
+            max_iterations: 1,
+            ..ScvxSettings::default()
+        },
+    )
+    .expect("one iteration");
+    let nu_flat = t.history[0].virtual_l1;
+    let nu_lin = lin.history[0].virtual_l1;
+    assert!(
+        nu_flat < nu_lin,
+        "first-iteration ν: flat {nu_flat:.3e}, linear {nu_lin:.3e}"
+    );
+}
+
+#[test]
+fn every_scvx_iteration_reports_progress() {
+    use std::sync::{Arc, Mutex};
+    use tracing_subscriber::layer::SubscriberExt;
+
+    #[derive(Clone, Default)]
+    struct Lines(Arc<Mutex<Vec<String>>>);
+    impl std::io::Write for Lines {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .unwrap()
+                .push(String::from_utf8_lossy(b).into_owned());
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let lines = Lines::default();
+    let sink = lines.clone();
+    let sub = tracing_subscriber::registry().with(
+        tracing_subscriber::fmt::layer()
+            .with_ansi(false)
+            .with_writer(move || sink.clone()),
+    );
+    let p = problem(4, 20);
+    let t = tracing::subscriber::with_default(sub, || {
+        // another test's thread may have cached the call sites as disabled
+        tracing::callsite::rebuild_interest_cache();
+        solve(&p, &ScvxSettings::default()).expect("solves")
+    });
+    let text = lines.0.lock().unwrap().concat();
+    assert!(text.contains("SCvx: 4 views, 20 nodes"), "{text}");
+    let its = text.matches("SCvx iteration ").count();
+    assert_eq!(its, t.iterations(), "{text}");
+    assert!(text.contains("ν "), "{text}");
+    assert!(
+        !text.contains('\u{1b}'),
+        "colour codes in a non-terminal log"
+    );
+}
