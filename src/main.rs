@@ -3,7 +3,10 @@
 //!
 //! Exit codes: 0 success; 2 for any error (bad input, a refused plan, an
 //! output that could not be written), with a message naming the file, field
-//! or value. Outputs are written atomically, so a failed run leaves none.
+//! or value; 3 when a dry run's flight misses the planned coverage by more
+//! than the margin; 4 when the command succeeded but the plan it made is the
+//! waypoint fallback, not the SCvx trajectory (`--strict` refuses instead).
+//! Outputs are written atomically, so a failed run leaves none.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -66,6 +69,10 @@ enum Command {
         /// How the plan is flown.
         #[command(flatten)]
         dry: DryRunArgs,
+        /// Refuse (exit 2) when the SCvx trajectory cannot be used, instead of
+        /// flying the waypoint fallback (exit 4).
+        #[arg(long)]
+        strict: bool,
     },
     /// Views stage: surface cells, candidate views, visibility (matrix A) and the set cover.
     Views {
@@ -128,8 +135,10 @@ enum Command {
         action: MissionAction,
     },
     /// Plan: scene → views → cover → tour → SCvx trajectory → verification; writes
-    /// trajectory.csv, plan.json and the MAVLink exports (exit 2, and only
-    /// plan_refused.json, when verification refuses the plan).
+    /// trajectory.csv, plan.json and the MAVLink exports. When the SCvx plan
+    /// cannot be used, the waypoint fallback through the same views is written
+    /// instead if it passes the safety gate (exit 4); otherwise (or with
+    /// --strict) exit 2 and only plan_refused.json, saying why and what to change.
     Plan {
         /// Mission file (TOML).
         mission: PathBuf,
@@ -145,6 +154,10 @@ enum Command {
         /// SCvx nodes per view (N = max(trajectory.nodes, this · waypoints + 2); default 10).
         #[arg(long)]
         nodes_per_view: Option<usize>,
+        /// Refuse (exit 2) when the SCvx trajectory cannot be used, instead of
+        /// writing the waypoint fallback (exit 4).
+        #[arg(long)]
+        strict: bool,
     },
     /// Our plan against a survey, orbits and a structure scan on the same scene: table + plots + report.html.
     Compare {
@@ -198,9 +211,13 @@ struct PlanArgs {
     /// Trajectory CSV written by `scanplan plan` (trajectory.csv).
     #[arg(long, conflicts_with_all = ["plan", "orbit"])]
     trajectory: Option<PathBuf>,
-    /// Plan this mission first (scene → views → trajectory) and fly the result.
+    /// Plan this mission first (scene → views → trajectory) and fly the result
+    /// (the waypoint fallback when the SCvx plan cannot be used: exit 4).
     #[arg(long, conflicts_with_all = ["trajectory", "orbit"])]
     plan: Option<PathBuf>,
+    /// With --plan: refuse (exit 2) instead of using the waypoint fallback.
+    #[arg(long, requires = "plan")]
+    strict: bool,
     /// Mission file whose [origin] is the frame origin when the trajectory CSV
     /// names none (default: the built-in mission's origin).
     #[arg(long)]
@@ -327,8 +344,13 @@ impl PlanArgs {
         }
         if let Some(path) = &self.plan {
             let m = Mission::from_file(path)?;
-            let o = scanplan::plan::run(&m, &scanplan::plan::PlanOptions::default())
+            let opts = scanplan::plan::PlanOptions {
+                strict: self.strict,
+                ..scanplan::plan::PlanOptions::default()
+            };
+            let o = scanplan::plan::run(&m, &opts)
                 .with_context(|| format!("--plan {}", path.display()))?;
+            note_fallback(&o);
             let frame = LocalFrame::from_origin(&m.origin);
             return Ok((
                 scanplan::plan::shifted(&o.sampled, &o.home_enu_m),
@@ -422,15 +444,42 @@ fn run_plan(
         Err(e) => {
             if let PlanError::Refused { report, .. } = &e {
                 let p = plan::write_refusal(report, out)?;
-                eprintln!("wrote the refused plan's report to {}", p.display());
+                eprintln!("wrote the refusal's report to {}", p.display());
             }
             return Err(e.into());
         }
     };
+    note_fallback(&o);
     let mc = MissionConfig::new(flavour);
     let files = plan::write(&o, mission, out, &mc, &SetpointConfig::default())?;
     let report = plan::PlanReport::of(&o, mission);
-    if !json {
+    if !json && o.fallback.is_some() {
+        let t = &o.times;
+        let f = &report.flight;
+        if let Some(fb) = &o.fallback {
+            println!(
+                "plan: FALLBACK — the waypoint mission through the {} views, not the SCvx trajectory, because:\n  {}",
+                f.views,
+                fb.cause.to_string().replace('\n', "\n  ")
+            );
+            println!(
+                "  fallback: {} waypoints (start, detours, views, end), time {:.2} s, distance {:.1} m; {}",
+                fb.flight.route.len(),
+                f.time_s,
+                f.distance_m,
+                fb.gate.to_string().lines().next().unwrap_or("")
+            );
+        }
+        println!(
+            "  stages: scene {:.2} s, views {:.2} s, cover {:.3} s, trajectory {:.2} s, fallback {:.3} s, total {:.2} s",
+            t.scene_s, t.views_s, t.cover_s, t.trajectory_s, t.sampling_s, t.total_s
+        );
+        println!(
+            "  wrote {} (plan.json \"kind\": \"fallback\")",
+            out.display()
+        );
+        println!("{}", serde_json::to_string_pretty(&files)?);
+    } else if !json {
         let t = &o.times;
         let f = &report.flight;
         println!(
@@ -605,6 +654,21 @@ fn run_upload(
 /// Set by Ctrl-C while streaming: the streamer stops and the vehicle holds.
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// Set when the plan this command made (and used) is the waypoint fallback:
+/// success then exits 4, not 0.
+static FALLBACK: AtomicBool = AtomicBool::new(false);
+
+/// Notes (for the exit code) and says on stderr that `o` is the waypoint fallback.
+fn note_fallback(o: &scanplan::plan::PlanOutcome) {
+    if let Some(fb) = &o.fallback {
+        FALLBACK.store(true, std::sync::atomic::Ordering::Relaxed);
+        eprintln!(
+            "warning: using the waypoint FALLBACK, not the SCvx trajectory: {}",
+            fb.cause.cause
+        );
+    }
+}
+
 extern "C" fn on_sigint(_: libc::c_int) {
     // Storing to an atomic is async-signal-safe.
     STOP.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -733,12 +797,16 @@ fn run(cli: Cli) -> Result<()> {
             out,
             json,
             dry,
+            strict,
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
             let t0 = std::time::Instant::now();
             let scene = scene::pipeline::process_mission(&m)?;
-            let opts = scanplan::plan::PlanOptions::default();
+            let opts = scanplan::plan::PlanOptions {
+                strict,
+                ..scanplan::plan::PlanOptions::default()
+            };
             let r = scanplan::plan::run_on_scene(&scene, t0.elapsed().as_secs_f64(), &m, &opts);
             let (o, p) = run_plan(&m, r, &out, dry.personality, json)?;
             let d = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
@@ -753,10 +821,14 @@ fn run(cli: Cli) -> Result<()> {
             json,
             flavour,
             nodes_per_view,
+            strict,
         } => {
             let m = Mission::from_file(&mission)?;
             let out = out.unwrap_or_else(|| m.output_dir().join("plan"));
-            let mut opts = scanplan::plan::PlanOptions::default();
+            let mut opts = scanplan::plan::PlanOptions {
+                strict,
+                ..scanplan::plan::PlanOptions::default()
+            };
             if let Some(n) = nodes_per_view {
                 opts.nodes_per_view = n;
             }
@@ -1006,6 +1078,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     match run(cli) {
+        Ok(()) if FALLBACK.load(std::sync::atomic::Ordering::Relaxed) => ExitCode::from(4),
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // The typed errors embed their source in their own message, so

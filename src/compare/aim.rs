@@ -50,6 +50,9 @@ pub struct Aim {
     /// Whether ours is the SCvx trajectory (false: the waypoint fallback,
     /// so the verdict is not about the optimised plan).
     pub ours_from_scvx: bool,
+    /// Why ours may not be flown (it fails the safety gate, or enters a
+    /// keep-out): then the aim is not met, whatever the figures.
+    pub ours_unsafe: Option<String>,
 }
 
 impl Aim {
@@ -71,7 +74,17 @@ impl Aim {
             time_ratio: ratio,
             met: ours.coverage_pct + 1e-9 >= best.coverage_pct && ratio <= TIME_SHARE_MAX,
             ours_from_scvx,
+            ours_unsafe: None,
         })
+    }
+
+    /// The aim with ours found unsafe (`why`): not met. None leaves it as it is.
+    pub fn with_unsafe(mut self, why: Option<String>) -> Self {
+        if let Some(w) = why {
+            self.met = false;
+            self.ours_unsafe = Some(w);
+        }
+        self
     }
 
     /// The sentence: "best baseline X a %, ours b % in c % of its flight
@@ -90,8 +103,18 @@ impl Aim {
                 format!("<b>{verdict}</b>"),
             ),
         };
+        let why = match &self.ours_unsafe {
+            Some(w) => format!(
+                " ({})",
+                match markup {
+                    Markup::Html => html_escape(w),
+                    _ => w.clone(),
+                }
+            ),
+            None => String::new(),
+        };
         format!(
-            "best baseline {name} {:.2} %, ours {:.2} % in {:.0} % of its flight time → {verdict}{}",
+            "best baseline {name} {:.2} %, ours {:.2} % in {:.0} % of its flight time → {verdict}{why}{}",
             self.baseline_coverage_pct,
             self.our_coverage_pct,
             100.0 * self.time_ratio,
@@ -189,6 +212,32 @@ mod tests {
             fb.sentence(Markup::Html),
             "best baseline <code>a&lt;b</code> 90.00 %, ours 95.00 % in 10 % of its flight time → <b>met</b> (ours is the waypoint fallback, not the SCvx plan)"
         );
+    }
+
+    /// The issue's case: a fallback whose figures meet the aim but whose
+    /// least clearance is −2.20 m (inside a keep-out) does not meet it.
+    #[test]
+    fn an_unsafe_plan_never_meets_the_aim() {
+        let a = Aim::of(
+            e("ours (fallback)", 99.6, 30.0),
+            &[e("orbits", 99.0, 100.0)],
+            false,
+        )
+        .expect("a baseline");
+        assert!(a.met, "the figures alone meet it");
+        let a = a.with_unsafe(Some(
+            "ours enters a keep-out: least clearance -2.20 m".into(),
+        ));
+        assert!(!a.met);
+        assert_eq!(
+            a.sentence(Markup::Plain),
+            "best baseline orbits 99.00 %, ours 99.60 % in 30 % of its flight time → not met (ours enters a keep-out: least clearance -2.20 m) (ours is the waypoint fallback, not the SCvx plan)"
+        );
+        // None leaves a verdict alone.
+        let b = Aim::of(e("ours", 99.6, 30.0), &[e("orbits", 99.0, 100.0)], true)
+            .expect("a baseline")
+            .with_unsafe(None);
+        assert!(b.met && b.ours_unsafe.is_none());
     }
 
     #[test]

@@ -49,7 +49,7 @@ use crate::views::{ViewPlan, ViewsError};
 pub use aim::{Aim, AimEntry, Markup};
 use baselines::{BaselineParams, Footprint};
 use metrics::{PathSample, PlanMetrics};
-use profile::{SpeedLimits, Waypoint};
+use profile::Waypoint;
 
 /// A failure of the comparison.
 #[derive(Debug, thiserror::Error)]
@@ -115,6 +115,8 @@ pub struct OurPlan {
     /// triggers follow the views' in the sampled trajectory (ids from
     /// `views.len()`); empty for the waypoint fallback.
     pub in_passing_poses: Vec<Pose>,
+    /// Where the flight ends, ENU m (the start unless `trajectory.end_m`).
+    pub end_m: Point3<f64>,
 }
 
 /// Limits the dynamics plots draw.
@@ -162,6 +164,9 @@ pub struct Comparison {
     /// Every plan flown on the emulator ([`fly::fly_all`]), same order as
     /// `plans`; None until flown.
     pub flown: Option<Vec<fly::FlownRow>>,
+    /// The safety gate on our plan's modelled flight (what `plan` and
+    /// `dry-run` check before anything flies).
+    pub ours_gate: fly::GateVerdict,
 }
 
 impl Comparison {
@@ -178,6 +183,27 @@ impl Comparison {
             .collect();
         let (ours, baselines) = e.split_first()?;
         Aim::of(*ours, baselines, self.ours.flight.is_ok())
+            .map(|a| a.with_unsafe(self.ours_unsafe()))
+    }
+
+    /// Why our plan may not be flown: it fails the safety gate, or its
+    /// modelled flight enters a keep-out hull (None: neither).
+    pub fn ours_unsafe(&self) -> Option<String> {
+        if !self.ours_gate.passed {
+            return Some(format!(
+                "ours fails the safety gate: {}",
+                self.ours_gate.summary
+            ));
+        }
+        self.rows
+            .first()
+            .filter(|r| r.min_clearance_m < 0.0)
+            .map(|r| {
+                format!(
+                    "ours enters a keep-out: least clearance {:.2} m",
+                    r.min_clearance_m
+                )
+            })
     }
 
     /// The aim's verdict on the flown figures (emulator flight time, coverage
@@ -195,6 +221,7 @@ impl Comparison {
         let (ours, baselines) = rows.split_first()?;
         let baselines: Vec<AimEntry> = baselines.iter().filter_map(entry).collect();
         Aim::of(entry(ours)?, &baselines, self.ours.flight.is_ok())
+            .map(|a| a.with_unsafe(self.ours_unsafe()))
     }
 
     /// The JSON document of `compare.json`.
@@ -215,6 +242,7 @@ impl Comparison {
             "scvx_converged": self.ours.flight.as_ref().map(|f| f.0.converged).ok(),
             "scvx_error": self.ours.flight.as_ref().err().map(|e| e.to_string()),
             "ours_from_scvx": self.ours.flight.is_ok(),
+            "ours_gate": self.ours_gate,
             "aim": self.aim(),
             "flown": self.flown,
             "aim_flown": self.aim_flown(),
@@ -246,22 +274,40 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
     let scene = crate::scene::pipeline::process_mission(mission)?;
     let scene_s = t.elapsed().as_secs_f64();
     progress.stage("views, cover, SCvx, verification (ours)");
-    let opts = PlanOptions::default();
+    // strict: the SCvx plan or its refusal; the fallback is built below,
+    // with the same route and profile `plan` offers, and flagged.
+    let opts = PlanOptions {
+        strict: true,
+        ..PlanOptions::default()
+    };
     let (ours, view_plan, home_m) = match crate::plan::run_on_scene(&scene, scene_s, mission, &opts)
     {
-        Ok(o) => {
-            let home_m = o.problem.start_m;
+        Ok(crate::plan::PlanOutcome {
+            trajectory: Some(trajectory),
+            views,
+            problem,
+            sampled,
+            in_passing_poses,
+            ..
+        }) => {
+            let home_m = problem.start_m;
             (
                 OurPlan {
-                    selected: o.views.selected,
-                    views: o.views.planned,
-                    route: o.problem.views,
-                    flight: Ok((o.trajectory, o.sampled)),
-                    in_passing_poses: o.in_passing_poses,
+                    selected: views.selected,
+                    views: views.planned,
+                    route: problem.views,
+                    flight: Ok((trajectory, sampled)),
+                    in_passing_poses,
+                    end_m: problem.end_m,
                 },
-                o.views.plan,
+                views.plan,
                 home_m,
             )
+        }
+        Ok(_) => {
+            return Err(CompareError::Plan(PlanError::Method(
+                "a strict plan gave no SCvx trajectory".into(),
+            )))
         }
         Err(
             e @ (PlanError::Trajectory(_) | PlanError::Refused { .. } | PlanError::NoStart { .. }),
@@ -269,16 +315,17 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
             tracing::warn!(error = %e, "our plan failed in its trajectory stage: waypoint fallback");
             progress.stage("views + cover (ours, waypoint fallback)");
             let (views, _, _) = crate::plan::run_views(&scene, mission, &opts)?;
-            // The same start and detours around the keep-outs the optimiser
-            // was given (a home of our own when no start was found).
-            let (home_m, route) =
+            // The same start and end the optimiser was given (a home of our
+            // own when no start was found).
+            let (home_m, end_m, route) =
                 match crate::plan::trajectory_problem(&scene, &views, mission, &opts) {
-                    Ok(p) => (p.start_m, p.views),
+                    Ok(p) => (p.start_m, p.end_m, p.views),
                     Err(_) => {
                         let zone = target_zone(&scene)?;
                         let fp = Footprint::of(&views.plan.frame, &zone.hull_vertices_m);
                         let bp = baseline_params(mission);
-                        (home_point(&scene, &fp, &bp, mission), views.planned.clone())
+                        let home = home_point(&scene, &fp, &bp, mission);
+                        (home, home, views.planned.clone())
                     }
                 };
             (
@@ -288,6 +335,7 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                     route,
                     flight: Err(std::sync::Arc::new(e)),
                     in_passing_poses: Vec::new(),
+                    end_m,
                 },
                 views.plan,
                 home_m,
@@ -332,9 +380,8 @@ pub fn compare_on(
     let vp = mission.vehicle.params();
     // g sin θ keeps the tilt of a + g ẑ within θ for an acceleration in any
     // direction (a climb that decelerates too).
-    let accel = (G0 * vp.max_tilt_rad.sin())
-        .min(vp.thrust_max_n / vp.mass_kg - G0)
-        .max(0.5);
+    let speed = crate::plan::fallback::speed_limits(&vp);
+    let accel = speed.accel_m_s2;
     let limits = Limits {
         max_speed_m_s: vp.max_speed_m_s,
         thrust_n: [vp.thrust_min_n, vp.thrust_max_n],
@@ -348,12 +395,6 @@ pub fn compare_on(
     let cam = view_plan.visibility.camera;
     let rate_hz = mission.trajectory.sample_rate_hz;
 
-    let speed = SpeedLimits {
-        cruise_m_s: vp.max_speed_m_s,
-        accel_m_s2: accel,
-        stop_turn_rad: 45f64.to_radians(),
-        mass_kg: vp.mass_kg,
-    };
     let n_views = ours.views.len();
     let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
         Ok((traj, _)) => {
@@ -388,27 +429,21 @@ pub fn compare_on(
             (samples_of_scvx(traj, rate_hz), images, d, mission)
         }
         Err(e) => {
-            // No SCvx plan: fly the same views (and the optimiser's detours,
-            // without images) in the tour's order as a waypoint mission (the
-            // baselines' profile), and say so.
-            let pts: Vec<Point3<f64>> = ours.route.iter().map(|v| v.position_m).collect();
+            // No SCvx plan: the waypoint fallback `plan` offers — the same
+            // views in tour order with the detours of every leg that cuts a
+            // keep-out, the baselines' profile, the camera on each view's
+            // look-at at the view and on the target between — and say so.
             let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
-            let tour = crate::traj::tour::plan(&home_m, &home_m, &pts, &zones);
-            let mut wps = vec![Waypoint {
-                position_m: home_m,
-                camera_dir: (target_centre_m - home_m).normalize(),
-                image: false,
-            }];
-            for &i in &tour.order {
-                let v = &ours.route[i];
-                wps.push(Waypoint {
-                    position_m: v.position_m,
-                    camera_dir: (v.look_at_m - v.position_m).normalize(),
-                    image: i < n_views,
-                });
-            }
-            wps.push(wps[0]);
-            let flown = profile::fly(&wps, &speed, rate_hz);
+            let route = crate::plan::fallback::route(
+                &home_m,
+                &ours.end_m,
+                &ours.views,
+                &target_centre_m,
+                &zones,
+                mission.trajectory.min_altitude_m,
+            );
+            let fb =
+                crate::plan::fallback::fly(route, &ours.views, &target_centre_m, &speed, rate_hz);
             let images = ours
                 .views
                 .iter()
@@ -418,13 +453,12 @@ pub fn compare_on(
                 "NOT SCvx: {} views by {} cover flown as a waypoint mission in tour order, because the pipeline gave no trajectory ({e})",
                 n_views, mission.views.method
             );
-            let (trajectory, planned_poses) = fly::waypoint_trajectory(&flown);
             let mission = Some(fly::MissionSource {
-                trajectory,
-                planned_poses,
+                trajectory: fb.sampled.clone(),
+                planned_poses: crate::plan::image_poses(&ours.views, &[]),
                 ours: true,
             });
-            (point_mass_samples(&flown), images, d, mission)
+            (point_mass_samples(&fb.flown), images, d, mission)
         }
     };
     let mut plans = vec![PlanRecord {
@@ -532,6 +566,15 @@ pub fn compare_on(
             )
         })
         .collect();
+    let ctx = crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(&scene));
+    let ours_gate = match plans.first().and_then(|p| p.mission.as_ref()) {
+        Some(m) => fly::gate(&m.trajectory, &ctx),
+        None => fly::GateVerdict {
+            passed: false,
+            summary: "error: no mission".into(),
+            detail: String::new(),
+        },
+    };
     Ok(Comparison {
         mission: mission.name.clone().unwrap_or_else(|| "mission".into()),
         scene,
@@ -545,6 +588,7 @@ pub fn compare_on(
         rows,
         limits,
         flown: None,
+        ours_gate,
     })
 }
 

@@ -39,7 +39,7 @@ pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
 };
-pub use traj::{TrajectorySection, VehicleSection};
+pub use traj::{TolerancesSection, TrajectorySection, VehicleSection};
 pub use views::ViewsSection;
 
 /// A failure to read or validate a mission file.

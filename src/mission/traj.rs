@@ -28,6 +28,20 @@
 //! slow_zone_max_tilt_deg = 5.0 # triggered: largest body tilt a view may need (camera pitch beyond view_look_deg)
 //! # start_m = [x, y, z]   # optional take-off / hover point, ENU m (default: chosen by `plan`)
 //! # end_m = [x, y, z]     # optional end point (default: the start)
+//!
+//! [trajectory.tolerances]   # allowed excess per constraint when the plan is verified at 100 Hz
+//! check_dt_s = 0.01         # largest verification step, s (≤ 0.01: at least 100 Hz)
+//! keep_out_m = 0.05         # depth inside a keep-out ellipsoid, m
+//! line_of_sight = 0.001     # c₁ = cos(los_max) − cos(angle to the target), no unit
+//! speed_m_s = 0.02          # speed, climb, descent, slow-zone speed
+//! rate_deg_s = 1.146        # body rate (0.02 rad/s)
+//! tilt_deg = 0.286          # tilt (0.005 rad)
+//! altitude_m = 0.01         # lowest / highest altitude
+//! defect_m = 0.01           # position jump between a propagated segment and its next node
+//! defect_attitude = 0.001   # attitude jump there (quaternion components)
+//! view_position_m = 0.01    # a view node's distance beyond view_tolerance_m
+//! view_look_deg = 0.286     # a view node's camera angle beyond view_look_deg (0.005 rad)
+//! control_rel = 0.0001      # thrust, torque and thrust-rate bounds, relative
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -36,7 +50,7 @@ use nalgebra::Point3;
 
 use crate::scene::keepout::Ellipsoid;
 use crate::traj::{
-    LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryProblem, VehicleParams,
+    LosMode, LosParams, PlannedView, ScvxSettings, Tolerances, TrajectoryProblem, VehicleParams,
 };
 
 /// `los_mode` of the `[trajectory]` section.
@@ -252,6 +266,108 @@ pub struct TrajectorySection {
     pub start_m: Option<[f64; 3]>,
     /// End point, ENU m; None: the start.
     pub end_m: Option<[f64; 3]>,
+    /// `[trajectory.tolerances]`: what the verification allows.
+    pub tolerances: TolerancesSection,
+}
+
+/// `[trajectory.tolerances]`: the allowed excess of each constraint when a
+/// plan is verified between its nodes (`traj::verify`), in mission units;
+/// the defaults are [`Tolerances::default`]. A plan with any constraint
+/// beyond its limit by more than this is not flown as the SCvx plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TolerancesSection {
+    /// Largest verification step, s (≤ 0.01: at least 100 Hz).
+    pub check_dt_s: f64,
+    /// Depth inside a keep-out ellipsoid, m.
+    pub keep_out_m: f64,
+    /// Line of sight: c₁ = cos(los_max) − cos(angle to the target), no unit.
+    pub line_of_sight: f64,
+    /// Speed, climb, descent and slow-zone speed, m/s.
+    pub speed_m_s: f64,
+    /// Body rate, degrees/s.
+    pub rate_deg_s: f64,
+    /// Tilt, degrees.
+    pub tilt_deg: f64,
+    /// Lowest and highest altitude, m.
+    pub altitude_m: f64,
+    /// Position defect at a node, m.
+    pub defect_m: f64,
+    /// Attitude defect at a node (quaternion components).
+    pub defect_attitude: f64,
+    /// A view node's distance beyond `trajectory.view_tolerance_m`, m.
+    pub view_position_m: f64,
+    /// A view node's camera angle beyond `trajectory.view_look_deg`, degrees.
+    pub view_look_deg: f64,
+    /// Thrust, torque and thrust-rate bounds, relative.
+    pub control_rel: f64,
+}
+
+impl Default for TolerancesSection {
+    fn default() -> Self {
+        let t = Tolerances::default();
+        Self {
+            check_dt_s: t.check_dt_s,
+            keep_out_m: t.keep_out_m,
+            line_of_sight: t.line_of_sight,
+            speed_m_s: t.speed_m_s,
+            rate_deg_s: t.rate_rad_s.to_degrees(),
+            tilt_deg: t.tilt_rad.to_degrees(),
+            altitude_m: t.altitude_m,
+            defect_m: t.defect_m,
+            defect_attitude: t.defect_q,
+            view_position_m: t.view_m,
+            view_look_deg: t.view_rad.to_degrees(),
+            control_rel: t.control_rel,
+        }
+    }
+}
+
+impl TolerancesSection {
+    /// The verification tolerances in SI units (radians).
+    pub fn tolerances(&self) -> Tolerances {
+        Tolerances {
+            check_dt_s: self.check_dt_s,
+            keep_out_m: self.keep_out_m,
+            line_of_sight: self.line_of_sight,
+            speed_m_s: self.speed_m_s,
+            rate_rad_s: self.rate_deg_s.to_radians(),
+            tilt_rad: self.tilt_deg.to_radians(),
+            altitude_m: self.altitude_m,
+            defect_m: self.defect_m,
+            defect_q: self.defect_attitude,
+            view_m: self.view_position_m,
+            view_rad: self.view_look_deg.to_radians(),
+            control_rel: self.control_rel,
+        }
+    }
+
+    /// Range checks; the error names the field.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let dt = self.check_dt_s;
+        if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {
+            return Err((
+                "trajectory.tolerances.check_dt_s".into(),
+                format!("is {dt}, expected 0 < check_dt_s <= 0.01 (at least 100 Hz)"),
+            ));
+        }
+        for (f, v) in [
+            ("keep_out_m", self.keep_out_m),
+            ("line_of_sight", self.line_of_sight),
+            ("speed_m_s", self.speed_m_s),
+            ("rate_deg_s", self.rate_deg_s),
+            ("tilt_deg", self.tilt_deg),
+            ("altitude_m", self.altitude_m),
+            ("defect_m", self.defect_m),
+            ("defect_attitude", self.defect_attitude),
+            ("view_position_m", self.view_position_m),
+            ("view_look_deg", self.view_look_deg),
+            ("control_rel", self.control_rel),
+        ] {
+            positive(&format!("trajectory.tolerances.{f}"), v)?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for TrajectorySection {
@@ -273,6 +389,7 @@ impl Default for TrajectorySection {
             slow_zone_max_tilt_deg: 5.0,
             start_m: None,
             end_m: None,
+            tolerances: TolerancesSection::default(),
         }
     }
 }
@@ -320,10 +437,12 @@ impl TrajectorySection {
         }
     }
 
-    /// SCvx settings (defaults, with this section's iteration limit).
+    /// SCvx settings (defaults, with this section's iteration limit and
+    /// verification tolerances).
     pub fn settings(&self) -> ScvxSettings {
         ScvxSettings {
             max_iterations: self.max_iterations,
+            tolerances: self.tolerances.tolerances(),
             ..ScvxSettings::default()
         }
     }
@@ -388,6 +507,7 @@ impl TrajectorySection {
                 }
             }
         }
-        positive("trajectory.sample_rate_hz", self.sample_rate_hz)
+        positive("trajectory.sample_rate_hz", self.sample_rate_hz)?;
+        self.tolerances.validate()
     }
 }

@@ -29,8 +29,24 @@
 //! fallback to a slower initial guess, listed in `guess_attempts`) and the
 //! plan is refused here, so that a refusal ([`PlanError::Refused`]) carries the
 //! whole report (every constraint's worst sample), not only the worst one.
+//!
+//! **Refusal or fallback.** When the SCvx plan cannot be used — SCvx did not
+//! converge, the plan fails verification, the convex solver failed, a
+//! requirement is found unreachable before optimising, or no take-off point
+//! was found — the cause is said in the user's terms ([`refusal::Refusal`]:
+//! the cause, the constraints by keep-out cluster / view number and position
+//! in degrees, metres, m/s, the mission settings that would help with their
+//! current values). Unless [`PlanOptions::strict`], the selected views are
+//! then flown as a waypoint mission ([`fallback`]); that fallback is offered
+//! ([`PlanKind::Fallback`], with the cause) only when it passes the safety
+//! gate (`safety::check` with the mission's `[geofence]` and `[vehicle]`)
+//! and stays within `trajectory.min_altitude_m` and `vehicle.max_alt_m`;
+//! otherwise the plan is refused ([`PlanError::Refused`]) saying why the
+//! fallback was not offered either.
 
 pub mod captures;
+pub mod fallback;
+pub mod refusal;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -48,7 +64,7 @@ use crate::scene::keepout::KeepOutKind;
 use crate::scene::pipeline::{Scene, SceneError};
 use crate::traj::{
     PlannedView, SampledTrajectory, ScvxSettings, Trajectory, TrajectoryError, TrajectoryProblem,
-    VerificationReport, Violation,
+    VerificationReport,
 };
 use crate::views::camera::Pose;
 use crate::views::{ViewPlan, ViewsError};
@@ -60,6 +76,9 @@ pub struct PlanOptions {
     pub method: Option<Method>,
     /// Nodes per selected view: N = max(trajectory.nodes, nodes_per_view · views + 2).
     pub nodes_per_view: usize,
+    /// Refuse when the SCvx plan cannot be used, instead of offering the
+    /// waypoint fallback.
+    pub strict: bool,
 }
 
 impl Default for PlanOptions {
@@ -67,8 +86,33 @@ impl Default for PlanOptions {
         Self {
             method: None,
             nodes_per_view: 10,
+            strict: false,
         }
     }
+}
+
+/// Which plan was made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanKind {
+    /// The SCvx trajectory, converged and verified.
+    Scvx,
+    /// The waypoint fallback through the same views (the SCvx plan could
+    /// not be used: see [`FallbackOutcome::cause`]).
+    Fallback,
+}
+
+/// What the waypoint fallback is, and why it was made.
+#[derive(Debug, Clone)]
+pub struct FallbackOutcome {
+    /// Why the SCvx plan was not used.
+    pub cause: refusal::Refusal,
+    /// The safety gate's report on the fallback (passed).
+    pub gate: crate::safety::SafetyReport,
+    /// The route and its speed profile.
+    pub flight: fallback::FallbackFlight,
+    /// The SCvx trajectory that was not used (None when SCvx gave none).
+    pub scvx_attempt: Option<Box<Trajectory>>,
 }
 
 /// A failure of the planning pipeline: each stage's error, or a refused plan.
@@ -102,25 +146,15 @@ pub enum PlanError {
     /// The trajectory stage failed (malformed or infeasible problem, solver failure).
     #[error("plan: trajectory stage: {0}")]
     Trajectory(TrajectoryError),
-    /// The converged plan violates a constraint between its nodes.
-    #[error("plan refused by verification: {constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}, excess {excess:.3e} > tolerance {tolerance:.3e} ({others} other constraint(s) also exceeded)")]
+    /// The SCvx plan cannot be used (not converged, fails verification,
+    /// solver failure, unreachable requirement, no take-off point) and no
+    /// waypoint fallback is offered (`strict`, or it fails the safety gate).
+    #[error("{refusal}")]
     Refused {
-        /// Constraint name (as in the report).
-        constraint: String,
-        /// Time of its worst sample, s.
-        t_s: f64,
-        /// Its value there.
-        value: f64,
-        /// Its limit.
-        limit: f64,
-        /// value − limit.
-        excess: f64,
-        /// Allowed excess.
-        tolerance: f64,
-        /// How many other constraints exceed their tolerance.
-        others: usize,
-        /// The report of the refused plan (what `plan_refused.json` holds).
-        report: Box<PlanReport>,
+        /// Cause, constraints and settings, in the user's terms.
+        refusal: Box<refusal::Refusal>,
+        /// What `plan_refused.json` holds.
+        report: Box<RefusedReport>,
     },
     /// Building the MAVLink outputs failed.
     #[error("plan: MAVLink outputs: {0}")]
@@ -329,11 +363,14 @@ pub struct PlanOutcome {
     pub views: ViewsOutcome,
     /// What the optimiser was given.
     pub problem: TrajectoryProblem,
-    /// The converged, verified trajectory (its `report` is the verification
-    /// with the mission's tolerances).
-    pub trajectory: Trajectory,
-    /// The trajectory at `trajectory.sample_rate_hz`, with a view event per
-    /// view and per image in passing.
+    /// The converged, verified SCvx trajectory (its `report` is the
+    /// verification with the mission's tolerances); None for the fallback.
+    pub trajectory: Option<Trajectory>,
+    /// Set when this is the waypoint fallback.
+    pub fallback: Option<FallbackOutcome>,
+    /// What is flown: the SCvx trajectory at `trajectory.sample_rate_hz`
+    /// with a view event per view and per image in passing, or the waypoint
+    /// fallback's flight.
     pub sampled: SampledTrajectory,
     /// Images in passing added to `sampled` ([`captures`]).
     pub in_passing: captures::InPassingSummary,
@@ -355,9 +392,18 @@ impl PlanOutcome {
         image_poses(&self.views.planned, &self.in_passing_poses)
     }
 
-    /// The verification report.
-    pub fn report(&self) -> &VerificationReport {
-        &self.trajectory.report
+    /// The SCvx plan's verification report (None for the fallback).
+    pub fn report(&self) -> Option<&VerificationReport> {
+        self.trajectory.as_ref().map(|t| &t.report)
+    }
+
+    /// SCvx or the waypoint fallback.
+    pub fn kind(&self) -> PlanKind {
+        if self.fallback.is_some() {
+            PlanKind::Fallback
+        } else {
+            PlanKind::Scvx
+        }
     }
 }
 
@@ -436,19 +482,99 @@ pub fn run_on_views(
         cover_s,
         ..StageTimes::default()
     };
-    let problem = trajectory_problem(scene, &views, mission, opts)?;
-    let home_enu_m = Point3::new(
-        problem.start_m.x,
-        problem.start_m.y,
-        scene.target_ground_z_m.min(problem.start_m.z),
-    );
+    let ctx = refusal::Context {
+        mission,
+        keep_outs: &scene.keep_outs,
+        selected: &views.selected,
+        nodes_per_view: opts.nodes_per_view,
+    };
     let settings = mission.trajectory.settings();
+    let problem = match trajectory_problem(scene, &views, mission, opts) {
+        Ok(p) => p,
+        Err(PlanError::NoStart {
+            keep_outs,
+            radius_m,
+        }) => {
+            let mut r = ctx.no_start(keep_outs, radius_m);
+            // The fallback flies no optimised path near the keep-outs: a
+            // start clear of the keep-out ellipsoids themselves (not
+            // inflated by 20 %), on rings out to twice as far, will do.
+            let target = target_of(scene, &views);
+            let start = if opts.strict {
+                None
+            } else {
+                start_on_rings(scene, &views.planned, &target, mission, 1.0, 40)
+            };
+            let Some(start) = start else {
+                r.fallback = Some(if opts.strict {
+                    STRICT.into()
+                } else {
+                    "no start clear of the keep-out ellipsoids for it either".into()
+                });
+                return Err(refused(r, mission, &views, None));
+            };
+            let p = problem_from(scene, &views, mission, opts, start);
+            let home_enu_m = home_of(scene, &p);
+            return offer_fallback(
+                scene,
+                mission,
+                opts,
+                Parts {
+                    views,
+                    problem: p,
+                    home_enu_m,
+                    times,
+                    settings,
+                    t_all,
+                },
+                r,
+                None,
+            );
+        }
+        Err(e) => return Err(e),
+    };
+    let home_enu_m = home_of(scene, &problem);
     let t = Instant::now();
     // unchecked: a plan that did not converge or fails the verification is
-    // refused below, with the whole verification report
-    let trajectory = crate::traj::scvx::solve_unchecked(&problem, &settings)?;
+    // refused (or replaced by the fallback) below, with the whole report
+    let solved = crate::traj::scvx::solve_unchecked(&problem, &settings);
+    let trajectory = match solved {
+        Ok(t) => t,
+        Err(e @ TrajectoryError::Invalid { .. }) => return Err(PlanError::Trajectory(e)),
+        Err(e) => {
+            times.trajectory_s = t.elapsed().as_secs_f64();
+            let r = ctx.trajectory_error(&problem, &e);
+            let parts = Parts {
+                views,
+                problem,
+                home_enu_m,
+                times,
+                settings,
+                t_all,
+            };
+            return offer_fallback(scene, mission, opts, parts, r, None);
+        }
+    };
     times.verify_s = trajectory.timing.verify_s;
     times.trajectory_s = t.elapsed().as_secs_f64() - times.verify_s;
+    let cause = match &trajectory.not_converged {
+        Some(nc) => Some(ctx.not_converged(&problem, &trajectory, nc)),
+        None if !refusal::exceeded(&trajectory).is_empty() => {
+            Some(ctx.verification(&problem, &trajectory))
+        }
+        None => None,
+    };
+    if let Some(r) = cause {
+        let parts = Parts {
+            views,
+            problem,
+            home_enu_m,
+            times,
+            settings,
+            t_all,
+        };
+        return offer_fallback(scene, mission, opts, parts, r, Some(trajectory));
+    }
     let t = Instant::now();
     let mut sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
     // detour waypoints (view ids past the selection) trigger no camera
@@ -463,67 +589,289 @@ pub fn run_on_views(
         &crate::views::visibility_model(scene, &views.plan),
         &views.plan.viewability.views_per_cell,
         mission.views.k as u32,
-        &captures::InPassingSettings {
-            max_images: mission.views.in_passing_max,
-            min_interval_s: mission.views.in_passing_interval_s,
-            scan_rate_hz: 10.0,
-            min_new_cells: 1,
-            robust_k: mission.views.in_passing_k as u32,
-            // Slow zones exist for sharp pictures: in triggered mode images in
-            // passing are taken only at slow-zone speed.
-            max_speed_m_s: matches!(
-                mission.trajectory.los_mode,
-                crate::mission::traj::LosModeSetting::Triggered
-            )
-            .then_some(mission.trajectory.slow_zone_speed_m_s),
-        },
+        &in_passing_settings(mission, mission.views.in_passing_max),
     );
     times.in_passing_s = t.elapsed().as_secs_f64();
     times.total_s = scene_s + views_s + cover_s + t_all.elapsed().as_secs_f64();
-    let outcome = PlanOutcome {
+    Ok(PlanOutcome {
         scene: SceneSummary::of(scene),
         views,
         problem,
-        trajectory,
+        trajectory: Some(trajectory),
+        fallback: None,
         sampled,
         in_passing,
         in_passing_poses,
         home_enu_m,
         times,
         settings,
+    })
+}
+
+const STRICT: &str = "--strict: the waypoint fallback is not offered";
+
+fn in_passing_settings(mission: &Mission, max_images: usize) -> captures::InPassingSettings {
+    captures::InPassingSettings {
+        max_images,
+        min_interval_s: mission.views.in_passing_interval_s,
+        scan_rate_hz: 10.0,
+        min_new_cells: 1,
+        robust_k: mission.views.in_passing_k as u32,
+        // Slow zones exist for sharp pictures: in triggered mode images in
+        // passing are taken only at slow-zone speed.
+        max_speed_m_s: matches!(
+            mission.trajectory.los_mode,
+            crate::mission::traj::LosModeSetting::Triggered
+        )
+        .then_some(mission.trajectory.slow_zone_speed_m_s),
+    }
+}
+
+/// The ground point under the start (the MAVLink home).
+fn home_of(scene: &Scene, p: &TrajectoryProblem) -> Point3<f64> {
+    Point3::new(
+        p.start_m.x,
+        p.start_m.y,
+        scene.target_ground_z_m.min(p.start_m.z),
+    )
+}
+
+/// What the trajectory stage had when the SCvx plan could not be used.
+struct Parts {
+    views: ViewsOutcome,
+    problem: TrajectoryProblem,
+    home_enu_m: Point3<f64>,
+    times: StageTimes,
+    settings: ScvxSettings,
+    t_all: Instant,
+}
+
+/// The refusal `r` as an error, with its `plan_refused.json`.
+fn refused(
+    r: refusal::Refusal,
+    mission: &Mission,
+    views: &ViewsOutcome,
+    plan: Option<PlanReport>,
+) -> PlanError {
+    let report = RefusedReport {
+        mission: mission.name.clone(),
+        kind: "refused",
+        refusal: r.clone(),
+        views: views.planned.len(),
+        selected: views.selected.clone(),
+        plan,
     };
-    let exceeded: Vec<&Violation> = outcome
-        .report()
-        .constraints
+    PlanError::Refused {
+        refusal: Box::new(r),
+        report: Box::new(report),
+    }
+}
+
+/// The waypoint fallback for `parts` (refused with `r` unless
+/// `opts.strict` is off and the fallback passes the safety gate and the
+/// altitude limits); `attempt` is the SCvx trajectory that was not used.
+fn offer_fallback(
+    scene: &Scene,
+    mission: &Mission,
+    opts: &PlanOptions,
+    parts: Parts,
+    mut r: refusal::Refusal,
+    attempt: Option<Trajectory>,
+) -> Result<PlanOutcome, PlanError> {
+    let Parts {
+        views,
+        problem,
+        home_enu_m,
+        mut times,
+        settings,
+        t_all,
+    } = parts;
+    let n_views = views.planned.len();
+    let visibility = crate::views::visibility_model(scene, &views.plan);
+    let coverage = |sampled: &mut SampledTrajectory, poses: &[Pose]| {
+        captures::add_in_passing(
+            sampled,
+            n_views,
+            poses,
+            &visibility,
+            &views.plan.viewability.views_per_cell,
+            mission.views.k as u32,
+            &in_passing_settings(mission, 0),
+        )
+        .1
+    };
+    // The refused attempt's report (what plan_refused.json carries).
+    let attempt_times = times;
+    let attempt_report = |r: &refusal::Refusal| {
+        attempt.as_ref().map(|t| {
+            let mut sampled = t.sampled(mission.trajectory.sample_rate_hz);
+            sampled.views.retain(|v| v.view_id < n_views);
+            let in_passing = coverage(&mut sampled, &captures::reached_view_poses(t, n_views));
+            let o = PlanOutcome {
+                scene: SceneSummary::of(scene),
+                views: views.clone(),
+                problem: problem.clone(),
+                trajectory: Some(t.clone()),
+                fallback: None,
+                sampled,
+                in_passing,
+                in_passing_poses: Vec::new(),
+                home_enu_m,
+                times: attempt_times,
+                settings,
+            };
+            let mut rep = PlanReport::of(&o, mission);
+            rep.refusal = Some(r.clone());
+            rep
+        })
+    };
+    if opts.strict {
+        r.fallback = Some(STRICT.into());
+        let rep = attempt_report(&r);
+        return Err(refused(r, mission, &views, rep));
+    }
+    let t = Instant::now();
+    let route = fallback::route(
+        &problem.start_m,
+        &problem.end_m,
+        &views.planned,
+        &problem.target_centre_m,
+        &problem.keep_outs,
+        problem.min_altitude_m,
+    );
+    let mut flight = fallback::fly(
+        route,
+        &views.planned,
+        &problem.target_centre_m,
+        &fallback::speed_limits(&problem.vehicle),
+        mission.trajectory.sample_rate_hz,
+    );
+    times.sampling_s = t.elapsed().as_secs_f64();
+    let tol_m = mission.trajectory.tolerances.altitude_m;
+    let (lo, hi) = flight
+        .sampled
+        .samples
         .iter()
-        .filter(|v| v.excess() > v.tolerance)
-        .collect();
-    if let Some(worst) = exceeded
-        .iter()
-        .max_by(|a, b| (a.excess() / a.tolerance).total_cmp(&(b.excess() / b.tolerance)))
-    {
-        let mut report = PlanReport::of(&outcome, mission);
-        report.refused = Some(RefusalJson::of(worst));
-        return Err(PlanError::Refused {
-            constraint: worst.constraint.clone(),
-            t_s: worst.t_s,
-            value: worst.value,
-            limit: worst.limit,
-            excess: worst.excess(),
-            tolerance: worst.tolerance,
-            others: exceeded.len() - 1,
-            report: Box::new(report),
+        .map(|s| s.position_enu_m.z)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+            (a.min(z), b.max(z))
+        });
+    let not_offered = if lo < problem.min_altitude_m - tol_m {
+        Some(format!(
+            "the waypoint fallback flies down to z = {lo:.2} m, below [trajectory] min_altitude_m = {}",
+            refusal::num(problem.min_altitude_m)
+        ))
+    } else if hi > problem.max_altitude_m + tol_m {
+        Some(format!(
+            "the waypoint fallback climbs to z = {hi:.2} m, above [vehicle] max_alt_m = {}",
+            refusal::num(problem.max_altitude_m)
+        ))
+    } else {
+        None
+    };
+    let gate = match not_offered {
+        Some(why) => Err(why),
+        None => {
+            let ctx =
+                crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(scene));
+            match crate::safety::check(&flight.sampled, &ctx) {
+                Ok(g) => Ok(g),
+                Err(crate::safety::SafetyError::Refused { report }) => {
+                    for c in report.failures() {
+                        gate_settings(&mut r, mission, c.name);
+                    }
+                    Err(format!(
+                        "the waypoint fallback fails the safety gate: {}",
+                        report.failures_text()
+                    ))
+                }
+                Err(e) => Err(format!(
+                    "the safety gate cannot check the waypoint fallback: {e}"
+                )),
+            }
+        }
+    };
+    let gate = match gate {
+        Ok(g) => g,
+        Err(why) => {
+            r.fallback = Some(why);
+            let rep = attempt_report(&r);
+            return Err(refused(r, mission, &views, rep));
+        }
+    };
+    let t = Instant::now();
+    let planned = image_poses(&views.planned, &[]);
+    let in_passing = coverage(&mut flight.sampled, &planned);
+    times.in_passing_s = t.elapsed().as_secs_f64();
+    times.total_s = times.scene_s + times.views_s + times.cover_s + t_all.elapsed().as_secs_f64();
+    Ok(PlanOutcome {
+        scene: SceneSummary::of(scene),
+        views,
+        problem,
+        trajectory: None,
+        sampled: flight.sampled.clone(),
+        fallback: Some(FallbackOutcome {
+            cause: r,
+            gate,
+            flight,
+            scvx_attempt: attempt.map(Box::new),
+        }),
+        in_passing,
+        in_passing_poses: Vec::new(),
+        home_enu_m,
+        times,
+        settings,
+    })
+}
+
+/// The mission settings behind a failed safety-gate check.
+fn gate_settings(r: &mut refusal::Refusal, mission: &Mission, check: &str) {
+    let g = &mission.geofence;
+    let v = &mission.vehicle;
+    let (setting, current, hint) = match check {
+        "keep_out" => (
+            "[geofence] min_keep_out_clearance_m",
+            refusal::num(g.min_keep_out_clearance_m),
+            "the gate's least distance to a keep-out hull",
+        ),
+        "max_agl" => (
+            "[geofence] max_agl_m",
+            refusal::num(g.max_agl_m),
+            "the gate's ceiling above the ground",
+        ),
+        "geofence" => (
+            "[geofence] inclusion",
+            "see the mission's [geofence]".to_string(),
+            "the area the vehicle may fly in",
+        ),
+        "speed" => (
+            "[vehicle] max_speed_m_s",
+            refusal::num(v.max_speed_m_s),
+            "the speed limit",
+        ),
+        "tilt" => (
+            "[vehicle] max_tilt_deg",
+            refusal::num(v.max_tilt_deg),
+            "the tilt limit",
+        ),
+        "thrust" => (
+            "[vehicle] thrust_max_n",
+            refusal::num(v.thrust_max_n),
+            "the thrust limit",
+        ),
+        _ => (
+            "[vehicle] max_rate_deg_s",
+            refusal::num(v.max_rate_deg_s),
+            "the yaw-rate limit (the body-rate limit)",
+        ),
+    };
+    if !r.settings.iter().any(|s| s.setting == setting) {
+        r.settings.push(refusal::SettingHint {
+            setting: setting.into(),
+            current,
+            hint: hint.into(),
         });
     }
-    if let Some(nc) = &outcome.trajectory.not_converged {
-        return Err(PlanError::Trajectory(TrajectoryError::NotConverged {
-            constraint: nc.constraint.clone(),
-            value: nc.value,
-            tolerance: nc.tolerance,
-            iterations: nc.iterations,
-        }));
-    }
-    Ok(outcome)
 }
 
 /// The views stage and set cover of [`run_on_scene`] alone: (views, views
@@ -632,18 +980,36 @@ pub fn trajectory_problem(
     mission: &Mission,
     opts: &PlanOptions,
 ) -> Result<TrajectoryProblem, PlanError> {
-    let tr = &mission.trajectory;
-    let keep_outs = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
-    let target = scene
+    let target = target_of(scene, views);
+    let start = match mission.trajectory.start_m {
+        Some(s) => Point3::from(s),
+        None => choose_start(scene, &views.planned, &target, mission)?,
+    };
+    Ok(problem_from(scene, views, mission, opts, start))
+}
+
+/// The line-of-sight target: the target zone's centre (the views' frame
+/// centre when the scene has none).
+fn target_of(scene: &Scene, views: &ViewsOutcome) -> Point3<f64> {
+    scene
         .keep_outs
         .iter()
         .find(|k| k.kind == KeepOutKind::Target)
         .map(|k| Point3::from(k.ellipsoid.centre_m))
-        .unwrap_or_else(|| Point3::from(views.plan.frame.centre_m));
-    let start = match tr.start_m {
-        Some(s) => Point3::from(s),
-        None => choose_start(scene, &views.planned, &target, mission)?,
-    };
+        .unwrap_or_else(|| Point3::from(views.plan.frame.centre_m))
+}
+
+/// [`trajectory_problem`] from the given start.
+fn problem_from(
+    scene: &Scene,
+    views: &ViewsOutcome,
+    mission: &Mission,
+    opts: &PlanOptions,
+    start: Point3<f64>,
+) -> TrajectoryProblem {
+    let tr = &mission.trajectory;
+    let keep_outs = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+    let target = target_of(scene, views);
     let end = tr.end_m.map(Point3::from).unwrap_or(start);
     let mut p = tr.problem(
         &mission.vehicle,
@@ -655,7 +1021,7 @@ pub fn trajectory_problem(
     );
     p.views.extend(detours(&p));
     p.nodes = tr.nodes.max(opts.nodes_per_view.max(1) * p.views.len() + 2);
-    Ok(p)
+    p
 }
 
 /// Pass-through waypoints around the keep-outs (appended after the real views,
@@ -676,7 +1042,7 @@ pub fn detours(p: &TrajectoryProblem) -> Vec<PlannedView> {
     seq.push(p.end_m);
     let mut out = Vec::new();
     for w in seq.windows(2) {
-        leg_detours(&w[0], &w[1], p, 3, &mut out);
+        leg_detours(&w[0], &w[1], &p.keep_outs, p.min_altitude_m, 3, &mut out);
     }
     out.into_iter()
         .map(|q| PlannedView {
@@ -686,10 +1052,12 @@ pub fn detours(p: &TrajectoryProblem) -> Vec<PlannedView> {
         .collect()
 }
 
-fn leg_detours(
+/// The detours of one leg a → b around `keep_outs` (see [`detours`]), in order.
+pub(crate) fn leg_detours(
     a: &Point3<f64>,
     b: &Point3<f64>,
-    p: &TrajectoryProblem,
+    keep_outs: &[crate::scene::keepout::Ellipsoid],
+    min_altitude_m: f64,
     depth: usize,
     out: &mut Vec<Point3<f64>>,
 ) {
@@ -699,8 +1067,7 @@ fn leg_detours(
     let Some(l) = (b - a).try_normalize(1e-9) else {
         return;
     };
-    let hit = p
-        .keep_outs
+    let hit = keep_outs
         .iter()
         .map(|e| (crate::traj::tour::chord_inside_m(a, b, e), e))
         .filter(|(d, _)| *d > 0.0)
@@ -730,13 +1097,13 @@ fn leg_detours(
     );
     let s = ((-qb + (qb * qb - 4.0 * qa * qc).max(0.0).sqrt()) / (2.0 * qa)).max(0.0);
     let mut q = Point3::from(closest + side * s);
-    q.z = q.z.max(p.min_altitude_m + 0.5);
-    if p.keep_outs.iter().any(|e| e.contains(&q)) {
+    q.z = q.z.max(min_altitude_m + 0.5);
+    if keep_outs.iter().any(|e| e.contains(&q)) {
         return;
     }
-    leg_detours(a, &q, p, depth - 1, out);
+    leg_detours(a, &q, keep_outs, min_altitude_m, depth - 1, out);
     out.push(q);
-    leg_detours(&q, b, p, depth - 1, out);
+    leg_detours(&q, b, keep_outs, min_altitude_m, depth - 1, out);
 }
 
 /// A take-off point on a ring about the target, clear of every keep-out
@@ -747,6 +1114,31 @@ pub fn choose_start(
     target_m: &Point3<f64>,
     mission: &Mission,
 ) -> Result<Point3<f64>, PlanError> {
+    start_on_rings(scene, views, target_m, mission, 1.2, 20).ok_or(PlanError::NoStart {
+        keep_outs: scene.keep_outs.len(),
+        radius_m: ring_radius_m(views, target_m, 20),
+    })
+}
+
+fn ring_radius_m(views: &[PlannedView], target_m: &Point3<f64>, rings: usize) -> f64 {
+    let reach = views
+        .iter()
+        .map(|v| (v.position_m.xy() - target_m.xy()).norm())
+        .fold(0.0, f64::max);
+    reach + 2.0 * (rings as f64 + 1.0)
+}
+
+/// A start on `rings` rings about the target (every 2 m from the farthest
+/// view's radius + 2 m), clear of every keep-out ellipsoid scaled by
+/// `inflation`, nearest to a view.
+fn start_on_rings(
+    scene: &Scene,
+    views: &[PlannedView],
+    target_m: &Point3<f64>,
+    mission: &Mission,
+    inflation: f64,
+    rings: usize,
+) -> Option<Point3<f64>> {
     let z = mission
         .trajectory
         .min_altitude_m
@@ -768,11 +1160,11 @@ pub fn choose_start(
     let clear = |q: &Point3<f64>| {
         shapes.iter().all(|(c, qi)| {
             let d = q.coords - c;
-            d.dot(&(qi * d)) > 1.2 * 1.2
+            d.dot(&(qi * d)) > inflation * inflation
         })
     };
     let mut radius = reach + 2.0;
-    for _ in 0..20 {
+    for _ in 0..rings {
         let best = (0..72)
             .map(|i| {
                 let a = std::f64::consts::TAU * i as f64 / 72.0;
@@ -792,14 +1184,11 @@ pub fn choose_start(
             })
             .min_by(|a, b| a.0.total_cmp(&b.0));
         if let Some((_, q)) = best {
-            return Ok(q);
+            return Some(q);
         }
         radius += 2.0;
     }
-    Err(PlanError::NoStart {
-        keep_outs: scene.keep_outs.len(),
-        radius_m: radius,
-    })
+    None
 }
 
 /// One SCvx iteration in the report.
@@ -846,28 +1235,33 @@ pub struct ViolationJson {
     pub ok: bool,
 }
 
-/// Why a plan was refused.
+/// `plan_refused.json`: why no plan was written.
 #[derive(Debug, Clone, Serialize)]
-pub struct RefusalJson {
-    /// The constraint with the largest excess relative to its tolerance.
-    pub constraint: String,
-    /// Time, s.
-    pub t_s: f64,
-    /// value − limit.
-    pub excess: f64,
-    /// Allowed excess.
-    pub tolerance: f64,
+pub struct RefusedReport {
+    /// Mission name.
+    pub mission: Option<String>,
+    /// Always `"refused"`.
+    pub kind: &'static str,
+    /// Cause, constraints and settings, in the user's terms (`fallback`:
+    /// why the waypoint fallback was not offered).
+    pub refusal: refusal::Refusal,
+    /// Selected views.
+    pub views: usize,
+    /// Their candidate ids.
+    pub selected: Vec<usize>,
+    /// The refused SCvx plan's report, when SCvx gave a trajectory.
+    pub plan: Option<PlanReport>,
 }
 
-impl RefusalJson {
-    fn of(v: &Violation) -> Self {
-        Self {
-            constraint: v.constraint.clone(),
-            t_s: v.t_s,
-            excess: v.excess(),
-            tolerance: v.tolerance,
-        }
-    }
+/// The fallback in `plan.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct FallbackJson {
+    /// Why the SCvx plan was not used.
+    pub cause: refusal::Refusal,
+    /// The safety gate on the fallback (passed).
+    pub safety: crate::safety::SafetyReport,
+    /// Waypoints of the route (start, detours, views, end).
+    pub waypoints: usize,
 }
 
 /// Flight figures in the style of the thesis' Table 5.2.
@@ -904,17 +1298,24 @@ pub struct PlanReport {
     pub flight: FlightFigures,
     /// Stage wall times.
     pub times: StageTimes,
-    /// SCvx convergence test met.
+    /// `scvx` (the optimised trajectory) or `fallback` (the waypoint
+    /// mission through the same views).
+    pub kind: PlanKind,
+    /// Set for the fallback: why, and its safety gate.
+    pub fallback: Option<FallbackJson>,
+    /// Set in `plan_refused.json`'s `plan`: why this SCvx plan was not used.
+    pub refusal: Option<refusal::Refusal>,
+    /// SCvx convergence test met (for the fallback: of the SCvx run that
+    /// was not used; false when there was none).
     pub converged: bool,
     /// SCvx iterations (the log has no per-iteration dynamics defect: the
     /// final defects are the `defect_*` constraints of `verification`).
     pub iterations: Vec<IterationJson>,
-    /// Every constraint's worst sample between nodes (≥ 100 Hz).
+    /// Every constraint's worst sample between nodes (≥ 100 Hz) (for the
+    /// fallback: of the SCvx run that was not used).
     pub verification: Vec<ViolationJson>,
     /// Samples the verification checked.
     pub verification_samples: usize,
-    /// Set when the plan was refused.
-    pub refused: Option<RefusalJson>,
     /// The SCvx runs, one per initial-guess speed tried.
     pub guess_attempts: Vec<crate::traj::scvx::GuessAttempt>,
     /// Images in passing: coverage of the views as the trajectory reaches
@@ -940,7 +1341,8 @@ pub struct PlanReport {
     pub cover_method: String,
     /// Chosen candidate ids (view i = selected[i]).
     pub selected: Vec<usize>,
-    /// Candidate ids in flight order, with node and time.
+    /// Candidate ids in flight order, with node (fallback: route
+    /// waypoint) and time.
     pub view_order: Vec<ViewOrderJson>,
     /// Scene summary.
     pub scene: SceneSummary,
@@ -962,18 +1364,71 @@ pub struct ViewOrderJson {
 impl PlanReport {
     /// The report of an outcome.
     pub fn of(o: &PlanOutcome, mission: &Mission) -> Self {
-        let t = &o.trajectory;
-        let r = &t.report;
+        let fb = o.fallback.as_ref();
+        // The SCvx run: the plan's, or the one the fallback replaced.
+        let t: Option<&Trajectory> = o
+            .trajectory
+            .as_ref()
+            .or_else(|| fb.and_then(|f| f.scvx_attempt.as_deref()));
         let v = &o.views;
         let frame = LocalFrame::from_origin(&mission.origin);
+        let (time_s, distance_m, energy_n2_s, tour_m) = match (fb, &o.trajectory) {
+            (Some(f), _) => (
+                o.sampled.duration_s(),
+                f.flight.flown.length_m,
+                f.flight.energy_n2_s(),
+                f.flight.flown.length_m,
+            ),
+            (None, Some(t)) => (
+                t.report.final_time_s,
+                t.report.path_length_m,
+                t.report.energy_n2_s,
+                t.tour.cost_m,
+            ),
+            (None, None) => (0.0, 0.0, 0.0, 0.0),
+        };
+        let view_order = match (fb, t) {
+            (Some(f), _) => {
+                let mut order = Vec::new();
+                for (k, r) in f.flight.route.iter().enumerate() {
+                    for &i in &r.views {
+                        order.push(ViewOrderJson {
+                            view: i,
+                            candidate: v.selected[i],
+                            node: k,
+                            t_s: f
+                                .flight
+                                .flown
+                                .waypoint_times_s
+                                .get(k)
+                                .copied()
+                                .unwrap_or(0.0),
+                        });
+                    }
+                }
+                order
+            }
+            (None, Some(t)) => t
+                .view_nodes
+                .iter()
+                .filter(|(_, i)| *i < v.selected.len())
+                .map(|&(k, i)| ViewOrderJson {
+                    view: i,
+                    candidate: v.selected[i],
+                    node: k,
+                    t_s: t.node_times_s[k],
+                })
+                .collect(),
+            (None, None) => Vec::new(),
+        };
         Self {
             mission: mission.name.clone(),
             flight: FlightFigures {
-                time_s: r.final_time_s,
-                distance_m: r.path_length_m,
-                energy_n2_s: r.energy_n2_s,
+                time_s,
+                distance_m,
+                energy_n2_s,
                 views: v.planned.len(),
-                tour_m: t.tour.cost_m,
+                tour_m,
                 covered_cells: v.covered_cells,
                 coverable_cells: v.coverable_cells,
                 coverage: v.covered_cells as f64 / v.coverable_cells.max(1) as f64,
@@ -981,9 +1436,17 @@ impl PlanReport {
                 unflyable: v.unflyable,
             },
             times: o.times,
-            converged: t.converged,
+            kind: o.kind(),
+            fallback: fb.map(|f| FallbackJson {
+                cause: f.cause.clone(),
+                safety: f.gate.clone(),
+                waypoints: f.flight.route.len(),
+            }),
+            refusal: None,
+            converged: t.is_some_and(|t| t.converged),
             iterations: t
-                .history
+                .map(|t| t.history.as_slice())
+                .unwrap_or_default()
                 .iter()
                 .enumerate()
                 .map(|(i, h)| IterationJson {
@@ -999,8 +1462,9 @@ impl PlanReport {
                     ipm_iterations: h.ipm_iterations,
                 })
                 .collect(),
-            verification: r
-                .constraints
+            verification: t
+                .map(|t| t.report.constraints.as_slice())
+                .unwrap_or_default()
                 .iter()
                 .map(|c| ViolationJson {
                     constraint: c.constraint.clone(),
@@ -1012,9 +1476,8 @@ impl PlanReport {
                     ok: c.excess() <= c.tolerance,
                 })
                 .collect(),
-            verification_samples: r.samples,
-            refused: None,
-            guess_attempts: o.trajectory.guess_attempts.clone(),
+            verification_samples: t.map_or(0, |t| t.report.samples),
+            guess_attempts: t.map(|t| t.guess_attempts.clone()).unwrap_or_default(),
             in_passing: o.in_passing.clone(),
             nodes: o.problem.nodes,
             detours: o.problem.views.len() - v.planned.len(),
@@ -1026,17 +1489,7 @@ impl PlanReport {
             keep_outs: o.problem.keep_outs.len(),
             cover_method: v.selection.method.name().into(),
             selected: v.selected.clone(),
-            view_order: t
-                .view_nodes
-                .iter()
-                .filter(|(_, i)| *i < v.selected.len())
-                .map(|&(k, i)| ViewOrderJson {
-                    view: i,
-                    candidate: v.selected[i],
-                    node: k,
-                    t_s: t.node_times_s[k],
-                })
-                .collect(),
+            view_order,
             scene: o.scene.clone(),
         }
     }
@@ -1071,7 +1524,7 @@ pub fn write(
         origin: Some(mission_frame.origin()),
         home_enu_m: Some(o.home_enu_m),
     };
-    crate::traj::csv::write(&trajectory_csv, &o.sampled, Some(&o.trajectory), &meta)?;
+    crate::traj::csv::write(&trajectory_csv, &o.sampled, o.trajectory.as_ref(), &meta)?;
     let plan_json = dir.join("plan.json");
     crate::output::write_json(&plan_json, &PlanReport::of(o, mission))?;
     let exports = crate::flight::export_all(dir, &flight_traj, &out)?;
@@ -1083,7 +1536,7 @@ pub fn write(
 }
 
 /// Writes the report of a refused plan to `dir/plan_refused.json` (nothing else).
-pub fn write_refusal(report: &PlanReport, dir: &Path) -> Result<PathBuf, PlanError> {
+pub fn write_refusal(report: &RefusedReport, dir: &Path) -> Result<PathBuf, PlanError> {
     let p = dir.join("plan_refused.json");
     crate::output::write_json(&p, report)?;
     Ok(p)

@@ -11,7 +11,7 @@ use scanplan::traj::{csv, CaptureKind};
 
 use crate::common::{builtin_toml_with, scanplan};
 
-fn builtin() -> &'static PlanOutcome {
+pub fn builtin() -> &'static PlanOutcome {
     static PLAN: OnceLock<PlanOutcome> = OnceLock::new();
     PLAN.get_or_init(
         || match plan::run(&Mission::builtin(), &plan::PlanOptions::default()) {
@@ -24,12 +24,13 @@ fn builtin() -> &'static PlanOutcome {
 #[test]
 fn builtin_plan_converges_verifies_and_round_trips() {
     let o = builtin();
-    let t = &o.trajectory;
+    assert_eq!(o.kind(), plan::PlanKind::Scvx);
+    let t = o.trajectory.as_ref().expect("the SCvx trajectory");
     assert!(t.converged, "{} iterations", t.iterations());
-    for v in &o.report().constraints {
+    for v in &t.report.constraints {
         assert!(v.excess() <= v.tolerance, "{v:?}");
     }
-    assert!(o.report().samples as f64 >= 100.0 * o.report().final_time_s);
+    assert!(t.report.samples as f64 >= 100.0 * t.report.final_time_s);
     // every selected view is a camera event, once, in flight order; detours
     // are not; the images in passing follow with ids n, n + 1, …
     let n = o.views.selected.len();
@@ -62,11 +63,11 @@ fn builtin_plan_converges_verifies_and_round_trips() {
         origin: None,
         home_enu_m: Some(o.home_enu_m),
     };
-    csv::write(&p, &o.sampled, Some(&o.trajectory), &meta).unwrap();
+    csv::write(&p, &o.sampled, Some(t), &meta).unwrap();
     let back = csv::read(&p).unwrap();
     assert_eq!(back.trajectory, o.sampled, "CSV round trip");
     assert_eq!(back.meta.home_enu_m, Some(o.home_enu_m));
-    assert_eq!(back.nodes, o.trajectory.states.len());
+    assert_eq!(back.nodes, t.states.len());
     // the ω column is the optimiser's body rate at the sample times
     let text = std::fs::read_to_string(&p).unwrap();
     let row = text
@@ -75,7 +76,7 @@ fn builtin_plan_converges_verifies_and_round_trips() {
         .expect("node row 5");
     let f: Vec<&str> = row.split(',').collect();
     let om: f64 = f[16].parse().unwrap();
-    assert_eq!(om, o.trajectory.states[5][10]);
+    assert_eq!(om, t.states[5][10]);
 
     // plan.json carries the figures of the thesis' Table 5.2 and the iterations
     let mission = Mission::builtin();
@@ -93,10 +94,9 @@ fn builtin_plan_converges_verifies_and_round_trips() {
         assert!(j["flight"][k].is_number(), "flight.{k}: {}", j["flight"]);
     }
     assert_eq!(j["flight"]["views"].as_u64(), Some(n as u64));
-    assert_eq!(
-        j["iterations"].as_array().unwrap().len(),
-        o.trajectory.iterations()
-    );
+    assert_eq!(j["iterations"].as_array().unwrap().len(), t.iterations());
+    assert_eq!(j["kind"], "scvx");
+    assert!(j["fallback"].is_null());
     assert!(j["iterations"][0]["virtual_control_l1"].is_number());
     assert!(j["verification"]
         .as_array()
@@ -171,32 +171,11 @@ fn plan_refused(dir: &Path, mission_text: &str) -> String {
     err
 }
 
+/// (Refusals of the trajectory stage, and the fallback: `refusal.rs`.)
 #[test]
-fn refused_plan_exits_2_naming_the_constraint_and_writes_no_trajectory() {
+fn bad_vehicle_is_refused_before_planning_and_writes_no_trajectory() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    // one SCvx iteration (rejected: the reference stays the initial guess,
-    // which does not satisfy the dynamics). Segments too short for the tour
-    // (the former case here) are now refused before SCvx, as Unreachable.
-    let err = plan_refused(
-        dir.path(),
-        &builtin_toml_with("[trajectory]\nmax_iterations = 1"),
-    );
-    // not converged and infeasible: refused by the between-node verification
-    assert!(
-        err.contains("refused by verification")
-            && err.contains(" at t = ")
-            && err.contains("excess"),
-        "{err}"
-    );
-    assert!(!out.join("trajectory.csv").exists());
-    assert!(!out.join("plan.json").exists());
-    assert!(!out.join("mission.plan").exists());
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("plan_refused.json")).unwrap())
-            .unwrap();
-    let c = j["refused"]["constraint"].as_str().unwrap().to_string();
-    assert!(err.contains(&c), "{err} vs {c}");
     // thrust below hover: refused before planning, naming the field
     let err = plan_refused(
         dir.path(),
@@ -276,7 +255,7 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
     let scene = scanplan::scene::pipeline::process_mission(&mission).unwrap();
     let model = scanplan::views::visibility_model(&scene, &o.views.plan);
     let a = &o.views.plan.viewability;
-    let reached = captures::reached_view_poses(&o.trajectory, n);
+    let reached = captures::reached_view_poses(o.trajectory.as_ref().expect("SCvx"), n);
     let covered = |poses: &[scanplan::views::camera::Pose]| {
         let mut seen = vec![false; a.n_cells];
         for p in poses {

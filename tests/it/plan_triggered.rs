@@ -26,11 +26,11 @@ fn builtin_triggered_plans_and_honours_the_slow_zone() {
         Ok(o) => o,
         Err(e) => panic!("{e}"),
     };
-    let t = &o.trajectory;
+    let t = o.trajectory.as_ref().expect("the SCvx trajectory");
     assert!(t.converged, "{} iterations", t.iterations());
     let nu = t.history.last().unwrap().virtual_l1;
     assert!(nu <= 1e-6, "scaled virtual control {nu}");
-    let r = o.report();
+    let r = &t.report;
     for v in &r.constraints {
         assert!(v.excess() <= v.tolerance, "{v:?}");
     }
