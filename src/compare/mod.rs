@@ -66,6 +66,10 @@ pub enum CompareError {
     /// The scene has no target keep-out zone.
     #[error("compare: the scene has no target keep-out zone")]
     NoTargetZone,
+    /// Our plan came back without its SCvx trajectory although asked for it
+    /// (strict).
+    #[error("compare: our plan has no SCvx trajectory")]
+    NoTrajectory,
     /// An output could not be written.
     #[error("compare: {0}")]
     Output(#[from] crate::output::OutputError),
@@ -304,11 +308,7 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                 home_m,
             )
         }
-        Ok(_) => {
-            return Err(CompareError::Plan(PlanError::Method(
-                "a strict plan gave no SCvx trajectory".into(),
-            )))
-        }
+        Ok(_) => return Err(CompareError::NoTrajectory),
         Err(
             e @ (PlanError::Trajectory(_) | PlanError::Refused { .. } | PlanError::NoStart { .. }),
         ) => {

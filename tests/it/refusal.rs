@@ -159,6 +159,32 @@ fn not_converged_without_strict_writes_the_gate_checked_fallback_with_exit_4() {
     );
 }
 
+/// `dry-run` flies the fallback unchanged (mission builder, gate, emulator) and exits 4.
+#[test]
+fn dry_run_flies_the_fallback_and_exits_4() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = dir.path().join("mission.toml");
+    std::fs::write(&m, builtin_toml_with(NOT_CONVERGED)).unwrap();
+    let r = scanplan()
+        .arg("dry-run")
+        .arg(&m)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&r.stdout);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(4), "{err}\n{out}");
+    assert!(out.starts_with("plan: FALLBACK"), "{out}");
+    assert!(
+        out.contains("safety gate: ") && out.contains(": passed"),
+        "{out}"
+    );
+    assert!(out.contains("→ PASS"), "{out}");
+    let j = json(&dir.path().join("out/dryrun/dryrun.json"));
+    assert_eq!(j["captures"]["captured"], j["captures"]["triggers"], "{j}");
+}
+
 #[test]
 fn unreachable_refusal_names_the_leg_and_the_segment_time_setting() {
     let dir = tempfile::tempdir().unwrap();
