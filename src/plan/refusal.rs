@@ -415,7 +415,7 @@ impl Context<'_> {
                 let c = p.los.psi_max_rad.cos();
                 let psi = (c - v.value).clamp(-1.0, 1.0).acos().to_degrees();
                 format!(
-                    "the camera looks {psi:.1}° away from the target{near}, limit {} ° ([trajectory] los_max_deg)",
+                    "the camera looks {psi:.1}° away from the target{near}, limit {}° ([trajectory] los_max_deg)",
                     num(p.los.psi_max_rad.to_degrees())
                 )
             }
