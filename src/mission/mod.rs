@@ -13,6 +13,7 @@
 //!
 //! [scene]
 //! source = "builtin"       # or a path: .ply .pcd .las .laz .xyz .csv .txt
+//! layout = "builtin"       # builtin only: "builtin" or "random" (drawn from `seed`)
 //! units = "m"              # m | ft | us-ft, or a number: metres per file unit
 //! offset = "auto"          # auto | none | [x, y, z] in metres
 //!
@@ -37,7 +38,7 @@ pub use compare::CompareSection;
 pub use geofence::{FenceAction, GeofenceSection, Inclusion, KeepOutFence};
 pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
-    SceneSection, SceneSource, TargetSection, TargetSelect, UnitsSpec,
+    SceneSection, SceneSource, SyntheticLayout, TargetSection, TargetSelect, UnitsSpec,
 };
 pub use traj::{TrajectorySection, VehicleSection};
 pub use views::ViewsSection;

@@ -28,6 +28,19 @@ impl Default for SceneSource {
     }
 }
 
+/// Which site `source = "builtin"` generates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SyntheticLayout {
+    /// The built-in scene (`scene.seed` sets its sampling noise only).
+    #[default]
+    Builtin,
+    /// A layout drawn from `scene.seed`: towers, courtyards, arches or
+    /// bridges, trees close to the walls, steep ground, several buildings
+    /// (`scene::synthetic::random_layout`).
+    Random,
+}
+
 /// Units of the file's coordinates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -275,6 +288,9 @@ pub struct SceneSection {
     pub source: SceneSource,
     /// Seed of the built-in scene generator.
     pub seed: u64,
+    /// With `source = "builtin"`: `"builtin"` (the built-in site) or
+    /// `"random"` (a layout drawn from `seed`).
+    pub layout: SyntheticLayout,
     /// Units of the file's coordinates.
     pub units: UnitsSpec,
     /// Re-centring.
@@ -300,6 +316,7 @@ impl Default for SceneSection {
         Self {
             source: SceneSource::default(),
             seed: 7,
+            layout: SyntheticLayout::Builtin,
             units: UnitsSpec::default(),
             offset: OffsetSpec::default(),
             voxel_m: 0.1,
@@ -356,6 +373,15 @@ impl SceneSection {
                 return Err((
                     "scene.source".into(),
                     "is empty, expected \"builtin\" or a file path".into(),
+                ));
+            }
+            if self.layout != SyntheticLayout::Builtin {
+                return Err((
+                    "scene.layout".into(),
+                    format!(
+                        "is \"random\", but scene.source is the file {}: a layout is drawn only with source = \"builtin\"",
+                        p.display()
+                    ),
                 ));
             }
         }

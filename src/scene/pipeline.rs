@@ -15,7 +15,7 @@ use super::io::{read_cloud, CloudReadError, OffsetMode, ReadOptions};
 use super::keepout::{keep_out_zone, KeepOut, KeepOutError, KeepOutKind};
 use super::normals::{estimate_normals, Orientation};
 use super::{cluster, filter, ground, synthetic};
-use crate::mission::{Mission, OffsetSpec, SceneSection, TargetSelect};
+use crate::mission::{Mission, OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
 use crate::spatial::KdIndex;
 
 /// Largest ground raster the PMF may allocate (cells).
@@ -160,7 +160,13 @@ fn cluster_of(id: usize, indices: Vec<usize>, cloud: &PointCloud) -> Cluster {
 pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError> {
     let s = &mission.scene;
     match s.source.path() {
-        None => Ok(("builtin".into(), synthetic::generate(s.seed).cloud)),
+        None => Ok(match s.layout {
+            SyntheticLayout::Builtin => ("builtin".into(), synthetic::generate(s.seed).cloud),
+            SyntheticLayout::Random => (
+                format!("builtin random layout, seed {}", s.seed),
+                synthetic::generate_random(s.seed).cloud,
+            ),
+        }),
         Some(p) => {
             let path: PathBuf = mission.resolve(&p);
             let opts = ReadOptions {

@@ -13,6 +13,15 @@
 //!   occlude its walls from low viewpoints;
 //! - a sprinkle of isolated outliers in the air, as real scans have.
 //!
+//! [`generate_random`] draws other sites of the same kind from a seed
+//! ([`random_layout`]): sloped or steep ground, a target building that is a
+//! block, an L, a courtyard, an arch (a passage through it) or a block
+//! bridged to a neighbour, with or without overhanging eaves and a chimney;
+//! 0–2 towers, 0–3 other buildings, trees hugging the target's walls (crown
+//! 0.7–2 m from them) and trees anywhere clear; outliers in the air and a few
+//! below the ground. Buildings are unions of boxes, sampled on their exposed
+//! faces only.
+//!
 //! Surfaces are sampled on jittered grids (about 25 points/m² on walls and
 //! roof, 16 on the ground) with Gaussian range noise along the normal, the way a
 //! terrestrial/UAV LiDAR or a photogrammetric cloud looks after registration.
@@ -29,8 +38,11 @@ use super::cloud::{PointCloud, Rgb8};
 pub enum SyntheticLabel {
     /// Bare earth.
     Ground,
-    /// The L-shaped building, its roof and chimney (the intended target).
+    /// The L-shaped building, its roof and chimney (the intended target); in
+    /// a random layout, the target building with its decks and bridges.
     Building,
+    /// Random layouts: another, smaller building number `n` (an obstacle).
+    OtherBuilding(u16),
     /// The free-standing tower.
     Tower,
     /// Tree number `n` (trunk and foliage).
@@ -48,10 +60,14 @@ pub struct SyntheticScene {
     pub labels: Vec<SyntheticLabel>,
     /// True outward unit normal of each point's surface (outliers: +z).
     pub true_normals: Vec<Vector3<f64>>,
-    /// Building footprint corners (counter-clockwise, x/y metres).
+    /// Building footprint corners (counter-clockwise, x/y metres); for a
+    /// random layout, the turned bounding rectangle of the target's wings.
     pub building_outline_m: Vec<[f64; 2]>,
-    /// Building eaves height above the ground at its lowest corner, metres.
+    /// Building eaves height above the ground at its lowest corner, metres
+    /// (random layouts: the highest eaves).
     pub building_height_m: f64,
+    /// The random layout the scene was drawn from (None: the built-in scene).
+    pub layout: Option<Layout>,
 }
 
 /// Ground elevation of the synthetic site, metres.
@@ -399,5 +415,979 @@ pub fn generate(seed: u64) -> SyntheticScene {
         true_normals: b.normals,
         building_outline_m: OUTLINE.to_vec(),
         building_height_m: EAVES_M,
+        layout: None,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Randomised layouts (`scene.layout = "random"`): the same kind of site, drawn
+// from a seed. `generate` above is untouched: the built-in scene stays bit for
+// bit what it was.
+
+/// The kind of the target building of a random layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetKind {
+    /// One rectangular block.
+    Block,
+    /// Two wings in an L (wings of different heights).
+    LShape,
+    /// Four wings round an open courtyard.
+    Courtyard,
+    /// Two blocks joined above a gateway: a passage through the building.
+    Arch,
+    /// A block joined to a smaller neighbour by an elevated footbridge.
+    Bridged,
+}
+
+impl TargetKind {
+    const ALL: [TargetKind; 5] = [
+        TargetKind::Block,
+        TargetKind::LShape,
+        TargetKind::Courtyard,
+        TargetKind::Arch,
+        TargetKind::Bridged,
+    ];
+}
+
+/// An axis-aligned box of a building, in the building's frame: x, y metres
+/// from the building's centre along its yaw, z the local ENU height, metres.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BoxPart {
+    /// Lower corner (building frame x, y; ENU z), metres.
+    pub min_m: [f64; 3],
+    /// Upper corner (building frame x, y; ENU z), metres.
+    pub max_m: [f64; 3],
+    /// True for a part that stands on the ground (a wing); false for a roof
+    /// slab, a gateway deck or a footbridge.
+    pub on_ground: bool,
+}
+
+impl BoxPart {
+    fn contains(&self, p: &Point3<f64>, eps: f64) -> bool {
+        (0..3).all(|k| p[k] >= self.min_m[k] - eps && p[k] <= self.max_m[k] + eps)
+    }
+
+    /// Horizontal distance from (x, y) (building frame) to the footprint, metres.
+    fn footprint_distance_m(&self, x: f64, y: f64) -> f64 {
+        let dx = (self.min_m[0] - x).max(x - self.max_m[0]).max(0.0);
+        let dy = (self.min_m[1] - y).max(y - self.max_m[1]).max(0.0);
+        dx.hypot(dy)
+    }
+}
+
+/// The ground of a random layout:
+/// z(x, y) = slope_x·x + slope_y·y + amplitude·sin(x / wavelength_x)·cos(y / wavelength_y), metres.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GroundShape {
+    /// Rise over run along x (east).
+    pub slope_x: f64,
+    /// Rise over run along y (north).
+    pub slope_y: f64,
+    /// Undulation amplitude, metres.
+    pub amplitude_m: f64,
+    /// Undulation length along x, metres (per radian).
+    pub wavelength_x_m: f64,
+    /// Undulation length along y, metres (per radian).
+    pub wavelength_y_m: f64,
+}
+
+impl GroundShape {
+    /// Ground elevation at (x, y), local ENU metres.
+    pub fn z_m(&self, x: f64, y: f64) -> f64 {
+        self.slope_x * x
+            + self.slope_y * y
+            + self.amplitude_m * (x / self.wavelength_x_m).sin() * (y / self.wavelength_y_m).cos()
+    }
+
+    /// Magnitude of the planar slope (rise over run, undulation left out).
+    pub fn slope(&self) -> f64 {
+        self.slope_x.hypot(self.slope_y)
+    }
+
+    fn normal(&self, x: f64, y: f64) -> Vector3<f64> {
+        let h = 1e-3;
+        let gx = (self.z_m(x + h, y) - self.z_m(x - h, y)) / (2.0 * h);
+        let gy = (self.z_m(x, y + h) - self.z_m(x, y - h)) / (2.0 * h);
+        Vector3::new(-gx, -gy, 1.0).normalize()
+    }
+}
+
+/// A building of a random layout: boxes in its own frame, placed and turned.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BuildingSpec {
+    /// Centre of the building frame, local ENU x, y metres.
+    pub centre_m: [f64; 2],
+    /// Rotation of the building frame about +z (counter-clockwise from east), radians.
+    pub yaw_rad: f64,
+    /// Its boxes (wings, roof slabs, decks, bridges).
+    pub parts: Vec<BoxPart>,
+    /// Roof overhang beyond the walls, metres (0: none).
+    pub overhang_m: f64,
+    /// A chimney on the roof: building-frame x, y, the roof's ENU z, metres
+    /// (radius, height follow).
+    pub chimney: Option<[f64; 3]>,
+    /// Chimney radius and height, metres.
+    pub chimney_size_m: [f64; 2],
+}
+
+impl BuildingSpec {
+    fn to_world(&self, p: &Point3<f64>) -> Point3<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        Point3::new(
+            self.centre_m[0] + c * p.x - s * p.y,
+            self.centre_m[1] + s * p.x + c * p.y,
+            p.z,
+        )
+    }
+
+    fn to_local(&self, p: &Point3<f64>) -> Point3<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let (dx, dy) = (p.x - self.centre_m[0], p.y - self.centre_m[1]);
+        Point3::new(c * dx + s * dy, -s * dx + c * dy, p.z)
+    }
+
+    fn rotate(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (s, c) = self.yaw_rad.sin_cos();
+        Vector3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z)
+    }
+
+    /// Whether the world point is inside (or on) one of its boxes.
+    fn contains_world(&self, p: &Point3<f64>) -> bool {
+        let q = self.to_local(p);
+        self.parts.iter().any(|b| b.contains(&q, 0.0))
+    }
+
+    /// Radius of the horizontal circle about the centre that holds every box, metres.
+    pub fn radius_m(&self) -> f64 {
+        self.parts
+            .iter()
+            .flat_map(|b| {
+                [
+                    (b.min_m[0], b.min_m[1]),
+                    (b.min_m[0], b.max_m[1]),
+                    (b.max_m[0], b.min_m[1]),
+                    (b.max_m[0], b.max_m[1]),
+                ]
+            })
+            .map(|(x, y)| x.hypot(y))
+            .fold(0.0, f64::max)
+    }
+
+    /// Least horizontal distance from the world point (x, y) to a wing's
+    /// footprint (the ground-standing boxes' walls), metres.
+    pub fn wall_distance_m(&self, x: f64, y: f64) -> f64 {
+        let q = self.to_local(&Point3::new(x, y, 0.0));
+        self.parts
+            .iter()
+            .filter(|b| b.on_ground)
+            .map(|b| b.footprint_distance_m(q.x, q.y))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Least horizontal distance from the world point (x, y) to any box, metres.
+    fn distance_m(&self, x: f64, y: f64) -> f64 {
+        let q = self.to_local(&Point3::new(x, y, 0.0));
+        self.parts
+            .iter()
+            .map(|b| b.footprint_distance_m(q.x, q.y))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// A free-standing tower: a mast, with a tank on top or not.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TowerSpec {
+    /// Foot of the mast's axis, local ENU x, y metres.
+    pub centre_m: [f64; 2],
+    /// Mast radius and height, metres.
+    pub mast_m: [f64; 2],
+    /// Tank radius and height on top of the mast, metres (None: a bare mast).
+    pub tank_m: Option<[f64; 2]>,
+}
+
+impl TowerSpec {
+    /// Largest horizontal radius, metres.
+    pub fn radius_m(&self) -> f64 {
+        self.tank_m
+            .map_or(self.mast_m[0], |t| t[0].max(self.mast_m[0]))
+    }
+}
+
+/// A tree: trunk and an ellipsoidal foliage shell.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TreeSpec {
+    /// Foot of the trunk, local ENU x, y metres.
+    pub centre_m: [f64; 2],
+    /// Crown radius (horizontal), metres.
+    pub crown_m: f64,
+    /// Trunk height below the crown, metres.
+    pub trunk_m: f64,
+}
+
+/// A random layout: what [`generate_random`] builds for a seed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Layout {
+    /// The seed it was drawn from.
+    pub seed: u64,
+    /// The ground surface.
+    pub ground: GroundShape,
+    /// Kind of the target building.
+    pub kind: TargetKind,
+    /// The target building (at the site centre).
+    pub target: BuildingSpec,
+    /// Other, smaller buildings (obstacles).
+    pub others: Vec<BuildingSpec>,
+    /// Free-standing towers (obstacles).
+    pub towers: Vec<TowerSpec>,
+    /// Trees (obstacles, some close to the target's walls).
+    pub trees: Vec<TreeSpec>,
+}
+
+/// What a layout has, for the corpus table and the tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct LayoutFeatures {
+    /// Kind of the target building.
+    pub kind: TargetKind,
+    /// Free-standing towers.
+    pub towers: usize,
+    /// Trees whose crown is within 2 m (horizontally) of the target's walls.
+    pub trees_near_walls: usize,
+    /// Planar ground slope ≥ [`STEEP_SLOPE`].
+    pub steep_ground: bool,
+    /// Buildings, the target's neighbour across a footbridge included.
+    pub buildings: usize,
+    /// The target's roof overhangs its walls.
+    pub overhang: bool,
+}
+
+/// Rise over run from which a layout's ground counts as steep (≈ 11.3°).
+pub const STEEP_SLOPE: f64 = 0.2;
+
+impl Layout {
+    /// The layout's features, measured from its geometry.
+    pub fn features(&self) -> LayoutFeatures {
+        LayoutFeatures {
+            kind: self.kind,
+            towers: self.towers.len(),
+            trees_near_walls: self
+                .trees
+                .iter()
+                .filter(|t| {
+                    self.target.wall_distance_m(t.centre_m[0], t.centre_m[1]) - t.crown_m <= 2.0
+                })
+                .count(),
+            steep_ground: self.ground.slope() >= STEEP_SLOPE,
+            buildings: 1 + self.others.len() + usize::from(self.kind == TargetKind::Bridged),
+            overhang: self.target.overhang_m > 0.0,
+        }
+    }
+}
+
+/// Lowest and highest ground under a building-frame rectangle, metres.
+fn ground_range(g: &GroundShape, spec: &BuildingSpec, lo: [f64; 2], hi: [f64; 2]) -> (f64, f64) {
+    let n = 8;
+    let mut r = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..=n {
+        for j in 0..=n {
+            let x = lo[0] + (hi[0] - lo[0]) * i as f64 / n as f64;
+            let y = lo[1] + (hi[1] - lo[1]) * j as f64 / n as f64;
+            let w = spec.to_world(&Point3::new(x, y, 0.0));
+            let z = g.z_m(w.x, w.y);
+            r = (r.0.min(z), r.1.max(z));
+        }
+    }
+    r
+}
+
+/// Wings in plan (building frame: [x0, y0, x1, y1], eaves height above the
+/// ground at the footprint's centre) → ground-standing boxes, each at least
+/// 2.5 m above the highest ground under it.
+fn wings(g: &GroundShape, spec: &BuildingSpec, plan: &[([f64; 4], f64)]) -> Vec<BoxPart> {
+    let all = BoxPart {
+        min_m: [
+            plan.iter().map(|w| w.0[0]).fold(f64::INFINITY, f64::min),
+            plan.iter().map(|w| w.0[1]).fold(f64::INFINITY, f64::min),
+            0.0,
+        ],
+        max_m: [
+            plan.iter()
+                .map(|w| w.0[2])
+                .fold(f64::NEG_INFINITY, f64::max),
+            plan.iter()
+                .map(|w| w.0[3])
+                .fold(f64::NEG_INFINITY, f64::max),
+            0.0,
+        ],
+        on_ground: true,
+    };
+    let (base, _) = ground_range(
+        g,
+        spec,
+        [all.min_m[0], all.min_m[1]],
+        [all.max_m[0], all.max_m[1]],
+    );
+    plan.iter()
+        .map(|&(r, h)| {
+            let (_, top_ground) = ground_range(g, spec, [r[0], r[1]], [r[2], r[3]]);
+            let c = spec.to_world(&Point3::new(0.5 * (r[0] + r[2]), 0.5 * (r[1] + r[3]), 0.0));
+            let top = (g.z_m(c.x, c.y) + h).max(top_ground + 2.5);
+            BoxPart {
+                min_m: [r[0], r[1], base - 0.2],
+                max_m: [r[2], r[3], top],
+                on_ground: true,
+            }
+        })
+        .collect()
+}
+
+/// Roof slabs over every wing, grown by the overhang, 0.3 m thick.
+fn roof_slabs(parts: &[BoxPart], overhang_m: f64) -> Vec<BoxPart> {
+    parts
+        .iter()
+        .filter(|b| b.on_ground)
+        .map(|b| BoxPart {
+            min_m: [b.min_m[0] - overhang_m, b.min_m[1] - overhang_m, b.max_m[2]],
+            max_m: [
+                b.max_m[0] + overhang_m,
+                b.max_m[1] + overhang_m,
+                b.max_m[2] + SLAB_M,
+            ],
+            on_ground: false,
+        })
+        .collect()
+}
+
+fn recentre(plan: &mut [([f64; 4], f64)]) -> [f64; 2] {
+    let x0 = plan.iter().map(|w| w.0[0]).fold(f64::INFINITY, f64::min);
+    let x1 = plan
+        .iter()
+        .map(|w| w.0[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let y0 = plan.iter().map(|w| w.0[1]).fold(f64::INFINITY, f64::min);
+    let y1 = plan
+        .iter()
+        .map(|w| w.0[3])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    for w in plan.iter_mut() {
+        w.0[0] -= cx;
+        w.0[2] -= cx;
+        w.0[1] -= cy;
+        w.0[3] -= cy;
+    }
+    [cx, cy]
+}
+
+/// Draws the layout of a seed (no points yet): same seed, same layout.
+pub fn random_layout(seed: u64) -> Layout {
+    // A stream of its own, so that the layout does not depend on how many
+    // points are sampled.
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5ca9_1a40_u64.rotate_left(32));
+    let slope = rng.random_range(0.0..0.35);
+    let dir = rng.random_range(0.0..std::f64::consts::TAU);
+    let ground = GroundShape {
+        slope_x: slope * dir.cos(),
+        slope_y: slope * dir.sin(),
+        amplitude_m: rng.random_range(0.0..0.8),
+        wavelength_x_m: rng.random_range(6.0..14.0),
+        wavelength_y_m: rng.random_range(6.0..14.0),
+    };
+    let kind = TargetKind::ALL[rng.random_range(0..TargetKind::ALL.len())];
+    let mut target = BuildingSpec {
+        centre_m: [0.0, 0.0],
+        yaw_rad: rng.random_range(0.0..std::f64::consts::PI),
+        parts: Vec::new(),
+        overhang_m: 0.0,
+        chimney: None,
+        chimney_size_m: [0.0, 0.0],
+    };
+    let mut extra: Vec<BoxPart> = Vec::new();
+    let mut plan: Vec<([f64; 4], f64)> = match kind {
+        TargetKind::Block => {
+            let (w, d) = (rng.random_range(14.0..26.0), rng.random_range(9.0..16.0));
+            vec![(
+                [-w / 2.0, -d / 2.0, w / 2.0, d / 2.0],
+                rng.random_range(7.0..14.0),
+            )]
+        }
+        TargetKind::LShape => {
+            let (w, d) = (rng.random_range(16.0..26.0), rng.random_range(8.0..11.0));
+            let (ww, wl) = (rng.random_range(7.0..10.0), rng.random_range(6.0..12.0));
+            let h: f64 = rng.random_range(7.0..13.0);
+            let h2: f64 = (h + rng.random_range(-2.0..3.0)).max(7.0);
+            vec![
+                ([-w / 2.0, -d / 2.0, w / 2.0, d / 2.0], h),
+                ([w / 2.0 - ww, -d / 2.0, w / 2.0, d / 2.0 + wl], h2),
+            ]
+        }
+        TargetKind::Courtyard => {
+            let (w, d) = (rng.random_range(20.0..28.0), rng.random_range(18.0..26.0));
+            let t = rng.random_range(5.0..7.0);
+            let h = rng.random_range(7.0..13.0);
+            vec![
+                ([-w / 2.0, -d / 2.0, w / 2.0, -d / 2.0 + t], h),
+                ([-w / 2.0, d / 2.0 - t, w / 2.0, d / 2.0], h),
+                ([-w / 2.0, -d / 2.0 + t, -w / 2.0 + t, d / 2.0 - t], h),
+                ([w / 2.0 - t, -d / 2.0 + t, w / 2.0, d / 2.0 - t], h),
+            ]
+        }
+        TargetKind::Arch => {
+            let (ws, d) = (rng.random_range(7.0..11.0), rng.random_range(9.0..14.0));
+            let gap = rng.random_range(4.0..7.0);
+            let h = rng.random_range(8.0..14.0);
+            vec![
+                ([-gap / 2.0 - ws, -d / 2.0, -gap / 2.0, d / 2.0], h),
+                ([gap / 2.0, -d / 2.0, gap / 2.0 + ws, d / 2.0], h),
+            ]
+        }
+        TargetKind::Bridged => {
+            let (w, d) = (rng.random_range(14.0..22.0), rng.random_range(9.0..14.0));
+            let h = rng.random_range(8.5..13.0);
+            let (w2, d2) = (rng.random_range(8.0..12.0), rng.random_range(8.0..12.0));
+            let h2 = rng.random_range(7.5..h);
+            let gap = rng.random_range(6.0..10.0);
+            let dy = rng.random_range(-2.0..2.0);
+            vec![
+                ([-w / 2.0, -d / 2.0, w / 2.0, d / 2.0], h),
+                (
+                    [
+                        w / 2.0 + gap,
+                        dy - d2 / 2.0,
+                        w / 2.0 + gap + w2,
+                        dy + d2 / 2.0,
+                    ],
+                    h2,
+                ),
+            ]
+        }
+    };
+    recentre(&mut plan);
+    target.parts = wings(&ground, &target, &plan);
+    match kind {
+        TargetKind::Arch => {
+            // The deck over the passage, from the passage's height (above the
+            // highest ground under it) to the eaves.
+            let (west, east) = (target.parts[0], target.parts[1]);
+            let (lo, hi) = (
+                [west.max_m[0], west.min_m[1]],
+                [east.min_m[0], west.max_m[1]],
+            );
+            let (_, ground_top) = ground_range(&ground, &target, lo, hi);
+            let passage = ground_top + rng.random_range(3.5..5.0);
+            let top = west.max_m[2].min(east.max_m[2]).max(passage + 2.5);
+            extra.push(BoxPart {
+                min_m: [lo[0], lo[1], passage],
+                max_m: [hi[0], hi[1], top],
+                on_ground: false,
+            });
+        }
+        TargetKind::Bridged => {
+            // A 3 m × 3 m footbridge between the two, 3.5 m or more above the
+            // highest ground under it.
+            let (a, b) = (target.parts[0], target.parts[1]);
+            let yc = (0.5 * (b.min_m[1] + b.max_m[1])).clamp(a.min_m[1] + 1.5, a.max_m[1] - 1.5);
+            let (lo, hi) = ([a.max_m[0], yc - 1.5], [b.min_m[0], yc + 1.5]);
+            let (_, ground_top) = ground_range(&ground, &target, lo, hi);
+            let low = ground_top + 3.5;
+            let high = (a.max_m[2].min(b.max_m[2]) - 3.5).max(low + 0.1);
+            let z0 = rng.random_range(low..high);
+            extra.push(BoxPart {
+                min_m: [lo[0], lo[1], z0],
+                max_m: [hi[0], hi[1], z0 + 3.0],
+                on_ground: false,
+            });
+        }
+        _ => {}
+    }
+    if rng.random_bool(0.6) {
+        target.overhang_m = rng.random_range(0.3..0.8);
+        let mut slabs = roof_slabs(&target.parts, target.overhang_m);
+        if let (TargetKind::Arch, Some(deck)) = (kind, extra.first()) {
+            slabs.push(BoxPart {
+                min_m: [
+                    deck.min_m[0],
+                    deck.min_m[1] - target.overhang_m,
+                    deck.max_m[2],
+                ],
+                max_m: [
+                    deck.max_m[0],
+                    deck.max_m[1] + target.overhang_m,
+                    deck.max_m[2] + SLAB_M,
+                ],
+                on_ground: false,
+            });
+        }
+        extra.extend(slabs);
+    }
+    if rng.random_bool(0.5) {
+        let roof = target
+            .parts
+            .iter()
+            .filter(|b| b.max_m[0] - b.min_m[0] > 3.0 && b.max_m[1] - b.min_m[1] > 3.0)
+            .max_by(|a, b| a.max_m[2].total_cmp(&b.max_m[2]))
+            .copied();
+        if let Some(r) = roof {
+            let x = rng.random_range(r.min_m[0] + 1.5..r.max_m[0] - 1.5);
+            let y = rng.random_range(r.min_m[1] + 1.5..r.max_m[1] - 1.5);
+            let z = r.max_m[2] + if target.overhang_m > 0.0 { SLAB_M } else { 0.0 };
+            target.chimney = Some([x, y, z]);
+            target.chimney_size_m = [rng.random_range(0.4..0.7), rng.random_range(1.5..3.0)];
+        }
+    }
+    target.parts.extend(extra);
+    let target_r = target.radius_m();
+
+    // Towers and other buildings round the target, none overlapping.
+    let mut placed: Vec<([f64; 2], f64)> = vec![([0.0, 0.0], target_r)];
+    let mut place = |rng: &mut ChaCha8Rng, r: f64, gap: f64| -> Option<[f64; 2]> {
+        for _ in 0..60 {
+            let a = rng.random_range(0.0..std::f64::consts::TAU);
+            let d = rng.random_range(target_r + r + gap..(target_r + r + gap).max(37.0 - r) + 0.1);
+            let p = [d * a.cos(), d * a.sin()];
+            let inside =
+                p[0].abs() <= HALF_EXTENT_M - r - 1.0 && p[1].abs() <= HALF_EXTENT_M - r - 1.0;
+            let clear = placed
+                .iter()
+                .all(|(q, rq)| (p[0] - q[0]).hypot(p[1] - q[1]) >= r + rq + gap);
+            if inside && clear {
+                placed.push((p, r));
+                return Some(p);
+            }
+        }
+        None
+    };
+    let n_towers = [0, 1, 1, 2][rng.random_range(0..4)];
+    let mut towers = Vec::new();
+    for _ in 0..n_towers {
+        let t = if rng.random_bool(0.6) {
+            TowerSpec {
+                centre_m: [0.0, 0.0],
+                mast_m: [rng.random_range(0.5..0.9), rng.random_range(10.0..18.0)],
+                tank_m: Some([rng.random_range(2.0..3.0), rng.random_range(3.0..4.5)]),
+            }
+        } else {
+            TowerSpec {
+                centre_m: [0.0, 0.0],
+                mast_m: [rng.random_range(1.0..1.6), rng.random_range(15.0..25.0)],
+                tank_m: None,
+            }
+        };
+        if let Some(p) = place(&mut rng, t.radius_m(), 6.0) {
+            towers.push(TowerSpec { centre_m: p, ..t });
+        }
+    }
+    let (tw, td) = {
+        let on: Vec<&BoxPart> = target.parts.iter().filter(|b| b.on_ground).collect();
+        let w = on
+            .iter()
+            .map(|b| b.max_m[0])
+            .fold(f64::NEG_INFINITY, f64::max)
+            - on.iter().map(|b| b.min_m[0]).fold(f64::INFINITY, f64::min);
+        let d = on
+            .iter()
+            .map(|b| b.max_m[1])
+            .fold(f64::NEG_INFINITY, f64::max)
+            - on.iter().map(|b| b.min_m[1]).fold(f64::INFINITY, f64::min);
+        (w, d)
+    };
+    let target_h = target
+        .parts
+        .iter()
+        .filter(|b| b.on_ground)
+        .map(|b| b.max_m[2] - b.min_m[2])
+        .fold(0.0, f64::max);
+    let n_others = rng.random_range(0..=3);
+    let mut others = Vec::new();
+    for _ in 0..n_others {
+        let w = rng.random_range(6.0..(0.6 * tw).max(7.0));
+        let d = rng.random_range(5.0..(0.6 * td).max(6.0));
+        let h = rng.random_range(4.0..(0.7 * target_h).max(5.0));
+        let r = 0.5 * w.hypot(d);
+        let Some(p) = place(&mut rng, r, 5.0) else {
+            continue;
+        };
+        let mut spec = BuildingSpec {
+            centre_m: p,
+            yaw_rad: rng.random_range(0.0..std::f64::consts::PI),
+            parts: Vec::new(),
+            overhang_m: 0.0,
+            chimney: None,
+            chimney_size_m: [0.0, 0.0],
+        };
+        spec.parts = wings(
+            &ground,
+            &spec,
+            &[([-w / 2.0, -d / 2.0, w / 2.0, d / 2.0], h)],
+        );
+        others.push(spec);
+    }
+
+    // Trees: some hugging the target's walls (crown 0.7..2 m from the wall or
+    // the eaves), the rest anywhere clear.
+    let mut trees: Vec<TreeSpec> = Vec::new();
+    let clear_of_obstacles = |trees: &[TreeSpec], x: f64, y: f64, r: f64| {
+        x.abs() <= HALF_EXTENT_M - r - 1.0
+            && y.abs() <= HALF_EXTENT_M - r - 1.0
+            && placed[1..]
+                .iter()
+                .all(|(q, rq)| (x - q[0]).hypot(y - q[1]) >= r + rq + 2.0)
+            && others.iter().all(|o| o.distance_m(x, y) >= r + 2.0)
+            && trees
+                .iter()
+                .all(|t| (x - t.centre_m[0]).hypot(y - t.centre_m[1]) >= r + t.crown_m + 1.0)
+    };
+    let n_near = [0, 1, 2, 3][rng.random_range(0..4)];
+    let wings_only: Vec<BoxPart> = target
+        .parts
+        .iter()
+        .filter(|b| b.on_ground)
+        .copied()
+        .collect();
+    for _ in 0..n_near {
+        for _ in 0..40 {
+            let r = rng.random_range(2.0..3.2);
+            let trunk = rng.random_range(2.0..3.2);
+            let wing = wings_only[rng.random_range(0..wings_only.len())];
+            let side = rng.random_range(0..4);
+            let s = rng.random_range(0.15..0.85);
+            let gap = rng.random_range((target.overhang_m + 0.7)..2.0);
+            let (x, y) = match side {
+                0 => (
+                    wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
+                    wing.min_m[1] - gap - r,
+                ),
+                1 => (
+                    wing.max_m[0] + gap + r,
+                    wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
+                ),
+                2 => (
+                    wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
+                    wing.max_m[1] + gap + r,
+                ),
+                _ => (
+                    wing.min_m[0] - gap - r,
+                    wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
+                ),
+            };
+            let w = target.to_world(&Point3::new(x, y, 0.0));
+            // Clear of every box (walls, eaves, decks) by 0.7 m, and of the rest.
+            if target.distance_m(w.x, w.y) >= r + 0.7 && clear_of_obstacles(&trees, w.x, w.y, r) {
+                trees.push(TreeSpec {
+                    centre_m: [w.x, w.y],
+                    crown_m: r,
+                    trunk_m: trunk,
+                });
+                break;
+            }
+        }
+    }
+    let n_free = rng.random_range(3..=8);
+    for _ in 0..n_free {
+        for _ in 0..40 {
+            let r = rng.random_range(2.0..3.5);
+            let trunk = rng.random_range(2.0..3.2);
+            let x = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+            let y = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+            if target.distance_m(x, y) >= r + 3.0 && clear_of_obstacles(&trees, x, y, r) {
+                trees.push(TreeSpec {
+                    centre_m: [x, y],
+                    crown_m: r,
+                    trunk_m: trunk,
+                });
+                break;
+            }
+        }
+    }
+    Layout {
+        seed,
+        ground,
+        kind,
+        target,
+        others,
+        towers,
+        trees,
+    }
+}
+
+/// Jittered grid on the parallelogram `o + s·u + t·v`, s, t in [0, 1].
+fn rect_points(
+    rng: &mut ChaCha8Rng,
+    o: Point3<f64>,
+    u: Vector3<f64>,
+    v: Vector3<f64>,
+    spacing_m: f64,
+) -> Vec<Point3<f64>> {
+    let nu = (u.norm() / spacing_m).ceil().max(1.0) as usize;
+    let nv = (v.norm() / spacing_m).ceil().max(1.0) as usize;
+    let mut out = Vec::with_capacity(nu * nv);
+    for i in 0..nu {
+        for j in 0..nv {
+            let s = (i as f64 + rng.random::<f64>()) / nu as f64;
+            let t = (j as f64 + rng.random::<f64>()) / nv as f64;
+            out.push(o + u * s + v * t);
+        }
+    }
+    out
+}
+
+impl Builder {
+    /// The exposed surface of a building's union of boxes: every face of
+    /// every box, less what lies inside another box or under the ground; a
+    /// face shared by two boxes in one plane is sampled once.
+    fn building(
+        &mut self,
+        spec: &BuildingSpec,
+        ground: &GroundShape,
+        label: SyntheticLabel,
+        wall: Rgb8,
+        roof: Rgb8,
+    ) {
+        let eps = 1e-6;
+        for (i, b) in spec.parts.iter().enumerate() {
+            let lo = Point3::from(b.min_m);
+            let hi = Point3::from(b.max_m);
+            let d = hi - lo;
+            let (ex, ey, ez) = (Vector3::x() * d.x, Vector3::y() * d.y, Vector3::z() * d.z);
+            let faces: [(Point3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>); 6] = [
+                (lo, ey, ez, -Vector3::x()),
+                (lo + ex, ey, ez, Vector3::x()),
+                (lo, ex, ez, -Vector3::y()),
+                (lo + ey, ex, ez, Vector3::y()),
+                (lo, ex, ey, -Vector3::z()),
+                (lo + ez, ex, ey, Vector3::z()),
+            ];
+            for (o, u, v, n) in faces {
+                let spacing = if u.norm().min(v.norm()) < 0.5 {
+                    0.1
+                } else {
+                    0.2
+                };
+                let colour = if n.z > 0.5 { roof } else { wall };
+                for p in rect_points(&mut self.rng, o, u, v, spacing) {
+                    let out = p + n * eps * 10.0;
+                    let hidden = spec
+                        .parts
+                        .iter()
+                        .enumerate()
+                        .any(|(j, c)| j != i && c.contains(&out, eps));
+                    // A coplanar face of an earlier box owns the shared part.
+                    let duplicate = spec.parts[..i]
+                        .iter()
+                        .any(|c| c.contains(&p, eps) && !c.contains(&out, eps));
+                    if hidden || duplicate {
+                        continue;
+                    }
+                    let w = spec.to_world(&p);
+                    if w.z < ground.z_m(w.x, w.y) {
+                        continue; // below ground: not scanned
+                    }
+                    self.push(w, spec.rotate(&n), label, colour);
+                }
+            }
+        }
+        if let Some(c) = spec.chimney {
+            let [r, h] = spec.chimney_size_m;
+            let base = spec.to_world(&Point3::from(c));
+            self.cylinder(base, r, h, 0.12, label, [150, 80, 60]);
+            self.disc(base + Vector3::z() * h, r, 0.12, true, label, [60, 60, 60]);
+        }
+    }
+}
+
+/// Generates the scene of a random layout ([`random_layout`]) for a seed:
+/// the same kind of site as [`generate`] (80 m × 80 m, LiDAR-like sampling
+/// and noise, outliers), drawn from the seed. Same seed, same cloud, bit for
+/// bit. The target building (label [`SyntheticLabel::Building`]) stands at
+/// the site centre; other buildings are [`SyntheticLabel::OtherBuilding`].
+pub fn generate_random(seed: u64) -> SyntheticScene {
+    let layout = random_layout(seed);
+    let g = layout.ground;
+    let mut b = Builder {
+        rng: ChaCha8Rng::seed_from_u64(seed),
+        noise: Normal::new(0.0, 0.02).expect("constant, valid standard deviation"),
+        positions: Vec::new(),
+        colors: Vec::new(),
+        labels: Vec::new(),
+        normals: Vec::new(),
+    };
+    let buildings: Vec<&BuildingSpec> = std::iter::once(&layout.target)
+        .chain(&layout.others)
+        .collect();
+    let spacing = 0.25;
+    let n = (2.0 * HALF_EXTENT_M / spacing) as usize;
+    for i in 0..n {
+        for j in 0..n {
+            let x = -HALF_EXTENT_M + (i as f64 + b.rng.random::<f64>()) * spacing;
+            let y = -HALF_EXTENT_M + (j as f64 + b.rng.random::<f64>()) * spacing;
+            let p = Point3::new(x, y, g.z_m(x, y));
+            if buildings.iter().any(|s| s.contains_world(&p)) {
+                continue;
+            }
+            b.push(p, g.normal(x, y), SyntheticLabel::Ground, [96, 120, 70]);
+        }
+    }
+    b.building(
+        &layout.target,
+        &g,
+        SyntheticLabel::Building,
+        [190, 170, 150],
+        [120, 60, 50],
+    );
+    for (k, o) in layout.others.iter().enumerate() {
+        b.building(
+            o,
+            &g,
+            SyntheticLabel::OtherBuilding(k as u16),
+            [170, 170, 160],
+            [90, 90, 100],
+        );
+    }
+    for t in &layout.towers {
+        let [r, h] = t.mast_m;
+        // Sunk into the slope so that no side floats above the ground.
+        let sink = r * g.slope() + 0.3;
+        let foot = Point3::new(
+            t.centre_m[0],
+            t.centre_m[1],
+            g.z_m(t.centre_m[0], t.centre_m[1]),
+        );
+        let start = b.positions.len();
+        b.cylinder(
+            foot - Vector3::z() * sink,
+            r,
+            h + sink,
+            0.15,
+            SyntheticLabel::Tower,
+            [170, 170, 180],
+        );
+        b.drop_below_ground(start, &g);
+        let top = foot + Vector3::z() * h;
+        match t.tank_m {
+            Some([tr, th]) => {
+                b.cylinder(top, tr, th, 0.2, SyntheticLabel::Tower, [200, 200, 210]);
+                b.disc(top, tr, 0.2, false, SyntheticLabel::Tower, [200, 200, 210]);
+                b.disc(
+                    top + Vector3::z() * th,
+                    tr,
+                    0.2,
+                    true,
+                    SyntheticLabel::Tower,
+                    [200, 200, 210],
+                );
+            }
+            None => b.disc(top, r, 0.15, true, SyntheticLabel::Tower, [170, 170, 180]),
+        }
+    }
+    for (id, t) in layout.trees.iter().enumerate() {
+        let label = SyntheticLabel::Tree(id as u16);
+        let (x, y, r) = (t.centre_m[0], t.centre_m[1], t.crown_m);
+        let base = Point3::new(x, y, g.z_m(x, y));
+        let start = b.positions.len();
+        b.cylinder(
+            base - Vector3::z() * 0.3,
+            0.2,
+            t.trunk_m + 0.8,
+            0.1,
+            label,
+            [90, 60, 40],
+        );
+        b.drop_below_ground(start, &g);
+        let centre = base + Vector3::z() * (t.trunk_m + r * 0.9);
+        let count = (4.0 * std::f64::consts::PI * r * r * 20.0) as usize;
+        for _ in 0..count {
+            let z: f64 = b.rng.random_range(-1.0..1.0);
+            let a = b.rng.random::<f64>() * std::f64::consts::TAU;
+            let s = (1.0 - z * z).sqrt();
+            let dir = Vector3::new(s * a.cos(), s * a.sin(), z);
+            let depth = 1.0 - 0.35 * b.rng.random::<f64>().powi(2);
+            let p = centre + Vector3::new(dir.x * r, dir.y * r, dir.z * r * 0.85) * depth;
+            b.push(p, dir, label, [40, 110, 40]);
+        }
+    }
+    // Outliers: 0.05 % in the air, and a few below the ground (multipath).
+    let (air, low) = (b.positions.len() / 2000, b.positions.len() / 20000);
+    for k in 0..air + low {
+        let x = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+        let y = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+        let dz = if k < air {
+            b.rng.random_range(3.0..30.0)
+        } else {
+            -b.rng.random_range(0.5..3.0)
+        };
+        b.push(
+            Point3::new(x, y, g.z_m(x, y) + dz),
+            Vector3::z(),
+            SyntheticLabel::Noise,
+            [255, 0, 255],
+        );
+    }
+    let t = &layout.target;
+    let wings: Vec<&BoxPart> = t.parts.iter().filter(|p| p.on_ground).collect();
+    let (x0, y0, x1, y1) = wings.iter().fold(
+        (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |a, p| {
+            (
+                a.0.min(p.min_m[0]),
+                a.1.min(p.min_m[1]),
+                a.2.max(p.max_m[0]),
+                a.3.max(p.max_m[1]),
+            )
+        },
+    );
+    let outline: Vec<[f64; 2]> = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+        .iter()
+        .map(|c| {
+            let w = t.to_world(&Point3::new(c[0], c[1], 0.0));
+            [w.x, w.y]
+        })
+        .collect();
+    let base = wings
+        .iter()
+        .map(|p| p.min_m[2])
+        .fold(f64::INFINITY, f64::min)
+        + 0.2;
+    let top = wings
+        .iter()
+        .map(|p| p.max_m[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+    SyntheticScene {
+        cloud: PointCloud {
+            positions_m: b.positions,
+            colors: Some(b.colors),
+            normals: None,
+            offset_m: Vector3::zeros(),
+        },
+        labels: b.labels,
+        true_normals: b.normals,
+        building_outline_m: outline,
+        building_height_m: top - base,
+        layout: Some(layout),
+    }
+}
+
+impl Builder {
+    /// Drops the points pushed since `start` that lie below the ground.
+    fn drop_below_ground(&mut self, start: usize, g: &GroundShape) {
+        let mut k = start;
+        for i in start..self.positions.len() {
+            let p = self.positions[i];
+            if p.z >= g.z_m(p.x, p.y) {
+                self.positions.swap(k, i);
+                self.normals.swap(k, i);
+                self.labels.swap(k, i);
+                self.colors.swap(k, i);
+                k += 1;
+            }
+        }
+        self.positions.truncate(k);
+        self.normals.truncate(k);
+        self.labels.truncate(k);
+        self.colors.truncate(k);
     }
 }

@@ -17,6 +17,7 @@ mod safety;
 mod scene;
 mod scene_io;
 mod security;
+mod synthetic;
 mod traj;
 mod views;
 
