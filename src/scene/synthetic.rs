@@ -1149,7 +1149,7 @@ impl Builder {
             let hi = Point3::from(b.max_m);
             let d = hi - lo;
             let (ex, ey, ez) = (Vector3::x() * d.x, Vector3::y() * d.y, Vector3::z() * d.z);
-            let faces: [(Point3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>); 6] = [
+            let faces = [
                 (lo, ey, ez, -Vector3::x()),
                 (lo + ex, ey, ez, Vector3::x()),
                 (lo, ex, ez, -Vector3::y()),
