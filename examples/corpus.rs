@@ -412,6 +412,58 @@ fn totals_text(t: &Totals) -> String {
     )
 }
 
+/// Writes `OUT/corpus.md` and `OUT/corpus.json` (and prints the table when `last`).
+fn write_tables(
+    rows: &[Row],
+    args: &Args,
+    command: &[String],
+    last: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let real: Vec<&Row> = rows
+        .iter()
+        .filter(|r| !r.scene.starts_with("seed:"))
+        .collect();
+    let seeded: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.scene.starts_with("seed:"))
+        .collect();
+    let mut all_totals = Vec::new();
+    if !real.is_empty() {
+        all_totals.push(totals("real", &real));
+    }
+    if !seeded.is_empty() {
+        all_totals.push(totals("seeded", &seeded));
+    }
+    let md = markdown(rows);
+    let totals_md: Vec<String> = all_totals.iter().map(totals_text).collect();
+    if last {
+        println!("{md}");
+        for t in &totals_md {
+            println!("{t}");
+        }
+    }
+    let doc = format!(
+        "corpus (`cargo run --release --example corpus -- {}`), time limit {} s per scene{}\n\n{md}\n{}\n",
+        command.join(" "),
+        args.timeout.as_secs_f64(),
+        if last { "" } else { " (still running)" },
+        totals_md.join("  \n")
+    );
+    std::fs::write(args.out.join("corpus.md"), doc)?;
+    let json = serde_json::json!({
+        "args": command,
+        "timeout_s": args.timeout.as_secs_f64(),
+        "complete": last,
+        "rows": rows,
+        "totals": all_totals,
+    });
+    std::fs::write(
+        args.out.join("corpus.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    Ok(())
+}
+
 fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
     let bad =
         || format!("--seeds {s}: expected A..B (B excluded) or a comma list of whole numbers");
@@ -492,6 +544,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     std::fs::create_dir_all(&args.out)?;
     let started = Instant::now();
+    let command: Vec<String> = std::env::args().skip(1).collect();
     let mut rows = Vec::new();
     for (i, name) in names.iter().enumerate() {
         let label = format!(
@@ -512,46 +565,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.wall_s
         );
         rows.push(r);
+        // After every scene, so that a run stopped early leaves its table.
+        write_tables(&rows, &args, &command, i + 1 == names.len())?;
     }
-    let real: Vec<&Row> = rows
-        .iter()
-        .filter(|r| !r.scene.starts_with("seed:"))
-        .collect();
-    let seeded: Vec<&Row> = rows
-        .iter()
-        .filter(|r| r.scene.starts_with("seed:"))
-        .collect();
-    let mut all_totals = Vec::new();
-    if !real.is_empty() {
-        all_totals.push(totals("real", &real));
-    }
-    if !seeded.is_empty() {
-        all_totals.push(totals("seeded", &seeded));
-    }
-    let md = markdown(&rows);
-    let totals_md: Vec<String> = all_totals.iter().map(totals_text).collect();
-    let command: Vec<String> = std::env::args().skip(1).collect();
-    println!("{md}");
-    for t in &totals_md {
-        println!("{t}");
-    }
-    let doc = format!(
-        "corpus (`cargo run --release --example corpus -- {}`), time limit {} s per scene\n\n{md}\n{}\n",
-        command.join(" "),
-        args.timeout.as_secs_f64(),
-        totals_md.join("  \n")
-    );
-    std::fs::write(args.out.join("corpus.md"), doc)?;
-    let json = serde_json::json!({
-        "args": command,
-        "timeout_s": args.timeout.as_secs_f64(),
-        "rows": rows,
-        "totals": all_totals,
-    });
-    std::fs::write(
-        args.out.join("corpus.json"),
-        serde_json::to_string_pretty(&json)?,
-    )?;
     eprintln!("wrote {}/corpus.md and corpus.json", args.out.display());
     Ok(())
 }
