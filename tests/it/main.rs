@@ -18,6 +18,7 @@ mod safety;
 mod scene;
 mod scene_io;
 mod security;
+mod synthetic;
 mod traj;
 mod views;
 
