@@ -130,7 +130,12 @@ fn row_of(
     match result {
         Ok(o) => {
             let r = plan::PlanReport::of(o, mission);
+            let (outcome, reason) = match &o.fallback {
+                Some(f) => (Outcome::Fallback, Some(first_line(&f.cause.cause))),
+                None => (Outcome::Verified, None),
+            };
             Row {
+                reason,
                 points: Some(o.scene.points_read),
                 views: Some(r.flight.views),
                 nodes: Some(r.nodes),
@@ -138,7 +143,7 @@ fn row_of(
                 plan_s: Some(o.times.total_s),
                 flight_s: Some(r.flight.time_s),
                 coverage: Some(r.flight.coverage),
-                ..Row::empty(scene, layout, Outcome::Verified)
+                ..Row::empty(scene, layout, outcome)
             }
         }
         Err(e) => {
@@ -147,13 +152,16 @@ fn row_of(
             match e {
                 PlanError::Refused { report, .. } => {
                     row.outcome = Outcome::Refused;
-                    row.points = Some(report.scene.points_read);
-                    row.views = Some(report.flight.views);
-                    row.nodes = Some(report.nodes);
-                    row.iterations = Some(report.iterations.len());
-                    row.plan_s = Some(report.times.total_s);
-                    row.flight_s = Some(report.flight.time_s);
-                    row.coverage = Some(report.flight.coverage);
+                    row.reason = Some(first_line(&report.refusal.cause));
+                    row.views = Some(report.views);
+                    if let Some(pr) = &report.plan {
+                        row.points = Some(pr.scene.points_read);
+                        row.nodes = Some(pr.nodes);
+                        row.iterations = Some(pr.iterations.len());
+                        row.plan_s = Some(pr.times.total_s);
+                        row.flight_s = Some(pr.flight.time_s);
+                        row.coverage = Some(pr.flight.coverage);
+                    }
                 }
                 PlanError::Trajectory(scanplan::traj::TrajectoryError::NotConverged {
                     iterations,
