@@ -628,7 +628,23 @@ fn run_scene(
     json: bool,
 ) -> Result<(scene::pipeline::Scene, serde_json::Value)> {
     let t0 = std::time::Instant::now();
-    let scene = scene::pipeline::process_mission(mission)?;
+    let scene = match scene::pipeline::process_mission(mission) {
+        Ok(s) => s,
+        Err(e) => {
+            // Write what the stage found (the ground) so the user can look.
+            if let Some(partial) = e.partial() {
+                match scene::export::write_partial(partial, &out) {
+                    Ok(files) => {
+                        for p in files {
+                            eprintln!("  wrote {}", p.display());
+                        }
+                    }
+                    Err(w) => eprintln!("  (could not write the partial scene: {w})"),
+                }
+            }
+            return Err(e.into());
+        }
+    };
     let summary = scene::export::SceneSummary::of(&scene);
     let files = scene::export::write_scene(&scene, &out)?;
     if !json {
@@ -644,6 +660,7 @@ fn run_scene(
             &files.target_ply,
             &files.summary_json,
             &files.keep_outs_json,
+            &files.top_view_png,
         ] {
             println!("    {}", p.display());
         }

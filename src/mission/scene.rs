@@ -68,7 +68,9 @@ impl UnitsSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum OffsetSpec {
-    /// `"auto"` (round bbox centre in x, y; floor of min z) or `"none"`.
+    /// `"auto"` (x, y: the bounding box centre rounded to the metre; z = 0 on
+    /// the ground surface the ground filter found, the median height of its
+    /// ground points, see `scene::pipeline::ZDatum::Ground`) or `"none"`.
     Mode(String),
     /// A fixed offset in metres (after unit scaling), subtracted from every point.
     Fixed([f64; 3]),
@@ -206,8 +208,14 @@ impl Default for ClusterSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TargetSelect {
-    /// The cluster with the most points.
+    /// The cluster with the most points; in a classified cloud, among those
+    /// mostly of the building class (6) if there are any; and among those not
+    /// cut by the edge of the scan if there are any.
     Largest,
+    /// The largest cluster whose most frequent LAS class is `class` (whole
+    /// clusters before those cut by the edge of the scan); needs a classified
+    /// LAS / LAZ file.
+    Class,
     /// The cluster whose nearest point is closest to `point`.
     Nearest,
     /// The cluster with the most points inside `box_min`..`box_max`.
@@ -230,6 +238,8 @@ pub struct TargetSection {
     pub box_max: Option<[f64; 3]>,
     /// For `id`: cluster id.
     pub id: Option<usize>,
+    /// For `class`: the ASPRS class (6 building, 5 high vegetation, ...).
+    pub class: u8,
     /// Also merge every other cluster that touches the chosen one within this
     /// distance, metres (a statue's pedestal, a chimney): 0 disables.
     pub merge_within_m: f64,
@@ -243,6 +253,7 @@ impl Default for TargetSection {
             box_min: None,
             box_max: None,
             id: None,
+            class: 6,
             merge_within_m: 0.0,
         }
     }

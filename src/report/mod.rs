@@ -55,7 +55,8 @@ type DrawResult = Result<(), Box<dyn std::error::Error>>;
 static FONT: Once = Once::new();
 static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() -> Result<(), ReportError> {
+/// Registers the shipped DejaVu Sans as plotters' `sans-serif` (once).
+pub(crate) fn register_font() -> Result<(), ReportError> {
     let mut ok = true;
     FONT.call_once(|| {
         ok = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES).is_ok();

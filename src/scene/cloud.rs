@@ -20,6 +20,10 @@ pub struct PointCloud {
     pub colors: Option<Vec<Rgb8>>,
     /// Per-point unit normals in ENU, if known (same length as `positions_m`).
     pub normals: Option<Vec<Vector3<f64>>>,
+    /// Per-point ASPRS classification (LAS `classification`: 2 ground,
+    /// 6 building, 3–5 vegetation, ...), if the source was classified (same
+    /// length as `positions_m`).
+    pub classes: Option<Vec<u8>>,
     /// What was subtracted from the source coordinates (already in metres) to give
     /// `positions_m`: source = `offset_m + position`.
     pub offset_m: Vector3<f64>,
@@ -44,8 +48,8 @@ impl PointCloud {
         self.positions_m.is_empty()
     }
 
-    /// The sub-cloud of the given indices, in that order, with colours and
-    /// normals carried along.
+    /// The sub-cloud of the given indices, in that order, with colours,
+    /// normals and classes carried along.
     pub fn select(&self, indices: &[usize]) -> Self {
         Self {
             positions_m: indices.iter().map(|&i| self.positions_m[i]).collect(),
@@ -57,6 +61,10 @@ impl PointCloud {
                 .normals
                 .as_ref()
                 .map(|n| indices.iter().map(|&i| n[i]).collect()),
+            classes: self
+                .classes
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
             offset_m: self.offset_m,
         }
     }

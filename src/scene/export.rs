@@ -7,9 +7,11 @@ use std::path::{Path, PathBuf};
 use nalgebra::Point3;
 use serde::Serialize;
 
-use super::io::{write_ply, write_ply_colored};
+use super::cloud::PointCloud;
+use super::io::write_ply;
 use super::keepout::{Cylinder, Ellipsoid, KeepOutKind};
-use super::pipeline::{Cluster, Scene};
+use super::pipeline::{Cluster, GroundAgreement, Scene, ZDatum};
+use super::topview::write_top_view;
 use crate::output::{write_json, OutputError};
 
 /// One line per keep-out zone in the summary.
@@ -35,8 +37,13 @@ pub struct KeepOutSummary {
 pub struct SceneSummary {
     /// Source of the points.
     pub source: String,
-    /// Offset subtracted from the source coordinates, metres.
+    /// Offset subtracted from the source coordinates, metres (every PLY the
+    /// stage writes carries it in its `comment offset_m` line).
     pub offset_m: [f64; 3],
+    /// Where z = 0 is.
+    pub z_datum: ZDatum,
+    /// The ground filter against the file's ground class, when classified.
+    pub ground_vs_class: Option<GroundAgreement>,
     /// Points read.
     pub points_read: usize,
     /// Points after downsampling and outlier removal.
@@ -70,6 +77,8 @@ impl SceneSummary {
         Self {
             source: scene.source_name.clone(),
             offset_m: scene.cloud.offset_m.into(),
+            z_datum: scene.z_datum,
+            ground_vs_class: scene.ground_vs_class,
             points_read: scene.points_read,
             points_kept: scene.cloud.len(),
             ground_points: scene.ground.len(),
@@ -103,11 +112,36 @@ impl std::fmt::Display for SceneSummary {
             "  points read {}, kept {} (downsampled, outliers removed), ground {}",
             self.points_read, self.points_kept, self.ground_points
         )?;
-        writeln!(f, "  clusters: {}", self.clusters.len())?;
-        for c in self.clusters.iter().take(12) {
+        let [ox, oy, oz] = self.offset_m;
+        match self.z_datum {
+            ZDatum::Source => writeln!(f, "  offset [{ox}, {oy}, {oz}] m; z as in the source")?,
+            ZDatum::Ground {
+                points,
+                above_lowest_m,
+            } => writeln!(
+                f,
+                "  offset [{ox}, {oy}, {oz}] m; z = 0 is the ground surface (median height of the {points} ground points, {above_lowest_m:.2} m above the lowest point)"
+            )?,
+        }
+        if let Some(a) = self.ground_vs_class {
             writeln!(
                 f,
-                "    #{:<3} {:>8} pts  box [{:.1}, {:.1}, {:.1}] .. [{:.1}, {:.1}, {:.1}] m",
+                "  ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} found are class 2",
+                100.0 * a.class_ground_found,
+                a.class_ground,
+                100.0 * a.filter_ground_in_class,
+                a.filter_ground
+            )?;
+        }
+        writeln!(f, "  clusters: {}", self.clusters.len())?;
+        for c in self.clusters.iter().take(12) {
+            let class = c
+                .main_class
+                .map(|(k, share)| format!("  class {k} {:.0} %", 100.0 * share))
+                .unwrap_or_default();
+            writeln!(
+                f,
+                "    #{:<3} {:>8} pts  box [{:.1}, {:.1}, {:.1}] .. [{:.1}, {:.1}, {:.1}] m{class}{}",
                 c.id,
                 c.points,
                 c.min_m[0],
@@ -115,7 +149,8 @@ impl std::fmt::Display for SceneSummary {
                 c.min_m[2],
                 c.max_m[0],
                 c.max_m[1],
-                c.max_m[2]
+                c.max_m[2],
+                if c.at_edge { "  at the scan's edge" } else { "" }
             )?;
         }
         if self.clusters.len() > 12 {
@@ -160,6 +195,8 @@ pub struct SceneFiles {
     pub summary_json: PathBuf,
     /// Keep-out zones JSON (hulls, half-spaces, ellipsoids, cylinders).
     pub keep_outs_json: PathBuf,
+    /// Top view PNG (ground, clusters with ids and boxes, the target, scale).
+    pub top_view_png: PathBuf,
 }
 
 /// A distinct colour per index (golden-angle hue walk).
@@ -184,7 +221,32 @@ pub fn palette(i: usize) -> [u8; 3] {
     ]
 }
 
-/// Writes the scene's files into `dir`.
+fn painted(cloud: &PointCloud, indices: &[usize], colors: Vec<[u8; 3]>) -> PointCloud {
+    let mut c = cloud.select(indices);
+    c.colors = Some(colors);
+    c.normals = None;
+    c
+}
+
+/// Writes `ground.ply` and `top_view.png` of a scene stage that stopped
+/// before choosing a target ([`super::pipeline::SceneError::partial`]), so the
+/// user can see what the filter found. Returns the files written.
+pub fn write_partial(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+    let ground_ply = dir.join("ground.ply");
+    let top_view_png = dir.join("top_view.png");
+    write_ply(
+        &ground_ply,
+        &painted(
+            &scene.cloud,
+            &scene.ground,
+            vec![[139, 115, 85]; scene.ground.len()],
+        ),
+    )?;
+    write_top_view(scene, &top_view_png)?;
+    Ok(vec![ground_ply, top_view_png])
+}
+
+/// Writes the scene's files into `dir`. Every PLY carries the cloud's offset.
 pub fn write_scene(scene: &Scene, dir: &Path) -> Result<SceneFiles, OutputError> {
     let files = SceneFiles {
         ground_ply: dir.join("ground.ply"),
@@ -192,14 +254,17 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> Result<SceneFiles, OutputError>
         target_ply: dir.join("target.ply"),
         summary_json: dir.join("scene.json"),
         keep_outs_json: dir.join("keep_outs.json"),
+        top_view_png: dir.join("top_view.png"),
     };
-    let gpts: Vec<Point3<f64>> = scene
-        .ground
-        .iter()
-        .map(|&i| scene.cloud.positions_m[i])
-        .collect();
-    write_ply_colored(&files.ground_ply, &gpts, &vec![[139, 115, 85]; gpts.len()])?;
-    let mut cpts = Vec::new();
+    write_ply(
+        &files.ground_ply,
+        &painted(
+            &scene.cloud,
+            &scene.ground,
+            vec![[139, 115, 85]; scene.ground.len()],
+        ),
+    )?;
+    let mut cidx = Vec::new();
     let mut ccol = Vec::new();
     for c in &scene.clusters {
         let col = if scene.target.cluster_ids.contains(&c.id) {
@@ -208,13 +273,14 @@ pub fn write_scene(scene: &Scene, dir: &Path) -> Result<SceneFiles, OutputError>
             palette(c.id + 1)
         };
         for &i in &c.indices {
-            cpts.push(scene.cloud.positions_m[i]);
+            cidx.push(i);
             ccol.push(col);
         }
     }
-    write_ply_colored(&files.clusters_ply, &cpts, &ccol)?;
+    write_ply(&files.clusters_ply, &painted(&scene.cloud, &cidx, ccol))?;
     write_ply(&files.target_ply, &scene.target.cloud)?;
     write_json(&files.summary_json, &SceneSummary::of(scene))?;
     write_json(&files.keep_outs_json, &scene.keep_outs)?;
+    write_top_view(scene, &files.top_view_png)?;
     Ok(files)
 }

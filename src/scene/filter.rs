@@ -4,7 +4,7 @@
 //!
 //! **Voxel grid.** Space is cut into cubes of edge `voxel_m` aligned at the
 //! origin; each occupied cube is replaced by the centroid of its points (colour
-//! averaged too). Output order is the sorted voxel key order, so it is
+//! averaged too, the most frequent classification kept). Output order is the sorted voxel key order, so it is
 //! deterministic.
 //!
 //! **Statistical outlier removal.** For each point the mean distance d̄ᵢ to its
@@ -43,6 +43,8 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_m: f64) -> PointCloud {
     let mut positions = Vec::new();
     let mut colors = cloud.colors.as_ref().map(|_| Vec::new());
     let mut normals = cloud.normals.as_ref().map(|_| Vec::new());
+    let mut classes = cloud.classes.as_ref().map(|_| Vec::new());
+    let mut class_count = [0u32; 256];
     let mut start = 0;
     while start < keyed.len() {
         let key = keyed[start].0;
@@ -61,6 +63,9 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_m: f64) -> PointCloud {
             if let Some(n) = &cloud.normals {
                 nsum += n[i];
             }
+            if let Some(c) = &cloud.classes {
+                class_count[c[i] as usize] += 1;
+            }
             end += 1;
         }
         let count = (end - start) as f64;
@@ -72,12 +77,28 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_m: f64) -> PointCloud {
         if let Some(n) = normals.as_mut() {
             n.push(nsum.try_normalize(1e-12).unwrap_or_else(Vector3::z));
         }
+        if let (Some(out), Some(c)) = (classes.as_mut(), &cloud.classes) {
+            // The voxel's most frequent class (ties: the lowest class number).
+            let mut best = (0u32, 0u8);
+            for &i in keyed[start..end].iter().map(|(_, i)| i) {
+                let k = c[i as usize];
+                let n = class_count[k as usize];
+                if n > best.0 || (n == best.0 && k < best.1) {
+                    best = (n, k);
+                }
+            }
+            out.push(best.1);
+            for &i in keyed[start..end].iter().map(|(_, i)| i) {
+                class_count[c[i as usize] as usize] = 0;
+            }
+        }
         start = end;
     }
     PointCloud {
         positions_m: positions,
         colors,
         normals,
+        classes,
         offset_m: cloud.offset_m,
     }
 }

@@ -10,5 +10,6 @@ pub mod keepout;
 pub mod normals;
 pub mod pipeline;
 pub mod synthetic;
+pub mod topview;
 
 pub use cloud::{PointCloud, Rgb8};

@@ -52,7 +52,7 @@ pub enum SceneError {
         extent_m: [f64; 2],
     },
     /// No cluster passed the size limits.
-    #[error("scene {source_name}: no cluster of {min_points}..={max_points} points among {points} non-ground points at tolerance {tolerance_m} m (scene.cluster)")]
+    #[error("scene {source_name}: no object to plan for: the {points} points above the ground form no group of at least {min_points} points{} at most {tolerance_m} m apart (the largest group has {largest} points; median spacing between the points above the ground {spacing_m:.2} m). Raise scene.cluster.tolerance_m above the spacing (e.g. {:.1}) or lower scene.cluster.min_points; ground.ply and top_view.png show what was found", max_text(*max_points), (2.5 * spacing_m).max(*tolerance_m * 1.5))]
     NoClusters {
         /// Where the cloud came from.
         source_name: String,
@@ -64,6 +64,13 @@ pub enum SceneError {
         min_points: usize,
         /// Size limits.
         max_points: usize,
+        /// Points in the largest connected group found.
+        largest: usize,
+        /// Median distance from a point above the ground to its nearest
+        /// neighbour, metres.
+        spacing_m: f64,
+        /// What was found so far (ground, clusters none), for the user to look at.
+        partial: Box<Scene>,
     },
     /// The target rule matched no cluster.
     #[error("scene {source_name}: scene.target: {problem}")]
@@ -83,6 +90,30 @@ pub enum SceneError {
     },
 }
 
+fn max_text(max_points: usize) -> String {
+    if max_points >= usize::MAX / 2 {
+        String::new()
+    } else {
+        format!(" (and at most {max_points}, scene.cluster.max_points)")
+    }
+}
+
+impl SceneError {
+    /// What the stage found before it failed (cloud, ground), when it got that
+    /// far: the `scene` command writes it so the user can look.
+    pub fn partial(&self) -> Option<&Scene> {
+        match self {
+            SceneError::NoClusters { partial, .. } => Some(partial),
+            _ => None,
+        }
+    }
+}
+
+/// The ASPRS class of buildings (LAS classification 6).
+pub const CLASS_BUILDING: u8 = 6;
+/// The ASPRS class of ground points (LAS classification 2).
+pub const CLASS_GROUND: u8 = 2;
+
 /// A cluster of non-ground points.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Cluster {
@@ -99,6 +130,12 @@ pub struct Cluster {
     pub max_m: [f64; 3],
     /// Centroid, local ENU metres.
     pub centroid_m: [f64; 3],
+    /// The most frequent LAS class among its points and that class's share
+    /// (0..1), when the cloud is classified.
+    pub main_class: Option<(u8, f64)>,
+    /// Its 2-D box comes within the clustering tolerance of the cloud's 2-D
+    /// box: the object probably goes on beyond the edge of the scan.
+    pub at_edge: bool,
 }
 
 /// The target: one cluster, or several merged.
@@ -131,12 +168,55 @@ pub struct Scene {
     pub target: Target,
     /// Keep-out zones: the target's first, then every obstacle cluster.
     pub keep_outs: Vec<KeepOut>,
-    /// Ground elevation estimate under the target (lowest ground point within
-    /// 5 m of its footprint, or the target's lowest point), metres.
+    /// Ground elevation estimate under the target: the lowest ground point
+    /// within 5 m of its footprint that is not a low outlier (see
+    /// [`robust_low_z`]), or the target's lowest point, metres.
     pub target_ground_z_m: f64,
+    /// Where z = 0 is.
+    pub z_datum: ZDatum,
+    /// How the ground filter agrees with the file's ground class, when the
+    /// cloud is classified.
+    pub ground_vs_class: Option<GroundAgreement>,
 }
 
-fn cluster_of(id: usize, indices: Vec<usize>, cloud: &PointCloud) -> Cluster {
+/// Where z = 0 of the local frame is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum ZDatum {
+    /// As read (`offset = "none"` or a fixed offset) or as generated (the
+    /// built-in scene, whose ground passes through z = 0 at the origin).
+    Source,
+    /// `offset = "auto"`: z = 0 is the ground surface the filter found, the
+    /// median height of its ground points (to the centimetre).
+    Ground {
+        /// Ground points the median was taken over.
+        points: usize,
+        /// How far the ground surface lies above the cloud's lowest point
+        /// (after outlier removal), metres.
+        above_lowest_m: f64,
+    },
+}
+
+/// The ground filter's result against the LAS ground class (2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GroundAgreement {
+    /// Points the file classes as ground.
+    pub class_ground: usize,
+    /// Points the filter found ground.
+    pub filter_ground: usize,
+    /// Of the file's ground points, the share the filter also found (0..1).
+    pub class_ground_found: f64,
+    /// Of the filter's ground points, the share the file classes as ground (0..1).
+    pub filter_ground_in_class: f64,
+}
+
+fn cluster_of(
+    id: usize,
+    indices: Vec<usize>,
+    cloud: &PointCloud,
+    extent_m: &(Point3<f64>, Point3<f64>),
+    edge_m: f64,
+) -> Cluster {
     let pts: Vec<Point3<f64>> = indices.iter().map(|&i| cloud.positions_m[i]).collect();
     let (lo, hi) = pts.iter().fold(
         (
@@ -146,6 +226,22 @@ fn cluster_of(id: usize, indices: Vec<usize>, cloud: &PointCloud) -> Cluster {
         |(lo, hi), p| (lo.inf(p), hi.sup(p)),
     );
     let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / pts.len().max(1) as f64;
+    let main_class = cloud.classes.as_ref().and_then(|cl| {
+        let mut count = [0usize; 256];
+        for &i in &indices {
+            count[cl[i] as usize] += 1;
+        }
+        let (k, n) = count
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))?;
+        (!indices.is_empty()).then(|| (k as u8, *n as f64 / indices.len() as f64))
+    });
+    let (elo, ehi) = extent_m;
+    let at_edge = lo.x <= elo.x + edge_m
+        || lo.y <= elo.y + edge_m
+        || hi.x >= ehi.x - edge_m
+        || hi.y >= ehi.y - edge_m;
     Cluster {
         id,
         points: indices.len(),
@@ -153,7 +249,57 @@ fn cluster_of(id: usize, indices: Vec<usize>, cloud: &PointCloud) -> Cluster {
         min_m: lo.coords.into(),
         max_m: hi.coords.into(),
         centroid_m: c.into(),
+        main_class,
+        at_edge,
     }
+}
+
+/// The lowest of `z_m` that is not a low outlier: values more than
+/// max(1 m, 5 · 1.4826 · MAD) below the median are left out (MAD: the median
+/// absolute deviation from the median). `None` when empty.
+pub fn robust_low_z(z_m: &[f64]) -> Option<f64> {
+    let med = median(z_m)?;
+    let dev: Vec<f64> = z_m.iter().map(|z| (z - med).abs()).collect();
+    let mad = median(&dev).unwrap_or(0.0);
+    let floor = med - (5.0 * 1.4826 * mad).max(1.0);
+    z_m.iter()
+        .copied()
+        .filter(|&z| z >= floor)
+        .min_by(f64::total_cmp)
+}
+
+fn median(v: &[f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut w = v.to_vec();
+    let mid = w.len() / 2;
+    let (_, m, _) = w.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
+}
+
+/// The ground surface's height: the median z of the ground points, with the
+/// number of points it was taken over; `None` without ground points. A median
+/// is moved by no minority of outliers, however far below or above.
+pub fn ground_datum_z(cloud: &PointCloud, ground: &[usize]) -> Option<(f64, usize)> {
+    let z: Vec<f64> = ground.iter().map(|&i| cloud.positions_m[i].z).collect();
+    median(&z).map(|m| (m, z.len()))
+}
+
+/// Median distance from each point to its nearest neighbour, metres (on at
+/// most ~20 000 points, evenly strided).
+fn median_spacing_m(points_m: &[Point3<f64>]) -> f64 {
+    if points_m.len() < 2 {
+        return 0.0;
+    }
+    let index = KdIndex::new(points_m);
+    let stride = (points_m.len() / 20_000).max(1);
+    let d: Vec<f64> = points_m
+        .iter()
+        .step_by(stride)
+        .filter_map(|p| index.nearest_k(p, 2).get(1).map(|&(_, d2)| d2.sqrt()))
+        .collect();
+    median(&d).unwrap_or(0.0)
 }
 
 /// Loads the mission's cloud: the built-in scene or the file, re-centred.
@@ -178,17 +324,45 @@ pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError>
     }
 }
 
-/// Runs the scene stage on a mission.
+/// Runs the scene stage on a mission. With a cloud file and `offset =
+/// "auto"`, z = 0 is moved to the ground surface the filter found
+/// ([`ZDatum::Ground`]).
 pub fn process_mission(mission: &Mission) -> Result<Scene, SceneError> {
     let (name, cloud) = load_cloud(mission)?;
-    process(name, cloud, &mission.scene)
+    let s = &mission.scene;
+    let datum = match (&s.source.path(), &s.offset) {
+        (Some(_), OffsetSpec::Mode(m)) if m == "auto" => DatumRule::Ground,
+        _ => DatumRule::Keep,
+    };
+    process_with(name, cloud, s, datum)
 }
 
-/// Runs the scene stage on a cloud already in the local frame.
+/// Where [`process_with`] puts z = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DatumRule {
+    /// Keep the cloud's frame.
+    Keep,
+    /// Move z = 0 to the ground surface (see [`ground_datum_z`]), the offset
+    /// to the centimetre; the offset takes the difference.
+    Ground,
+}
+
+/// Runs the scene stage on a cloud already in the local frame, keeping its
+/// frame ([`DatumRule::Keep`]).
 pub fn process(
     source_name: String,
     raw: PointCloud,
     s: &SceneSection,
+) -> Result<Scene, SceneError> {
+    process_with(source_name, raw, s, DatumRule::Keep)
+}
+
+/// Runs the scene stage on a cloud, z = 0 placed by `datum`.
+pub fn process_with(
+    source_name: String,
+    raw: PointCloud,
+    s: &SceneSection,
+    datum: DatumRule,
 ) -> Result<Scene, SceneError> {
     let points_read = raw.len();
     let emptied = |step, before, field| SceneError::Emptied {
@@ -229,31 +403,113 @@ pub fn process(
     } else {
         Vec::new()
     };
+    let mut z_datum = ZDatum::Source;
+    if datum == DatumRule::Ground {
+        if let Some((z, points)) = ground_datum_z(&cloud, &ground_idx) {
+            // The new offset to the centimetre, the points moved by exactly
+            // the change.
+            let lowest_z = cloud
+                .positions_m
+                .iter()
+                .map(|p| p.z)
+                .fold(f64::INFINITY, f64::min);
+            let oz = ((cloud.offset_m.z + z) * 100.0).round() / 100.0;
+            let dz = oz - cloud.offset_m.z;
+            for p in &mut cloud.positions_m {
+                p.z -= dz;
+            }
+            cloud.offset_m.z = oz;
+            z_datum = ZDatum::Ground {
+                points,
+                above_lowest_m: z - lowest_z,
+            };
+        }
+    }
     let mut is_ground = vec![false; cloud.len()];
     for &i in &ground_idx {
         is_ground[i] = true;
     }
+    let ground_vs_class = cloud.classes.as_ref().map(|cl| {
+        let class_ground = cl.iter().filter(|&&c| c == CLASS_GROUND).count();
+        let both = ground_idx
+            .iter()
+            .filter(|&&i| cl[i] == CLASS_GROUND)
+            .count();
+        let share = |n: usize, of: usize| if of == 0 { 0.0 } else { n as f64 / of as f64 };
+        let a = GroundAgreement {
+            class_ground,
+            filter_ground: ground_idx.len(),
+            class_ground_found: share(both, class_ground),
+            filter_ground_in_class: share(both, ground_idx.len()),
+        };
+        tracing::info!(
+            "ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} filter ground points are class 2",
+            100.0 * a.class_ground_found,
+            a.class_ground,
+            100.0 * a.filter_ground_in_class,
+            a.filter_ground
+        );
+        a
+    });
     let above: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
     if above.is_empty() {
         return Err(emptied("ground removal", cloud.len(), "scene.ground"));
     }
     let above_pts: Vec<Point3<f64>> = above.iter().map(|&i| cloud.positions_m[i]).collect();
     let c = &s.cluster;
-    let clusters: Vec<Cluster> =
-        cluster::euclidean_clusters(&above_pts, c.tolerance_m, c.min_points, c.max_points)
-            .into_iter()
-            .enumerate()
-            .map(|(id, members)| {
-                cluster_of(id, members.into_iter().map(|k| above[k]).collect(), &cloud)
-            })
-            .collect();
+    let groups = cluster::euclidean_clusters(&above_pts, c.tolerance_m, 1, usize::MAX);
+    let largest = groups.first().map_or(0, Vec::len);
+    let extent = cloud
+        .bounds_m()
+        .unwrap_or((Point3::origin(), Point3::origin()));
+    let clusters: Vec<Cluster> = groups
+        .into_iter()
+        .filter(|g| g.len() >= c.min_points && g.len() <= c.max_points)
+        .enumerate()
+        .map(|(id, members)| {
+            cluster_of(
+                id,
+                members.into_iter().map(|k| above[k]).collect(),
+                &cloud,
+                &extent,
+                c.tolerance_m,
+            )
+        })
+        .collect();
+    let target_ground_z_m_all = robust_low_z(
+        &ground_idx
+            .iter()
+            .map(|&i| cloud.positions_m[i].z)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap_or(0.0);
     if clusters.is_empty() {
+        let spacing_m = median_spacing_m(&above_pts);
         return Err(SceneError::NoClusters {
-            source_name,
+            source_name: source_name.clone(),
             points: above.len(),
             tolerance_m: c.tolerance_m,
             min_points: c.min_points,
             max_points: c.max_points,
+            largest,
+            spacing_m,
+            partial: Box::new(Scene {
+                source_name,
+                points_read,
+                cloud,
+                ground: ground_idx,
+                clusters: Vec::new(),
+                target: Target {
+                    cluster_ids: Vec::new(),
+                    indices: Vec::new(),
+                    cloud: PointCloud::default(),
+                    curvature: Vec::new(),
+                },
+                keep_outs: Vec::new(),
+                target_ground_z_m: target_ground_z_m_all,
+                z_datum,
+                ground_vs_class,
+            }),
         });
     }
     let chosen = select_target(&clusters, &cloud, s).map_err(|problem| SceneError::NoTarget {
@@ -331,6 +587,8 @@ pub fn process(
         target,
         keep_outs,
         target_ground_z_m,
+        z_datum,
+        ground_vs_class,
     })
 }
 
@@ -345,12 +603,35 @@ fn ground_under(cloud: &PointCloud, ground: &[usize], target: &Target) -> f64 {
             p.x >= lo.x - 5.0 && p.x <= hi.x + 5.0 && p.y >= lo.y - 5.0 && p.y <= hi.y + 5.0
         })
         .map(|p| p.z)
-        .fold(f64::INFINITY, f64::min);
-    if near.is_finite() {
-        near
-    } else {
-        lo.z
+        .collect::<Vec<_>>();
+    robust_low_z(&near).unwrap_or(lo.z)
+}
+
+/// `select = "largest"`: the cluster with the most points, preferring (when
+/// the cloud is classified) clusters whose main class is building (6) with at
+/// least half their points, and then clusters not cut by the scan's edge
+/// ([`Cluster::at_edge`]); each preference applies only when some cluster
+/// meets it. Clusters are sorted largest first, so the first survivor wins.
+fn largest_rule(clusters: &[Cluster], classified: bool) -> usize {
+    let mut pool: Vec<&Cluster> = clusters.iter().collect();
+    if classified {
+        let buildings: Vec<&Cluster> = pool
+            .iter()
+            .copied()
+            .filter(|c| {
+                c.main_class
+                    .is_some_and(|(k, f)| k == CLASS_BUILDING && f >= 0.5)
+            })
+            .collect();
+        if !buildings.is_empty() {
+            pool = buildings;
+        }
     }
+    let whole: Vec<&Cluster> = pool.iter().copied().filter(|c| !c.at_edge).collect();
+    if !whole.is_empty() {
+        pool = whole;
+    }
+    pool.first().map_or(0, |c| c.id)
 }
 
 fn select_target(
@@ -360,7 +641,41 @@ fn select_target(
 ) -> Result<usize, String> {
     let t = &s.target;
     match t.select {
-        TargetSelect::Largest => Ok(0),
+        TargetSelect::Largest => Ok(largest_rule(clusters, cloud.classes.is_some())),
+        TargetSelect::Class => {
+            if cloud.classes.is_none() {
+                return Err("select = \"class\" needs a classified cloud (LAS / LAZ with per-point classes) and this one has none; use select = \"largest\", \"nearest\", \"box\" or \"id\"".to_string());
+            }
+            let of_class: Vec<&Cluster> = clusters
+                .iter()
+                .filter(|c| c.main_class.is_some_and(|(k, _)| k == t.class))
+                .collect();
+            let whole: Vec<&&Cluster> = of_class.iter().filter(|c| !c.at_edge).collect();
+            match (whole.first(), of_class.first()) {
+                (Some(c), _) => Ok(c.id),
+                (None, Some(c)) => Ok(c.id),
+                (None, None) => {
+                    let best = clusters
+                        .iter()
+                        .filter_map(|c| {
+                            let cl = cloud.classes.as_ref()?;
+                            let n = c.indices.iter().filter(|&&i| cl[i] == t.class).count();
+                            Some((c.id, n as f64 / c.points.max(1) as f64))
+                        })
+                        .max_by(|a, b| a.1.total_cmp(&b.1));
+                    Err(match best {
+                        Some((id, f)) if f > 0.0 => format!(
+                            "class = {}: no cluster is mostly class {} (the most is cluster #{id} with {:.0} %); see top_view.png and use select = \"id\"",
+                            t.class, t.class, 100.0 * f
+                        ),
+                        _ => format!(
+                            "class = {}: no cluster has a point of class {}",
+                            t.class, t.class
+                        ),
+                    })
+                }
+            }
+        }
         TargetSelect::Id => {
             let id = t.id.unwrap_or(0);
             if id < clusters.len() {

@@ -393,6 +393,7 @@ pub fn generate(seed: u64) -> SyntheticScene {
             positions_m: b.positions,
             colors: Some(b.colors),
             normals: None,
+            classes: None,
             offset_m: Vector3::zeros(),
         },
         labels: b.labels,

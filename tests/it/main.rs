@@ -15,6 +15,7 @@ mod plan_triggered;
 mod robustness;
 mod safety;
 mod scene;
+mod scene_defaults;
 mod scene_io;
 mod security;
 mod traj;

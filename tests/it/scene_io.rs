@@ -198,6 +198,7 @@ fn write_ply_round_trips_positions_colours_normals_exactly() {
             Vector3::new(0.6, 0.8, 0.0),
             Vector3::new(-1.0 / 3f64.sqrt(), 1.0 / 3f64.sqrt(), 1.0 / 3f64.sqrt()),
         ]),
+        classes: None,
         offset_m: Vector3::new(500_000.0, 5_000_000.0, 10.0),
     };
     let path = dir.path().join("sub/out.PLY");

@@ -4,6 +4,10 @@
 //! Colours: LAS stores 16-bit channels, but many writers put 8-bit values in
 //! them. As PDAL and CloudCompare do, if no channel value in the file exceeds 255
 //! the values are taken as 8-bit; otherwise they are scaled down from 16 bits.
+//!
+//! Classification: each point's ASPRS class (2 ground, 6 building, ...) is kept
+//! when at least one point has a class other than 0 (never classified) or 1
+//! (unclassified).
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -64,6 +68,7 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
         .min(1 << 24);
     let mut positions = Vec::with_capacity(cap);
     let mut colors16: Vec<[u16; 3]> = Vec::with_capacity(if has_color { cap } else { 0 });
+    let mut classes: Vec<u8> = Vec::with_capacity(cap);
     let mut done = 0u64;
     while done < n {
         let pd = reader.read_points(batch.min(n - done)).map_err(|e| {
@@ -83,6 +88,7 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
         if let Some(rgb) = pd.rgb() {
             colors16.extend(rgb.map(|(r, g, b)| [r, g, b]));
         }
+        classes.extend(pd.classification());
         done += pd.len() as u64;
     }
     let colors = has_color.then(|| {
@@ -101,9 +107,13 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
             })
             .collect()
     });
+    // A file whose every point is class 0 ("created, never classified") or 1
+    // ("unclassified") carries no classification worth using.
+    let classified = classes.iter().any(|&c| c > 1);
     Ok(RawCloud {
         positions,
         colors,
         normals: None,
+        classes: (classified && classes.len() == done as usize).then_some(classes),
     })
 }

@@ -6,7 +6,7 @@
 //! |---|---|---|
 //! | `.ply` | PLY ascii, binary_little_endian, binary_big_endian | vertex `x y z` (any scalar type), optional `nx ny nz`, `red green blue` (uchar, or float 0–1); other properties and elements (faces) ignored |
 //! | `.pcd` | PCD 0.5–0.7 ascii, binary, binary_compressed | fields `x y z`, optional `normal_x normal_y normal_z`, `rgb` (packed float or uint) or `rgba` |
-//! | `.las`, `.laz` | LAS/LAZ 1.0–1.4, every point format (incl. COPC) | scaled coordinates; colours when the format has them (16 → 8 bit) |
+//! | `.las`, `.laz` | LAS/LAZ 1.0–1.4, every point format (incl. COPC) | scaled coordinates; colours when the format has them (16 → 8 bit); the ASPRS classification when any point is classified (class > 1) |
 //! | `.xyz`, `.txt`, `.csv`, `.pts` | text, one point per line | `x y z [r g b] ...` separated by whitespace, `,` or `;` |
 //!
 //! Every reader works in f64 from the file's values on: coordinates are
@@ -230,6 +230,7 @@ struct RawCloud {
     positions: Vec<[f64; 3]>,
     colors: Option<Vec<Rgb8>>,
     normals: Option<Vec<Vector3<f64>>>,
+    classes: Option<Vec<u8>>,
 }
 
 /// Reads a point cloud from `path`, format by extension (see the module doc),
@@ -344,6 +345,7 @@ fn finish(path: &Path, raw: RawCloud, opts: &ReadOptions) -> Result<PointCloud, 
         positions_m,
         colors: raw.colors,
         normals: raw.normals,
+        classes: raw.classes,
         offset_m,
     })
 }

@@ -286,5 +286,6 @@ pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadErr
         positions,
         colors: rgb_idx.map(|_| colors),
         normals: normal_idx.map(|_| normals),
+        classes: None,
     })
 }

@@ -407,6 +407,7 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
         positions,
         colors: has_colors.then_some(colors),
         normals: has_normals.then_some(normals),
+        classes: None,
     })
 }
 

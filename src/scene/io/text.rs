@@ -123,5 +123,6 @@ pub(super) fn read(path: &Path, mut file: File, pts: bool) -> Result<RawCloud, C
         positions,
         colors: has_colors.then_some(colors),
         normals: None,
+        classes: None,
     })
 }
