@@ -76,14 +76,15 @@ fn file_mission(dir: &Path, cloud: &Path) -> Mission {
 fn auto_offset_puts_z0_on_the_ground_and_a_low_outlier_does_not_move_it() {
     let dir = tempfile::tempdir().unwrap();
     let clean = flat_scene(102.37);
-    // A multipath ghost 30 m under the ground: a tight clump of 60 points,
-    // dense enough to survive the statistical outlier removal.
+    // A multipath ghost 30 m under the ground: a clump of 400 points in a
+    // 2 m × 2 m × 0.6 m box, dense enough to survive the statistical outlier
+    // removal.
     let mut dirty = clean.clone();
-    for k in 0..60 {
+    for k in 0..400 {
         dirty.push([
-            25.0 + jitter(3 * k, 0.3),
-            25.0 + jitter(3 * k + 1, 0.3),
-            72.37 + jitter(3 * k + 2, 0.3),
+            25.0 + jitter(1_000_000 + 3 * k, 1.0),
+            25.0 + jitter(1_000_001 + 3 * k, 1.0),
+            72.37 + jitter(1_000_002 + 3 * k, 0.3),
         ]);
     }
     let mut scenes = Vec::new();
