@@ -225,7 +225,9 @@ fn largest_prefers_whole_buildings_over_trees_and_edge_cut_clusters() {
     ]);
     let s = quick_section();
     let scene = process("t".into(), cloud.clone(), &s).expect("scene");
-    let sizes: Vec<(usize, Option<(u8, f64)>, bool)> = scene
+    // (points, main class, at the edge) per cluster.
+    type Row = (usize, Option<(u8, f64)>, bool);
+    let sizes: Vec<Row> = scene
         .clusters
         .iter()
         .map(|c| (c.points, c.main_class, c.at_edge))
