@@ -66,7 +66,7 @@ pub enum SceneError {
         max_points: usize,
         /// Points in the largest connected group found.
         largest: usize,
-        /// Median distance from a point above the ground to its nearest
+        /// Median distance from a point above the ground to its 4th nearest
         /// neighbour, metres.
         spacing_m: f64,
         /// What was found so far (ground, clusters none), for the user to look at.
@@ -286,8 +286,10 @@ pub fn ground_datum_z(cloud: &PointCloud, ground: &[usize]) -> Option<(f64, usiz
     median(&z).map(|m| (m, z.len()))
 }
 
-/// Median distance from each point to its nearest neighbour, metres (on at
-/// most ~20 000 points, evenly strided).
+/// The points' spacing: the median distance from a point to its 4th nearest
+/// neighbour, metres (on at most ~20 000 points, evenly strided). The 4th, not
+/// the 1st: airborne scans are dense along a scan line and sparse across, and
+/// the nearest neighbour sees only the along-line spacing.
 fn median_spacing_m(points_m: &[Point3<f64>]) -> f64 {
     if points_m.len() < 2 {
         return 0.0;
@@ -297,7 +299,7 @@ fn median_spacing_m(points_m: &[Point3<f64>]) -> f64 {
     let d: Vec<f64> = points_m
         .iter()
         .step_by(stride)
-        .filter_map(|p| index.nearest_k(p, 2).get(1).map(|&(_, d2)| d2.sqrt()))
+        .filter_map(|p| index.nearest_k(p, 5).get(4).map(|&(_, d2)| d2.sqrt()))
         .collect();
     median(&d).unwrap_or(0.0)
 }
