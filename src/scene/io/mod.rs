@@ -44,6 +44,8 @@ pub enum OffsetMode {
     /// Subtract `(round(centre x), round(centre y), floor(min z))` of the
     /// bounding box, in metres: the cloud ends up near the origin with its lowest
     /// point at or just above z = 0, and the offset is a whole number of metres.
+    /// (The scene stage then moves z = 0 onto the ground it finds: see
+    /// `scene::pipeline::DatumRule::Ground`.)
     #[default]
     Auto,
     /// Subtract nothing: positions are the source coordinates times `units_to_m`.
