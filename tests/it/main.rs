@@ -16,6 +16,7 @@ mod refusal;
 mod robustness;
 mod safety;
 mod scene;
+mod scene_defaults;
 mod scene_io;
 mod security;
 mod synthetic;
