@@ -1363,6 +1363,7 @@ pub fn generate_random(seed: u64) -> SyntheticScene {
             colors: Some(b.colors),
             normals: None,
             offset_m: Vector3::zeros(),
+            classes: None,
         },
         labels: b.labels,
         true_normals: b.normals,
