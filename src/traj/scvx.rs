@@ -1215,11 +1215,12 @@ impl GuessAttempt {
 /// `set.guess_speed_fraction` of the speed limit (a guess near the limit
 /// ends near a fast local optimum: the trust region moves the final time
 /// only slowly); when it does not converge from there, fails in the convex
-/// solver, or ends outside the tolerances, it runs again from the other kind
-/// of guess ([`GuessKind`]: the flatness guess starts with near-zero defects
-/// where the linear one's corners are far from dynamically feasible), and
-/// then from the linear guess at [`FALLBACK_GUESS_SPEED_FRACTION`]. The first
-/// run that converges and verifies is taken, else the last one that ran.
+/// solver, or ends outside the tolerances, it runs again from the same kind
+/// of guess at [`FALLBACK_GUESS_SPEED_FRACTION`] (the lion converges there),
+/// then from the other kind ([`GuessKind`]: the flatness guess starts with
+/// near-zero defects where the linear one's corners are far from dynamically
+/// feasible). The first run that converges and verifies is taken, else the
+/// last one that ran.
 /// [`Trajectory::guess_attempts`] lists the runs.
 pub fn solve_unchecked(
     p: &TrajectoryProblem,
@@ -1234,6 +1235,12 @@ pub fn solve_unchecked(
     }
     let mut plans = vec![*set];
     if p.los.mode == LosMode::Always {
+        if f0 > FALLBACK_GUESS_SPEED_FRACTION {
+            plans.push(ScvxSettings {
+                guess_speed_fraction: FALLBACK_GUESS_SPEED_FRACTION,
+                ..*set
+            });
+        }
         let other = match set.guess {
             GuessKind::Linear => GuessKind::Flat,
             GuessKind::Flat => GuessKind::Linear,
@@ -1242,13 +1249,6 @@ pub fn solve_unchecked(
             guess: other,
             ..*set
         });
-        if f0 > FALLBACK_GUESS_SPEED_FRACTION {
-            plans.push(ScvxSettings {
-                guess: GuessKind::Linear,
-                guess_speed_fraction: FALLBACK_GUESS_SPEED_FRACTION,
-                ..*set
-            });
-        }
     }
     let mut attempts = Vec::with_capacity(plans.len());
     let mut last: Option<Result<Trajectory, TrajectoryError>> = None;
@@ -1314,8 +1314,9 @@ fn unreachable_attempts() -> Result<Trajectory, TrajectoryError> {
     Err(TrajectoryError::Guess("no SCvx attempt ran".into()))
 }
 
-/// One SCvx run from the guess speed in `set`.
-fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+/// One SCvx run from the guess in `set` (`guess`, `guess_speed_fraction`),
+/// without [`solve_unchecked`]'s further attempts.
+pub fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
     let t_total = Instant::now();
     check_problem(p)?;
     let model = model_of(p);

@@ -754,7 +754,7 @@ fn the_flatness_guess_alone_converges_and_verifies() {
     assert_eq!(t.guess_attempts.len(), 1);
     // it starts near dynamically feasible: the first iteration's virtual
     // control is far below the linear guess's
-    let lin = solve_unchecked(
+    let lin = scanplan::traj::scvx::solve_once(
         &p,
         &ScvxSettings {
             guess: GuessKind::Linear,
