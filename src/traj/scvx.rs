@@ -1316,7 +1316,10 @@ fn unreachable_attempts() -> Result<Trajectory, TrajectoryError> {
 
 /// One SCvx run from the guess in `set` (`guess`, `guess_speed_fraction`),
 /// without [`solve_unchecked`]'s further attempts.
-pub fn solve_once(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+pub fn solve_once(
+    p: &TrajectoryProblem,
+    set: &ScvxSettings,
+) -> Result<Trajectory, TrajectoryError> {
     let t_total = Instant::now();
     check_problem(p)?;
     let model = model_of(p);
