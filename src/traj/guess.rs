@@ -37,6 +37,7 @@ use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3, Vector4};
 use super::model::{Control, Model, State, G0};
 use super::snap::Snap;
 use super::{TrajectoryError, TrajectoryProblem};
+use crate::frames::wrap_pi;
 
 /// States, controls and segment times of a guess.
 #[derive(Debug, Clone)]
@@ -56,11 +57,6 @@ const PEAK_FRACTION: f64 = 0.95;
 fn heading(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     let d = b - a;
     d.y.atan2(d.x)
-}
-
-fn wrap(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
 }
 
 /// Body → ENU rotation from the thrust direction and the camera heading.
@@ -187,7 +183,7 @@ pub fn flat(
         .map(|i| {
             let t = if i < m { starts[i] } else { snap.duration_s() };
             let off = match views[i] {
-                Some(v) => wrap(
+                Some(v) => wrap_pi(
                     heading(&wps[i], &p.views[v].look_at_m.coords)
                         - heading(&wps[i], &model.target_m),
                 ),
@@ -207,7 +203,7 @@ pub fn flat(
         let (t1, o1) = knots[i + 1];
         let s = ((t - t0) / (t1 - t0).max(1e-9)).clamp(0.0, 1.0);
         let s = s * s * (3.0 - 2.0 * s);
-        base + o0 + wrap(o1 - o0) * s
+        base + o0 + wrap_pi(o1 - o0) * s
     };
     let rot_at = |t: f64| attitude(&snap.at(t).accel_m_s2, yaw_at(t));
     let h = 0.02;
