@@ -22,6 +22,7 @@ pub mod mission;
 pub mod output;
 pub mod plan;
 pub mod progress;
+pub mod reconstruct;
 pub mod report;
 pub mod safety;
 pub mod scene;

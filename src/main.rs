@@ -186,6 +186,32 @@ enum Command {
         #[arg(long, default_value_t = 0.0)]
         ours_hold_s: f64,
     },
+    /// Photogrammetry check: render the images each plan takes (ours and the
+    /// baselines of `compare`) and reconstruct them with COLMAP, free SfM and
+    /// triangulation from the planned poses; completeness and accuracy
+    /// against the target's points. Needs `colmap` (apt-get install colmap).
+    ReconstructCheck {
+        /// Mission file (TOML).
+        mission: PathBuf,
+        /// Output folder (default: the mission's output.dir); files go to DIR/reconstruct/PLAN.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Plans to check, comma-separated: ours, survey, orbits, structure_scan (default: all).
+        #[arg(long, value_delimiter = ',')]
+        plans: Vec<String>,
+        /// Rendered image width, pixels.
+        #[arg(long, default_value_t = 1280)]
+        width_px: u32,
+        /// SIFT features per image at most.
+        #[arg(long, default_value_t = 4096)]
+        max_features: usize,
+        /// Images each image is matched with (all pairs up to 40 images).
+        #[arg(long, default_value_t = 20)]
+        neighbours: usize,
+        /// Print reconstruct.json to stdout instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions {
         /// The shell.
@@ -515,6 +541,17 @@ fn run_plan(
             ip.covered_robust_with_in_passing,
             t.in_passing_s
         );
+        if ip.overlap_images > 0 {
+            println!(
+                "    of which {} along the way at ≥ {:.0} % front overlap (least between consecutive images {}), {} filling gaps",
+                ip.overlap_images,
+                mission.views.front_overlap_pct,
+                ip.min_front_overlap_pct
+                    .map(|o| format!("{o:.0} %"))
+                    .unwrap_or_else(|| "-".into()),
+                ip.images - ip.overlap_images
+            );
+        }
         println!("  wrote {}", out.display());
         println!("{}", serde_json::to_string_pretty(&files)?);
     }
@@ -1007,6 +1044,25 @@ fn run(cli: Cli) -> Result<()> {
             });
             run_compare(&m, &out, json, fly)
         }
+        Command::ReconstructCheck {
+            mission,
+            out,
+            plans,
+            width_px,
+            max_features,
+            neighbours,
+            json,
+        } => {
+            let m = Mission::from_file(&mission)?;
+            let out = out.unwrap_or_else(|| m.output_dir()).join("reconstruct");
+            let settings = scanplan::reconstruct::CheckSettings {
+                width_px,
+                max_features,
+                neighbours,
+                ..Default::default()
+            };
+            run_reconstruct_check(&m, &out, &plans, settings, json)
+        }
         Command::Completions { shell } => {
             use clap::CommandFactory;
             clap_complete::generate(
@@ -1038,6 +1094,35 @@ impl scanplan::compare::Progress for Bars {
         self.0.set_message(name.to_string());
         self.0.tick();
     }
+}
+
+fn run_reconstruct_check(
+    m: &Mission,
+    out: &std::path::Path,
+    plans: &[String],
+    settings: scanplan::reconstruct::CheckSettings,
+    json: bool,
+) -> Result<()> {
+    if !(64..=8192).contains(&settings.width_px) {
+        anyhow::bail!("--width-px is {}, expected 64..=8192", settings.width_px);
+    }
+    // COLMAP first: no point planning for a check that cannot run.
+    scanplan::reconstruct::colmap::Colmap::locate(1)?;
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.enable_steady_tick(Duration::from_millis(120));
+    let c = scanplan::compare::run(m, &Bars(bar.clone()))?;
+    bar.finish_and_clear();
+    let rows = scanplan::reconstruct::check_comparison(&c, plans, settings, out)?;
+    scanplan::progress::idle();
+    let doc = serde_json::json!({ "mission": c.mission, "settings": settings, "plans": rows });
+    scanplan::output::write_json(&out.join("reconstruct.json"), &doc)?;
+    if json {
+        print_json(&doc)?;
+    } else {
+        print!("{}", scanplan::reconstruct::table(&rows));
+        println!("wrote {}", out.join("reconstruct.json").display());
+    }
+    Ok(())
 }
 
 fn run_compare(

@@ -24,6 +24,7 @@
 //! in_passing_max = 40        # images in passing that fill coverage gaps (0 disables)
 //! in_passing_interval_s = 0.2  # shortest time between two images (the camera's trigger interval)
 //! in_passing_k = 2           # then images in passing add redundancy up to this many per cell
+//! front_overlap_pct = 80.0   # images along the whole way, each overlapping the last by this much (0 disables)
 //!
 //! [vehicle]
 //! gimbal_pitch_min_deg = -90.0  # straight down
@@ -94,6 +95,10 @@ pub struct ViewsSection {
     /// With the images left after the k-coverage gaps, images in passing add
     /// redundancy: cells seen by fewer than this many images (≤ k: none).
     pub in_passing_k: usize,
+    /// Continuous acquisition (`plan::captures`): wherever the target is in
+    /// view, an image each time the share of the last image's target
+    /// surface still in the frame would drop below this, % (0 disables).
+    pub front_overlap_pct: f64,
 }
 
 impl Default for ViewsSection {
@@ -119,6 +124,7 @@ impl Default for ViewsSection {
             in_passing_max: 40,
             in_passing_interval_s: 0.2,
             in_passing_k: 2,
+            front_overlap_pct: 80.0,
         }
     }
 }
@@ -178,6 +184,15 @@ impl ViewsSection {
         }
         positive("views.standoff_m", self.standoff_m)?;
         positive("views.in_passing_interval_s", self.in_passing_interval_s)?;
+        if !(self.front_overlap_pct.is_finite() && (0.0..=99.0).contains(&self.front_overlap_pct)) {
+            return Err((
+                "views.front_overlap_pct".into(),
+                format!(
+                    "is {}, expected 0..=99 (0 disables continuous acquisition)",
+                    self.front_overlap_pct
+                ),
+            ));
+        }
         if self.in_passing_k > 100 {
             return Err((
                 "views.in_passing_k".into(),

@@ -38,7 +38,7 @@ use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::traj::{CaptureKind, SampledTrajectory, Trajectory, TrajectorySample, ViewEvent};
-use crate::views::camera::Pose;
+use crate::views::camera::{Frustum, Pose};
 use crate::views::visibility::VisibilityModel;
 
 /// How images in passing are chosen.
@@ -57,6 +57,10 @@ pub struct InPassingSettings {
     /// After the k-coverage gaps, fill towards this many images per cell
     /// (≤ k: no second pass).
     pub robust_k: u32,
+    /// Continuous acquisition first: an image each time the share of the
+    /// last image's footprint still in the frame would drop below this
+    /// (0..1; 0 disables).
+    pub front_overlap: f64,
 }
 
 /// What the stage found, for the plan report.
@@ -78,6 +82,11 @@ pub struct InPassingSummary {
     pub images: usize,
     /// Candidate poses scored.
     pub candidates: usize,
+    /// Of `images`, those of the continuous acquisition (the rest fill gaps).
+    pub overlap_images: usize,
+    /// The least front overlap between consecutive images while the target
+    /// is in view, % (None without two such images).
+    pub min_front_overlap_pct: Option<f64>,
 }
 
 /// The camera pose of a trajectory state: at the position, looking along the
@@ -126,6 +135,12 @@ pub fn add_in_passing(
         .iter()
         .map(|&v| v.min(settings.robust_k.max(k)))
         .collect();
+    let (overlap_poses, min_overlap) = if settings.front_overlap > 0.0 {
+        add_overlap_images(sampled, first_id, model, settings)
+    } else {
+        (Vec::new(), None)
+    };
+    let first_id = first_id + overlap_poses.len();
     let mut have = vec![0u32; n];
     for p in view_poses {
         for c in model.cells_seen(p) {
@@ -146,18 +161,28 @@ pub fn add_in_passing(
     };
     let coverable_cells = need.iter().filter(|&&x| x > 0).count();
     let covered_by_views = covered(&have);
+    let covered_robust_by_views = covered_robust(&have);
+    for p in &overlap_poses {
+        for c in model.cells_seen(p) {
+            if let Some(h) = have.get_mut(c as usize) {
+                *h += 1;
+            }
+        }
+    }
     let mut summary = InPassingSummary {
         coverable_cells,
         covered_by_views,
-        covered_with_in_passing: covered_by_views,
-        covered_robust_by_views: covered_robust(&have),
+        covered_with_in_passing: covered(&have),
+        covered_robust_by_views,
         covered_robust_with_in_passing: covered_robust(&have),
-        images: 0,
+        images: overlap_poses.len(),
         candidates: 0,
+        overlap_images: overlap_poses.len(),
+        min_front_overlap_pct: min_overlap.map(|o| 100.0 * o),
     };
     let deficit: u32 = (0..n).map(|i| need_robust[i].saturating_sub(have[i])).sum();
     if settings.max_images == 0 || deficit == 0 || sampled.samples.len() < 2 {
-        return (Vec::new(), summary);
+        return (overlap_poses, summary);
     }
 
     let mut taken_s: Vec<f64> = sampled.views.iter().map(|v| v.t_s).collect();
@@ -229,7 +254,7 @@ pub fn add_in_passing(
         chosen.push((i, pose));
     }
     chosen.sort_by_key(|&(i, _)| i);
-    let mut poses = Vec::with_capacity(chosen.len());
+    let mut poses = overlap_poses;
     for (m, (i, pose)) in chosen.into_iter().enumerate() {
         let s = &sampled.samples[i];
         let (f, _, _) = pose.axes();
@@ -248,4 +273,167 @@ pub fn add_in_passing(
     summary.covered_with_in_passing = covered(&have);
     summary.covered_robust_with_in_passing = covered_robust(&have);
     (poses, summary)
+}
+
+/// The target surface an image at `pose` shows: the centroids of the cells
+/// it sees.
+fn footprint(model: &VisibilityModel, pose: &Pose) -> Vec<Vector3<f64>> {
+    model
+        .cells_seen(pose)
+        .iter()
+        .map(|&c| Vector3::from(model.surface.cells[c as usize].centroid_m))
+        .collect()
+}
+
+/// Share of `footprint` inside the frame of a camera at `pose`.
+fn overlap(model: &VisibilityModel, footprint: &[Vector3<f64>], pose: &Pose) -> f64 {
+    let fr = Frustum::new(&model.params.camera, pose);
+    footprint.iter().filter(|p| fr.contains(p)).count() as f64 / footprint.len().max(1) as f64
+}
+
+/// The pose at the sample nearest in time to `t_s`.
+fn pose_at(sampled: &SampledTrajectory, t_s: f64) -> Option<Pose> {
+    let i = sampled.samples.partition_point(|s| s.t_s < t_s);
+    let i = if i > 0
+        && (i == sampled.samples.len()
+            || (sampled.samples[i].t_s - t_s) > (t_s - sampled.samples[i - 1].t_s))
+    {
+        i - 1
+    } else {
+        i
+    };
+    sampled.samples.get(i).and_then(pose_of)
+}
+
+/// Continuous acquisition (step 0 of [`add_in_passing`]): walks the
+/// trajectory at `scan_rate_hz`; wherever the target is in view, an image is
+/// taken at the last sample whose frame still holds `front_overlap` of the
+/// last image's footprint (the cells it saw), so consecutive images overlap
+/// by at least that much on the target surface at the actual range and
+/// heading (translation and rotation both count). The views are images too:
+/// each resets the chain. At most one image per `min_interval_s`. Adds the
+/// images to `sampled.views` (ids from `first_id`, in time order) and returns
+/// their poses and the least overlap between consecutive images.
+pub fn add_overlap_images(
+    sampled: &mut SampledTrajectory,
+    first_id: usize,
+    model: &VisibilityModel,
+    settings: &InPassingSettings,
+) -> (Vec<Pose>, Option<f64>) {
+    let f = settings.front_overlap;
+    // Finer than the gap filler's scan: the chain only projects footprints.
+    let step_s = 1.0 / settings.scan_rate_hz.max(20.0);
+    let mut view_times: Vec<f64> = sampled.views.iter().map(|v| v.t_s).collect();
+    view_times.sort_by(f64::total_cmp);
+    let mut next_view = 0;
+    // (time, footprint) of the last image; (sample, pose) of the last sample
+    // that still overlaps it enough.
+    let mut last: Option<(f64, Vec<Vector3<f64>>)> = None;
+    let mut ok_since_last: Option<(usize, Pose)> = None;
+    let mut chosen: Vec<(usize, Pose)> = Vec::new();
+    let mut next_t = 0.0;
+    for (i, s) in sampled.samples.iter().enumerate() {
+        while next_view < view_times.len() && view_times[next_view] <= s.t_s + 1e-9 {
+            let t = view_times[next_view];
+            next_view += 1;
+            if let Some(p) = pose_at(sampled, t) {
+                let fp = footprint(model, &p);
+                last = (!fp.is_empty()).then_some((t, fp));
+                ok_since_last = None;
+            }
+        }
+        if s.t_s + 1e-9 < next_t {
+            continue;
+        }
+        next_t = s.t_s + step_s;
+        if settings
+            .max_speed_m_s
+            .is_some_and(|v| s.velocity_enu_m_s.norm() > v)
+        {
+            continue;
+        }
+        // Not within the trigger interval of a view (before or after it).
+        let k = view_times.partition_point(|&t| t < s.t_s);
+        let near_view = [k.checked_sub(1), Some(k)]
+            .into_iter()
+            .flatten()
+            .filter_map(|k| view_times.get(k))
+            .any(|&t| (t - s.t_s).abs() < settings.min_interval_s - 1e-9);
+        if near_view {
+            continue;
+        }
+        let Some(pose) = pose_of(s) else { continue };
+        let take = match &last {
+            None => true,
+            Some((t_last, fp)) => {
+                if overlap(model, fp, &pose) >= f {
+                    ok_since_last = Some((i, pose));
+                    false
+                } else {
+                    s.t_s - t_last >= settings.min_interval_s - 1e-9
+                }
+            }
+        };
+        if !take {
+            continue;
+        }
+        // The last sample that still overlapped enough, if it is far enough
+        // from the last image; else here.
+        let (j, p) = match (ok_since_last.take(), &last) {
+            (Some((j, p)), Some((t_last, _)))
+                if sampled.samples[j].t_s - t_last >= settings.min_interval_s - 1e-9 =>
+            {
+                (j, p)
+            }
+            _ => (i, pose),
+        };
+        let fp = footprint(model, &p);
+        if fp.is_empty() {
+            // The target is not in view here: no image, no chain.
+            last = None;
+            continue;
+        }
+        chosen.push((j, p));
+        last = Some((sampled.samples[j].t_s, fp));
+        if j != i {
+            if let Some((_, fp)) = &last {
+                if overlap(model, fp, &pose) >= f {
+                    ok_since_last = Some((i, pose));
+                }
+            }
+        }
+    }
+    chosen.dedup_by_key(|(j, _)| *j);
+    let poses: Vec<Pose> = chosen.iter().map(|&(_, p)| p).collect();
+    for (m, &(j, pose)) in chosen.iter().enumerate() {
+        let s = &sampled.samples[j];
+        let (fwd, _, _) = pose.axes();
+        sampled.views.push(ViewEvent {
+            t_s: s.t_s,
+            view_id: first_id + m,
+            position_enu_m: s.position_enu_m,
+            look_at_enu_m: s.position_enu_m + fwd * 10.0,
+            kind: CaptureKind::InPassing,
+        });
+    }
+    sampled.views.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let min_overlap = least_consecutive_overlap(sampled, model);
+    (poses, min_overlap)
+}
+
+/// The least share of an image's footprint in the next image's frame, over
+/// consecutive images (views and in passing) whose first sees the target.
+fn least_consecutive_overlap(sampled: &SampledTrajectory, model: &VisibilityModel) -> Option<f64> {
+    let poses: Vec<Pose> = sampled
+        .views
+        .iter()
+        .filter_map(|v| pose_at(sampled, v.t_s))
+        .collect();
+    poses
+        .windows(2)
+        .filter_map(|w| {
+            let fp = footprint(model, &w[0]);
+            (!fp.is_empty()).then(|| overlap(model, &fp, &w[1]))
+        })
+        .min_by(f64::total_cmp)
 }

@@ -629,6 +629,7 @@ fn in_passing_settings(mission: &Mission, max_images: usize) -> captures::InPass
         scan_rate_hz: 10.0,
         min_new_cells: 1,
         robust_k: mission.views.in_passing_k as u32,
+        front_overlap: mission.views.front_overlap_pct / 100.0,
         // Slow zones exist for sharp pictures: in triggered mode images in
         // passing are taken only at slow-zone speed.
         max_speed_m_s: matches!(
@@ -708,7 +709,11 @@ fn offer_fallback(
             &visibility,
             &views.plan.viewability.views_per_cell,
             mission.views.k as u32,
-            &in_passing_settings(mission, 0),
+            // Coverage figures of the views alone.
+            &captures::InPassingSettings {
+                front_overlap: 0.0,
+                ..in_passing_settings(mission, 0)
+            },
         )
         .1
     };

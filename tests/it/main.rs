@@ -12,6 +12,7 @@ mod dryrun;
 mod mavlink;
 mod plan;
 mod plan_triggered;
+mod reconstruct;
 mod refusal;
 mod robustness;
 mod safety;

@@ -311,6 +311,7 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
         min_new_cells: 1,
         max_speed_m_s: None,
         robust_k: 1,
+        front_overlap: 0.0,
     };
     let mut t = views_only();
     let (poses, sum) =

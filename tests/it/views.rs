@@ -232,12 +232,13 @@ fn an_obstacle_between_camera_and_cell_blocks_the_view() {
     assert_eq!(v.stats.rejected_occluded, 1);
 }
 
-struct Builtin {
-    scene: Scene,
-    plan: views::ViewPlan,
+pub struct Builtin {
+    pub scene: Scene,
+    pub plan: views::ViewPlan,
 }
 
-fn builtin() -> &'static Builtin {
+/// The built-in scene and its view plan, made once for the test binary.
+pub fn builtin() -> &'static Builtin {
     static B: OnceLock<Builtin> = OnceLock::new();
     B.get_or_init(|| {
         let m = Mission::builtin();
