@@ -35,7 +35,7 @@ use serde::Serialize;
 use crate::views::camera::Pose;
 use colmap::{image_name, write_known_model, Colmap, Model};
 use metrics::{quality, umeyama, Quality};
-use render::{Intrinsics, SplatCloud};
+use render::{Colouring, Intrinsics, SplatCloud};
 
 /// A failure of the photogrammetry check.
 #[derive(Debug, thiserror::Error)]
@@ -441,7 +441,13 @@ pub fn check_comparison(
     };
     let colmap = Colmap::locate(settings.threads)?;
     crate::progress::report("render", 0, 0, "surfels of the scene cloud");
-    let cloud = SplatCloud::new(&c.scene.cloud);
+    // A synthetic scene's colours are per class, without texture.
+    let colouring = if c.scene.source_name.starts_with("builtin") {
+        Colouring::Procedural
+    } else {
+        Colouring::Own
+    };
+    let cloud = SplatCloud::new(&c.scene.cloud, colouring);
     let checker = Checker {
         cloud: &cloud,
         intrinsics: Intrinsics::of_camera(&c.view_plan.visibility.camera, settings.width_px),

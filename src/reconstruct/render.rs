@@ -31,8 +31,9 @@
 //!
 //! # Colour
 //! A cloud's own colours where it has them (a photogrammetric or coloured
-//! laser scan). Otherwise a deterministic procedural texture of the world
-//! position of the hit: value noise summed over four octaves (5 cm to 1.35 m
+//! laser scan). Otherwise — no colours, or a synthetic scene's per-class
+//! colours, which carry no texture — a deterministic procedural texture of
+//! the world position of the hit, tinted by the point's colour: value noise summed over four octaves (5 cm to 1.35 m
 //! periods), so that every surface has structure at the scales feature
 //! detectors use, and the same surface point has the same colour in every
 //! image. Rays that hit nothing see a far textured backdrop, a function of the
@@ -116,7 +117,20 @@ impl Intrinsics {
 enum Texture {
     /// The cloud's own colours.
     Colours(Vec<[u8; 3]>),
-    /// The procedural texture of the world position.
+    /// The procedural texture of the world position, tinted by the point's
+    /// colour (the cloud's flat colours, or grey).
+    Procedural(Vec<[u8; 3]>),
+}
+
+/// How the rendered surfaces are coloured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Colouring {
+    /// The cloud's own colours (a photogrammetric or coloured laser scan);
+    /// the procedural texture where it has none.
+    Own,
+    /// The procedural texture, tinted by the cloud's colours where it has
+    /// them (a synthetic scene's per-class colours carry no texture).
     Procedural,
 }
 
@@ -139,8 +153,8 @@ const MAX_SPLAT_PX: f64 = 48.0;
 const NEAR_M: f64 = 0.05;
 
 impl SplatCloud {
-    /// Surfels of `cloud` (its colours when it has them).
-    pub fn new(cloud: &PointCloud) -> Self {
+    /// Surfels of `cloud`, coloured as asked.
+    pub fn new(cloud: &PointCloud, colouring: Colouring) -> Self {
         let pts = &cloud.positions_m;
         let normals = match &cloud.normals {
             Some(n) if n.len() == pts.len() => n.clone(),
@@ -178,8 +192,11 @@ impl SplatCloud {
             };
         }
         let texture = match &cloud.colors {
-            Some(c) if c.len() == pts.len() => Texture::Colours(c.clone()),
-            _ => Texture::Procedural,
+            Some(c) if c.len() == pts.len() && colouring == Colouring::Own => {
+                Texture::Colours(c.clone())
+            }
+            Some(c) if c.len() == pts.len() => Texture::Procedural(c.clone()),
+            _ => Texture::Procedural(vec![[200, 200, 200]; pts.len()]),
         };
         Self {
             centres_m: pts.iter().map(|p| p.coords).collect(),
@@ -265,7 +282,7 @@ impl SplatCloud {
                     if t < zbuf[k] {
                         zbuf[k] = t;
                         hit_idx[k] = i as u32;
-                        if matches!(self.texture, Texture::Procedural) {
+                        if matches!(self.texture, Texture::Procedural(_)) {
                             hit_world[k] = c + rot.transpose() * (ray * t);
                         }
                     }
@@ -286,7 +303,11 @@ impl SplatCloud {
                     backdrop(&(inv * ray).normalize())
                 }
                 (i, Texture::Colours(c)) => c[i as usize],
-                (_, Texture::Procedural) => procedural(&hit_world[k]),
+                (i, Texture::Procedural(tint)) => {
+                    let g = procedural(&hit_world[k]);
+                    let t = tint[i as usize];
+                    [0, 1, 2].map(|c| ((g[c] as u32 * (t[c] as u32 + 55)) / 255).min(255) as u8)
+                }
             };
             px.0 = rgb;
         }

@@ -5,7 +5,7 @@ use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 
 use scanplan::reconstruct::colmap::Colmap;
-use scanplan::reconstruct::render::{Intrinsics, SplatCloud};
+use scanplan::reconstruct::render::{Colouring, Intrinsics, SplatCloud};
 use scanplan::reconstruct::{pairs, CheckSettings, Checker};
 use scanplan::scene::cloud::PointCloud;
 use scanplan::views::camera::{Camera, Frustum, Pose};
@@ -88,7 +88,7 @@ fn the_render_shows_the_cells_the_visibility_model_sees_where_it_projects_them()
     let b = crate::views::builtin();
     let model = scanplan::views::visibility_model(&b.scene, &b.plan);
     let intr = Intrinsics::of_camera(&b.plan.visibility.camera, 480);
-    let cloud = SplatCloud::new(&b.scene.cloud);
+    let cloud = SplatCloud::new(&b.scene.cloud, Colouring::Procedural);
     let target_to_scene = &b.scene.target.indices;
     let scene_pts = &b.scene.cloud.positions_m;
     let (mut checked, mut agree) = (0usize, 0usize);
@@ -153,7 +153,7 @@ fn colmap_registers_a_short_arc_of_rendered_images_and_triangulates_at_the_plann
         Err(e) => panic!("{e} (.ci/run installs it)"),
     };
     let cloud_pts = textured_box();
-    let cloud = SplatCloud::new(&cloud_pts);
+    let cloud = SplatCloud::new(&cloud_pts, Colouring::Own);
     assert!(!cloud.has_own_colours());
     let look = Point3::new(0.0, 0.5, 1.0);
     let poses: Vec<Pose> = (0..6)
