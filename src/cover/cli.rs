@@ -14,7 +14,7 @@
 //! }
 //! ```
 //!
-//! `scanplan cover FILE [--unicost] [--method greedy|sip|lagrangian|exact] [--k K]
+//! `scanplan cover FILE [--format auto|rows|columns] [--unicost] [--method greedy|sip|lagrangian|exact] [--k K]
 //! [--time-limit S] [--seed N] [--json]`
 
 use std::path::PathBuf;
@@ -24,8 +24,13 @@ use super::{orlib, solve, CoverError, CoverOptions, CoverReport, Method};
 /// Arguments of `scanplan cover`.
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct CoverArgs {
-    /// Set-cover instance in OR-Library format (`m n`, costs, rows).
+    /// Set-cover instance in OR-Library format (`m n`, then costs and rows, or per column
+    /// cost and rows as in the rail files).
     pub file: PathBuf,
+    /// Layout of the file: auto (row-major if it parses so, else column-major), rows or
+    /// columns.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: orlib::Format,
     /// Ignore the costs in the file: minimise the number of columns.
     #[arg(long)]
     pub unicost: bool,
@@ -54,7 +59,7 @@ pub fn run(args: &CoverArgs) -> Result<CoverReport, CoverError> {
     } else {
         orlib::Costs::Weighted
     };
-    let instance = orlib::read(&args.file, costs)?;
+    let instance = orlib::read_as(&args.file, costs, args.format)?;
     let options = CoverOptions {
         method: args.method,
         k: args.k,

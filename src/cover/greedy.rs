@@ -109,12 +109,26 @@ impl PartialCover {
         u: Option<&[f64]>,
         allowed: Option<&[bool]>,
     ) -> u64 {
-        let mut picks = self.complete_masked(inst, req, u, allowed);
+        let mut picks = self
+            .complete_masked(inst, req, u, allowed, usize::MAX)
+            .len();
         if allowed.is_some() {
             // Rows the mask cannot cover: fall back to all columns.
-            picks += self.complete_masked(inst, req, u, None);
+            picks += self.complete_masked(inst, req, u, None, usize::MAX).len();
         }
-        picks
+        picks as u64
+    }
+
+    /// The first `limit` columns the greedy with multipliers `u` would pick, in the order
+    /// it picks them (they are added to the cover).
+    pub fn first_picks(
+        &mut self,
+        inst: &SetCoverInstance,
+        req: &[u32],
+        u: &[f64],
+        limit: usize,
+    ) -> Vec<u32> {
+        self.complete_masked(inst, req, Some(u), None, limit)
     }
 
     fn complete_masked(
@@ -123,7 +137,8 @@ impl PartialCover {
         req: &[u32],
         u: Option<&[f64]>,
         allowed: Option<&[bool]>,
-    ) -> u64 {
+        limit: usize,
+    ) -> Vec<u32> {
         let score = |cover: &Self, j: usize| -> Option<f64> {
             let mut mu = 0u32;
             let mut su = 0.0;
@@ -150,8 +165,11 @@ impl PartialCover {
             .filter(|&j| !self.chosen[j] && allowed.is_none_or(|a| a[j]))
             .filter_map(|j| score(self, j).map(|s| Reverse(Key(s, j as u32))))
             .collect();
-        let mut picks = 0;
-        while let Some(Reverse(Key(_, j))) = heap.pop() {
+        let mut picks = Vec::new();
+        while picks.len() < limit {
+            let Some(Reverse(Key(_, j))) = heap.pop() else {
+                break;
+            };
             let Some(s) = score(self, j as usize) else {
                 continue;
             };
@@ -160,7 +178,7 @@ impl PartialCover {
                 .is_none_or(|Reverse(top)| Key(s, j).cmp(top) != Ordering::Greater);
             if still_best {
                 self.add(inst, j);
-                picks += 1;
+                picks.push(j);
             } else {
                 heap.push(Reverse(Key(s, j)));
             }

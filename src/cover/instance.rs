@@ -75,6 +75,28 @@ impl SetCoverInstance {
         })
     }
 
+    /// The instance restricted to the columns `keep` (distinct, in range, any order):
+    /// column `k` of the result is column `keep[k]`, rows unchanged.
+    pub(crate) fn sub_instance(&self, keep: &[u32]) -> Self {
+        let costs = keep.iter().map(|&j| self.costs[j as usize]).collect();
+        let cols: Vec<Vec<u32>> = keep
+            .iter()
+            .map(|&j| self.cols[j as usize].clone())
+            .collect();
+        let mut rows = vec![Vec::new(); self.n_rows];
+        for (k, col) in cols.iter().enumerate() {
+            for &i in col {
+                rows[i as usize].push(k as u32);
+            }
+        }
+        Self {
+            n_rows: self.n_rows,
+            costs,
+            cols,
+            rows,
+        }
+    }
+
     /// The same instance with every cost set to 1 ("unicost": minimise the number of views).
     pub fn unicost(mut self) -> Self {
         self.costs.iter_mut().for_each(|c| *c = 1.0);

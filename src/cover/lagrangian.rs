@@ -1,5 +1,14 @@
-//! Lagrangian relaxation with subgradient optimisation, a Lagrangian primal heuristic,
-//! reduced-cost fixing, column-fixing dives and the row-weighting local search as polish.
+//! The Lagrangian method and the Lagrangian tools the other methods share.
+//!
+//! [`solve`] (the `lagrangian` method) is: greedy cover → the Caprara–Fischetti–Toth
+//! heuristic of [`super::cft`] (core problems, subgradient with pricing, greedy on many
+//! multiplier vectors, column fixing, refinement) → the row-weighting local search of
+//! [`super::local_search`] on the core of the root multipliers (see *Polish* below). The
+//! bound it reports is the CFT root bound `L(u*)`.
+//!
+//! The rest of this module — a full-matrix subgradient, reduced-cost fixing and
+//! column-fixing dives — is the polish of `sip` (warm-started from its LP duals) and the
+//! node bound of `exact`'s pure-Rust branch and bound.
 //!
 //! # Relaxation (Beasley 1990; Caprara, Fischetti, Toth 1999)
 //! Dualising the covering rows `Σ_j A_ij v_j ≥ r_i` with multipliers `u ≥ 0` gives
@@ -34,8 +43,8 @@
 //! the local search does better there).
 //!
 //! # Polish
-//! The row-weighting local search of [`super::local_search`] starts from the best cover on
-//! the *core* — for each row the 10 (unicost: 30) non-fixed columns of smallest reduced
+//! For `sip` the dives come first. The row-weighting local search of
+//! [`super::local_search`] starts from the best cover on the *core* — for each row the 10 (unicost: 30) non-fixed columns of smallest reduced
 //! cost, plus the best cover — with initial row weights `1 + u_i` (unicost: 1).
 //! `L(u*)` is reported as [`super::Selection::lower_bound`] (rounded up for integer costs);
 //! when it meets the cover's cost the method stops early and reports the cover optimal.
@@ -429,7 +438,7 @@ pub(crate) fn dives(
     (best, best_cost, steps)
 }
 
-/// The Lagrangian method: subgradient + heuristic, fixing, dives, local-search polish.
+/// The Lagrangian method: greedy, CFT, local-search polish.
 pub(crate) fn solve(
     inst: &SetCoverInstance,
     req: &[u32],
@@ -445,34 +454,41 @@ pub(crate) fn solve(
         elapsed_s: t0.elapsed().as_secs_f64(),
     }];
     let t1 = Instant::now();
-    let res = Residual::root(inst, req, None);
-    let dual = subgradient(
-        inst,
-        req,
-        &res,
-        None,
-        (init, greedy_cost),
-        SubgradientParams::ROOT,
-        deadline,
-    );
+    let found = super::cft::solve(inst, req, init, seed, deadline);
     stages.push(Stage {
-        name: "subgradient".into(),
-        value: dual.best_cost,
-        elapsed_s: t1.elapsed().as_secs_f64(),
+        name: "cft three-phase".into(),
+        value: found.three_phase_cost,
+        elapsed_s: found.three_phase_s,
     });
-    let lb = dual.lower_bound;
+    stages.push(Stage {
+        name: format!("cft refinement ({} rounds)", found.rounds),
+        value: found.best_cost,
+        elapsed_s: t1.elapsed().as_secs_f64() - found.three_phase_s,
+    });
+    let lb = found.lower_bound;
     let mut out = RawSolution {
-        columns: dual.best.clone(),
+        columns: found.best.clone(),
         lower_bound: Some(lb),
         optimal: false,
-        iterations: dual.steps,
+        iterations: found.steps,
         stages,
     };
-    if proves(inst, lb, dual.best_cost) {
+    if proves(inst, lb, found.best_cost) {
         out.optimal = true;
         return out;
     }
-    polish_pipeline(inst, req, dual, seed, deadline, "", &mut out);
+    let mut red = vec![0.0; inst.n_cols()];
+    lagrangian_value(inst, &Residual::root(inst, req, None), &found.u, &mut red);
+    let dual = Dual {
+        u: found.u,
+        lower_bound: lb,
+        reduced: red,
+        best: found.best,
+        best_cost: found.best_cost,
+        steps: 0,
+    };
+    let excluded = excluded_columns(inst, &dual, dual.best_cost);
+    local_search_stage(inst, req, &dual, &excluded, seed, deadline, "", &mut out);
     out
 }
 
@@ -510,11 +526,29 @@ pub(crate) fn polish_pipeline(
         out.optimal = true;
         return;
     }
-    let t3 = Instant::now();
     dual.best.clone_from(&out.columns);
     dual.best_cost = cost;
+    local_search_stage(inst, req, &dual, &excluded, seed, deadline, prefix, out);
+}
+
+/// The row-weighting local search from `out.columns` on the core of `dual` (columns not
+/// `excluded`, 10 per row by reduced cost, 30 for unicost), row weights `1 + u_i`
+/// (unicost: 1). Appends its stage and updates `out.columns` and `out.iterations`.
+#[allow(clippy::too_many_arguments)]
+fn local_search_stage(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    dual: &Dual,
+    excluded: &[bool],
+    seed: u64,
+    deadline: Instant,
+    prefix: &str,
+    out: &mut RawSolution,
+) {
+    let t3 = Instant::now();
+    let unicost = inst.costs().iter().all(|&c| c == inst.costs()[0]);
     let per_row = if unicost { 30 } else { 10 };
-    let allowed = core_columns(inst, req, &dual, &excluded, per_row);
+    let allowed = core_columns(inst, req, dual, excluded, per_row);
     let w0: Vec<f64> = dual.u.iter().map(|&u| 1.0 + u).collect();
     let w0 = if unicost { None } else { Some(&w0[..]) };
     let budget = Budget {

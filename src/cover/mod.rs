@@ -26,11 +26,12 @@
 //!   from the LP duals, local search). [`Selection::stages`] shows which step found what:
 //!   on OR-Library the QP sequence + rounding alone lands 2–15 % above the optimum, the
 //!   polish closes most of that.
-//! * [`Method::Lagrangian`] — subgradient optimisation of the Lagrangian relaxation of the
-//!   covering rows (Beasley 1990, Caprara–Fischetti–Toth 1999): lower bound, Lagrangian
-//!   primal heuristic, reduced-cost fixing, column-fixing dives, then the row-weighting
-//!   local search ([`lagrangian`], [`local_search`]). This is what reaches the OR-Library
-//!   optima; `sip` uses the same dives + local search as its polish.
+//! * [`Method::Lagrangian`] — the Caprara–Fischetti–Toth heuristic (1999): Lagrangian
+//!   relaxation of the covering rows, subgradient optimisation on core problems priced by
+//!   reduced costs, a greedy primal heuristic at many near-optimal multiplier vectors,
+//!   column fixing and refinement (`cft`), then the row-weighting local search
+//!   ([`lagrangian`], [`local_search`]). This is what reaches the OR-Library optima; `sip`
+//!   uses the older full-matrix subgradient dives + local search as its polish.
 //! * [`Method::Exact`] — branch and bound. With the cargo feature `highs` the ILP goes to
 //!   HiGHS; without it a pure-Rust depth-first branch and bound on the Lagrangian bound
 //!   runs under the time limit ([`exact`]); it returns the best cover and the root bound
@@ -40,7 +41,8 @@
 //! prints (`Display`) or writes as JSON.
 //!
 //! Every method returns a cover that [`check_cover`] accepts (all coverable rows covered
-//! `r_i` times) or an error; none panics on user input. Results are deterministic for a
+//! `r_i` times) or an error; none panics on user input. When the time limit (or a failing
+//! LP) cuts a method short it returns the best cover it has — the greedy one at worst. Results are deterministic for a
 //! given seed as long as the time limit does not cut a search short (the searches are
 //! bounded by iteration counts first, by the wall clock only as a safety net).
 use std::fmt;
@@ -49,6 +51,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+pub mod cft;
 pub mod cli;
 pub mod exact;
 pub mod greedy;

@@ -469,6 +469,26 @@ pub(crate) fn round(inst: &SetCoverInstance, req: &[u32], v: &[f64]) -> Vec<u32>
     cols
 }
 
+/// What `sip` returns when its LP relaxation fails: the greedy cover, no bound, and a
+/// stage that says why.
+fn greedy_fallback(greedy: Vec<u32>, cost: f64, err: &CoverError, t0: Instant) -> RawSolution {
+    let why = match err {
+        CoverError::Solver { message, .. } => message.clone(),
+        other => other.to_string(),
+    };
+    RawSolution {
+        columns: greedy,
+        lower_bound: None,
+        optimal: false,
+        iterations: 0,
+        stages: vec![Stage {
+            name: format!("greedy (LP stopped: {why})"),
+            value: cost,
+            elapsed_s: t0.elapsed().as_secs_f64(),
+        }],
+    }
+}
+
 /// The SIP method: relaxation + QP sequence, rounding, then the shared polish.
 pub(crate) fn solve(
     inst: &SetCoverInstance,
@@ -487,7 +507,12 @@ pub(crate) fn solve(
             ..RawSolution::default()
         });
     }
-    let rel = relax(inst, req, greedy_cost, true, Penalty::Quadratic, deadline)?;
+    let rel = match relax(inst, req, greedy_cost, true, Penalty::Quadratic, deadline) {
+        Ok(rel) => rel,
+        // The LP did not finish (time limit or a numerical failure): the greedy cover is
+        // the best cover this method has, and it is returned rather than no cover.
+        Err(e) => return Ok(greedy_fallback(greedy, greedy_cost, &e, t0)),
+    };
     let mut stages = vec![
         Stage {
             name: "lp".into(),

@@ -341,7 +341,7 @@ impl std::fmt::Display for ViewsReport {
 }
 
 /// The views stage as the CLI runs it: plan, set cover with greedy, SIP and
-/// `method` (once each), write the files of `method`'s selection into `dir`.
+/// `method` (once each), write the files of the best selection into `dir`.
 pub fn run(
     scene: &Scene,
     views: &ViewsSection,
@@ -358,8 +358,8 @@ pub fn run(
 /// The second half of [`run`], for a `plan` already made (`views_elapsed_s`:
 /// the seconds it took): set cover with `method` and, when
 /// `compare_methods`, with greedy and SIP too (once each, each view costing 1,
-/// coverage `k`), the files of `method`'s selection and `views.json` into
-/// `dir`.
+/// coverage `k`), the files of the best selection among those run (fewest
+/// views; ties: `method`'s) and `views.json` into `dir`.
 pub fn write_report(
     plan: &ViewPlan,
     views_elapsed_s: f64,
@@ -369,7 +369,7 @@ pub fn write_report(
     dir: &std::path::Path,
 ) -> Result<(ViewsReport, export::ViewsFiles), ViewsError> {
     use crate::cover::Method;
-    let sel = select(plan, method, k)?;
+    let mut sel = select(plan, method, k)?;
     let result = |m: Method, sel: &crate::cover::Selection| MethodResult {
         method: m.name().into(),
         views: sel.columns.len(),
@@ -377,12 +377,19 @@ pub fn write_report(
         elapsed_s: sel.elapsed_s,
     };
     let mut comparison = Vec::new();
+    let own = result(method, &sel);
+    let mut used = method;
     for m in [Method::Greedy, Method::Sip] {
         if compare_methods && m != method {
-            comparison.push(result(m, &select(plan, m, k)?));
+            let other = select(plan, m, k)?;
+            comparison.push(result(m, &other));
+            // Keep the best cover among the methods run (ties: `method`'s).
+            if other.cost < sel.cost {
+                (sel, used) = (other, m);
+            }
         }
     }
-    comparison.push(result(method, &sel));
+    comparison.push(own);
     let selected: Vec<usize> = sel.columns.iter().map(|&j| j as usize).collect();
     let counts = export::coverage_counts(plan, &selected);
     let a = &plan.viewability;
@@ -392,7 +399,7 @@ pub fn write_report(
     let files = export::write_views(plan, &selected, dir)?;
     let report = ViewsReport {
         summary: ViewsSummary::of(plan),
-        method: method.name().into(),
+        method: used.name().into(),
         selected: sel.columns.clone(),
         covered_cells,
         coverable_cells: a.coverable_cells(),

@@ -74,6 +74,48 @@ fn every_method_returns_a_valid_cover() {
 }
 
 #[test]
+fn every_method_returns_a_cover_when_the_time_limit_cuts_it_short() {
+    // 0.5 s stops Clarabel's LP on scpnre1 (500 × 5000) before it finishes; 0.01 s stops
+    // every search in its first steps. Each method must still hand back a cover.
+    let inst = load("scpnre1", orlib::Costs::Weighted);
+    let greedy = run(&inst, Method::Greedy, 1).cost;
+    for time_limit_s in [0.5, 0.01] {
+        for method in Method::ALL {
+            let opts = CoverOptions {
+                method,
+                time_limit_s,
+                ..CoverOptions::default()
+            };
+            let sel =
+                solve(&inst, &opts).unwrap_or_else(|e| panic!("{method} {time_limit_s}: {e}"));
+            check_cover(&inst, &sel.columns, 1).unwrap();
+            assert!(
+                sel.cost <= greedy,
+                "{method} {time_limit_s}: {} > greedy {greedy}",
+                sel.cost
+            );
+        }
+    }
+}
+
+#[test]
+fn cli_sip_with_half_a_second_prints_a_cover() {
+    let file = format!("{DATA}scpnre1.txt");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_scanplan"))
+        .args(["cover", &file, "--method", "sip", "--time-limit", "0.5"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "exit {:?}: {stdout}{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("cover verified"), "{stdout}");
+}
+
+#[test]
 fn lagrangian_reaches_the_optimum_on_scp41_and_scp61() {
     for (name, opt) in [("scp41", 429.0), ("scp61", 138.0)] {
         let inst = load(name, orlib::Costs::Weighted);
@@ -180,7 +222,7 @@ fn report_serialises_and_prints() {
 }
 
 fn parse_err(text: &str) -> (usize, usize, String, String) {
-    match orlib::parse(text, "bad.txt", orlib::Costs::Weighted) {
+    match orlib::parse_as(text, "bad.txt", orlib::Costs::Weighted, orlib::Format::Rows) {
         Err(CoverError::Parse {
             path,
             line,
@@ -238,7 +280,13 @@ fn malformed_files_give_specific_errors() {
     let (_, tok, _, found) = parse_err("2 x\n");
     assert_eq!((tok, found.as_str()), (2, "\"x\""));
     // The error message names file, line, token, expectation.
-    let err = orlib::parse("1 2\n1 1\n1 0\n", "bad.txt", orlib::Costs::Weighted).unwrap_err();
+    let err = orlib::parse_as(
+        "1 2\n1 1\n1 0\n",
+        "bad.txt",
+        orlib::Costs::Weighted,
+        orlib::Format::Rows,
+    )
+    .unwrap_err();
     let msg = err.to_string();
     assert!(
         msg.starts_with("bad.txt:3: token 6: expected column index"),
