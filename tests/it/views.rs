@@ -367,6 +367,22 @@ fn builtin_selection_covers_every_coverable_cell() {
 }
 
 #[test]
+fn views_report_keeps_the_best_cover_among_the_methods_it_ran() {
+    let b = builtin();
+    let dir = tempfile::tempdir().unwrap();
+    let (report, _) =
+        views::write_report(&b.plan, 0.0, 1, Method::Greedy, true, dir.path()).unwrap();
+    let fewest = report.comparison.iter().map(|r| r.views).min().unwrap();
+    assert_eq!(report.selected.len(), fewest, "{:?}", report.comparison);
+    let used = report
+        .comparison
+        .iter()
+        .find(|r| r.method == report.method)
+        .unwrap();
+    assert_eq!(used.views, fewest);
+}
+
+#[test]
 fn builtin_inner_wall_of_the_l_is_hidden_behind_the_other_wing() {
     // The L's inner wall x = 4 (facing west, y 4..16) seen from the south-west
     // at 3 m: every line of sight crosses the south wing (x −12..12, y −4..4,
