@@ -29,13 +29,16 @@
 //! # Subgradient phase
 //! `s_i = r̄_i − Σ_{j∈core, c̃_j<0} a_ij` (0 where `u_i = 0` and `s_i < 0`),
 //! `u ← max(0, u + λ (UB − L_core(u)) / ‖s‖² · s)` with `UB` the best cover's cost minus
-//! `c(F)`. `λ = 0.1`; every 20 steps, with `L_max`, `L_min` the extremes of those 20 steps,
-//! `(L_max − L_min)/L_max > 1 % → λ/2` and `< 0.1 % → 1.5λ`. The phase ends when 300
-//! steps raised the best `L_core` by less than 0.1 %, at 5000 steps, or when the priced
-//! bound proves that nothing below `UB` is left.
+//! `c(F)`. Step rule: `λ` starts at 2 (cold start from `u_i = min_{j∈J_i} c_j/|I_j|`) or
+//! 0.25 (warm start from near-optimal multipliers) and is halved after 30 steps without a
+//! better `L_core` (the Held–Karp / Beasley rule; CFT's own rule — `λ = 0.1`, adapted
+//! every 20 steps by the spread of `L` — was measured to converge far slower here, see
+//! `docs/setcover.md`). The phase ends when `λ < 0.005`, when 300 steps raised the best
+//! `L_core` by less than 0.1 %, at 5000 steps, or when the priced bound proves that
+//! nothing below `UB` is left.
 //!
 //! # Heuristic phase
-//! From the best multipliers `u*`, 250 more subgradient steps (same rules, `λ = 0.1`),
+//! From the best multipliers `u*`, 250 more subgradient steps (`λ` from 0.25, same rule),
 //! each followed by the greedy on the core with the CFT scores of [`super::greedy`]
 //! (`γ_j = c_j − Σ_{i∈I_j short} u_i`; `γ_j/μ_j` if `γ_j > 0`, else `γ_j μ_j`), plus the
 //! fixed columns, redundant columns removed. The cheapest cover is kept.
@@ -53,8 +56,10 @@
 //! the column pays beyond its Lagrangian share), fix the columns of smallest `δ_j` until a
 //! fraction `π` of the rows is covered, and run the three-phase loop on the rest. `π`
 //! starts at 0.3, is reset to 0.3 when the best cover improves and grows by 10 %
-//! otherwise; the refinement ends when `π ≥ 1` (nothing is left free), when the root
-//! bound proves the cover optimal, or at the time limit.
+//! otherwise; a refinement cycle ends when `π ≥ 1` (nothing is left free). While time
+//! remains, up to 6 cycles run, each from the root multipliers perturbed by a factor
+//! uniform in `[0.7, 1.3]`; the search stops early when the root bound proves the cover
+//! optimal.
 //!
 //! All random choices come from a ChaCha8 stream seeded with the method's seed; the
 //! results are deterministic unless the time limit cuts the search.
@@ -257,11 +262,11 @@ fn step(
         }
     }
     let mut norm2 = 0.0;
-    for i in 0..g.len() {
-        if req[i] == 0 || (u[i] <= 0.0 && g[i] < 0.0) {
-            g[i] = 0.0;
+    for ((gi, &r), &ui) in g.iter_mut().zip(req).zip(u.iter()) {
+        if r == 0 || (ui <= 0.0 && *gi < 0.0) {
+            *gi = 0.0;
         }
-        norm2 += g[i] * g[i];
+        norm2 += *gi * *gi;
     }
     if norm2 == 0.0 {
         return false;
@@ -599,7 +604,7 @@ pub(crate) fn solve(
         if cycle > 0 {
             // A new cycle: the same refinement from perturbed root multipliers.
             for (u, &ur) in u_ref.iter_mut().zip(&u_root) {
-                *u = ur * s.rng.random_range(0.9..=1.1);
+                *u = ur * s.rng.random_range(0.7..=1.3);
             }
         }
         rounds += refine(&mut s, &u_ref, lb);

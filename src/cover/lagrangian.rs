@@ -487,8 +487,9 @@ pub(crate) fn solve(
         best_cost: found.best_cost,
         steps: 0,
     };
-    let excluded = excluded_columns(inst, &dual, dual.best_cost);
-    local_search_stage(inst, req, &dual, &excluded, seed, deadline, "", &mut out);
+    // With time left: the column-fixing dives from the CFT multipliers, then the local
+    // search (they find what the refinement missed, e.g. scp61 with seed 7: 140 → 138).
+    polish_pipeline(inst, req, dual, seed, deadline, "", &mut out);
     out
 }
 
