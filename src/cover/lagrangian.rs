@@ -2,8 +2,9 @@
 //!
 //! [`solve`] (the `lagrangian` method) is: greedy cover → the Caprara–Fischetti–Toth
 //! heuristic of [`super::cft`] (core problems, subgradient with pricing, greedy on many
-//! multiplier vectors, column fixing, refinement) → the row-weighting local search of
-//! [`super::local_search`] on the core of the root multipliers (see *Polish* below). The
+//! multiplier vectors, column fixing, refinement) → with the time left, the column-fixing
+//! dives and the row-weighting local search of [`super::local_search`] from the CFT root
+//! multipliers (see *Column-fixing dives* and *Polish* below). The
 //! bound it reports is the CFT root bound `L(u*)`.
 //!
 //! The rest of this module — a full-matrix subgradient, reduced-cost fixing and
