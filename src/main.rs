@@ -202,6 +202,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Ground filter alone: writes ground.ply and non_ground.ply.
+    Ground {
+        /// Mission file (.toml) or point cloud file (default settings).
+        input: PathBuf,
+        /// Output folder (default: the mission's output.dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 /// What to fly: a trajectory CSV (`scanplan plan` writes one), a mission to
@@ -1015,6 +1023,23 @@ fn run(cli: Cli) -> Result<()> {
                 "scanplan",
                 &mut std::io::stdout(),
             );
+            Ok(())
+        }
+        Command::Ground { input, out } => {
+            let m = Mission::from_mission_or_cloud(&input)?;
+            let g = scene::pipeline::ground_mission(&m)?;
+            let out = out.unwrap_or_else(|| m.output_dir());
+            let files = scene::export::write_ground(&g, &out)?;
+            println!(
+                "{}: {} of {} points are ground ({} variant)",
+                g.source_name,
+                g.ground.len(),
+                g.cloud.len(),
+                m.scene.ground.variant
+            );
+            for f in files {
+                println!("  wrote {}", f.display());
+            }
             Ok(())
         }
         Command::Scene { mission, out, json } => {

@@ -201,6 +201,28 @@ impl Mission {
         Ok(mission)
     }
 
+    /// A mission file (`.toml`) as [`Mission::from_file`] reads it, or else a
+    /// point cloud file with the default settings (`scene.source` = the file).
+    pub fn from_mission_or_cloud(path: &Path) -> Result<Self, MissionError> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+        {
+            return Self::from_file(path);
+        }
+        let mission = Self {
+            name: Some(path.display().to_string()),
+            base_dir: PathBuf::from("."),
+            scene: SceneSection {
+                source: SceneSource::Named(path.display().to_string()),
+                ..SceneSection::default()
+            },
+            ..Self::default()
+        };
+        mission.validate()?;
+        Ok(mission)
+    }
+
     /// The built-in default mission: the synthetic scene with default settings.
     pub fn builtin() -> Self {
         Self {

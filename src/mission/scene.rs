@@ -154,14 +154,42 @@ pub struct GroundSection {
     pub exponential: bool,
     /// Window growth base b.
     pub base: f64,
+    /// `smrf`: elevation scalar eₛ, metres per unit slope of the provisional
+    /// DEM (a point is ground within `initial_distance_m + scalar_m · |∇z|`).
+    pub scalar_m: f64,
+    /// `smrf`: spacing of the net cut into the minimum surface, metres
+    /// (0 = no net cut).
+    pub cut_m: f64,
 }
 
 impl Default for GroundSection {
-    /// Defaults of the `grid` variant, chosen on the ISPRS samples (samp11
-    /// 9.7 % total error, samp12 3.4 %): linear window growth by one cell a
-    /// side per step. PCL's tutorial settings are
-    /// [`GroundSection::pcl_tutorial`].
+    /// SMRF (Pingel et al. 2013) with cell 1 m and slope 0.15 as in the
+    /// paper, and window 48 m (radius 24 m; paper 18 m), elevation threshold
+    /// 0.4 m (0.5 m) and scalar 2 m (1.25 m), chosen on the ISPRS samples
+    /// 11, 12, 22 and 53 (mean total error 6.81 % with the paper's settings,
+    /// 5.56 % with these; all 15: docs/ground.md).
     fn default() -> Self {
+        Self {
+            enabled: true,
+            variant: "smrf".into(),
+            cell_m: 1.0,
+            max_window_m: 48.0,
+            slope: 0.15,
+            initial_distance_m: 0.4,
+            max_distance_m: 10.0,
+            exponential: false,
+            base: 1.0,
+            scalar_m: 2.0,
+            cut_m: 0.0,
+        }
+    }
+}
+
+impl GroundSection {
+    /// The `grid` PMF with the settings chosen for it on ISPRS samp11 / samp12
+    /// (9.7 % / 3.4 % total error): linear window growth by one cell a side
+    /// per step.
+    pub fn grid() -> Self {
         Self {
             enabled: true,
             variant: "grid".into(),
@@ -172,11 +200,11 @@ impl Default for GroundSection {
             max_distance_m: 10.0,
             exponential: false,
             base: 1.0,
+            scalar_m: 1.25,
+            cut_m: 0.0,
         }
     }
-}
 
-impl GroundSection {
     /// PCL's tutorial settings with PCL's algorithm (`variant = "pcl"`):
     /// `-max_window_size 20 -slope 1.0 -initial_distance 0.5 -max_distance 3.0
     /// -cell_size 1.0`, exponential windows with base 2.
@@ -191,6 +219,8 @@ impl GroundSection {
             max_distance_m: 3.0,
             exponential: true,
             base: 2.0,
+            scalar_m: 1.25,
+            cut_m: 0.0,
         }
     }
 }
@@ -413,10 +443,13 @@ impl SceneSection {
             ));
         }
         let g = &self.ground;
-        if g.variant != "grid" && g.variant != "pcl" {
+        if !["grid", "pcl", "smrf"].contains(&g.variant.as_str()) {
             return Err((
                 "scene.ground.variant".into(),
-                format!("is \"{}\", expected \"grid\" or \"pcl\"", g.variant),
+                format!(
+                    "is \"{}\", expected \"smrf\", \"grid\" or \"pcl\"",
+                    g.variant
+                ),
             ));
         }
         positive("scene.ground.cell_m", g.cell_m)?;
@@ -424,6 +457,8 @@ impl SceneSection {
         non_negative("scene.ground.slope", g.slope)?;
         non_negative("scene.ground.initial_distance_m", g.initial_distance_m)?;
         positive("scene.ground.max_distance_m", g.max_distance_m)?;
+        non_negative("scene.ground.scalar_m", g.scalar_m)?;
+        non_negative("scene.ground.cut_m", g.cut_m)?;
         if !(g.base.is_finite() && (g.base > 1.0 || (!g.exponential && g.base > 0.0))) {
             return Err((
                 "scene.ground.base".into(),

@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::cloud::PointCloud;
 use super::io::write_ply;
 use super::keepout::{Cylinder, Ellipsoid, KeepOutKind};
-use super::pipeline::{Cluster, GroundAgreement, Scene, ZDatum};
+use super::pipeline::{Cluster, GroundAgreement, Grounded, Scene, ZDatum};
 use super::topview::write_top_view;
 use crate::output::{write_json, OutputError};
 
@@ -244,6 +244,23 @@ pub fn write_partial(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, OutputEr
     )?;
     write_top_view(scene, &top_view_png)?;
     Ok(vec![ground_ply, top_view_png])
+}
+
+/// Writes `ground.ply` (brown) and `non_ground.ply` (grey) of the ground
+/// filter's split (`scanplan ground`) into `dir`. Returns the two files.
+pub fn write_ground(g: &Grounded, dir: &Path) -> Result<[PathBuf; 2], OutputError> {
+    let ground_ply = dir.join("ground.ply");
+    let non_ground_ply = dir.join("non_ground.ply");
+    let rest = g.non_ground();
+    write_ply(
+        &ground_ply,
+        &painted(&g.cloud, &g.ground, vec![[139, 115, 85]; g.ground.len()]),
+    )?;
+    write_ply(
+        &non_ground_ply,
+        &painted(&g.cloud, &rest, vec![[170, 170, 170]; rest.len()]),
+    )?;
+    Ok([ground_ply, non_ground_ply])
 }
 
 /// Writes the scene's files into `dir`. Every PLY carries the cloud's offset.

@@ -59,10 +59,10 @@ pub fn ground_indices(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize>
     if points_m.is_empty() {
         return Vec::new();
     }
-    if p.variant == "pcl" {
-        pmf_pcl(points_m, p)
-    } else {
-        pmf_grid(points_m, p)
+    match p.variant.as_str() {
+        "pcl" => pmf_pcl(points_m, p),
+        "grid" => pmf_grid(points_m, p),
+        _ => super::smrf::smrf(points_m, p),
     }
 }
 
@@ -254,15 +254,57 @@ fn pmf_pcl(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
 // --------------------------------------------------------------- grid variant
 
 /// A raster of cells of `cell_m` covering the points' (x, y) extent.
-struct Raster {
-    x0: f64,
-    y0: f64,
-    cell_m: f64,
-    nx: usize,
-    ny: usize,
+pub(crate) struct Raster {
+    pub x0: f64,
+    pub y0: f64,
+    pub cell_m: f64,
+    pub nx: usize,
+    pub ny: usize,
 }
 
 impl Raster {
+    /// The raster of cells of `cell_m` whose corner is the points' lowest x, y.
+    pub fn covering(points_m: &[Point3<f64>], cell_m: f64) -> Self {
+        let (mut x0, mut y0, mut x1, mut y1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for q in points_m {
+            x0 = x0.min(q.x);
+            y0 = y0.min(q.y);
+            x1 = x1.max(q.x);
+            y1 = y1.max(q.y);
+        }
+        let nx = (((x1 - x0) / cell_m).floor() as usize + 1).max(1);
+        let ny = (((y1 - y0) / cell_m).floor() as usize + 1).max(1);
+        Self {
+            x0,
+            y0,
+            cell_m,
+            nx,
+            ny,
+        }
+    }
+
+    /// The lowest z of each cell (NaN where empty) and each point's cell.
+    pub fn lowest(&self, points_m: &[Point3<f64>]) -> (Vec<f64>, Vec<usize>) {
+        let mut zmin = vec![f64::NAN; self.nx * self.ny];
+        let cells = points_m
+            .iter()
+            .map(|q| {
+                let (i, j) = self.cell_of(q.x, q.y);
+                let k = j * self.nx + i;
+                if zmin[k].is_nan() || q.z < zmin[k] {
+                    zmin[k] = q.z;
+                }
+                k
+            })
+            .collect();
+        (zmin, cells)
+    }
+
     fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
         let i = (((x - self.x0) / self.cell_m).floor().max(0.0) as usize).min(self.nx - 1);
         let j = (((y - self.y0) / self.cell_m).floor().max(0.0) as usize).min(self.ny - 1);
@@ -273,7 +315,7 @@ impl Raster {
 /// Running minimum (or maximum) over windows of `2r + 1` samples, van Herk /
 /// Gil–Werman: three passes, O(1) per sample whatever the window. `out[i]` is
 /// the extremum of `v[i − r ..= i + r]` clipped to the ends.
-fn running_extremum(
+pub(crate) fn running_extremum(
     v: &[f64],
     r: usize,
     take_min: bool,
@@ -346,7 +388,7 @@ fn morph(src: &[f64], nx: usize, ny: usize, r: usize, take_min: bool) -> Vec<f64
 
 /// Fills NaN cells with the value of the nearest filled cell (two-pass
 /// chamfer propagation of the nearest source). All-NaN stays NaN.
-fn fill_nearest(z: &mut [f64], nx: usize, ny: usize) {
+pub(crate) fn fill_nearest(z: &mut [f64], nx: usize, ny: usize) {
     let mut src: Vec<i64> = z
         .iter()
         .enumerate()
@@ -412,38 +454,34 @@ fn fill_nearest(z: &mut [f64], nx: usize, ny: usize) {
 /// four-neighbour average, starting from a nearest-neighbour fill. Bridges the
 /// footprint of a removed building with a plane-like surface instead of the
 /// staircase nearest-neighbour filling leaves on a slope.
-fn inpaint_harmonic(z: &mut [f64], holes: &[bool], nx: usize, ny: usize, sweeps: usize) {
+pub(crate) fn inpaint_harmonic(z: &mut [f64], holes: &[bool], nx: usize, ny: usize, sweeps: usize) {
     let omega = 1.8;
+    let cells: Vec<usize> = (0..nx * ny).filter(|&c| holes[c]).collect();
     for _ in 0..sweeps {
         let mut change = 0.0f64;
-        for j in 0..ny {
-            for i in 0..nx {
-                let c = j * nx + i;
-                if !holes[c] {
-                    continue;
-                }
-                let (mut s, mut n) = (0.0, 0.0);
-                if i > 0 {
-                    s += z[c - 1];
-                    n += 1.0;
-                }
-                if i + 1 < nx {
-                    s += z[c + 1];
-                    n += 1.0;
-                }
-                if j > 0 {
-                    s += z[c - nx];
-                    n += 1.0;
-                }
-                if j + 1 < ny {
-                    s += z[c + nx];
-                    n += 1.0;
-                }
-                if n > 0.0 {
-                    let d = s / n - z[c];
-                    z[c] += omega * d;
-                    change = change.max(d.abs());
-                }
+        for &c in &cells {
+            let (i, j) = (c % nx, c / nx);
+            let (mut s, mut n) = (0.0, 0.0);
+            if i > 0 {
+                s += z[c - 1];
+                n += 1.0;
+            }
+            if i + 1 < nx {
+                s += z[c + 1];
+                n += 1.0;
+            }
+            if j > 0 {
+                s += z[c - nx];
+                n += 1.0;
+            }
+            if j + 1 < ny {
+                s += z[c + nx];
+                n += 1.0;
+            }
+            if n > 0.0 {
+                let d = s / n - z[c];
+                z[c] += omega * d;
+                change = change.max(d.abs());
             }
         }
         if change < 1e-4 {
@@ -457,41 +495,9 @@ fn inpaint_harmonic(z: &mut [f64], holes: &[bool], nx: usize, ny: usize, sweeps:
 const REFINE_PASSES: usize = 2;
 
 fn pmf_grid(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
-    let c = p.cell_m;
-    let (mut x0, mut y0, mut x1, mut y1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for q in points_m {
-        x0 = x0.min(q.x);
-        y0 = y0.min(q.y);
-        x1 = x1.max(q.x);
-        y1 = y1.max(q.y);
-    }
-    let nx = (((x1 - x0) / c).floor() as usize + 1).max(1);
-    let ny = (((y1 - y0) / c).floor() as usize + 1).max(1);
-    let raster = Raster {
-        x0,
-        y0,
-        cell_m: c,
-        nx,
-        ny,
-    };
-    // Lowest return per cell.
-    let mut zmin = vec![f64::NAN; nx * ny];
-    let cells: Vec<usize> = points_m
-        .iter()
-        .map(|q| {
-            let (i, j) = raster.cell_of(q.x, q.y);
-            let k = j * nx + i;
-            if zmin[k].is_nan() || q.z < zmin[k] {
-                zmin[k] = q.z;
-            }
-            k
-        })
-        .collect();
+    let raster = Raster::covering(points_m, p.cell_m);
+    let (nx, ny, c) = (raster.nx, raster.ny, raster.cell_m);
+    let (zmin, cells) = raster.lowest(points_m);
     let occupied: Vec<bool> = zmin.iter().map(|v| !v.is_nan()).collect();
     let mut surface = zmin.clone();
     fill_nearest(&mut surface, nx, ny);
@@ -521,18 +527,36 @@ fn pmf_grid(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
     if dem.iter().all(|v| v.is_nan()) {
         dem = surface.clone();
     }
-    let mut ground = classify_against_model(points_m, &cells, dem, &raster, p);
-    // Refinement: the lowest return sits at the downhill edge of its cell, so a
-    // model of cell minima lies low on slopes. Rebuild it from the mean height
-    // of the points just classified as ground and classify again.
-    for _ in 0..REFINE_PASSES {
-        let mut sum = vec![0.0; nx * ny];
-        let mut count = vec![0u32; nx * ny];
+    let test = PointTest {
+        et_m: p.initial_distance_m,
+        es_m: p.slope * c,
+        below: 1.0,
+    };
+    let ground = classify_against_model(points_m, &cells, dem, &raster, test);
+    refine(points_m, &cells, ground, &raster, test, REFINE_PASSES)
+}
+
+/// Refinement: the lowest return sits at the downhill edge of its cell, so a
+/// model of cell minima lies low on slopes. Rebuilds the model from the mean
+/// height of the points classified as ground and classifies again, `passes`
+/// times.
+pub(crate) fn refine(
+    points_m: &[Point3<f64>],
+    cells: &[usize],
+    mut ground: Vec<usize>,
+    raster: &Raster,
+    test: PointTest,
+    passes: usize,
+) -> Vec<usize> {
+    let n = raster.nx * raster.ny;
+    for _ in 0..passes {
+        let mut sum = vec![0.0; n];
+        let mut count = vec![0u32; n];
         for &i in &ground {
             sum[cells[i]] += points_m[i].z;
             count[cells[i]] += 1;
         }
-        let dem: Vec<f64> = (0..nx * ny)
+        let dem: Vec<f64> = (0..n)
             .map(|k| {
                 if count[k] > 0 {
                     sum[k] / count[k] as f64
@@ -544,19 +568,31 @@ fn pmf_grid(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
         if dem.iter().all(|v| v.is_nan()) {
             break;
         }
-        ground = classify_against_model(points_m, &cells, dem, &raster, p);
+        ground = classify_against_model(points_m, cells, dem, raster, test);
     }
     ground
 }
 
-/// Fills the holes (NaN) of a bare-earth raster, then keeps the points within
-/// dh_init + s · c · |∇z| of its bilinear interpolation.
-fn classify_against_model(
+/// The test of a point against the bare-earth model z̄ with slope |∇z̄|:
+/// with t = `et_m + es_m · |∇z̄|`, ground when −`below` · t ≤ z − z̄ ≤ t.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PointTest {
+    /// Elevation threshold, metres.
+    pub et_m: f64,
+    /// Elevation scalar, metres per unit slope.
+    pub es_m: f64,
+    /// How many thresholds a ground point may lie below the model.
+    pub below: f64,
+}
+
+/// Fills the holes (NaN) of a bare-earth raster, then keeps the points that
+/// pass `test` against its bilinear interpolation.
+pub(crate) fn classify_against_model(
     points_m: &[Point3<f64>],
     cells: &[usize],
     mut dem: Vec<f64>,
     raster: &Raster,
-    p: &GroundSection,
+    test: PointTest,
 ) -> Vec<usize> {
     let (nx, ny, c, x0, y0) = (raster.nx, raster.ny, raster.cell_m, raster.x0, raster.y0);
     let holes: Vec<bool> = dem.iter().map(|v| v.is_nan()).collect();
@@ -592,8 +628,9 @@ fn classify_against_model(
         .zip(cells)
         .enumerate()
         .filter(|&(_, (q, &k))| {
-            let thr = p.initial_distance_m + p.slope * c * slope[k];
-            (q.z - model_at(q.x, q.y)).abs() <= thr
+            let thr = test.et_m + test.es_m * slope[k];
+            let d = q.z - model_at(q.x, q.y);
+            d <= thr && d >= -test.below * thr
         })
         .map(|(i, _)| i)
         .collect()

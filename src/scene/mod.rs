@@ -9,6 +9,7 @@ pub mod io;
 pub mod keepout;
 pub mod normals;
 pub mod pipeline;
+pub mod smrf;
 pub mod synthetic;
 pub mod topview;
 

@@ -337,12 +337,8 @@ pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError>
 /// ([`ZDatum::Ground`]).
 pub fn process_mission(mission: &Mission) -> Result<Scene, SceneError> {
     let (name, cloud) = load_cloud(mission)?;
-    let s = &mission.scene;
-    let datum = match (&s.source.path(), &s.offset) {
-        (Some(_), OffsetSpec::Mode(m)) if m == "auto" => DatumRule::Ground,
-        _ => DatumRule::Keep,
-    };
-    process_with(name, cloud, s, datum)
+    let datum = datum_rule(&mission.scene);
+    process_with(name, cloud, &mission.scene, datum)
 }
 
 /// Where [`process_with`] puts z = 0.
@@ -365,13 +361,54 @@ pub fn process(
     process_with(source_name, raw, s, DatumRule::Keep)
 }
 
-/// Runs the scene stage on a cloud, z = 0 placed by `datum`.
-pub fn process_with(
+/// The cloud after downsampling, outlier removal and the ground filter.
+#[derive(Debug, Clone)]
+pub struct Grounded {
+    /// Where the cloud came from.
+    pub source_name: String,
+    /// Points read before downsampling.
+    pub points_read: usize,
+    /// The cloud, z = 0 placed by the [`DatumRule`].
+    pub cloud: PointCloud,
+    /// Indices of the ground points (ascending).
+    pub ground: Vec<usize>,
+    /// Where z = 0 is.
+    pub z_datum: ZDatum,
+}
+
+impl Grounded {
+    /// Indices of the points that are not ground (ascending).
+    pub fn non_ground(&self) -> Vec<usize> {
+        let mut is_ground = vec![false; self.cloud.len()];
+        for &i in &self.ground {
+            is_ground[i] = true;
+        }
+        (0..self.cloud.len()).filter(|&i| !is_ground[i]).collect()
+    }
+}
+
+/// Runs the scene stage of a mission up to the ground filter (`scanplan
+/// ground`): it needs no structure on the ground.
+pub fn ground_mission(mission: &Mission) -> Result<Grounded, SceneError> {
+    let (name, cloud) = load_cloud(mission)?;
+    let datum = datum_rule(&mission.scene);
+    ground_stage(name, cloud, &mission.scene, datum)
+}
+
+fn datum_rule(s: &SceneSection) -> DatumRule {
+    match (&s.source.path(), &s.offset) {
+        (Some(_), OffsetSpec::Mode(m)) if m == "auto" => DatumRule::Ground,
+        _ => DatumRule::Keep,
+    }
+}
+
+/// Downsampling, outlier removal, the ground filter and the z datum.
+pub fn ground_stage(
     source_name: String,
     raw: PointCloud,
     s: &SceneSection,
     datum: DatumRule,
-) -> Result<Scene, SceneError> {
+) -> Result<Grounded, SceneError> {
     let points_read = raw.len();
     let emptied = |step, before, field| SceneError::Emptied {
         source_name: source_name.clone(),
@@ -433,6 +470,35 @@ pub fn process_with(
             };
         }
     }
+    Ok(Grounded {
+        source_name,
+        points_read,
+        cloud,
+        ground: ground_idx,
+        z_datum,
+    })
+}
+
+/// Runs the scene stage on a cloud, z = 0 placed by `datum`.
+pub fn process_with(
+    source_name: String,
+    raw: PointCloud,
+    s: &SceneSection,
+    datum: DatumRule,
+) -> Result<Scene, SceneError> {
+    let Grounded {
+        source_name,
+        points_read,
+        cloud,
+        ground: ground_idx,
+        z_datum,
+    } = ground_stage(source_name, raw, s, datum)?;
+    let emptied = |step, before, field| SceneError::Emptied {
+        source_name: source_name.clone(),
+        step,
+        before,
+        field,
+    };
     let mut is_ground = vec![false; cloud.len()];
     for &i in &ground_idx {
         is_ground[i] = true;
