@@ -106,3 +106,32 @@ fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
 
 // The bad-input cases that lived here (bad missions, an empty cloud, a zero
 // field of view) are in `catalogue.rs` with the rest.
+
+#[test]
+fn ground_command_splits_a_cloud_file_into_ground_and_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/ground/samp12-utm.pcd"
+    );
+    let r = scanplan()
+        .args(["ground", sample, "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(text.contains("points are ground (smrf variant)"), "{text}");
+    for f in ["ground.ply", "non_ground.ply"] {
+        let len = std::fs::metadata(dir.path().join(f)).map(|m| m.len()).ok();
+        assert!(len.unwrap_or(0) > 10_000, "{f}: {len:?}");
+    }
+    let r = scanplan()
+        .args(["ground", "no-such-cloud.pcd", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("no-such-cloud.pcd"), "{err}");
+}

@@ -199,11 +199,30 @@ fn pmf_pcl_variant_reproduces_pcl_on_isprs() {
 fn pmf_grid_variant_beats_pcl_on_isprs() {
     for (sample, limit) in [("samp11", 10.0), ("samp12", 4.0)] {
         let (all, gr) = isprs(sample);
-        let g = ground_indices(&all, &GroundSection::default());
+        let g = ground_indices(&all, &GroundSection::grid());
         let e = classification_errors(&all, &g, &gr, 0.01);
         assert!(e.total_pct <= limit, "{sample}: {e:?}");
         assert!(
             e.type_i_pct < 15.0 && e.type_ii_pct < 15.0,
+            "{sample}: {e:?}"
+        );
+    }
+}
+
+#[test]
+fn smrf_default_on_isprs() {
+    // Measured: samp11 type I 5.08, type II 15.54, total 9.54 %; samp12 1.21,
+    // 5.64, 3.37 % (all 15 samples: docs/ground.md).
+    for (sample, max_i, max_ii, max_total) in
+        [("samp11", 5.5, 16.0, 9.8), ("samp12", 1.5, 6.0, 3.6)]
+    {
+        let (all, gr) = isprs(sample);
+        let p = GroundSection::default();
+        assert_eq!(p.variant, "smrf");
+        let g = ground_indices(&all, &p);
+        let e = classification_errors(&all, &g, &gr, 0.01);
+        assert!(
+            e.type_i_pct <= max_i && e.type_ii_pct <= max_ii && e.total_pct <= max_total,
             "{sample}: {e:?}"
         );
     }
