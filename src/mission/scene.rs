@@ -131,18 +131,19 @@ impl Default for NormalsSection {
     }
 }
 
-/// Progressive Morphological Filter settings (Zhang et al. 2003; PCL names).
+/// Ground filter settings: SMRF (Pingel et al. 2013) or the Progressive
+/// Morphological Filter (Zhang et al. 2003; PCL names).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GroundSection {
     /// Enable ground removal.
     pub enabled: bool,
-    /// `"grid"` (Zhang's raster PMF with a final surface test, the default) or
-    /// `"pcl"` (PCL's point-wise PMF, for comparison).
+    /// `"smrf"` (Pingel et al. 2013, the default), `"grid"` (Zhang's raster
+    /// PMF with a final surface test) or `"pcl"` (PCL's point-wise PMF).
     pub variant: String,
     /// Cell size c, metres.
     pub cell_m: f64,
-    /// Largest window, metres.
+    /// Largest window (side, or disk diameter for `smrf`), metres.
     pub max_window_m: f64,
     /// Terrain slope s (rise over run).
     pub slope: f64,

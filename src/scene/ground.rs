@@ -1,5 +1,6 @@
-//! Ground removal with the Progressive Morphological Filter (Zhang, Chen,
-//! Whitman, Shyu, Yan, Zhang 2003, IEEE TGRS 41(4)), in two variants.
+//! Ground removal: SMRF (the default, [`super::smrf`]) or the Progressive
+//! Morphological Filter (Zhang, Chen, Whitman, Shyu, Yan, Zhang 2003, IEEE
+//! TGRS 41(4)) in two variants.
 //!
 //! **Windows and thresholds** (both variants, PCL's parameter names). With cell
 //! size c, base b and iteration k = 0, 1, …, the window is
@@ -16,7 +17,7 @@
 //! z − z_opened < dhₖ. Range minima and maxima come from a 2-D k-d tree with
 //! per-node aggregates, O(√n) per query instead of PCL's octree box search.
 //!
-//! **`grid` variant** (the default) — Zhang's raster formulation plus a final
+//! **`grid` variant** — Zhang's raster formulation plus a final
 //! surface test. The lowest return of each cell of size c forms a surface
 //! (empty cells filled from their nearest filled neighbour); it is opened with
 //! square windows of wₖ / c cells (van Herk / Gil–Werman running min/max, O(1)
