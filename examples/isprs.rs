@@ -1,13 +1,13 @@
 //! The ground filter on the ISPRS 2003 filter-test samples: type I / II /
-//! total error per sample (the measures of Sithole & Vosselman 2004) for the
-//! default settings beside the `grid` PMF (the default before SMRF) and PCL's
+//! total error per sample (the measures of Sithole & Vosselman 2004) for SMRF
+//! (`GroundSection::smrf`) beside the `grid` PMF (the default) and PCL's
 //! tutorial PMF, with the filter's time.
 //!
 //! `cargo run --release --example isprs -- DIR [KEY=VALUE ...]`
 //!
 //! DIR holds `sampNN-utm.pcd` and `sampNN-utm-ground.pcd` pairs (all 15 are in
 //! PointCloudLibrary/data `terrain/`; two are in `../shared/data/ground`).
-//! `KEY=VALUE` pairs override fields of `[scene.ground]` for the first column
+//! `KEY=VALUE` pairs override fields of `[scene.ground]` for the SMRF column
 //! (e.g. `slope=0.2 cut_m=20`), to try settings; `--ours-only` skips the
 //! other two columns.
 use std::path::{Path, PathBuf};
@@ -51,7 +51,10 @@ fn settings(overrides: &[String]) -> Result<GroundSection, Box<dyn std::error::E
             Ok(format!("{k} = {v}\n"))
         })
         .collect::<Result<_, String>>()?;
-    Ok(toml::from_str(&text)?)
+    // The overrides on top of SMRF's settings.
+    let mut table = toml::Table::try_from(GroundSection::smrf())?;
+    table.extend(toml::from_str::<toml::Table>(&text)?);
+    Ok(table.try_into()?)
 }
 
 fn run(all: &Cloud, gr: &Cloud, p: &GroundSection) -> (GroundErrors, f64) {
@@ -70,7 +73,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter(|a| *a != "--ours-only")
         .cloned()
         .collect();
-    let mut columns = vec![("ours", settings(&kv)?)];
+    let mut columns = vec![("smrf", settings(&kv)?)];
     if !ours_only {
         columns.push(("grid", GroundSection::grid()));
         columns.push(("pcl", GroundSection::pcl_tutorial()));

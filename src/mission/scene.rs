@@ -138,8 +138,8 @@ impl Default for NormalsSection {
 pub struct GroundSection {
     /// Enable ground removal.
     pub enabled: bool,
-    /// `"smrf"` (Pingel et al. 2013, the default), `"grid"` (Zhang's raster
-    /// PMF with a final surface test) or `"pcl"` (PCL's point-wise PMF).
+    /// `"grid"` (Zhang's raster PMF with a final surface test, the default),
+    /// `"smrf"` (Pingel et al. 2013) or `"pcl"` (PCL's point-wise PMF).
     pub variant: String,
     /// Cell size c, metres.
     pub cell_m: f64,
@@ -164,12 +164,24 @@ pub struct GroundSection {
 }
 
 impl Default for GroundSection {
+    /// The `grid` PMF with the settings chosen for it on ISPRS samp11 / samp12
+    /// (9.7 % / 3.4 % total error): linear window growth by one cell a side
+    /// per step. SMRF ([`GroundSection::smrf`]) has the lower error over the
+    /// 15 ISPRS samples (4.15 % against 5.27 %, docs/ground.md) but takes a
+    /// third of the lion statue as ground at the lion's 0.25 m cells, so it
+    /// is not the default.
+    fn default() -> Self {
+        Self::grid()
+    }
+}
+
+impl GroundSection {
     /// SMRF (Pingel et al. 2013) with cell 1 m and slope 0.15 as in the
     /// paper, and window 48 m (radius 24 m; paper 18 m), elevation threshold
     /// 0.4 m (0.5 m) and scalar 2 m (1.25 m), chosen on the ISPRS samples
     /// 11, 12, 22 and 53 (mean total error 6.81 % with the paper's settings,
     /// 5.56 % with these; all 15: docs/ground.md).
-    fn default() -> Self {
+    pub fn smrf() -> Self {
         Self {
             enabled: true,
             variant: "smrf".into(),
@@ -184,12 +196,8 @@ impl Default for GroundSection {
             cut_m: 0.0,
         }
     }
-}
 
-impl GroundSection {
-    /// The `grid` PMF with the settings chosen for it on ISPRS samp11 / samp12
-    /// (9.7 % / 3.4 % total error): linear window growth by one cell a side
-    /// per step.
+    /// The `grid` PMF (the default).
     pub fn grid() -> Self {
         Self {
             enabled: true,

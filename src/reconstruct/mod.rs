@@ -455,10 +455,21 @@ pub fn check_comparison(
         settings,
         colmap,
     };
-    chosen
-        .into_iter()
-        .map(|p| checker.check(&p.name, &p.images, &out.join(slug(&p.name))))
-        .collect()
+    let mut rows = Vec::with_capacity(chosen.len());
+    for p in chosen {
+        let ws = out.join(slug(&p.name));
+        let r = checker.check(&p.name, &p.images, &ws)?;
+        // Each plan's figures as soon as they are known (a long run that is
+        // stopped keeps what it finished).
+        let path = ws.join("report.json");
+        let text = serde_json::to_string_pretty(&r).map_err(|e| ReconstructError::Model {
+            path: path.display().to_string(),
+            what: e.to_string(),
+        })?;
+        fs::write(&path, text).map_err(|e| io_err(&path, e))?;
+        rows.push(r);
+    }
+    Ok(rows)
 }
 
 /// The check's table: one row per plan.

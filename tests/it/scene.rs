@@ -210,14 +210,14 @@ fn pmf_grid_variant_beats_pcl_on_isprs() {
 }
 
 #[test]
-fn smrf_default_on_isprs() {
+fn smrf_on_isprs() {
     // Measured: samp11 type I 5.08, type II 15.54, total 9.54 %; samp12 1.21,
     // 5.64, 3.37 % (all 15 samples: docs/ground.md).
     for (sample, max_i, max_ii, max_total) in
         [("samp11", 5.5, 16.0, 9.8), ("samp12", 1.5, 6.0, 3.6)]
     {
         let (all, gr) = isprs(sample);
-        let p = GroundSection::default();
+        let p = GroundSection::smrf();
         assert_eq!(p.variant, "smrf");
         let g = ground_indices(&all, &p);
         let e = classification_errors(&all, &g, &gr, 0.01);
