@@ -4,8 +4,11 @@
 //!   points as the scene stage kept them) that have a reconstructed point
 //!   within τ (2 and 5 cm).
 //! * **Accuracy**: for the reconstructed points within 0.5 m of the target,
-//!   the median and 90th percentile of the distance to the nearest reference
-//!   point.
+//!   the median and 90th percentile of the distance to the target surface:
+//!   |n·(p − q)| to the tangent plane of the nearest reference point q (normal
+//!   n) when the reference has normals — a sparse reference (the built-in
+//!   scene's 0.2 m spacing) would otherwise put a perfect point up to half a
+//!   spacing off — else ‖p − q‖.
 //! * A free SfM model lives in a frame of its own. It is brought into the
 //!   planning frame by the similarity (s, R, t) that best maps its camera
 //!   centres onto the planned ones (Umeyama 1991, least squares), which needs
@@ -35,8 +38,13 @@ pub struct Quality {
 /// Radius around the target within which reconstructed points count, m.
 const ON_TARGET_M: f64 = 0.5;
 
-/// Quality of `points_m` (planning frame) against `reference_m`.
-pub fn quality(reference_m: &[Point3<f64>], points_m: &[Point3<f64>]) -> Quality {
+/// Quality of `points_m` (planning frame) against `reference_m` (with its
+/// unit normals, when known, for the accuracy).
+pub fn quality(
+    reference_m: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
+    points_m: &[Point3<f64>],
+) -> Quality {
     let rec = KdIndex::new(points_m);
     let (mut c2, mut c5) = (0usize, 0usize);
     if !rec.is_empty() {
@@ -48,10 +56,16 @@ pub fn quality(reference_m: &[Point3<f64>], points_m: &[Point3<f64>]) -> Quality
         }
     }
     let refs = KdIndex::new(reference_m);
+    let normals = normals.filter(|n| n.len() == reference_m.len());
     let mut d: Vec<f64> = points_m
         .iter()
-        .filter_map(|p| refs.nearest_k(p, 1).first().map(|&(_, d2)| d2.sqrt()))
-        .filter(|&d| d <= ON_TARGET_M)
+        .filter_map(|p| refs.nearest_k(p, 1).first().copied())
+        .zip(points_m)
+        .filter(|&((_, d2), _)| d2.sqrt() <= ON_TARGET_M)
+        .map(|((j, d2), p)| match normals {
+            Some(n) => n[j].dot(&(p - reference_m[j])).abs(),
+            None => d2.sqrt(),
+        })
         .collect();
     d.sort_by(f64::total_cmp);
     let pct = |q: f64| {
@@ -170,7 +184,15 @@ mod tests {
             .map(|p| p + Vector3::new(0.0, 0.01, 0.0))
             .collect();
         rec.push(Point3::new(0.0, 5.0, 0.0));
-        let q = quality(&reference, &rec);
+        let q = quality(&reference, None, &rec);
+        // With normals (along y) the accuracy is the distance to the plane.
+        let normals = vec![Vector3::y(); reference.len()];
+        let on_plane: Vec<Point3<f64>> = reference
+            .iter()
+            .map(|p| p + Vector3::new(0.04, 0.0, 0.0))
+            .collect();
+        let qp = quality(&reference, Some(&normals), &on_plane);
+        assert!(qp.accuracy_median_m < 1e-9, "{qp:?}");
         assert!((q.completeness_5cm_pct - 50.0).abs() < 1e-9, "{q:?}");
         assert!((q.completeness_2cm_pct - 50.0).abs() < 1e-9);
         assert_eq!(q.points_on_target, 50);

@@ -28,7 +28,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -275,6 +275,8 @@ pub struct Checker<'a> {
     pub intrinsics: Intrinsics,
     /// The target's points, planning frame.
     pub reference_m: &'a [Point3<f64>],
+    /// Their unit normals, when known (accuracy to the surface).
+    pub reference_normals: Option<&'a [Vector3<f64>]>,
     /// How the check runs.
     pub settings: CheckSettings,
     /// The COLMAP to run.
@@ -325,11 +327,17 @@ impl Checker<'_> {
             points: tri.points.len(),
             mean_track: track,
             mean_reprojection_px: err,
-            quality: quality(self.reference_m, &known_pts),
+            quality: quality(self.reference_m, self.reference_normals, &known_pts),
         };
         colmap.map(ws)?;
         let (model, models) = Model::largest_mapped(colmap, ws)?;
-        let free = free_sfm(model.as_ref(), models, poses, self.reference_m);
+        let free = free_sfm(
+            model.as_ref(),
+            models,
+            poses,
+            self.reference_m,
+            self.reference_normals,
+        );
         Ok(ImageSetReport {
             plan: plan.into(),
             images: poses.len(),
@@ -347,6 +355,7 @@ fn free_sfm(
     models: usize,
     poses: &[Pose],
     reference_m: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
 ) -> FreeSfm {
     let Some(m) = model else {
         return FreeSfm {
@@ -380,7 +389,7 @@ fn free_sfm(
         alignment_rms_m: sim.map(|s| s.rms_m),
         quality: sim.map(|s| {
             let pts: Vec<Point3<f64>> = m.points.iter().map(|p| s.apply(&p.position)).collect();
-            quality(reference_m, &pts)
+            quality(reference_m, normals, &pts)
         }),
     }
 }
@@ -452,6 +461,7 @@ pub fn check_comparison(
         cloud: &cloud,
         intrinsics: Intrinsics::of_camera(&c.view_plan.visibility.camera, settings.width_px),
         reference_m: &c.scene.target.cloud.positions_m,
+        reference_normals: c.scene.target.cloud.normals.as_deref(),
         settings,
         colmap,
     };

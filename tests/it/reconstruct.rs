@@ -173,6 +173,7 @@ fn colmap_registers_a_short_arc_of_rendered_images_and_triangulates_at_the_plann
         cloud: &cloud,
         intrinsics: Intrinsics::of_camera(&camera(), settings.width_px),
         reference_m: &cloud_pts.positions_m,
+        reference_normals: None,
         settings,
         colmap,
     };
