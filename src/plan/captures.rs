@@ -255,7 +255,19 @@ pub fn add_in_passing(
     }
     chosen.sort_by_key(|&(i, _)| i);
     let mut poses = overlap_poses;
-    for (m, (i, pose)) in chosen.into_iter().enumerate() {
+    push_in_passing(sampled, first_id, &chosen);
+    poses.extend(chosen.iter().map(|&(_, p)| p));
+    sampled.views.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    summary.images = poses.len();
+    summary.covered_with_in_passing = covered(&have);
+    summary.covered_robust_with_in_passing = covered_robust(&have);
+    (poses, summary)
+}
+
+/// Adds `(sample index, pose)` images to `sampled.views` as in-passing
+/// captures with ids `first_id, first_id + 1, …` (the caller re-sorts).
+fn push_in_passing(sampled: &mut SampledTrajectory, first_id: usize, chosen: &[(usize, Pose)]) {
+    for (m, &(i, pose)) in chosen.iter().enumerate() {
         let s = &sampled.samples[i];
         let (f, _, _) = pose.axes();
         sampled.views.push(ViewEvent {
@@ -266,13 +278,7 @@ pub fn add_in_passing(
             look_at_enu_m: s.position_enu_m + f * 10.0,
             kind: CaptureKind::InPassing,
         });
-        poses.push(pose);
     }
-    sampled.views.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
-    summary.images = poses.len();
-    summary.covered_with_in_passing = covered(&have);
-    summary.covered_robust_with_in_passing = covered_robust(&have);
-    (poses, summary)
 }
 
 /// The target surface an image at `pose` shows: the centroids of the cells
@@ -405,17 +411,7 @@ pub fn add_overlap_images(
     }
     chosen.dedup_by_key(|(j, _)| *j);
     let poses: Vec<Pose> = chosen.iter().map(|&(_, p)| p).collect();
-    for (m, &(j, pose)) in chosen.iter().enumerate() {
-        let s = &sampled.samples[j];
-        let (fwd, _, _) = pose.axes();
-        sampled.views.push(ViewEvent {
-            t_s: s.t_s,
-            view_id: first_id + m,
-            position_enu_m: s.position_enu_m,
-            look_at_enu_m: s.position_enu_m + fwd * 10.0,
-            kind: CaptureKind::InPassing,
-        });
-    }
+    push_in_passing(sampled, first_id, &chosen);
     sampled.views.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     let min_overlap = least_consecutive_overlap(sampled, model);
     (poses, min_overlap)

@@ -29,7 +29,7 @@ use std::process::{Command, Stdio};
 use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
 
 use super::render::Intrinsics;
-use super::ReconstructError;
+use super::{io_err, ReconstructError};
 use crate::views::camera::Pose;
 
 /// The `colmap` program to run.
@@ -255,13 +255,6 @@ fn latest_progress_line(log: &Path, start: u64) -> Option<String> {
 
 fn path_str(p: &Path) -> String {
     p.display().to_string()
-}
-
-fn io_err(p: &Path, e: std::io::Error) -> ReconstructError {
-    ReconstructError::Io {
-        path: p.display().to_string(),
-        source: e,
-    }
 }
 
 /// The image file name of pose `i`.

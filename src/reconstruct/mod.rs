@@ -394,7 +394,7 @@ fn free_sfm(
     }
 }
 
-fn io_err(p: &Path, e: std::io::Error) -> ReconstructError {
+pub(crate) fn io_err(p: &Path, e: std::io::Error) -> ReconstructError {
     ReconstructError::Io {
         path: p.display().to_string(),
         source: e,
