@@ -48,7 +48,8 @@ struct Args {
     /// Flight log (CSV states); events go to <stem>.events.csv next to it.
     #[arg(long)]
     log: Option<PathBuf>,
-    /// Home as LAT,LON,ALT (degrees, degrees, metres AMSL).
+    /// Home as LAT,LON,ALT (degrees, degrees, metres AMSL), or a scanplan
+    /// `plan.json` whose take-off point (`home`) becomes the home.
     #[arg(long, value_parser = parse_home)]
     home: Option<GeoPoint>,
     /// Simulated seconds until GPS fix / EKF settle allow arming.
@@ -123,6 +124,9 @@ fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
 }
 
 fn parse_home(s: &str) -> Result<GeoPoint, String> {
+    if s.ends_with(".json") {
+        return home_of_plan(std::path::Path::new(s));
+    }
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
@@ -136,6 +140,21 @@ fn parse_home(s: &str) -> Result<GeoPoint, String> {
             })
         }
         _ => Err("expected LAT,LON,ALT with |LAT| <= 90 and |LON| <= 180".into()),
+    }
+}
+
+/// The take-off point of a scanplan `plan.json` (`"home": {lat_deg, lon_deg, alt_amsl_m}`).
+fn home_of_plan(path: &std::path::Path) -> Result<GeoPoint, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let plan: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let field = |key: &str| plan["home"][key].as_f64();
+    match (field("lat_deg"), field("lon_deg"), field("alt_amsl_m")) {
+        (Some(lat), Some(lon), Some(alt)) => parse_home(&format!("{lat},{lon},{alt}")),
+        _ => Err(format!(
+            "{}: expected a scanplan plan.json with home.lat_deg, home.lon_deg and home.alt_amsl_m",
+            path.display()
+        )),
     }
 }
 

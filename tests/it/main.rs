@@ -12,6 +12,7 @@ mod dryrun;
 mod mavlink;
 mod plan;
 mod plan_triggered;
+mod readme;
 mod reconstruct;
 mod refusal;
 mod robustness;
