@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 
 use nalgebra::Vector3;
 use scanplan::mission::{Mission, VehicleSection, ViewsSection};
-use scanplan::scene::pipeline::{process, process_mission, Scene};
+use scanplan::scene::pipeline::{process, process_section, Scene};
 use scanplan::scene::synthetic;
 use scanplan::views::candidates::{self, Candidate, TargetFrame};
 use scanplan::views::surface::{build_surface, Surface};
@@ -47,7 +47,7 @@ fn lion() -> &'static Lion {
         let mut m = Mission::from_file(path.as_ref()).unwrap();
         m.scene.voxel_m = 0.0108;
         m.views = lion_views();
-        let scene: Scene = process_mission(&m).unwrap();
+        let scene: Scene = process_section(&m.scene, &m.base_dir).unwrap();
         let cloud = &scene.target.cloud;
         let normals = cloud.normals.clone().unwrap();
         let surface = build_surface(&cloud.positions_m, &normals, m.views.cell_m);

@@ -8,6 +8,8 @@ use std::time::Duration;
 
 use mavlink::dialects::ardupilotmega::MavMissionType;
 
+use nalgebra::Point3;
+
 use crate::frames::LocalFrame;
 use crate::link::offboard::{StreamConfig, StreamReport};
 use crate::link::{Link, LinkConfig, LinkError, Vehicle};
@@ -47,7 +49,7 @@ pub const HOME_TOLERANCE_M: f64 = 3.0;
 impl Guard {
     /// `traj` (about the vehicle's home) in the frame of the safety context.
     fn in_mission_frame(&self, traj: &SampledTrajectory) -> SampledTrajectory {
-        crate::plan::shifted(traj, &nalgebra::Point3::from(-self.home_enu_m.coords))
+        shifted(traj, &nalgebra::Point3::from(-self.home_enu_m.coords))
     }
 }
 
@@ -502,4 +504,24 @@ pub enum FlightError {
     /// The vehicle reports no home yet.
     #[error("the vehicle reports no home position (HOME_POSITION) yet: wait for its GPS fix, then upload again")]
     NoHome,
+}
+
+/// A local frame centred at `home_enu_m` of the mission frame (the MAVLink home).
+pub fn home_frame(mission_origin: &LocalFrame, home_enu_m: &Point3<f64>) -> LocalFrame {
+    LocalFrame::new(mission_origin.enu_to_geodetic(home_enu_m))
+}
+
+/// `traj` moved into the frame centred at `home_enu_m` (a translation: over a
+/// few hundred metres the tilt between the two ENU frames is below 1e-4 rad).
+pub fn shifted(traj: &SampledTrajectory, home_enu_m: &Point3<f64>) -> SampledTrajectory {
+    let d = home_enu_m.coords;
+    let mut out = traj.clone();
+    for s in &mut out.samples {
+        s.position_enu_m -= d;
+    }
+    for v in &mut out.views {
+        v.position_enu_m -= d;
+        v.look_at_enu_m -= d;
+    }
+    out
 }

@@ -21,7 +21,30 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
-use crate::mission::Origin;
+use serde::{Deserialize, Serialize};
+
+/// The geodetic origin of the local ENU planning frame (WGS84).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Origin {
+    /// Latitude, degrees north.
+    pub lat_deg: f64,
+    /// Longitude, degrees east.
+    pub lon_deg: f64,
+    /// Altitude of the local frame's z = 0, metres above mean sea level (AMSL).
+    pub alt_m: f64,
+}
+
+impl Default for Origin {
+    fn default() -> Self {
+        // The University of Washington quad, Seattle: where the thesis flew.
+        Self {
+            lat_deg: 47.6573,
+            lon_deg: -122.3076,
+            alt_m: 50.0,
+        }
+    }
+}
 
 /// WGS84 semi-major axis, metres.
 pub const WGS84_A_M: f64 = 6_378_137.0;

@@ -5,7 +5,7 @@
 //! Mission ─► Scene ─► plan::run_on_scene: views, cover, SCvx, verification
 //!        ├─► ours: the verified SCvx trajectory        ┐
 //!        └─► baselines: survey, orbits, structure scan │─► images + flown path
-//!               ─► waypoint speed profile (profile.rs) ┘
+//!               ─► waypoint speed profile (waypoint_flight.rs) ┘
 //!        ─► metrics (same visibility model for every plan) ─► table
 //! ```
 //!
@@ -31,7 +31,8 @@ pub mod aim;
 pub mod baselines;
 pub mod fly;
 pub mod metrics;
-pub mod profile;
+/// The autopilot's flight of a waypoint mission (now [`crate::waypoint_flight`]).
+pub use crate::waypoint_flight as profile;
 
 use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 use serde::Serialize;
@@ -275,7 +276,7 @@ impl Progress for Silent {}
 pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, CompareError> {
     progress.stage("scene");
     let t = std::time::Instant::now();
-    let scene = crate::scene::pipeline::process_mission(mission)?;
+    let scene = crate::scene::pipeline::process_section(&mission.scene, &mission.base_dir)?;
     let scene_s = t.elapsed().as_secs_f64();
     progress.stage("views, cover, SCvx, verification (ours)");
     // strict: the SCvx plan or its refusal; the fallback is built below,

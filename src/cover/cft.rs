@@ -70,7 +70,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::greedy::{remove_redundant, PartialCover};
-use super::lagrangian::{proves, Residual};
+use super::residual::{proves, Residual};
 use super::SetCoverInstance;
 
 /// Core columns per short row.

@@ -19,7 +19,8 @@
 
 use std::time::Instant;
 
-use super::lagrangian::{self, Residual, SubgradientParams};
+use super::lagrangian::{self, SubgradientParams};
+use super::residual::{proves, Residual};
 use super::{CoverError, RawSolution, SetCoverInstance, Stage};
 
 /// Exact method entry point.
@@ -65,7 +66,7 @@ pub(crate) fn branch_and_bound(
         value: best_cost,
         elapsed_s: t0.elapsed().as_secs_f64(),
     });
-    if start.optimal || lagrangian::proves(inst, root_lb, best_cost) {
+    if start.optimal || proves(inst, root_lb, best_cost) {
         return RawSolution {
             columns: best,
             lower_bound: Some(root_lb),
@@ -138,7 +139,7 @@ pub(crate) fn branch_and_bound(
             best_cost = dual.best_cost;
             best = dual.best.clone();
         }
-        if lagrangian::proves(inst, dual.lower_bound + res.fixed_cost, best_cost) {
+        if proves(inst, dual.lower_bound + res.fixed_cost, best_cost) {
             continue;
         }
         // Branch: short row with the fewest free columns, its smallest reduced cost column.

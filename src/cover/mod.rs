@@ -59,6 +59,7 @@ mod instance;
 pub mod lagrangian;
 pub mod local_search;
 pub mod orlib;
+mod residual;
 pub mod sip;
 
 pub use instance::SetCoverInstance;

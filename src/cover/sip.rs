@@ -70,6 +70,7 @@ use clarabel::solver::{
 
 use super::greedy::{remove_redundant, PartialCover};
 use super::lagrangian::{self, Dual};
+use super::residual::proves;
 use super::{CoverError, Method, RawSolution, SetCoverInstance, Stage};
 
 /// Integrality tolerance: `v_j` within this of 0 or 1 counts as integral.
@@ -557,7 +558,7 @@ pub(crate) fn solve(
         iterations: rel.qps,
         stages,
     };
-    if lagrangian::proves(inst, lb, cost) {
+    if proves(inst, lb, cost) {
         out.optimal = true;
         return Ok(out);
     }

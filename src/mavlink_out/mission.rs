@@ -357,62 +357,10 @@ pub fn build_mission(
     cfg: &MissionConfig,
 ) -> Result<MissionPlan, ExportError> {
     validate_trajectory(traj)?;
-    let positive = |field, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(ExportError::Config {
-                field,
-                reason: format!("is {v}, expected a positive number"),
-            })
-        }
-    };
-    positive("max_deviation_m", cfg.max_deviation_m)?;
-    positive("acceptance_radius_m", cfg.acceptance_radius_m)?;
-    positive("speed_step_m_s", cfg.speed_step_m_s)?;
-    if !(cfg.hold_at_views_s.is_finite() && cfg.hold_at_views_s >= 0.0) {
-        return Err(ExportError::Config {
-            field: "hold_at_views_s",
-            reason: format!("is {}, expected ≥ 0", cfg.hold_at_views_s),
-        });
-    }
-
-    // Dense polyline: 10 Hz plus the exact view instants.
+    check_config(cfg)?;
     let dur = traj.duration_s();
-    let t0 = traj.samples[0].t_s;
-    let steps = ((dur - t0) * 10.0).ceil().max(1.0) as usize;
-    let mut dense: Vec<DensePoint> = (0..=steps)
-        .map(|k| {
-            let t = (t0 + k as f64 * 0.1).min(dur);
-            DensePoint {
-                t_s: t,
-                p: sample_at(traj, t).position_enu_m,
-                view: None,
-            }
-        })
-        .collect();
-    let held = |v: &ViewEvent| v.kind == CaptureKind::View && cfg.hold_at_views_s > 0.0;
-    for (vi, v) in traj.views.iter().enumerate() {
-        let t_wp = if held(v) {
-            v.t_s
-        } else {
-            let next_s = traj.views.get(vi + 1).map_or(dur, |n| n.t_s);
-            lead_time_s(traj, v.t_s, cfg.acceptance_radius_m, next_s)
-        };
-        let pos = dense.partition_point(|d| d.t_s < t_wp);
-        if pos < dense.len() && (dense[pos].t_s - t_wp).abs() < 1e-9 && dense[pos].view.is_none() {
-            dense[pos].view = Some(vi);
-        } else {
-            dense.insert(
-                pos,
-                DensePoint {
-                    t_s: t_wp,
-                    p: sample_at(traj, t_wp).position_enu_m,
-                    view: Some(vi),
-                },
-            );
-        }
-    }
+    let held = |v: &ViewEvent| is_held(v, cfg);
+    let dense = dense_polyline(traj, cfg);
     let pts: Vec<Point3<f64>> = dense.iter().map(|d| d.p).collect();
     let forced: Vec<bool> = dense.iter().map(|d| d.view.is_some()).collect();
     let kept = douglas_peucker(&pts, cfg.max_deviation_m, &forced);
@@ -427,48 +375,12 @@ pub fn build_mission(
         AltitudeFrame::Amsl => MavFrame::MAV_FRAME_GLOBAL,
     };
     let home = frame.origin();
-    let mut items = Vec::new();
-    if cfg.flavour == Flavour::ArduPilot {
-        items.push(MissionItem {
-            frame: MavFrame::MAV_FRAME_GLOBAL,
-            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-            params: [0.0; 4],
-            x: frames::deg_to_e7(home.lat_deg),
-            y: frames::deg_to_e7(home.lon_deg),
-            z: home.alt_amsl_m as f32,
-            autocontinue: true,
-        });
-    }
     let first = &dense[kept[0]];
     let takeoff_alt = cfg
         .takeoff_alt_m
         .unwrap_or_else(|| first.p.z.max(2.0))
         .max(1.0);
-    let first_yaw_ned = frames::yaw_enu_to_ned(sample_at(traj, first.t_s).yaw_enu_rad);
-    items.push(MissionItem {
-        frame: wp_frame,
-        command: MavCmd::MAV_CMD_NAV_TAKEOFF,
-        // param4 yaw (PX4; ArduPilot ignores it).
-        params: [
-            0.0,
-            0.0,
-            0.0,
-            match cfg.flavour {
-                Flavour::Px4 => frames::yaw_ned_deg_0_360(first_yaw_ned) as f32,
-                Flavour::ArduPilot => 0.0,
-            },
-        ],
-        x: frames::deg_to_e7(home.lat_deg),
-        y: frames::deg_to_e7(home.lon_deg),
-        z: frame.altitude_m(
-            &Geodetic {
-                alt_amsl_m: home.alt_amsl_m + takeoff_alt,
-                ..home
-            },
-            cfg.altitude,
-        ) as f32,
-        autocontinue: true,
-    });
+    let mut items = start_items(traj, frame, cfg, first.t_s, takeoff_alt, wp_frame);
 
     // Leg speeds: trajectory path length over time between kept points.
     let leg_speed = |a: usize, b: usize| {
@@ -514,53 +426,7 @@ pub fn build_mission(
         let st = sample_at(traj, d.t_s);
         let yaw_deg = frames::yaw_ned_deg_0_360(frames::yaw_enu_to_ned(st.yaw_enu_rad)) as f32;
         if let Some(vi) = d.view {
-            let v = &traj.views[vi];
-            // Aimed from where the picture is taken (the waypoint may lead it).
-            let (pitch, yaw) = aim_gimbal(&v.position_enu_m, &v.look_at_enu_m, st.yaw_enu_rad);
-            let (pitch_deg, yaw_deg) = (pitch.to_degrees() as f32, yaw.to_degrees() as f32);
-            items.push(match cfg.gimbal {
-                // param1 pitch, param2 yaw (relative to the vehicle), param3/4 rates NaN,
-                // param5 (x) flags 0, param7 (z) gimbal device 0 = all.
-                // The yaw is given in the earth frame (flags YAW_LOCK | YAW_IN_EARTH_FRAME,
-                // degrees from north, clockwise), so the picture's direction does not
-                // depend on how well the vehicle's heading has converged (ArduPilot's
-                // NAV_WAYPOINT turns the vehicle to face the next waypoint).
-                GimbalCommand::ManagerPitchYaw => {
-                    let d = v.look_at_enu_m - v.position_enu_m;
-                    let cam_yaw_ned_deg = if d.x.hypot(d.y) < 1e-9 {
-                        frames::yaw_enu_to_ned(st.yaw_enu_rad).to_degrees()
-                    } else {
-                        frames::wrap_pi(frames::yaw_enu_to_ned(d.y.atan2(d.x))).to_degrees()
-                    };
-                    let _ = yaw_deg;
-                    let flags = GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK
-                        | GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME;
-                    // ArduPilot stores whole degrees and refuses NaN rates (0 = no rate
-                    // limit there); PX4 keeps the angles and NaN = "no rate given".
-                    let (pitch, yaw, rate) = match cfg.flavour {
-                        Flavour::ArduPilot => {
-                            (pitch_deg.round(), cam_yaw_ned_deg.round() as f32, 0.0)
-                        }
-                        Flavour::Px4 => (pitch_deg, cam_yaw_ned_deg as f32, f32::NAN),
-                    };
-                    MissionItem {
-                        x: flags.bits() as i32,
-                        ..MissionItem::command(
-                            MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                            [pitch, yaw, rate, rate],
-                            0.0,
-                        )
-                    }
-                }
-                // param1 pitch, param2 roll, param3 yaw; param7 (z) MAV_MOUNT_MODE_MAVLINK_TARGETING.
-                // Deprecated in the XML, still what older firmware understands.
-                #[allow(deprecated)]
-                GimbalCommand::MountControl => MissionItem::command(
-                    MavCmd::MAV_CMD_DO_MOUNT_CONTROL,
-                    [pitch_deg, 0.0, yaw_deg, 0.0],
-                    2.0,
-                ),
-            });
+            items.push(gimbal_item(&traj.views[vi], st.yaw_enu_rad, cfg));
         }
         if cfg.flavour == Flavour::ArduPilot {
             // Last of the leg's DO / CONDITION items: ArduPilot holds its DO queue until
@@ -613,26 +479,7 @@ pub fn build_mission(
         }
         waypoints.push(d.p);
     }
-    match cfg.end {
-        MissionEnd::Rtl => items.push(MissionItem::command(
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
-            [0.0; 4],
-            0.0,
-        )),
-        MissionEnd::Land => {
-            let last = waypoints.last().copied().unwrap_or(Point3::origin());
-            let g = frame.enu_to_geodetic(&last);
-            items.push(MissionItem {
-                frame: wp_frame,
-                command: MavCmd::MAV_CMD_NAV_LAND,
-                params: [0.0, 0.0, 0.0, f32::NAN],
-                x: frames::deg_to_e7(g.lat_deg),
-                y: frames::deg_to_e7(g.lon_deg),
-                z: frame.altitude_m(&home, cfg.altitude) as f32,
-                autocontinue: true,
-            })
-        }
-    }
+    items.push(end_item(cfg, frame, wp_frame, waypoints.last().copied()));
     if items.len() > usize::from(u16::MAX) {
         return Err(ExportError::Mission(format!(
             "{} items do not fit MISSION_COUNT (max 65535): raise max_deviation_m",
@@ -651,6 +498,205 @@ pub fn build_mission(
         cruise_speed_m_s: if dur > 0.0 { length / dur } else { 0.0 },
         takeoff_alt_m: takeoff_alt,
     })
+}
+
+/// The settings' ranges, or the field and what was expected.
+fn check_config(cfg: &MissionConfig) -> Result<(), ExportError> {
+    let positive = |field, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(ExportError::Config {
+                field,
+                reason: format!("is {v}, expected a positive number"),
+            })
+        }
+    };
+    positive("max_deviation_m", cfg.max_deviation_m)?;
+    positive("acceptance_radius_m", cfg.acceptance_radius_m)?;
+    positive("speed_step_m_s", cfg.speed_step_m_s)?;
+    if !(cfg.hold_at_views_s.is_finite() && cfg.hold_at_views_s >= 0.0) {
+        return Err(ExportError::Config {
+            field: "hold_at_views_s",
+            reason: format!("is {}, expected ≥ 0", cfg.hold_at_views_s),
+        });
+    }
+    Ok(())
+}
+
+/// Whether the vehicle holds at the waypoint of `v` (views only, with a hold).
+fn is_held(v: &ViewEvent, cfg: &MissionConfig) -> bool {
+    v.kind == CaptureKind::View && cfg.hold_at_views_s > 0.0
+}
+
+/// The trajectory as a dense polyline: 10 Hz plus a point at each image's
+/// waypoint instant (a held view's own time, else led by the acceptance
+/// radius), which names its image.
+fn dense_polyline(traj: &SampledTrajectory, cfg: &MissionConfig) -> Vec<DensePoint> {
+    let dur = traj.duration_s();
+    let t0 = traj.samples[0].t_s;
+    let steps = ((dur - t0) * 10.0).ceil().max(1.0) as usize;
+    let mut dense: Vec<DensePoint> = (0..=steps)
+        .map(|k| {
+            let t = (t0 + k as f64 * 0.1).min(dur);
+            DensePoint {
+                t_s: t,
+                p: sample_at(traj, t).position_enu_m,
+                view: None,
+            }
+        })
+        .collect();
+    for (vi, v) in traj.views.iter().enumerate() {
+        let t_wp = if is_held(v, cfg) {
+            v.t_s
+        } else {
+            let next_s = traj.views.get(vi + 1).map_or(dur, |n| n.t_s);
+            lead_time_s(traj, v.t_s, cfg.acceptance_radius_m, next_s)
+        };
+        let pos = dense.partition_point(|d| d.t_s < t_wp);
+        if pos < dense.len() && (dense[pos].t_s - t_wp).abs() < 1e-9 && dense[pos].view.is_none() {
+            dense[pos].view = Some(vi);
+        } else {
+            dense.insert(
+                pos,
+                DensePoint {
+                    t_s: t_wp,
+                    p: sample_at(traj, t_wp).position_enu_m,
+                    view: Some(vi),
+                },
+            );
+        }
+    }
+    dense
+}
+
+/// The items before the first waypoint: ArduPilot's home (item 0), then the
+/// take-off to `takeoff_alt` m facing the trajectory's first heading (at
+/// `first_t_s`).
+fn start_items(
+    traj: &SampledTrajectory,
+    frame: &LocalFrame,
+    cfg: &MissionConfig,
+    first_t_s: f64,
+    takeoff_alt: f64,
+    wp_frame: MavFrame,
+) -> Vec<MissionItem> {
+    let home = frame.origin();
+    let mut items = Vec::new();
+    if cfg.flavour == Flavour::ArduPilot {
+        items.push(MissionItem {
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            params: [0.0; 4],
+            x: frames::deg_to_e7(home.lat_deg),
+            y: frames::deg_to_e7(home.lon_deg),
+            z: home.alt_amsl_m as f32,
+            autocontinue: true,
+        });
+    }
+    let first_yaw_ned = frames::yaw_enu_to_ned(sample_at(traj, first_t_s).yaw_enu_rad);
+    items.push(MissionItem {
+        frame: wp_frame,
+        command: MavCmd::MAV_CMD_NAV_TAKEOFF,
+        // param4 yaw (PX4; ArduPilot ignores it).
+        params: [
+            0.0,
+            0.0,
+            0.0,
+            match cfg.flavour {
+                Flavour::Px4 => frames::yaw_ned_deg_0_360(first_yaw_ned) as f32,
+                Flavour::ArduPilot => 0.0,
+            },
+        ],
+        x: frames::deg_to_e7(home.lat_deg),
+        y: frames::deg_to_e7(home.lon_deg),
+        z: frame.altitude_m(
+            &Geodetic {
+                alt_amsl_m: home.alt_amsl_m + takeoff_alt,
+                ..home
+            },
+            cfg.altitude,
+        ) as f32,
+        autocontinue: true,
+    });
+    items
+}
+
+/// The gimbal command aiming the camera of image `v` (the vehicle's heading
+/// there `yaw_enu_rad`), by the configured command.
+fn gimbal_item(v: &ViewEvent, yaw_enu_rad: f64, cfg: &MissionConfig) -> MissionItem {
+    // Aimed from where the picture is taken (the waypoint may lead it).
+    let (pitch, yaw) = aim_gimbal(&v.position_enu_m, &v.look_at_enu_m, yaw_enu_rad);
+    let (pitch_deg, yaw_deg) = (pitch.to_degrees() as f32, yaw.to_degrees() as f32);
+    match cfg.gimbal {
+        // param1 pitch, param2 yaw (relative to the vehicle), param3/4 rates NaN,
+        // param5 (x) flags 0, param7 (z) gimbal device 0 = all.
+        // The yaw is given in the earth frame (flags YAW_LOCK | YAW_IN_EARTH_FRAME,
+        // degrees from north, clockwise), so the picture's direction does not
+        // depend on how well the vehicle's heading has converged (ArduPilot's
+        // NAV_WAYPOINT turns the vehicle to face the next waypoint).
+        GimbalCommand::ManagerPitchYaw => {
+            let d = v.look_at_enu_m - v.position_enu_m;
+            let cam_yaw_ned_deg = if d.x.hypot(d.y) < 1e-9 {
+                frames::yaw_enu_to_ned(yaw_enu_rad).to_degrees()
+            } else {
+                frames::wrap_pi(frames::yaw_enu_to_ned(d.y.atan2(d.x))).to_degrees()
+            };
+            let _ = yaw_deg;
+            let flags = GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_LOCK
+                | GimbalManagerFlags::GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME;
+            // ArduPilot stores whole degrees and refuses NaN rates (0 = no rate
+            // limit there); PX4 keeps the angles and NaN = "no rate given".
+            let (pitch, yaw, rate) = match cfg.flavour {
+                Flavour::ArduPilot => (pitch_deg.round(), cam_yaw_ned_deg.round() as f32, 0.0),
+                Flavour::Px4 => (pitch_deg, cam_yaw_ned_deg as f32, f32::NAN),
+            };
+            MissionItem {
+                x: flags.bits() as i32,
+                ..MissionItem::command(
+                    MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                    [pitch, yaw, rate, rate],
+                    0.0,
+                )
+            }
+        }
+        // param1 pitch, param2 roll, param3 yaw; param7 (z) MAV_MOUNT_MODE_MAVLINK_TARGETING.
+        // Deprecated in the XML, still what older firmware understands.
+        #[allow(deprecated)]
+        GimbalCommand::MountControl => MissionItem::command(
+            MavCmd::MAV_CMD_DO_MOUNT_CONTROL,
+            [pitch_deg, 0.0, yaw_deg, 0.0],
+            2.0,
+        ),
+    }
+}
+
+/// The last item: RTL, or LAND below the last waypoint.
+fn end_item(
+    cfg: &MissionConfig,
+    frame: &LocalFrame,
+    wp_frame: MavFrame,
+    last_waypoint: Option<Point3<f64>>,
+) -> MissionItem {
+    let home = frame.origin();
+    match cfg.end {
+        MissionEnd::Rtl => {
+            MissionItem::command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 4], 0.0)
+        }
+        MissionEnd::Land => {
+            let last = last_waypoint.unwrap_or(Point3::origin());
+            let g = frame.enu_to_geodetic(&last);
+            MissionItem {
+                frame: wp_frame,
+                command: MavCmd::MAV_CMD_NAV_LAND,
+                params: [0.0, 0.0, 0.0, f32::NAN],
+                x: frames::deg_to_e7(g.lat_deg),
+                y: frames::deg_to_e7(g.lon_deg),
+                z: frame.altitude_m(&home, cfg.altitude) as f32,
+                autocontinue: true,
+            }
+        }
+    }
 }
 
 impl MissionPlan {

@@ -30,9 +30,14 @@ use serde::{Deserialize, Serialize};
 
 pub mod compare;
 pub mod geofence;
-pub mod scene;
 pub mod traj;
-pub mod views;
+
+// The stages' own settings, under the names of their sections.
+pub use crate::scene::settings as scene;
+pub use crate::views::settings as views;
+
+pub use crate::frames::Origin;
+pub use crate::vehicle::VehicleSection;
 
 pub use compare::CompareSection;
 pub use geofence::{FenceAction, GeofenceSection, Inclusion, KeepOutFence};
@@ -40,7 +45,7 @@ pub use scene::{
     ClusterSection, GroundSection, KeepOutSection, NormalsSection, OffsetSpec, OutlierSection,
     SceneSection, SceneSource, SyntheticLayout, TargetSection, TargetSelect, UnitsSpec,
 };
-pub use traj::{TolerancesSection, TrajectorySection, VehicleSection};
+pub use traj::{TolerancesSection, TrajectorySection};
 pub use views::ViewsSection;
 
 /// A failure to read or validate a mission file.
@@ -76,29 +81,6 @@ pub enum MissionError {
         /// What is wrong and what was expected.
         problem: String,
     },
-}
-
-/// The geodetic origin of the local ENU planning frame (WGS84).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Origin {
-    /// Latitude, degrees north.
-    pub lat_deg: f64,
-    /// Longitude, degrees east.
-    pub lon_deg: f64,
-    /// Altitude of the local frame's z = 0, metres above mean sea level (AMSL).
-    pub alt_m: f64,
-}
-
-impl Default for Origin {
-    fn default() -> Self {
-        // The University of Washington quad, Seattle: where the thesis flew.
-        Self {
-            lat_deg: 47.6573,
-            lon_deg: -122.3076,
-            alt_m: 50.0,
-        }
-    }
 }
 
 /// Where outputs go.

@@ -7,13 +7,13 @@
 //!       ─► every leg that cuts a keep-out ellipsoid gets the optimiser's detours
 //!          (plan::detours: the leg's point nearest the centre moved across the
 //!          leg to 1.25× the boundary, depth ≤ 3)
-//!       ─► compare::profile::fly: straight legs, trapezoidal speed at the speed
+//!       ─► waypoint_flight::fly: straight legs, trapezoidal speed at the speed
 //!          limit, a = min(g sin θ_tilt, T_max/m − g), stop at turns ≥ 45°
 //!       ─► camera aim: at a view its look-at; between two waypoints the aim
 //!          point moves (smoothstep in time) from the first's look-at to the
 //!          line-of-sight target at mid-leg and on to the next's look-at
 //!          (detours, start and end aim at the target)
-//!       ─► compare::fly::waypoint_trajectory: attitude from a + g ẑ and the
+//!       ─► waypoint_flight::waypoint_trajectory: attitude from a + g ẑ and the
 //!          camera's heading ─► SampledTrajectory + a ViewEvent per view
 //! ```
 //!
@@ -24,10 +24,10 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::compare::profile::{self, FlownMission, SpeedLimits, Waypoint};
 use crate::scene::keepout::Ellipsoid;
 use crate::traj::model::G0;
 use crate::traj::{CaptureKind, PlannedView, SampledTrajectory, VehicleParams, ViewEvent};
+use crate::waypoint_flight::{self as profile, FlownMission, SpeedLimits, Waypoint};
 
 /// One point of the fallback route.
 #[derive(Debug, Clone, PartialEq)]
@@ -190,7 +190,7 @@ pub fn fly(
             s.camera_dir = dir(&s.position_m, &aim);
         }
     }
-    let (mut sampled, _) = crate::compare::fly::waypoint_trajectory(&flown);
+    let (mut sampled, _) = crate::waypoint_flight::waypoint_trajectory(&flown);
     let end_s = sampled.duration_s();
     sampled.views = route
         .iter()

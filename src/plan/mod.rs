@@ -1,7 +1,7 @@
 //! The planning pipeline as one function: mission in, a verified trajectory out.
 //!
 //! ```text
-//! Mission ─► scene::pipeline::process_mission ─► Scene
+//! Mission ─► scene::pipeline::process_section ─► Scene
 //!         ─► views::plan (surface, candidates, A) ─► views::select (set cover)
 //!         ─► TrajectoryProblem (start / end = home, node count from the views)
 //!         ─► traj::solve (tour + SCvx) ─► verification at ≥ 100 Hz ─► Trajectory
@@ -425,25 +425,7 @@ pub fn image_poses(planned: &[PlannedView], in_passing: &[Pose]) -> Vec<Pose> {
         .collect()
 }
 
-/// A local frame centred at `home_enu_m` of the mission frame (the MAVLink home).
-pub fn home_frame(mission_origin: &LocalFrame, home_enu_m: &Point3<f64>) -> LocalFrame {
-    LocalFrame::new(mission_origin.enu_to_geodetic(home_enu_m))
-}
-
-/// `traj` moved into the frame centred at `home_enu_m` (a translation: over a
-/// few hundred metres the tilt between the two ENU frames is below 1e-4 rad).
-pub fn shifted(traj: &SampledTrajectory, home_enu_m: &Point3<f64>) -> SampledTrajectory {
-    let d = home_enu_m.coords;
-    let mut out = traj.clone();
-    for s in &mut out.samples {
-        s.position_enu_m -= d;
-    }
-    for v in &mut out.views {
-        v.position_enu_m -= d;
-        v.look_at_enu_m -= d;
-    }
-    out
-}
+pub use crate::flight::{home_frame, shifted};
 
 /// Runs scene → views → cover → tour + trajectory → verification → sampling.
 pub fn run(mission: &Mission, opts: &PlanOptions) -> Result<PlanOutcome, PlanError> {
@@ -454,7 +436,7 @@ pub fn run(mission: &Mission, opts: &PlanOptions) -> Result<PlanOutcome, PlanErr
         0,
         "reading the cloud, outliers, ground, clusters, keep-outs",
     );
-    let scene = crate::scene::pipeline::process_mission(mission)?;
+    let scene = crate::scene::pipeline::process_section(&mission.scene, &mission.base_dir)?;
     run_on_scene(&scene, t.elapsed().as_secs_f64(), mission, opts)
 }
 

@@ -11,6 +11,7 @@ use super::cloud::PointCloud;
 use super::io::write_ply;
 use super::keepout::{Cylinder, Ellipsoid, KeepOutKind};
 use super::pipeline::{Cluster, GroundAgreement, Grounded, Scene, ZDatum};
+pub use super::topview::palette;
 use super::topview::write_top_view;
 use crate::output::{write_json, OutputError};
 
@@ -197,28 +198,6 @@ pub struct SceneFiles {
     pub keep_outs_json: PathBuf,
     /// Top view PNG (ground, clusters with ids and boxes, the target, scale).
     pub top_view_png: PathBuf,
-}
-
-/// A distinct colour per index (golden-angle hue walk).
-pub fn palette(i: usize) -> [u8; 3] {
-    let h = (i as f64 * 137.507_764) % 360.0;
-    let (s, v) = (0.75, 0.95);
-    let c = v * s;
-    let x = c * (1.0 - ((h / 60.0) % 2.0 - 1.0).abs());
-    let (r, g, b) = match (h / 60.0) as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    let m = v - c;
-    [
-        ((r + m) * 255.0) as u8,
-        ((g + m) * 255.0) as u8,
-        ((b + m) * 255.0) as u8,
-    ]
 }
 
 fn painted(cloud: &PointCloud, indices: &[usize], colors: Vec<[u8; 3]>) -> PointCloud {

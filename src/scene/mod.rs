@@ -9,6 +9,8 @@ pub mod io;
 pub mod keepout;
 pub mod normals;
 pub mod pipeline;
+pub(crate) mod raster;
+pub mod settings;
 pub mod smrf;
 pub mod synthetic;
 pub mod topview;

@@ -5,7 +5,7 @@
 //! outward normals on the target → keep-out zones of the target and of every
 //! other cluster.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
@@ -14,8 +14,8 @@ use super::cloud::PointCloud;
 use super::io::{read_cloud, CloudReadError, OffsetMode, ReadOptions};
 use super::keepout::{keep_out_zone, KeepOut, KeepOutError, KeepOutKind};
 use super::normals::{estimate_normals, Orientation};
+use super::settings::{OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
 use super::{cluster, filter, ground, synthetic};
-use crate::mission::{Mission, OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
 use crate::spatial::KdIndex;
 
 /// Largest ground raster the PMF may allocate (cells).
@@ -304,9 +304,9 @@ fn median_spacing_m(points_m: &[Point3<f64>]) -> f64 {
     median(&d).unwrap_or(0.0)
 }
 
-/// Loads the mission's cloud: the built-in scene or the file, re-centred.
-pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError> {
-    let s = &mission.scene;
+/// Loads the cloud `s` names: the built-in scene or the file (a relative path
+/// is relative to `base_dir`, the mission file's folder), re-centred.
+pub fn load_cloud(s: &SceneSection, base_dir: &Path) -> Result<(String, PointCloud), SceneError> {
     match s.source.path() {
         None => Ok(match s.layout {
             SyntheticLayout::Builtin => ("builtin".into(), synthetic::generate(s.seed).cloud),
@@ -316,7 +316,7 @@ pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError>
             ),
         }),
         Some(p) => {
-            let path: PathBuf = mission.resolve(&p);
+            let path: PathBuf = if p.is_absolute() { p } else { base_dir.join(p) };
             let opts = ReadOptions {
                 // Validated in Mission::validate.
                 units_to_m: s.units.metres_per_unit().unwrap_or(1.0),
@@ -332,13 +332,12 @@ pub fn load_cloud(mission: &Mission) -> Result<(String, PointCloud), SceneError>
     }
 }
 
-/// Runs the scene stage on a mission. With a cloud file and `offset =
-/// "auto"`, z = 0 is moved to the ground surface the filter found
-/// ([`ZDatum::Ground`]).
-pub fn process_mission(mission: &Mission) -> Result<Scene, SceneError> {
-    let (name, cloud) = load_cloud(mission)?;
-    let datum = datum_rule(&mission.scene);
-    process_with(name, cloud, &mission.scene, datum)
+/// Runs the scene stage on the cloud `s` names ([`load_cloud`]; relative to
+/// `base_dir`). With a cloud file and `offset = "auto"`, z = 0 is moved to the
+/// ground surface the filter found ([`ZDatum::Ground`]).
+pub fn process_section(s: &SceneSection, base_dir: &Path) -> Result<Scene, SceneError> {
+    let (name, cloud) = load_cloud(s, base_dir)?;
+    process_with(name, cloud, s, datum_rule(s))
 }
 
 /// Where [`process_with`] puts z = 0.
@@ -387,12 +386,11 @@ impl Grounded {
     }
 }
 
-/// Runs the scene stage of a mission up to the ground filter (`scanplan
-/// ground`): it needs no structure on the ground.
-pub fn ground_mission(mission: &Mission) -> Result<Grounded, SceneError> {
-    let (name, cloud) = load_cloud(mission)?;
-    let datum = datum_rule(&mission.scene);
-    ground_stage(name, cloud, &mission.scene, datum)
+/// Runs the scene stage of [`process_section`] up to the ground filter
+/// (`scanplan ground`): it needs no structure on the ground.
+pub fn ground_section(s: &SceneSection, base_dir: &Path) -> Result<Grounded, SceneError> {
+    let (name, cloud) = load_cloud(s, base_dir)?;
+    ground_stage(name, cloud, s, datum_rule(s))
 }
 
 fn datum_rule(s: &SceneSection) -> DatumRule {

@@ -32,10 +32,11 @@
 
 use nalgebra::Point3;
 
-use super::ground::{
-    classify_against_model, fill_nearest, inpaint_harmonic, refine, PointTest, Raster,
+use super::raster::{
+    classify_against_model, fill_nearest, inpaint_harmonic, refine, running_extremum, PointTest,
+    Raster,
 };
-use crate::mission::GroundSection;
+use super::settings::GroundSection;
 
 /// Threshold of the low-outlier pass (Pingel's code), metres.
 const LOW_OUTLIER_M: f64 = 5.0;
@@ -135,7 +136,7 @@ fn line_extremum(
         vals.clear();
         vals.extend(idx.iter().map(|&k| src[k]));
         res.resize(vals.len(), 0.0);
-        super::ground::running_extremum(&vals, h, take_min, &mut g, &mut hh, &mut res);
+        running_extremum(&vals, h, take_min, &mut g, &mut hh, &mut res);
         for (&k, &v) in idx.iter().zip(&res) {
             out[k] = v;
         }

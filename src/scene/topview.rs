@@ -10,7 +10,6 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::export::palette;
 use super::pipeline::Scene;
 use crate::output::{write_atomic, OutputError};
 
@@ -33,6 +32,28 @@ pub fn scale_bar_m(extent_m: f64) -> f64 {
         .unwrap_or(p)
 }
 
+/// A distinct colour per index (golden-angle hue walk).
+pub fn palette(i: usize) -> [u8; 3] {
+    let h = (i as f64 * 137.507_764) % 360.0;
+    let (s, v) = (0.75, 0.95);
+    let c = v * s;
+    let x = c * (1.0 - ((h / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (h / 60.0) as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    [
+        ((r + m) * 255.0) as u8,
+        ((g + m) * 255.0) as u8,
+        ((b + m) * 255.0) as u8,
+    ]
+}
+
 /// Draws the top view of `scene` (with its target when it has one) and writes
 /// it to `path` as PNG, atomically.
 pub fn write_top_view(scene: &Scene, path: &Path) -> Result<(), OutputError> {
@@ -40,7 +61,7 @@ pub fn write_top_view(scene: &Scene, path: &Path) -> Result<(), OutputError> {
         path: path.to_path_buf(),
         message,
     };
-    crate::report::register_font().map_err(|e| fail(e.to_string()))?;
+    crate::font::register().map_err(|e| fail(e.to_string()))?;
     let Some((lo, hi)) = scene.cloud.bounds_m() else {
         return Err(fail("the scene has no points to draw".into()));
     };

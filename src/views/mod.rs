@@ -24,15 +24,18 @@ pub mod camera;
 pub mod candidates;
 pub mod export;
 pub mod hpr;
+pub mod settings;
 pub mod surface;
 pub mod visibility;
 
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::mission::{VehicleSection, ViewsSection};
+pub use settings::ViewsSection;
+
 use crate::scene::keepout::{KeepOut, KeepOutKind};
 use crate::scene::pipeline::Scene;
+use crate::vehicle::VehicleSection;
 use camera::Camera;
 use candidates::{Candidate, CandidateParams, CandidateStats, TargetFrame};
 use surface::Surface;

@@ -135,3 +135,58 @@ fn ground_command_splits_a_cloud_file_into_ground_and_the_rest() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("no-such-cloud.pcd"), "{err}");
 }
+
+/// The subcommands `scanplan --help` lists, in the pipeline's order.
+const SUBCOMMANDS: [&str; 15] = [
+    "scene",
+    "ground",
+    "views",
+    "cover",
+    "plan",
+    "export",
+    "dry-run",
+    "upload",
+    "fly",
+    "stream",
+    "compare",
+    "reconstruct-check",
+    "demo",
+    "mission",
+    "completions",
+];
+
+#[test]
+fn help_lists_the_subcommands_in_pipeline_order_each_with_an_example() {
+    let r = scanplan().arg("--help").output().unwrap();
+    assert!(r.status.success());
+    let text = String::from_utf8_lossy(&r.stdout);
+    // The first word of each line of the "Commands:" block.
+    let listed: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter(|l| l.starts_with("  ") && !l.starts_with("   "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|&w| w != "help")
+        .collect();
+    assert_eq!(listed, SUBCOMMANDS, "{text}");
+    let nested = [vec!["mission", "clear"], vec!["mission", "set-current"]];
+    for words in SUBCOMMANDS.iter().map(|&c| vec![c]).chain(nested) {
+        let r = scanplan().args(&words).arg("--help").output().unwrap();
+        assert!(r.status.success(), "{words:?}");
+        let help = String::from_utf8_lossy(&r.stdout);
+        let example = help
+            .lines()
+            .skip_while(|l| l.trim() != "Example:")
+            .nth(1)
+            .unwrap_or_default();
+        assert!(
+            example
+                .trim()
+                .starts_with(&format!("scanplan {}", words.join(" "))),
+            "`scanplan {} --help` ends without an example of itself:\n{help}",
+            words.join(" ")
+        );
+    }
+}

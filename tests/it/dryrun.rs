@@ -9,7 +9,7 @@ use scanplan::dryrun::{self, DryRunConfig, DryRunError, DryRunInput, DryRunMode}
 use scanplan::frames::LocalFrame;
 use scanplan::mavlink_out::{Flavour, MissionConfig, SetpointConfig};
 use scanplan::mission::Mission;
-use scanplan::scene::pipeline::process_mission;
+use scanplan::scene::pipeline::process_section;
 use scanplan::traj::{keep_out_ellipsoids, solve, PlannedView};
 use scanplan::views;
 
@@ -29,7 +29,7 @@ fn plan() -> &'static DryRunInput {
     static PLAN: OnceLock<DryRunInput> = OnceLock::new();
     PLAN.get_or_init(|| {
         let mission = Mission::builtin();
-        let scene = process_mission(&mission).expect("builtin scene");
+        let scene = process_section(&mission.scene, &mission.base_dir).expect("builtin scene");
         let vp = views::plan(&scene, &mission.views, &mission.vehicle).expect("views");
         let sel = views::select(&vp, Method::Greedy, 1).expect("cover");
         let chosen: Vec<&views::candidates::Candidate> = sel
@@ -173,7 +173,7 @@ fn check_flight(r: &dryrun::DryRunReport) {
 fn cells_seen_reproduces_the_viewability_columns() {
     let input = plan();
     let mission = Mission::builtin();
-    let scene = process_mission(&mission).expect("builtin scene");
+    let scene = process_section(&mission.scene, &mission.base_dir).expect("builtin scene");
     let vp = views::plan(&scene, &mission.views, &mission.vehicle).expect("views");
     let model = views::visibility_model(&scene, &vp);
     for j in (0..vp.candidates.len()).step_by(7) {

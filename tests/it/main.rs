@@ -20,6 +20,7 @@ mod scene;
 mod scene_defaults;
 mod scene_io;
 mod security;
+mod shape;
 mod synthetic;
 mod traj;
 mod views;

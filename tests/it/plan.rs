@@ -252,7 +252,8 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
     assert!(ip.covered_with_in_passing > ip.covered_by_views, "{ip:?}");
 
     // independent count: every image pose through the visibility model
-    let scene = scanplan::scene::pipeline::process_mission(&mission).unwrap();
+    let scene =
+        scanplan::scene::pipeline::process_section(&mission.scene, &mission.base_dir).unwrap();
     let model = scanplan::views::visibility_model(&scene, &o.views.plan);
     let a = &o.views.plan.viewability;
     let reached = captures::reached_view_poses(o.trajectory.as_ref().expect("SCvx"), n);

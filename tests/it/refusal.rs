@@ -240,7 +240,13 @@ fn a_fallback_that_fails_the_safety_gate_is_not_offered() {
 /// The built-in scene (for the keep-outs' cluster ids and centres).
 fn scene() -> &'static Scene {
     static S: OnceLock<Scene> = OnceLock::new();
-    S.get_or_init(|| scanplan::scene::pipeline::process_mission(&Mission::builtin()).unwrap())
+    S.get_or_init(|| {
+        scanplan::scene::pipeline::process_section(
+            &Mission::builtin().scene,
+            std::path::Path::new("."),
+        )
+        .unwrap()
+    })
 }
 
 fn mission() -> &'static Mission {

@@ -267,8 +267,11 @@ fn mission(name: &str) -> Mission {
 
 #[test]
 fn lion_statue_with_pedestal_is_the_target() {
-    let scene =
-        scanplan::scene::pipeline::process_mission(&mission("lion.toml")).expect("lion scene");
+    let scene = {
+        let m = mission("lion.toml");
+        scanplan::scene::pipeline::process_section(&m.scene, &m.base_dir)
+    }
+    .expect("lion scene");
     assert_eq!(scene.points_read, 341_989);
     let (lo, hi) = scene.target.cloud.bounds_m().unwrap();
     // Statue + pedestal: ~2.4 m × 3.7 m footprint, ~3.9 m tall; the walls and
@@ -296,7 +299,8 @@ fn lion_statue_with_pedestal_is_the_target() {
 #[test]
 fn autzen_in_feet_gets_the_right_ground() {
     let m = mission("autzen.toml");
-    let scene = scanplan::scene::pipeline::process_mission(&m).expect("autzen scene");
+    let scene =
+        scanplan::scene::pipeline::process_section(&m.scene, &m.base_dir).expect("autzen scene");
     let (lo, hi) = scene.cloud.bounds_m().unwrap();
     // The tile is ~1,000 ft (~300 m) across once in metres, not ~1,000 m.
     assert!(

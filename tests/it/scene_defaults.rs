@@ -10,7 +10,7 @@ use nalgebra::{Point3, Vector3};
 use scanplan::mission::{Mission, SceneSection, TargetSelect};
 use scanplan::scene::export::{write_partial, write_scene};
 use scanplan::scene::pipeline::{
-    process, process_mission, process_with, DatumRule, SceneError, ZDatum, CLASS_BUILDING,
+    process, process_section, process_with, DatumRule, SceneError, ZDatum, CLASS_BUILDING,
 };
 use scanplan::scene::PointCloud;
 
@@ -91,7 +91,8 @@ fn auto_offset_puts_z0_on_the_ground_and_a_low_outlier_does_not_move_it() {
     for (name, pts) in [("clean.xyz", &clean), ("dirty.xyz", &dirty)] {
         let path = dir.path().join(name);
         write_xyz(&path, pts);
-        let scene = process_mission(&file_mission(dir.path(), &path)).expect("scene");
+        let scene =
+            process_section(&file_mission(dir.path(), &path).scene, dir.path()).expect("scene");
         scenes.push(scene);
     }
     let (clean, dirty) = (&scenes[0], &scenes[1]);
@@ -158,7 +159,7 @@ fn fixed_or_no_offset_keeps_the_source_frame() {
     write_xyz(&path, &flat_scene(50.0));
     let mut m = file_mission(dir.path(), &path);
     m.scene.offset = scanplan::mission::OffsetSpec::Mode("none".into());
-    let s = process_mission(&m).expect("scene");
+    let s = process_section(&m.scene, &m.base_dir).expect("scene");
     assert_eq!(s.z_datum, ZDatum::Source);
     assert_eq!(s.cloud.offset_m, Vector3::zeros());
     assert!((s.target_ground_z_m - 50.0).abs() < 0.05);
@@ -307,7 +308,7 @@ fn ahn3_largest_is_a_whole_building() {
         &PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/missions")).join("ahn3.toml"),
     )
     .expect("mission");
-    let scene = process_mission(&m).expect("ahn3 scene");
+    let scene = process_section(&m.scene, &m.base_dir).expect("ahn3 scene");
     let id = scene.target.cluster_ids[0];
     let t = &scene.clusters[id];
     let (k, share) = t.main_class.expect("classified");

@@ -360,7 +360,7 @@ fn mission_vehicle_and_trajectory_sections() {
     use scanplan::mission::{Mission, MissionError};
     use std::path::Path;
     let text = "[vehicle]\nmass_kg = 2.0\nmax_tilt_deg = 30.0\n\n[trajectory]\nnodes = 12\nlos_max_deg = 40.0\n";
-    let m = Mission::from_toml_str(text, Path::new("m.toml"), Path::new(".")).unwrap();
+    let m = Mission::from_toml_str(text, Path::new("m.toml"), std::path::Path::new(".")).unwrap();
     let v = m.vehicle.params();
     assert_eq!(v.mass_kg, 2.0);
     assert!((v.max_tilt_rad - 30f64.to_radians()).abs() < 1e-12);
@@ -377,7 +377,7 @@ fn mission_vehicle_and_trajectory_sections() {
     assert!((p.los.psi_max_rad - 40f64.to_radians()).abs() < 1e-12);
     // unknown key, with its line
     let bad = "[vehicle]\nmass_kg = 2.0\nmass_lb = 4.0\n";
-    match Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")) {
+    match Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")) {
         Err(MissionError::Parse { line, message, .. }) => {
             assert_eq!(line, 3);
             assert!(message.contains("mass_lb"), "{message}");
@@ -386,7 +386,7 @@ fn mission_vehicle_and_trajectory_sections() {
     }
     // too weak to hover
     let weak = "[vehicle]\nmass_kg = 4.0\nthrust_max_n = 30.0\n";
-    match Mission::from_toml_str(weak, Path::new("m.toml"), Path::new(".")) {
+    match Mission::from_toml_str(weak, Path::new("m.toml"), std::path::Path::new(".")) {
         Err(MissionError::Invalid { field, problem, .. }) => {
             assert_eq!(field, "vehicle.thrust_max_n");
             assert!(problem.contains("hover"), "{problem}");
@@ -395,7 +395,7 @@ fn mission_vehicle_and_trajectory_sections() {
     }
     let few = "[trajectory]\nnodes = 2\n";
     assert!(matches!(
-        Mission::from_toml_str(few, Path::new("m.toml"), Path::new(".")),
+        Mission::from_toml_str(few, Path::new("m.toml"), std::path::Path::new(".")),
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.nodes"
     ));
 }
@@ -431,9 +431,10 @@ fn active_keep_out_holds_between_nodes() {
 fn builtin_scene_ring_of_views_converges() {
     use crate::common::{ring_of_four_views, target_zone};
     use scanplan::mission::Mission;
-    use scanplan::scene::pipeline::process_mission;
+    use scanplan::scene::pipeline::process_section;
     use scanplan::traj::keep_out_ellipsoids;
-    let scene = process_mission(&Mission::builtin()).expect("builtin scene");
+    let scene = process_section(&Mission::builtin().scene, std::path::Path::new("."))
+        .expect("builtin scene");
     let (c, reach) = target_zone(&scene);
     let radius = reach + 6.0;
     let views = ring_of_four_views(c, radius);
@@ -614,7 +615,7 @@ fn mission_los_mode_and_slow_zone() {
     use scanplan::mission::{Mission, MissionError};
     use std::path::Path;
     let text = "[trajectory]\nlos_mode = \"triggered\"\nslow_zone_radius_m = 2.5\nslow_zone_speed_m_s = 0.8\n";
-    let m = Mission::from_toml_str(text, Path::new("m.toml"), Path::new(".")).unwrap();
+    let m = Mission::from_toml_str(text, Path::new("m.toml"), std::path::Path::new(".")).unwrap();
     let los = m.trajectory.los();
     assert_eq!(los.mode, LosMode::Triggered);
     assert_eq!(los.trigger_radius_m, 2.5);
@@ -630,12 +631,12 @@ fn mission_los_mode_and_slow_zone() {
     assert_eq!(p.max_altitude_m, m.vehicle.max_alt_m);
     let bad = "[trajectory]\nlos_mode = \"sometimes\"\n";
     assert!(matches!(
-        Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")),
+        Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")),
         Err(MissionError::Parse { .. })
     ));
     let bad = "[trajectory]\nslow_zone_speed_m_s = 0.0\n";
     assert!(matches!(
-        Mission::from_toml_str(bad, Path::new("m.toml"), Path::new(".")),
+        Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")),
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.slow_zone_speed_m_s"
     ));
 }

@@ -17,12 +17,17 @@
 //! nearest to (κ = θ / mean adjacent leg length, pass-through junctions
 //! only), so the thrust is T = m (a + g ẑ) of a point mass.
 //!
+//! Shared by the baselines of `compare` and the waypoint fallback of `plan`;
+//! [`waypoint_trajectory`] turns the profile into a [`SampledTrajectory`].
+//!
 //! Frames: local ENU metres, seconds.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::traj::model::G0;
+use crate::traj::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
+use crate::views::camera::Pose;
 
 /// One waypoint of a baseline mission.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -283,4 +288,121 @@ pub fn rest_to_rest_time_s(l_m: f64, cruise_m_s: f64, accel_m_s2: f64) -> f64 {
     let (vp, t_acc, t_cruise, t_dec) = trapezoid(l_m, 0.0, 0.0, cruise_m_s, accel_m_s2);
     let _ = vp;
     t_acc + t_cruise + t_dec
+}
+
+/// The modelled flight of a waypoint mission as a [`SampledTrajectory`] and
+/// the planned camera pose of each of its images (see the module doc).
+pub fn waypoint_trajectory(flown: &FlownMission) -> (SampledTrajectory, Vec<Pose>) {
+    // Heading of the vehicle (and of the gimbal, which build_mission turns
+    // with it when the camera looks straight down): the camera's horizontal
+    // direction c_h, blended as it goes nadir toward ±east, the yaw
+    // `Pose::look_at` gives a nadir image (its footprint is the same at 0 and
+    // π, so the one nearer the current heading): v = c_h + (0.5 − |c_h|)⁺ b
+    // (a wide band, so the turn is spread over the leg on which the camera
+    // tilts down, not a jump). A survey thus flies with the image's wide side
+    // across its lines, as its spacing assumes. Only a nadir image depends on
+    // the heading: the gimbal's yaw is given in the earth frame otherwise.
+    let heading = |c: &Vector3<f64>, prev: f64| {
+        let h = c.x.hypot(c.y);
+        let b = if prev.cos() >= 0.0 { 1.0 } else { -1.0 };
+        let (vx, vy) = (c.x + (0.5 - h).max(0.0) * b, c.y);
+        (vx.hypot(vy) > 1e-9).then(|| vy.atan2(vx))
+    };
+    let mut yaw = flown
+        .samples
+        .iter()
+        .find(|s| s.camera_dir.x.hypot(s.camera_dir.y) >= 0.1)
+        .map_or(0.0, |s| s.camera_dir.y.atan2(s.camera_dir.x));
+    // The profile's samples plus one at every interior waypoint, so that a
+    // pass-through corner (a kink of the polyline) is a sample and the
+    // resampling's Hermite curves do not bulge across it: velocity there
+    // along the bisector of the legs at the junction speed.
+    let mut src: Vec<FlightSample> = flown.samples.clone();
+    let w = &flown.waypoints;
+    for i in 1..w.len().saturating_sub(1) {
+        let t = flown.waypoint_times_s[i];
+        if src.iter().any(|s| (s.t_s - t).abs() < 1e-6) {
+            continue;
+        }
+        let d_in = (w[i].position_m - w[i - 1].position_m).normalize();
+        let d_out = (w[i + 1].position_m - w[i].position_m).normalize();
+        let dir = (d_in + d_out).try_normalize(1e-9).unwrap_or(d_out);
+        // The neighbouring profile sample for acceleration and thrust.
+        let near = src
+            .iter()
+            .min_by(|a, b| (a.t_s - t).abs().total_cmp(&(b.t_s - t).abs()))
+            .copied();
+        let Some(near) = near else { continue };
+        src.push(FlightSample {
+            t_s: t,
+            position_m: w[i].position_m,
+            velocity_m_s: dir * flown.waypoint_speeds_m_s[i],
+            accel_m_s2: near.accel_m_s2,
+            camera_dir: w[i].camera_dir,
+            thrust_n: near.thrust_n,
+        });
+    }
+    src.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let mut samples: Vec<TrajectorySample> = Vec::with_capacity(src.len());
+    let mut yaws: Vec<f64> = Vec::with_capacity(src.len());
+    for s in &src {
+        if samples.last().is_some_and(|l| s.t_s <= l.t_s + 1e-9) {
+            continue;
+        }
+        if let Some(h) = heading(&s.camera_dir, yaw) {
+            // Unwrapped: the nearest equivalent of h to the previous heading.
+            yaw += crate::frames::wrap_pi(h - yaw);
+        }
+        let f = s.accel_m_s2 + Vector3::new(0.0, 0.0, G0);
+        let zb = f.try_normalize(1e-9).unwrap_or_else(Vector3::z);
+        let xc = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let yb = zb.cross(&xc).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+        let xb = yb.cross(&zb);
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            Matrix3::from_columns(&[xb, yb, zb]),
+        ));
+        yaws.push(yaw);
+        samples.push(TrajectorySample {
+            t_s: s.t_s,
+            position_enu_m: s.position_m,
+            velocity_enu_m_s: s.velocity_m_s,
+            accel_enu_m_s2: s.accel_m_s2,
+            attitude_wxyz: [q.w, q.i, q.j, q.k],
+            yaw_enu_rad: crate::frames::wrap_pi(yaw),
+            yaw_rate_rad_s: 0.0,
+            thrust_n: s.thrust_n,
+            camera_pitch_rad: s.camera_dir.z.clamp(-1.0, 1.0).asin(),
+        });
+    }
+    let n = samples.len();
+    for i in 0..n {
+        let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+        let dt = samples[b].t_s - samples[a].t_s;
+        samples[i].yaw_rate_rad_s = if dt > 0.0 {
+            (yaws[b] - yaws[a]) / dt
+        } else {
+            0.0
+        };
+    }
+    let end_s = samples.last().map_or(0.0, |s| s.t_s);
+    let mut views = Vec::new();
+    let mut poses = Vec::new();
+    for (w, &t) in flown.waypoints.iter().zip(&flown.waypoint_times_s) {
+        if !w.image {
+            continue;
+        }
+        let look_at = w.position_m + w.camera_dir * 10.0;
+        let Some(pose) = Pose::look_at(w.position_m, look_at) else {
+            continue;
+        };
+        views.push(ViewEvent {
+            t_s: t.clamp(0.0, end_s),
+            view_id: poses.len(),
+            position_enu_m: w.position_m,
+            look_at_enu_m: look_at,
+            kind: CaptureKind::View,
+        });
+        poses.push(pose);
+    }
+    (SampledTrajectory { samples, views }, poses)
 }

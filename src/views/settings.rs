@@ -1,6 +1,7 @@
-//! The `[views]` and `[vehicle]` sections of a mission file: the camera, how
-//! candidate viewpoints are sampled, when a surface cell counts as seen, and
-//! the vehicle limits that constrain where a view may be taken from.
+//! The views stage's settings: the `[views]` section of a mission file (and
+//! the gimbal and altitude limits of its `[vehicle]` section, [`crate::vehicle`])
+//! map onto these: the camera, how candidate viewpoints are sampled, when a
+//! surface cell counts as seen.
 //!
 //! ```toml
 //! [views]

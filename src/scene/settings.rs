@@ -1,4 +1,6 @@
-//! The `[scene]` section of a mission file and its sub-sections.
+//! The scene stage's settings: the `[scene]` section of a mission file and its
+//! sub-sections map onto these types (the stage owns them, `mission` reads
+//! them), with their defaults and range checks.
 
 use std::path::PathBuf;
 
