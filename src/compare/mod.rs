@@ -45,7 +45,7 @@ use crate::scene::keepout::KeepOutKind;
 use crate::scene::pipeline::Scene;
 use crate::traj::model::{rotation, G0};
 use crate::traj::{PlannedView, SampledTrajectory, Trajectory};
-use crate::views::camera::Pose;
+use crate::views::camera::{Camera, Pose};
 use crate::views::{ViewPlan, ViewsError};
 pub use aim::{Aim, AimEntry, Markup};
 use baselines::{BaselineParams, Footprint};
@@ -394,158 +394,18 @@ pub fn compare_on(
     let k_report = (mission.views.k as u32).max(2);
     let cos_los = limits.los_max_rad.cos();
     let cam = view_plan.visibility.camera;
-    let rate_hz = mission.trajectory.sample_rate_hz;
 
-    let n_views = ours.views.len();
-    let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
-        Ok((traj, _)) => {
-            // The poses the optimised trajectory reaches at its view nodes
-            // (position and body-x boresight of the state), detours excluded,
-            // then the images in passing.
-            let images: Vec<Pose> = crate::plan::captures::reached_view_poses(traj, n_views)
-                .into_iter()
-                .chain(ours.in_passing_poses.iter().copied())
-                .collect();
-            let d = format!(
-                "{} views by {} cover + {} images in passing, SCvx trajectory ({} nodes, {} iterations, {}, verified); images at the poses the trajectory reaches",
-                n_views,
-                ours.in_passing_poses.len(),
-                mission.views.method,
-                traj.states.len(),
-                traj.iterations(),
-                if traj.converged { "converged" } else { "not converged" },
-            );
-            // What `scanplan dry-run` uploads: the sampled SCvx trajectory
-            // with a trigger per view (ids in cover order) at its look-at
-            // pose, then one per image in passing.
-            let mission = ours
-                .flight
-                .as_ref()
-                .ok()
-                .map(|(_, sampled)| fly::MissionSource {
-                    trajectory: sampled.clone(),
-                    planned_poses: crate::plan::image_poses(&ours.views, &ours.in_passing_poses),
-                    ours: true,
-                });
-            (samples_of_scvx(traj, rate_hz), images, d, mission)
-        }
-        Err(e) => {
-            // No SCvx plan: the waypoint fallback `plan` offers — the same
-            // views in tour order with the detours of every leg that cuts a
-            // keep-out, the baselines' profile, the camera on each view's
-            // look-at at the view and on the target between — and say so.
-            let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
-            let route = crate::plan::fallback::route(
-                &home_m,
-                &ours.end_m,
-                &ours.views,
-                &target_centre_m,
-                &zones,
-                mission.trajectory.min_altitude_m,
-            );
-            let fb =
-                crate::plan::fallback::fly(route, &ours.views, &target_centre_m, &speed, rate_hz);
-            let images = ours
-                .views
-                .iter()
-                .filter_map(|v| Pose::look_at(v.position_m, v.look_at_m))
-                .collect();
-            let d = format!(
-                "NOT SCvx: {} views by {} cover flown as a waypoint mission in tour order, because the pipeline gave no trajectory ({e})",
-                n_views, mission.views.method
-            );
-            let mission = Some(fly::MissionSource {
-                trajectory: fb.sampled.clone(),
-                planned_poses: crate::plan::image_poses(&ours.views, &[]),
-                ours: true,
-            });
-            (point_mass_samples(&fb.flown), images, d, mission)
-        }
-    };
-    let mut plans = vec![PlanRecord {
-        name: if ours.flight.is_ok() {
-            "ours".into()
-        } else {
-            "ours (fallback)".into()
-        },
-        description: our_description,
-        images: our_images,
-        samples: our_samples,
-        cell_counts: Vec::new(),
-        waypoints: Vec::new(),
-        mission: our_mission,
-    }];
-    let (spacing, trigger) = baselines::survey_spacing_m(
-        footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
-        cam.hfov_rad,
-        cam.vfov_rad,
-        bp.survey_front_overlap,
-        bp.survey_side_overlap,
-    );
-    let (layers, layer_trigger) =
-        baselines::structure_layers(&footprint, &bp, cam.hfov_rad, cam.vfov_rad);
-    let alts = baselines::orbit_altitudes_m(&footprint, &bp);
-    let patterns = [
-        (
-            "survey",
-            format!(
-                "nadir lawnmower {:.1} m above ground, {:.0}/{:.0} % overlap: lines {:.2} m apart, trigger {:.2} m",
-                footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
-                100.0 * bp.survey_front_overlap,
-                100.0 * bp.survey_side_overlap,
-                spacing,
-                trigger
-            ),
-            baselines::survey(&footprint, &bp, cam.hfov_rad, cam.vfov_rad, home_m),
-        ),
-        (
-            "orbits",
-            format!(
-                "{} orbits r = {:.2} m at z = {}, image every {:.0}°, camera at the centre",
-                alts.len(),
-                baselines::orbit_radius_m(&footprint, &bp),
-                alts.iter().map(|z| format!("{z:.1}")).collect::<Vec<_>>().join("/"),
-                bp.orbit_step_rad.to_degrees()
-            ),
-            baselines::orbits(&footprint, &bp, home_m),
-        ),
-        (
-            "structure_scan",
-            format!(
-                "{} layers at {:.1} m standoff, {:.0}/{:.0} % overlap, trigger {:.2} m, camera horizontal",
-                layers.len(),
-                bp.standoff_m,
-                100.0 * bp.structure_front_overlap,
-                100.0 * bp.structure_side_overlap,
-                layer_trigger
-            ),
-            baselines::structure_scan(&footprint, &bp, cam.hfov_rad, cam.vfov_rad, home_m),
-        ),
-    ];
-    for (name, description, wps) in patterns {
-        let flown = profile::fly(&wps, &speed, mission.trajectory.sample_rate_hz);
-        let images: Vec<Pose> = flown
-            .waypoints
-            .iter()
-            .filter(|w| w.image)
-            .filter_map(|w| Pose::look_at(w.position_m, w.position_m + w.camera_dir))
-            .collect();
-        let samples = point_mass_samples(&flown);
-        let (trajectory, planned_poses) = fly::waypoint_trajectory(&flown);
-        plans.push(PlanRecord {
-            name: name.into(),
-            description,
-            images,
-            samples,
-            cell_counts: Vec::new(),
-            waypoints: flown.waypoints,
-            mission: Some(fly::MissionSource {
-                trajectory,
-                planned_poses,
-                ours: false,
-            }),
-        });
-    }
+    let mut plans = vec![our_record(
+        mission,
+        &scene,
+        &ours,
+        home_m,
+        &target_centre_m,
+        &speed,
+    )];
+    plans.extend(baseline_records(
+        mission, &footprint, &bp, &cam, &speed, home_m,
+    ));
     progress.stage("visibility of every plan's images");
     let n_cells = view_plan.surface.len();
     for p in &mut plans {
@@ -591,6 +451,183 @@ pub fn compare_on(
         flown: None,
         ours_gate,
     })
+}
+
+/// Our plan as the comparison flies and scores it: the SCvx trajectory with
+/// the poses it reaches, or (no SCvx plan) the waypoint fallback `plan` offers.
+fn our_record(
+    mission: &Mission,
+    scene: &Scene,
+    ours: &OurPlan,
+    home_m: Point3<f64>,
+    target_centre_m: &Point3<f64>,
+    speed: &profile::SpeedLimits,
+) -> PlanRecord {
+    let rate_hz = mission.trajectory.sample_rate_hz;
+    let n_views = ours.views.len();
+    let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
+        Ok((traj, _)) => {
+            // The poses the optimised trajectory reaches at its view nodes
+            // (position and body-x boresight of the state), detours excluded,
+            // then the images in passing.
+            let images: Vec<Pose> = crate::plan::captures::reached_view_poses(traj, n_views)
+                .into_iter()
+                .chain(ours.in_passing_poses.iter().copied())
+                .collect();
+            let d = format!(
+                "{} views by {} cover + {} images in passing, SCvx trajectory ({} nodes, {} iterations, {}, verified); images at the poses the trajectory reaches",
+                n_views,
+                ours.in_passing_poses.len(),
+                mission.views.method,
+                traj.states.len(),
+                traj.iterations(),
+                if traj.converged { "converged" } else { "not converged" },
+            );
+            // What `scanplan dry-run` uploads: the sampled SCvx trajectory
+            // with a trigger per view (ids in cover order) at its look-at
+            // pose, then one per image in passing.
+            let mission = ours
+                .flight
+                .as_ref()
+                .ok()
+                .map(|(_, sampled)| fly::MissionSource {
+                    trajectory: sampled.clone(),
+                    planned_poses: crate::plan::image_poses(&ours.views, &ours.in_passing_poses),
+                    ours: true,
+                });
+            (samples_of_scvx(traj, rate_hz), images, d, mission)
+        }
+        Err(e) => {
+            // No SCvx plan: the waypoint fallback `plan` offers — the same
+            // views in tour order with the detours of every leg that cuts a
+            // keep-out, the baselines' profile, the camera on each view's
+            // look-at at the view and on the target between — and say so.
+            let zones = crate::traj::keep_out_ellipsoids(&scene.keep_outs);
+            let route = crate::plan::fallback::route(
+                &home_m,
+                &ours.end_m,
+                &ours.views,
+                target_centre_m,
+                &zones,
+                mission.trajectory.min_altitude_m,
+            );
+            let fb =
+                crate::plan::fallback::fly(route, &ours.views, target_centre_m, speed, rate_hz);
+            let images = ours
+                .views
+                .iter()
+                .filter_map(|v| Pose::look_at(v.position_m, v.look_at_m))
+                .collect();
+            let d = format!(
+                "NOT SCvx: {} views by {} cover flown as a waypoint mission in tour order, because the pipeline gave no trajectory ({e})",
+                n_views, mission.views.method
+            );
+            let mission = Some(fly::MissionSource {
+                trajectory: fb.sampled.clone(),
+                planned_poses: crate::plan::image_poses(&ours.views, &[]),
+                ours: true,
+            });
+            (point_mass_samples(&fb.flown), images, d, mission)
+        }
+    };
+    PlanRecord {
+        name: if ours.flight.is_ok() {
+            "ours".into()
+        } else {
+            "ours (fallback)".into()
+        },
+        description: our_description,
+        images: our_images,
+        samples: our_samples,
+        cell_counts: Vec::new(),
+        waypoints: Vec::new(),
+        mission: our_mission,
+    }
+}
+
+/// The baselines (survey, orbits, structure scan) about the same footprint,
+/// flown with the autopilot's waypoint profile at `speed`.
+fn baseline_records(
+    mission: &Mission,
+    footprint: &Footprint,
+    bp: &BaselineParams,
+    cam: &Camera,
+    speed: &profile::SpeedLimits,
+    home_m: Point3<f64>,
+) -> Vec<PlanRecord> {
+    let (spacing, trigger) = baselines::survey_spacing_m(
+        footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
+        cam.hfov_rad,
+        cam.vfov_rad,
+        bp.survey_front_overlap,
+        bp.survey_side_overlap,
+    );
+    let (layers, layer_trigger) =
+        baselines::structure_layers(footprint, bp, cam.hfov_rad, cam.vfov_rad);
+    let alts = baselines::orbit_altitudes_m(footprint, bp);
+    let patterns = [
+        (
+            "survey",
+            format!(
+                "nadir lawnmower {:.1} m above ground, {:.0}/{:.0} % overlap: lines {:.2} m apart, trigger {:.2} m",
+                footprint.top_z_m + bp.survey_above_top_m - footprint.ground_z_m,
+                100.0 * bp.survey_front_overlap,
+                100.0 * bp.survey_side_overlap,
+                spacing,
+                trigger
+            ),
+            baselines::survey(footprint, bp, cam.hfov_rad, cam.vfov_rad, home_m),
+        ),
+        (
+            "orbits",
+            format!(
+                "{} orbits r = {:.2} m at z = {}, image every {:.0}°, camera at the centre",
+                alts.len(),
+                baselines::orbit_radius_m(footprint, bp),
+                alts.iter().map(|z| format!("{z:.1}")).collect::<Vec<_>>().join("/"),
+                bp.orbit_step_rad.to_degrees()
+            ),
+            baselines::orbits(footprint, bp, home_m),
+        ),
+        (
+            "structure_scan",
+            format!(
+                "{} layers at {:.1} m standoff, {:.0}/{:.0} % overlap, trigger {:.2} m, camera horizontal",
+                layers.len(),
+                bp.standoff_m,
+                100.0 * bp.structure_front_overlap,
+                100.0 * bp.structure_side_overlap,
+                layer_trigger
+            ),
+            baselines::structure_scan(footprint, bp, cam.hfov_rad, cam.vfov_rad, home_m),
+        ),
+    ];
+    let mut plans = Vec::new();
+    for (name, description, wps) in patterns {
+        let flown = profile::fly(&wps, speed, mission.trajectory.sample_rate_hz);
+        let images: Vec<Pose> = flown
+            .waypoints
+            .iter()
+            .filter(|w| w.image)
+            .filter_map(|w| Pose::look_at(w.position_m, w.position_m + w.camera_dir))
+            .collect();
+        let samples = point_mass_samples(&flown);
+        let (trajectory, planned_poses) = fly::waypoint_trajectory(&flown);
+        plans.push(PlanRecord {
+            name: name.into(),
+            description,
+            images,
+            samples,
+            cell_counts: Vec::new(),
+            waypoints: flown.waypoints,
+            mission: Some(fly::MissionSource {
+                trajectory,
+                planned_poses,
+                ours: false,
+            }),
+        });
+    }
+    plans
 }
 
 /// Home: on the −x side of the target beyond the orbit radius, 2 m above its

@@ -142,37 +142,17 @@ fn header_error(path: &Path, e: ParseError) -> CloudReadError {
     }
 }
 
-pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> {
-    let pb = || path.to_path_buf();
-    let mut buf = BufReader::new(file);
-    let head = buf
-        .fill_buf()
-        .map_err(|source| CloudReadError::Io { path: pb(), source })?;
-    if !(head.starts_with(b"ply\n") || head.starts_with(b"ply\r") || head == b"ply") {
-        return Err(CloudReadError::WrongMagic {
-            path: pb(),
-            format: "PLY",
-            expected: "\"ply\" alone on the first line",
-            found: printable_prefix(head),
-        });
-    }
-    let mut reader = Reader::new(buf);
-    let header = Parser::<DefaultElement>::new()
-        .read_header(&mut reader)
-        .map_err(|e| header_error(path, e))?;
-    // 1-based line number of the first body line (ascii only).
-    let mut line = reader.line();
-    let mut body = reader.into_inner();
+/// The vertex properties in file order with their roles, and what the
+/// vertices carry besides positions.
+struct VertexLayout {
+    roles: Vec<(Role, PropertyType)>,
+    has_normals: bool,
+    has_colors: bool,
+    color_scale: [ColorScale; 3],
+}
 
-    let Some(vertex_pos) = header.elements.keys().position(|k| k == "vertex") else {
-        return Err(CloudReadError::MissingField {
-            path: pb(),
-            field: "element 'vertex'".into(),
-        });
-    };
-    let vertex = &header.elements[vertex_pos];
-
-    // Map each vertex property to its role, checking the types of those we use.
+/// Maps each vertex property to its role, checking the types of those used.
+fn vertex_layout(path: &Path, vertex: &ElementDef) -> Result<VertexLayout, CloudReadError> {
     let mut roles = Vec::with_capacity(vertex.properties.len());
     let mut seen = [false; 9];
     let mut color_scale = [ColorScale::Byte; 3];
@@ -192,7 +172,7 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
         if role != Role::Skip {
             let PropertyType::Scalar(t) = &prop.data_type else {
                 return Err(CloudReadError::UnsupportedType {
-                    path: pb(),
+                    path: path.to_path_buf(),
                     property: name.clone(),
                     found: type_name(&prop.data_type),
                     expected: "a scalar (float or double for coordinates)",
@@ -217,34 +197,59 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
     for (k, axis) in ["x", "y", "z"].iter().enumerate() {
         if !seen[k] {
             return Err(CloudReadError::MissingField {
-                path: pb(),
+                path: path.to_path_buf(),
                 field: format!("vertex property '{axis}'"),
             });
         }
     }
-    let has_normals = seen[3..6].iter().all(|&s| s);
-    let has_colors = seen[6..9].iter().all(|&s| s);
-    let n = vertex.count;
-    if n == 0 {
-        return Err(CloudReadError::NoPoints {
-            path: pb(),
-            detail: "the PLY header declares 'element vertex 0'".into(),
-        });
+    Ok(VertexLayout {
+        roles,
+        has_normals: seen[3..6].iter().all(|&s| s),
+        has_colors: seen[6..9].iter().all(|&s| s),
+        color_scale,
+    })
+}
+
+/// A vertex's values by role: x y z, nx ny nz, red green blue.
+type VertexValues = [f64; 9];
+
+fn store(vals: &mut VertexValues, role: Role, v: f64) {
+    match role {
+        Role::Pos(k) => vals[k] = v,
+        Role::Normal(k) => vals[3 + k] = v,
+        Role::Color(k) => vals[6 + k] = v,
+        Role::Skip => {}
+    }
+}
+
+/// The vertices read so far.
+struct Vertices<'a> {
+    layout: &'a VertexLayout,
+    positions: Vec<[f64; 3]>,
+    normals: Vec<Vector3<f64>>,
+    colors: Vec<[u8; 3]>,
+}
+
+impl<'a> Vertices<'a> {
+    fn new(layout: &'a VertexLayout, n: usize) -> Self {
+        Self {
+            layout,
+            positions: Vec::with_capacity(n.min(1 << 24)),
+            normals: Vec::new(),
+            colors: Vec::new(),
+        }
     }
 
-    let mut positions = Vec::with_capacity(n.min(1 << 24));
-    let mut normals = Vec::new();
-    let mut colors = Vec::new();
-    let mut push = |vals: &[f64; 9]| {
-        positions.push([vals[0], vals[1], vals[2]]);
-        if has_normals {
-            normals.push(Vector3::new(vals[3], vals[4], vals[5]));
+    fn push(&mut self, vals: &VertexValues) {
+        self.positions.push([vals[0], vals[1], vals[2]]);
+        if self.layout.has_normals {
+            self.normals.push(Vector3::new(vals[3], vals[4], vals[5]));
         }
-        if has_colors {
+        if self.layout.has_colors {
             let mut c = [0u8; 3];
             for k in 0..3 {
                 let v = vals[6 + k];
-                let v = match color_scale[k] {
+                let v = match self.layout.color_scale[k] {
                     ColorScale::Byte => v,
                     ColorScale::Word => v / 257.0,
                     ColorScale::Unit => v * 255.0,
@@ -252,163 +257,237 @@ pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> 
                 // NaN maps to 0 with `as`; clamp keeps the rest in range.
                 c[k] = v.round().clamp(0.0, 255.0) as u8;
             }
-            colors.push(c);
+            self.colors.push(c);
         }
-    };
-    let store = |vals: &mut [f64; 9], role: Role, v: f64| match role {
-        Role::Pos(k) => vals[k] = v,
-        Role::Normal(k) => vals[3 + k] = v,
-        Role::Color(k) => vals[6 + k] = v,
-        Role::Skip => {}
-    };
+    }
+}
 
+/// A vertex whose position is not finite.
+fn non_finite(path: &Path, i: usize, line: Option<usize>, vals: &VertexValues) -> CloudReadError {
+    CloudReadError::NonFinite {
+        path: path.to_path_buf(),
+        point_index: i,
+        line,
+        x: vals[0],
+        y: vals[1],
+        z: vals[2],
+    }
+}
+
+pub(super) fn read(path: &Path, file: File) -> Result<RawCloud, CloudReadError> {
+    let pb = || path.to_path_buf();
+    let mut buf = BufReader::new(file);
+    let head = buf
+        .fill_buf()
+        .map_err(|source| CloudReadError::Io { path: pb(), source })?;
+    if !(head.starts_with(b"ply\n") || head.starts_with(b"ply\r") || head == b"ply") {
+        return Err(CloudReadError::WrongMagic {
+            path: pb(),
+            format: "PLY",
+            expected: "\"ply\" alone on the first line",
+            found: printable_prefix(head),
+        });
+    }
+    let mut reader = Reader::new(buf);
+    let header = Parser::<DefaultElement>::new()
+        .read_header(&mut reader)
+        .map_err(|e| header_error(path, e))?;
+    // 1-based line number of the first body line (ascii only).
+    let line = reader.line();
+    let mut body = reader.into_inner();
+
+    let Some(vertex_pos) = header.elements.keys().position(|k| k == "vertex") else {
+        return Err(CloudReadError::MissingField {
+            path: pb(),
+            field: "element 'vertex'".into(),
+        });
+    };
+    let vertex = &header.elements[vertex_pos];
+    let layout = vertex_layout(path, vertex)?;
+    let n = vertex.count;
+    if n == 0 {
+        return Err(CloudReadError::NoPoints {
+            path: pb(),
+            detail: "the PLY header declares 'element vertex 0'".into(),
+        });
+    }
+    let before: Vec<&ElementDef> = header.elements.values().take(vertex_pos).collect();
+    let mut out = Vertices::new(&layout, n);
     match header.encoding {
-        Encoding::Ascii => {
-            let mut text = String::new();
-            // Reads the next non-blank line into `text`; false at end of file.
-            let mut next_line =
-                |text: &mut String, line: &mut usize| -> Result<bool, CloudReadError> {
-                    loop {
-                        text.clear();
-                        let got = body.read_line(text).map_err(|e| CloudReadError::Parse {
-                            path: pb(),
-                            line: Some(*line),
-                            message: format!("cannot read line: {e}"),
-                        })?;
-                        if got == 0 {
-                            return Ok(false);
-                        }
-                        *line += 1;
-                        if !text.trim().is_empty() {
-                            return Ok(true);
-                        }
-                    }
-                };
-            for elem in header.elements.values().take(vertex_pos) {
-                for i in 0..elem.count {
-                    if !next_line(&mut text, &mut line)? {
-                        return Err(CloudReadError::Truncated {
-                            path: pb(),
-                            message: format!(
-                                "ascii body ends at {} {i} of {} (before the vertices)",
-                                elem.name, elem.count
-                            ),
-                        });
-                    }
-                }
-            }
-            for i in 0..n {
-                if !next_line(&mut text, &mut line)? {
-                    return Err(CloudReadError::Truncated {
-                        path: pb(),
-                        message: format!("ascii body ends at vertex {i} of {n}"),
-                    });
-                }
-                let this_line = line - 1;
-                let bad = |message: String| CloudReadError::Parse {
-                    path: pb(),
-                    line: Some(this_line),
-                    message,
-                };
-                let mut tokens = text.split_ascii_whitespace();
-                let mut vals = [0.0f64; 9];
-                for (role, ty) in &roles {
-                    let mut next_num = |what: &str| -> Result<f64, CloudReadError> {
-                        let tok = tokens
-                            .next()
-                            .ok_or_else(|| bad(format!("vertex {i}: line ends before {what}")))?;
-                        tok.parse::<f64>().map_err(|_| {
-                            bad(format!("vertex {i}: {what} is not a number: {tok:?}"))
-                        })
-                    };
-                    match ty {
-                        PropertyType::Scalar(_) => {
-                            let v = next_num("a property value")?;
-                            store(&mut vals, *role, v);
-                        }
-                        PropertyType::List(_, _) => {
-                            let count = next_num("a list length")?;
-                            if !(count >= 0.0 && count.fract() == 0.0) {
-                                return Err(bad(format!("vertex {i}: bad list length {count}")));
-                            }
-                            for _ in 0..count as u64 {
-                                next_num("a list value")?;
-                            }
-                        }
-                    }
-                }
-                if !vals[..3].iter().all(|v| v.is_finite()) {
-                    return Err(CloudReadError::NonFinite {
-                        path: pb(),
-                        point_index: i,
-                        line: Some(this_line),
-                        x: vals[0],
-                        y: vals[1],
-                        z: vals[2],
-                    });
-                }
-                push(&vals);
-            }
-        }
+        Encoding::Ascii => read_ascii(path, &mut body, line, &before, n, &mut out)?,
         Encoding::BinaryLittleEndian | Encoding::BinaryBigEndian => {
             let big = header.encoding == Encoding::BinaryBigEndian;
-            for elem in header.elements.values().take(vertex_pos) {
-                for i in 0..elem.count {
-                    skip_binary_instance(&mut body, elem, big).map_err(|e| {
-                        body_io_error(path, e, || {
-                            format!(
-                                "binary body ends at {} {i} of {} (before the vertices)",
-                                elem.name, elem.count
-                            )
-                        })
-                    })?;
-                }
+            read_binary(path, &mut body, big, &before, n, &mut out)?;
+        }
+    }
+    let Vertices {
+        positions,
+        normals,
+        colors,
+        ..
+    } = out;
+    Ok(RawCloud {
+        positions,
+        colors: layout.has_colors.then_some(colors),
+        normals: layout.has_normals.then_some(normals),
+        classes: None,
+    })
+}
+
+/// The `n` vertices of an ascii body (after the elements `before` them),
+/// whose first line is line `line` of the file.
+fn read_ascii(
+    path: &Path,
+    body: &mut impl BufRead,
+    mut line: usize,
+    before: &[&ElementDef],
+    n: usize,
+    out: &mut Vertices,
+) -> Result<(), CloudReadError> {
+    let pb = || path.to_path_buf();
+    let mut text = String::new();
+    // Reads the next non-blank line into `text`; false at end of file.
+    let mut next_line = |text: &mut String, line: &mut usize| -> Result<bool, CloudReadError> {
+        loop {
+            text.clear();
+            let got = body.read_line(text).map_err(|e| CloudReadError::Parse {
+                path: pb(),
+                line: Some(*line),
+                message: format!("cannot read line: {e}"),
+            })?;
+            if got == 0 {
+                return Ok(false);
             }
-            for i in 0..n {
-                let mut vals = [0.0f64; 9];
-                let mut read_vertex = || -> std::io::Result<()> {
-                    for (role, ty) in &roles {
-                        match ty {
-                            PropertyType::Scalar(t) => {
-                                let v = read_scalar(&mut body, t, big)?;
-                                store(&mut vals, *role, v);
-                            }
-                            PropertyType::List(it, t) => {
-                                let count = read_scalar(&mut body, it, big)?;
-                                let count = if count > 0.0 { count as u64 } else { 0 };
-                                for _ in 0..count {
-                                    read_scalar(&mut body, t, big)?;
-                                }
-                            }
-                        }
-                    }
-                    Ok(())
-                };
-                read_vertex().map_err(|e| {
-                    body_io_error(path, e, || {
-                        format!("binary body ends at vertex {i} of {n} declared in the header")
-                    })
-                })?;
-                if !vals[..3].iter().all(|v| v.is_finite()) {
-                    return Err(CloudReadError::NonFinite {
-                        path: pb(),
-                        point_index: i,
-                        line: None,
-                        x: vals[0],
-                        y: vals[1],
-                        z: vals[2],
-                    });
-                }
-                push(&vals);
+            *line += 1;
+            if !text.trim().is_empty() {
+                return Ok(true);
+            }
+        }
+    };
+    for elem in before {
+        for i in 0..elem.count {
+            if !next_line(&mut text, &mut line)? {
+                return Err(CloudReadError::Truncated {
+                    path: pb(),
+                    message: format!(
+                        "ascii body ends at {} {i} of {} (before the vertices)",
+                        elem.name, elem.count
+                    ),
+                });
             }
         }
     }
-    Ok(RawCloud {
-        positions,
-        colors: has_colors.then_some(colors),
-        normals: has_normals.then_some(normals),
-        classes: None,
-    })
+    for i in 0..n {
+        if !next_line(&mut text, &mut line)? {
+            return Err(CloudReadError::Truncated {
+                path: pb(),
+                message: format!("ascii body ends at vertex {i} of {n}"),
+            });
+        }
+        let this_line = line - 1;
+        let vals = ascii_vertex(path, &text, i, this_line, &out.layout.roles)?;
+        if !vals[..3].iter().all(|v| v.is_finite()) {
+            return Err(non_finite(path, i, Some(this_line), &vals));
+        }
+        out.push(&vals);
+    }
+    Ok(())
+}
+
+/// Vertex `i` from its ascii line `text` (line `this_line` of the file).
+fn ascii_vertex(
+    path: &Path,
+    text: &str,
+    i: usize,
+    this_line: usize,
+    roles: &[(Role, PropertyType)],
+) -> Result<VertexValues, CloudReadError> {
+    let bad = |message: String| CloudReadError::Parse {
+        path: path.to_path_buf(),
+        line: Some(this_line),
+        message,
+    };
+    let mut tokens = text.split_ascii_whitespace();
+    let mut vals = [0.0f64; 9];
+    for (role, ty) in roles {
+        let mut next_num = |what: &str| -> Result<f64, CloudReadError> {
+            let tok = tokens
+                .next()
+                .ok_or_else(|| bad(format!("vertex {i}: line ends before {what}")))?;
+            tok.parse::<f64>()
+                .map_err(|_| bad(format!("vertex {i}: {what} is not a number: {tok:?}")))
+        };
+        match ty {
+            PropertyType::Scalar(_) => {
+                let v = next_num("a property value")?;
+                store(&mut vals, *role, v);
+            }
+            PropertyType::List(_, _) => {
+                let count = next_num("a list length")?;
+                if !(count >= 0.0 && count.fract() == 0.0) {
+                    return Err(bad(format!("vertex {i}: bad list length {count}")));
+                }
+                for _ in 0..count as u64 {
+                    next_num("a list value")?;
+                }
+            }
+        }
+    }
+    Ok(vals)
+}
+
+/// The `n` vertices of a binary body (after the elements `before` them).
+fn read_binary(
+    path: &Path,
+    body: &mut impl Read,
+    big: bool,
+    before: &[&ElementDef],
+    n: usize,
+    out: &mut Vertices,
+) -> Result<(), CloudReadError> {
+    for elem in before {
+        for i in 0..elem.count {
+            skip_binary_instance(body, elem, big).map_err(|e| {
+                body_io_error(path, e, || {
+                    format!(
+                        "binary body ends at {} {i} of {} (before the vertices)",
+                        elem.name, elem.count
+                    )
+                })
+            })?;
+        }
+    }
+    for i in 0..n {
+        let mut vals = [0.0f64; 9];
+        let mut read_vertex = || -> std::io::Result<()> {
+            for (role, ty) in &out.layout.roles {
+                match ty {
+                    PropertyType::Scalar(t) => {
+                        let v = read_scalar(body, t, big)?;
+                        store(&mut vals, *role, v);
+                    }
+                    PropertyType::List(it, t) => {
+                        let count = read_scalar(body, it, big)?;
+                        let count = if count > 0.0 { count as u64 } else { 0 };
+                        for _ in 0..count {
+                            read_scalar(body, t, big)?;
+                        }
+                    }
+                }
+            }
+            Ok(())
+        };
+        read_vertex().map_err(|e| {
+            body_io_error(path, e, || {
+                format!("binary body ends at vertex {i} of {n} declared in the header")
+            })
+        })?;
+        if !vals[..3].iter().all(|v| v.is_finite()) {
+            return Err(non_finite(path, i, None, &vals));
+        }
+        out.push(&vals);
+    }
+    Ok(())
 }
 
 /// Writes `cloud` as a binary little-endian PLY, atomically: vertex `x y z` as
