@@ -17,7 +17,7 @@
 //! flown with the speed profile of [`super::profile`]; [`waypoint_trajectory`]
 //! samples that profile as a [`SampledTrajectory`] (heading = the camera's,
 //! turning to ±east as it goes nadir, the yaw of a nadir image pose; attitude from the thrust direction a + g ẑ
-//! and that heading; a [`ViewEvent`] per image at its arrival time, looking
+//! and that heading; a [`ViewEvent`](crate::traj::ViewEvent) per image at its arrival time, looking
 //! along its camera direction). The mission builder keeps every view
 //! position as a waypoint (Douglas–Peucker with forced points), so the
 //! uploaded mission has one NAV_WAYPOINT per image plus the corners, and a
@@ -41,7 +41,6 @@
 
 use std::path::PathBuf;
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::metrics;
@@ -51,8 +50,7 @@ use crate::frames::LocalFrame;
 use crate::mavlink_out::{Flavour, MissionConfig, MissionEnd};
 use crate::mission::Mission;
 use crate::safety::{SafetyContext, SafetyError};
-use crate::traj::model::G0;
-use crate::traj::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
+use crate::traj::SampledTrajectory;
 use crate::views::camera::Pose;
 pub use crate::waypoint_flight::waypoint_trajectory;
 
