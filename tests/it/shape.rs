@@ -664,7 +664,7 @@ fn no_function_over_150_lines() {
         counted > 500,
         "found only {counted} functions: the scanner is off"
     );
-    long.sort_by(|a, b| b.0.cmp(&a.0));
+    long.sort_by_key(|l| std::cmp::Reverse(l.0));
     assert!(
         long.is_empty(),
         "{} function(s) over {MAX_FN_LINES} lines (split them into named steps):\n{}",
