@@ -217,12 +217,15 @@ fn mission(text: &str) -> Result<Mission, MissionError> {
 fn missions_choose_the_random_layout_and_reject_it_on_a_file() {
     let m = mission("[scene]\nsource = \"builtin\"\nlayout = \"random\"\nseed = 5\n").unwrap();
     assert_eq!(m.scene.layout, SyntheticLayout::Random);
-    let (name, cloud) = load_cloud(&m).unwrap();
+    let (name, cloud) = load_cloud(&m.scene, &m.base_dir).unwrap();
     assert!(name.contains("random") && name.contains('5'), "{name}");
     assert_eq!(cloud, generate_random(5).cloud);
     // The default stays the built-in scene.
     let m = mission("[scene]\nseed = 7\n").unwrap();
-    assert_eq!(load_cloud(&m).unwrap().1, generate(7).cloud);
+    assert_eq!(
+        load_cloud(&m.scene, &m.base_dir).unwrap().1,
+        generate(7).cloud
+    );
     // A layout with a file source is refused, naming the field.
     let e = mission("[scene]\nsource = \"x.laz\"\nlayout = \"random\"\n").unwrap_err();
     match e {
