@@ -38,7 +38,7 @@ impl FlightSource {
     /// lies in the mission frame (the safety gate's).
     pub fn trajectory(&self) -> Result<(SampledTrajectory, LocalFrame, Point3<f64>)> {
         if let Some(path) = &self.trajectory {
-            return self.from_csv(path);
+            return self.of_csv(path);
         }
         if let Some(path) = &self.plan {
             return self.planned(path);
@@ -73,7 +73,7 @@ impl FlightSource {
     }
 
     /// `--trajectory FILE`: about the home it names, in the frame it names.
-    fn from_csv(
+    fn of_csv(
         &self,
         path: &std::path::Path,
     ) -> Result<(SampledTrajectory, LocalFrame, Point3<f64>)> {

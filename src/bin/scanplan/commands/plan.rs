@@ -89,6 +89,7 @@ fn print_fallback_summary(o: &PlanOutcome, report: &PlanReport, out: &Path) {
         "  stages: scene {:.2} s, views {:.2} s, cover {:.3} s, trajectory {:.2} s, fallback {:.3} s, total {:.2} s",
         t.scene_s, t.views_s, t.cover_s, t.trajectory_s, t.sampling_s, t.total_s
     );
+    print_take_off(report, out);
     println!(
         "  wrote {} (plan.json \"kind\": \"fallback\")",
         out.display()
@@ -142,5 +143,18 @@ fn print_plan_summary(o: &PlanOutcome, report: &PlanReport, mission: &Mission, o
             ip.images - ip.overlap_images
         );
     }
+    print_take_off(report, out);
     println!("  wrote {}", out.display());
+}
+
+/// Where the vehicle must set its home: every altitude of the mission is measured from it.
+fn print_take_off(report: &PlanReport, out: &Path) {
+    let h = &report.home;
+    println!(
+        "  take-off (the vehicle's home): {:.7}° N, {:.7}° E, {:.2} m AMSL (emulator: scanplan-sitl --home {})",
+        h.lat_deg,
+        h.lon_deg,
+        h.alt_amsl_m,
+        out.join("plan.json").display()
+    );
 }
