@@ -3,7 +3,8 @@
 //! Every figure is drawn once per backend with `plotters`: PNG (bitmap
 //! backend, encoded with `image`) and SVG; text uses DejaVu Sans shipped in
 //! `assets/fonts/` and compiled in (plotters' `ab_glyph`), so no system font
-//! or fontconfig is needed. `report.html` inlines every SVG and the tables.
+//! or fontconfig is needed. `report.html` inlines every SVG, the tables and
+//! the interactive 3D view ([`view3d`]: our own WebGL viewer, compiled in).
 //!
 //! Figures (file stems):
 //! - `scene_top`, `scene_side`: ground / target / obstacle points (subsampled),
@@ -17,6 +18,8 @@
 //!   weight and step per iteration.
 //!
 //! All files are written atomically.
+
+pub mod view3d;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -277,6 +280,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         aim_sentence(aim.as_ref(), Markup::Html)
     ));
     s.push_str(&flown_html(c));
+    s.push_str(&view3d::html_section(&view3d::of_comparison(c)));
     for f in figs {
         s.push_str(&format!("<figure id=\"{}\">\n", f.name));
         // Drop the XML prolog if any; the SVG element itself goes inline.
