@@ -609,7 +609,7 @@ fn run_dry_run(
     args: &DryRunArgs,
     out: &std::path::Path,
     json: bool,
-) -> Result<serde_json::Value> {
+) -> Result<(serde_json::Value, scanplan::report::demo::Flight)> {
     use scanplan::dryrun::{self, DryRunConfig, DryRunInput, DryRunMode, VehicleTarget};
     // The gate of `upload` and `stream`; the dry run uploads no fence.
     let guard = flight::Guard {
@@ -658,7 +658,7 @@ fn run_dry_run(
     cfg.coverage_margin = args.coverage_margin;
     let dir = out.join("dryrun");
     cfg.out_dir = Some(dir.clone());
-    let report = dryrun::run(&input, &cfg)?;
+    let (report, log) = dryrun::run_with_log(&input, &cfg)?;
     scanplan::progress::idle();
     if !json {
         println!("{report}");
@@ -666,7 +666,7 @@ fn run_dry_run(
     }
     let v = serde_json::json!({ "safety": gate, "dryrun": report });
     report.check()?;
-    Ok(v)
+    Ok((v, scanplan::report::demo::Flight { report, log }))
 }
 
 fn run_upload(
@@ -844,16 +844,20 @@ fn run(cli: Cli) -> Result<()> {
             let r = scanplan::plan::run_on_views(&scene, scene_s, vo, &mission, &opts);
             let (o, p) =
                 run_plan(&mission, r, &out, dry.personality, json).context("demo: plan")?;
-            let d = run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
+            let (d, flight) =
+                run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
+            let report = scanplan::report::demo::write(&out, &mission, &scene, &o, Some(&flight))
+                .context("demo: report")?;
             if json {
                 print_json(
-                    &serde_json::json!({ "scene": s, "views": v, "plan": p, "dry_run": d }),
+                    &serde_json::json!({ "scene": s, "views": v, "plan": p, "dry_run": d, "report": report }),
                 )?;
             } else {
                 println!(
                     "demo: scene → views → plan → dry run in {:.1} s wall",
                     t0.elapsed().as_secs_f64()
                 );
+                println!("{}", report.display());
             }
             Ok(())
         }
@@ -874,7 +878,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let r = scanplan::plan::run_on_scene(&scene, t0.elapsed().as_secs_f64(), &m, &opts);
             let (o, p) = run_plan(&m, r, &out, dry.personality, json)?;
-            let d = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
+            let (d, _) = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
             if json {
                 print_json(&serde_json::json!({ "plan": p, "dry_run": d }))?;
             }

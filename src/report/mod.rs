@@ -5,6 +5,7 @@
 //! `assets/fonts/` and compiled in (plotters' `ab_glyph`), so no system font
 //! or fontconfig is needed. `report.html` inlines every SVG, the tables and
 //! the interactive 3D view ([`view3d`]: our own WebGL viewer, compiled in).
+//! [`demo`] writes the `report.html` of `scanplan demo` (its plan and flight).
 //!
 //! Figures (file stems):
 //! - `scene_top`, `scene_side`: ground / target / obstacle points (subsampled),
@@ -19,6 +20,7 @@
 //!
 //! All files are written atomically.
 
+pub mod demo;
 pub mod view3d;
 
 use std::path::{Path, PathBuf};
