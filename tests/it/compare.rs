@@ -585,6 +585,21 @@ fn builtin_report_files_are_real() {
     };
     let html = std::fs::read_to_string(dir.path().join("report.html")).expect("html");
     assert!(html.contains("<table id=\"metrics\"") && html.contains("structure_scan"));
+    // The 3D view: every plan a layer, its coverage per cell; a bounded cloud.
+    let v = crate::report_view::view_data(&html);
+    let layers = v["layers"].as_array().expect("layers");
+    assert_eq!(layers.len(), 4, "ours and the three baselines");
+    let cells = c.view_plan.surface.len();
+    for (l, p) in layers.iter().zip(&c.plans) {
+        assert_eq!(l["name"], p.name.as_str());
+        assert_eq!(l["cell_counts"].as_array().map(Vec::len), Some(cells));
+        assert_eq!(
+            l["image_kind"].as_array().map(Vec::len),
+            Some(p.images.len())
+        );
+    }
+    let points = v["cloud"]["class"].as_array().map_or(0, Vec::len);
+    assert!((5_000..=20_000).contains(&points), "{points} cloud points");
     for stem in [
         "scene_top",
         "scene_side",

@@ -14,6 +14,7 @@ mod plan;
 mod plan_triggered;
 mod reconstruct;
 mod refusal;
+mod report_view;
 mod robustness;
 mod safety;
 mod scene;
