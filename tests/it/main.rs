@@ -15,6 +15,7 @@ mod plan_triggered;
 mod readme;
 mod reconstruct;
 mod refusal;
+mod report_view;
 mod robustness;
 mod safety;
 mod scene;

@@ -32,14 +32,25 @@ pub fn demo(args: DemoArgs) -> Result<()> {
     .context("demo: views stage")?;
     let r = scanplan::plan::run_on_views(&scene, scene_s, vo, &mission, &opts);
     let (o, p) = run_plan(&mission, r, &out, dry.personality, json).context("demo: plan")?;
-    let d = run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
+    let (d, flight) =
+        run_dry_run(&mission, &scene, &o, &dry, &out, json).context("demo: dry run")?;
+    // The report shows a flight that missed its coverage too; the exit code says so after it.
+    let report = scanplan::report::demo::write(&out, &mission, &scene, &o, Some(&flight))
+        .context("demo: report")?;
+    let graded = flight.report.check();
     if json {
-        print_json(&serde_json::json!({ "scene": s, "views": v, "plan": p, "dry_run": d }))?;
+        if graded.is_ok() {
+            print_json(&serde_json::json!({
+                "scene": s, "views": v, "plan": p, "dry_run": d, "report": report
+            }))?;
+        }
     } else {
         println!(
             "demo: scene → views → plan → dry run in {:.1} s wall",
             t0.elapsed().as_secs_f64()
         );
+        println!("{}", report.display());
     }
+    graded?;
     Ok(())
 }

@@ -33,7 +33,8 @@ pub fn dry_run(args: DryRunCmdArgs) -> Result<()> {
     };
     let r = scanplan::plan::run_on_scene(&scene, t0.elapsed().as_secs_f64(), &m, &opts);
     let (o, p) = run_plan(&m, r, &out, dry.personality, json)?;
-    let d = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
+    let (d, flight) = run_dry_run(&m, &scene, &o, &dry, &out, json)?;
+    flight.report.check()?;
     if json {
         print_json(&serde_json::json!({ "plan": p, "dry_run": d }))?;
     }
@@ -42,8 +43,9 @@ pub fn dry_run(args: DryRunCmdArgs) -> Result<()> {
 
 /// The dry run of a plan: safety gate, then the flight on the emulator (or a
 /// connected vehicle) and the comparison with the plan; writes DIR/dryrun/.
-/// A flight that misses the planned coverage by more than the margin is an
-/// error (`DryRunError::CoverageShortfall`, exit code 3).
+/// The caller grades the flight with `report.check()`: one that misses the
+/// planned coverage by more than the margin is an error
+/// (`DryRunError::CoverageShortfall`, exit code 3).
 pub fn run_dry_run(
     mission: &Mission,
     scene: &scene::pipeline::Scene,
@@ -51,7 +53,7 @@ pub fn run_dry_run(
     args: &DryRunArgs,
     out: &Path,
     json: bool,
-) -> Result<serde_json::Value> {
+) -> Result<(serde_json::Value, scanplan::report::demo::Flight)> {
     // The gate of `upload` and `stream`; the dry run uploads no fence.
     let guard = flight::Guard {
         safety: scanplan::safety::SafetyContext::new(
@@ -79,15 +81,14 @@ pub fn run_dry_run(
     .with_home(o.home_enu_m);
     let dir = out.join("dryrun");
     let cfg = dry_run_config(args, dir.clone());
-    let report = dryrun::run(&input, &cfg)?;
+    let (report, log) = dryrun::run_with_log(&input, &cfg)?;
     scanplan::progress::idle();
     if !json {
         println!("{report}");
         println!("  wrote {}", dir.display());
     }
     let v = serde_json::json!({ "safety": gate, "dryrun": report });
-    report.check()?;
-    Ok(v)
+    Ok((v, scanplan::report::demo::Flight { report, log }))
 }
 
 /// The dry run's settings from the command line; its files go to `dir`.
