@@ -24,7 +24,6 @@ pub mod demo;
 pub mod view3d;
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
 use nalgebra::{Point2, Point3};
 use plotters::coord::Shift;
@@ -57,20 +56,9 @@ pub enum ReportError {
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-static FONT: Once = Once::new();
-static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
 /// Registers the shipped DejaVu Sans as plotters' `sans-serif` (once).
 pub(crate) fn register_font() -> Result<(), ReportError> {
-    let mut ok = true;
-    FONT.call_once(|| {
-        ok = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT_BYTES).is_ok();
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err(ReportError::Font)
-    }
+    crate::font::register().map_err(|_| ReportError::Font)
 }
 
 /// Colours of the plans, in `Comparison::plans` order (tab10).
