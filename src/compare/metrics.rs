@@ -143,6 +143,9 @@ pub struct PlanMetrics {
     pub min_clearance_m: f64,
     /// Largest speed, m/s.
     pub max_speed_m_s: f64,
+    /// Cells multi-view stereo can triangulate from the images, % of `cells`
+    /// ([`super::reconstructability`], default criteria); set by `compare`.
+    pub reconstructable_pct: f64,
 }
 
 /// Scores one plan.
@@ -202,5 +205,6 @@ pub fn score(
             .iter()
             .map(|s| s.velocity_m_s.norm())
             .fold(0.0, f64::max),
+        reconstructable_pct: 0.0,
     }
 }

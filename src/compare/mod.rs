@@ -31,6 +31,7 @@ pub mod aim;
 pub mod baselines;
 pub mod fly;
 pub mod metrics;
+pub mod reconstructability;
 /// The autopilot's flight of a waypoint mission (now [`crate::waypoint_flight`]).
 pub use crate::waypoint_flight as profile;
 
@@ -94,6 +95,9 @@ pub struct PlanRecord {
     /// Per surface cell, how many images see it.
     #[serde(skip)]
     pub cell_counts: Vec<u32>,
+    /// Per surface cell, the multi-view geometry of the images that see it.
+    #[serde(skip)]
+    pub cell_geometry: Vec<reconstructability::CellGeometry>,
     /// The waypoint mission (baselines only).
     #[serde(skip)]
     pub waypoints: Vec<Waypoint>,
@@ -410,12 +414,24 @@ pub fn compare_on(
     let n_cells = view_plan.surface.len();
     for p in &mut plans {
         let a = crate::views::seen_by(&view_plan, &scene, &p.images);
-        p.cell_counts = metrics::cell_counts(n_cells, a.columns());
+        let columns = a.columns();
+        let cameras_m: Vec<[f64; 3]> = p.images.iter().map(|i| i.position_m).collect();
+        p.cell_geometry = reconstructability::per_cell(
+            &view_plan.surface.cells,
+            &cameras_m,
+            &columns,
+            &reconstructability::Criteria::default(),
+        );
+        p.cell_counts = metrics::cell_counts(n_cells, columns);
     }
     let rows = plans
         .iter()
-        .map(|p| {
-            metrics::score(
+        .map(|p| metrics::PlanMetrics {
+            reconstructable_pct: reconstructability::share_pct(
+                &p.cell_geometry,
+                &reconstructability::Criteria::default(),
+            ),
+            ..metrics::score(
                 &p.name,
                 p.images.len(),
                 &p.cell_counts,
@@ -540,6 +556,7 @@ fn our_record(
         images: our_images,
         samples: our_samples,
         cell_counts: Vec::new(),
+        cell_geometry: Vec::new(),
         waypoints: Vec::new(),
         mission: our_mission,
     }
@@ -619,6 +636,7 @@ fn baseline_records(
             images,
             samples,
             cell_counts: Vec::new(),
+            cell_geometry: Vec::new(),
             waypoints: flown.waypoints,
             mission: Some(fly::MissionSource {
                 trajectory,
@@ -783,6 +801,7 @@ fn table(rows: &[PlanMetrics], md: bool) -> String {
         "images".into(),
         "cov ≥1 %".into(),
         format!("cov ≥{k} %"),
+        "recon. %".into(),
         "path m".into(),
         "time s".into(),
         "∫‖T‖²dt kN²s".into(),
@@ -799,6 +818,7 @@ fn table(rows: &[PlanMetrics], md: bool) -> String {
                 r.images.to_string(),
                 format!("{:.1}", r.coverage_1_pct),
                 format!("{:.1}", r.coverage_k_pct),
+                format!("{:.1}", r.reconstructable_pct),
                 format!("{:.1}", r.path_length_m),
                 format!("{:.1}", r.flight_time_s),
                 format!("{:.1}", r.energy_n2_s / 1e3),

@@ -231,6 +231,7 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
         "images".into(),
         "coverage ≥1 %".into(),
         format!("coverage ≥{k} %"),
+        "reconstructable %".into(),
         "path m".into(),
         "flight time s".into(),
         "∫‖T‖²dt kN²·s".into(),
@@ -245,9 +246,9 @@ pub fn html(c: &Comparison, figs: &[Figure]) -> String {
     for (i, r) in c.rows.iter().enumerate() {
         let col = plan_colour(i);
         s.push_str(&format!(
-            "<tr><td><span style=\"color:rgb({},{},{})\">■</span> {}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.3}</td><td>{:.1}</td><td>{:.1}</td><td>{:.2}</td></tr>\n",
+            "<tr><td><span style=\"color:rgb({},{},{})\">■</span> {}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td><td>{:.3}</td><td>{:.1}</td><td>{:.1}</td><td>{:.2}</td></tr>\n",
             col.0, col.1, col.2,
-            esc(&r.plan), r.images, r.coverage_1_pct, r.coverage_k_pct, r.path_length_m,
+            esc(&r.plan), r.images, r.coverage_1_pct, r.coverage_k_pct, r.reconstructable_pct, r.path_length_m,
             r.flight_time_s, r.energy_n2_s / 1e3, r.max_los_value, r.max_los_angle_deg,
             r.los_violated_pct, r.min_clearance_m
         ));

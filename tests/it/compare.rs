@@ -332,6 +332,11 @@ fn builtin_comparison_has_ours_and_three_baselines() {
             "{r:?}"
         );
         assert!(r.coverage_k_pct <= r.coverage_1_pct);
+        // Reconstructable needs 3 images within 60° of the normal: never more than seen once.
+        assert!(
+            r.reconstructable_pct > 0.0 && r.reconstructable_pct <= r.coverage_1_pct,
+            "{r:?}"
+        );
         assert!(r.cells == c.view_plan.surface.len());
         // A flight of t seconds costs at least hover thrust² × t… minus the
         // time spent accelerating downward; half of it is a safe floor.
