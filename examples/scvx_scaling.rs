@@ -35,7 +35,7 @@ fn main() {
                     1.5,
                 ));
             }
-            match solve_unchecked(&p, &set) {
+            match solve_unchecked(&p, &scanplan::traj::tour::of_problem(&p), &set) {
                 Ok(t) => {
                     let h = &t.history;
                     let k = h.len().max(1) as f64;

@@ -4,7 +4,8 @@
 //! Mission ─► scene::pipeline::process_mission ─► Scene
 //!         ─► views::plan (surface, candidates, A) ─► views::select (set cover)
 //!         ─► TrajectoryProblem (start / end = home, node count from the views)
-//!         ─► traj::solve (tour + SCvx) ─► verification at ≥ 100 Hz ─► Trajectory
+//!         ─► traj::tour::of_problem (view order) ─► traj::scvx (SCvx through it)
+//!         ─► verification at ≥ 100 Hz ─► Trajectory
 //!         ─► Trajectory::sampled(rate) ─► SampledTrajectory (what MAVLink reads)
 //! ```
 //!
@@ -543,7 +544,8 @@ pub fn run_on_views(
     let t = Instant::now();
     // unchecked: a plan that did not converge or fails the verification is
     // refused (or replaced by the fallback) below, with the whole report
-    let solved = crate::traj::scvx::solve_unchecked(&problem, &settings);
+    let tour = crate::traj::tour::of_problem(&problem);
+    let solved = crate::traj::scvx::solve_unchecked(&problem, &tour, &settings);
     let trajectory = match solved {
         Ok(t) => t,
         Err(e @ TrajectoryError::Invalid { .. }) => return Err(PlanError::Trajectory(e)),

@@ -2,9 +2,10 @@
 //! 6-DoF trajectory (thesis ch. 4, §5.3.3).
 //!
 //! Input: a [`TrajectoryProblem`] (start, end, the views, the target, keep-out
-//! ellipsoids, vehicle limits). [`solve`] orders the views ([`tour`]), builds an
-//! initial guess, runs SCvx ([`scvx`]) on the model of [`model`] discretised by
-//! [`discretize`], checks the result between nodes ([`verify`]) and returns a
+//! ellipsoids, vehicle limits). [`solve`] orders the views ([`tour`]), then hands
+//! the tour to SCvx ([`scvx`]), which builds an initial guess through it, runs on
+//! the model of [`model`] discretised by [`discretize`], checks the result
+//! between nodes ([`verify`]) and returns a
 //! [`Trajectory`]; [`Trajectory::sampled`] turns it into the
 //! [`SampledTrajectory`] the MAVLink stage consumes.
 //!
@@ -31,10 +32,16 @@ pub mod verify;
 use nalgebra::Point3;
 
 pub use sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
-pub use scvx::{solve, IterationLog, ScvxSettings, SolveTiming, Trajectory, TrustUpdate};
+pub use scvx::{IterationLog, ScvxSettings, SolveTiming, Trajectory, TrustUpdate};
 pub use verify::{Tolerances, VerificationReport, Violation};
 
 use crate::scene::keepout::{Ellipsoid, KeepOut};
+
+/// The trajectory stage: orders the views ([`tour::of_problem`]), then
+/// optimises and verifies the flight through them ([`scvx::solve`]).
+pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
+    scvx::solve(p, &tour::of_problem(p), set)
+}
 
 /// The bounding ellipsoids of the scene stage's keep-out zones (target and
 /// obstacles alike), in the order given.

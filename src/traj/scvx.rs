@@ -68,7 +68,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 use super::discretize::{segment, Segment};
 use super::guess;
 use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX, SLOW_ZONE};
-use super::tour::{self, Tour};
+use super::tour::Tour;
 use super::verify::{self, Tolerances, VerificationReport};
 use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
@@ -245,7 +245,7 @@ pub struct Trajectory {
 /// Where the time of one [`solve`] went, seconds (wall clock).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SolveTiming {
-    /// Tour, initial guess and its discretisation.
+    /// Initial guess and its discretisation.
     pub guess_s: f64,
     /// Assembling the SOCP and Clarabel's setup (symbolic + first factorisation
     /// structures), once per problem.
@@ -1079,6 +1079,32 @@ pub fn check_problem(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
     Ok(())
 }
 
+/// Checks that `tour` visits every view of `p` exactly once.
+pub fn check_tour(p: &TrajectoryProblem, tour: &Tour) -> Result<(), TrajectoryError> {
+    let mut seen = vec![false; p.views.len()];
+    for &v in &tour.order {
+        match seen.get_mut(v) {
+            Some(s) if !*s => *s = true,
+            _ => {
+                return Err(invalid(
+                    "tour",
+                    format!(
+                        "visits view {v} twice or out of range ({} views)",
+                        p.views.len()
+                    ),
+                ))
+            }
+        }
+    }
+    if tour.order.len() != p.views.len() {
+        return Err(invalid(
+            "tour",
+            format!("visits {} of the {} views", tour.order.len(), p.views.len()),
+        ));
+    }
+    Ok(())
+}
+
 /// Refuses a tour that cannot be flown in the time the segment bounds allow:
 /// every leg between consecutive waypoints (start, views, end) with k_w
 /// segments needs at least its length / max speed, and at most k_w ·
@@ -1116,13 +1142,18 @@ fn check_leg_times(
     Ok(())
 }
 
-/// Orders the views, optimises the trajectory and verifies it between nodes.
+/// Optimises the trajectory through the views in `tour` order and verifies it
+/// between nodes.
 ///
 /// A plan that verifies but did not converge (step, virtual control or a
 /// buffer on a linearised constraint above tolerance at `max_iterations`) is
 /// refused with [`TrajectoryError::NotConverged`] naming the constraint.
-pub fn solve(p: &TrajectoryProblem, set: &ScvxSettings) -> Result<Trajectory, TrajectoryError> {
-    let t = solve_unchecked(p, set)?;
+pub fn solve(
+    p: &TrajectoryProblem,
+    tour: &Tour,
+    set: &ScvxSettings,
+) -> Result<Trajectory, TrajectoryError> {
+    let t = solve_unchecked(p, tour, set)?;
     verify::check(&t.report, &set.tolerances)?;
     match &t.not_converged {
         Some(nc) => Err(TrajectoryError::NotConverged {
@@ -1224,6 +1255,7 @@ impl GuessAttempt {
 /// [`Trajectory::guess_attempts`] lists the runs.
 pub fn solve_unchecked(
     p: &TrajectoryProblem,
+    tour: &Tour,
     set: &ScvxSettings,
 ) -> Result<Trajectory, TrajectoryError> {
     let f0 = set.guess_speed_fraction;
@@ -1271,7 +1303,7 @@ pub fn solve_unchecked(
                 ),
             );
         }
-        match solve_once(p, s) {
+        match solve_once(p, tour, s) {
             Ok(t) => {
                 let a = GuessAttempt::of(s, &t);
                 let good = a.failure.is_none();
@@ -1318,28 +1350,16 @@ fn unreachable_attempts() -> Result<Trajectory, TrajectoryError> {
 /// without [`solve_unchecked`]'s further attempts.
 pub fn solve_once(
     p: &TrajectoryProblem,
+    tour: &Tour,
     set: &ScvxSettings,
 ) -> Result<Trajectory, TrajectoryError> {
     let t_total = Instant::now();
     check_problem(p)?;
+    check_tour(p, tour)?;
     let model = model_of(p);
     let n = p.nodes;
     let n_views = p.views.len();
     let view_pts: Vec<Point3<f64>> = p.views.iter().map(|v| v.position_m).collect();
-    let tour = if p.keep_view_order {
-        let mut cost_m = 0.0;
-        let mut prev = p.start_m;
-        for q in view_pts.iter().chain([&p.end_m]) {
-            cost_m += tour::leg_cost_m(&prev, q, &p.keep_outs);
-            prev = *q;
-        }
-        Tour {
-            order: (0..n_views).collect(),
-            cost_m,
-        }
-    } else {
-        tour::plan(&p.start_m, &p.end_m, &view_pts, &p.keep_outs)
-    };
 
     // ---- initial guess: waypoints start, views (tour order), end at nodes
     // spread by distance along the tour
@@ -1888,7 +1908,7 @@ pub fn solve_once(
         segment_dt_s,
         node_times_s,
         view_nodes,
-        tour,
+        tour: tour.clone(),
         history,
         converged,
         not_converged,

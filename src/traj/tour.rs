@@ -16,6 +16,7 @@
 
 use nalgebra::{Point3, Vector3};
 
+use super::TrajectoryProblem;
 use crate::scene::keepout::Ellipsoid;
 
 /// An ordered tour.
@@ -84,6 +85,25 @@ fn matrix(
 
 fn path_cost(d: &[Vec<f64>], seq: &[usize]) -> f64 {
     seq.windows(2).map(|w| d[w[0]][w[1]]).sum()
+}
+
+/// The tour of a trajectory problem: its views in the given order when
+/// `keep_view_order` is set (the gates of a race course), else [`plan`]'s.
+pub fn of_problem(p: &TrajectoryProblem) -> Tour {
+    let views: Vec<Point3<f64>> = p.views.iter().map(|v| v.position_m).collect();
+    if !p.keep_view_order {
+        return plan(&p.start_m, &p.end_m, &views, &p.keep_outs);
+    }
+    let mut cost_m = 0.0;
+    let mut prev = p.start_m;
+    for q in views.iter().chain([&p.end_m]) {
+        cost_m += leg_cost_m(&prev, q, &p.keep_outs);
+        prev = *q;
+    }
+    Tour {
+        order: (0..views.len()).collect(),
+        cost_m,
+    }
 }
 
 /// Plans the tour start → all views → end.

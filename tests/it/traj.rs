@@ -10,7 +10,7 @@ use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
 use scanplan::traj::discretize::{propagate, segment};
 use scanplan::traj::model::{Control, Model, State, NU, NX};
 use scanplan::traj::scvx::model_of;
-use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, plan};
+use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, of_problem, plan};
 use scanplan::traj::{
     solve, LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem,
     VehicleParams,
@@ -684,7 +684,7 @@ fn stopped_early_is_not_converged_and_names_the_slack() {
             other.map(|t| t.converged)
         ),
     }
-    let t = solve_unchecked(&p, &set).unwrap();
+    let t = solve_unchecked(&p, &of_problem(&p), &set).unwrap();
     assert!(!t.converged);
     let nc = t.not_converged.as_ref().unwrap();
     assert_eq!(nc.iterations, 3);
@@ -743,7 +743,7 @@ fn the_flatness_guess_alone_converges_and_verifies() {
         guess: GuessKind::Flat,
         ..ScvxSettings::default()
     };
-    let t = solve_unchecked(&p, &set).expect("solves");
+    let t = solve_unchecked(&p, &of_problem(&p), &set).expect("solves");
     let first = &t.guess_attempts[0];
     assert_eq!(first.guess, "flat");
     assert!(
@@ -756,6 +756,7 @@ fn the_flatness_guess_alone_converges_and_verifies() {
     // control is far below the linear guess's
     let lin = scanplan::traj::scvx::solve_once(
         &p,
+        &of_problem(&p),
         &ScvxSettings {
             guess: GuessKind::Linear,
             max_iterations: 1,
