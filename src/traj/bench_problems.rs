@@ -18,7 +18,7 @@
 
 use nalgebra::Point3;
 
-use super::{LosParams, PlannedView, TrajectoryProblem, VehicleParams};
+use super::problem::{LosParams, PlannedView, TrajectoryProblem, VehicleParams};
 use crate::scene::keepout::Ellipsoid;
 
 /// A sphere as a keep-out ellipsoid.

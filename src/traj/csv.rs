@@ -32,7 +32,6 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 
-use super::discretize::propagate;
 use super::model::{boresight, rotation, Control, State};
 use super::sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
@@ -140,33 +139,14 @@ fn num(x: f64) -> String {
 }
 
 /// The state and control at time `t` by the same rule as [`Trajectory::sampled`]
-/// (nonlinear propagation from each node at 200 Hz, linear interpolation).
+/// (linear interpolation of [`Trajectory::dense`]).
 struct Dense {
     fine: Vec<(f64, State, Control)>,
 }
 
 impl Dense {
     fn of(tr: &Trajectory) -> Self {
-        let mut fine = Vec::new();
-        for k in 0..tr.segment_dt_s.len() {
-            let dt = tr.segment_dt_s[k];
-            let t0 = tr.node_times_s[k];
-            let steps = (dt / 0.005).ceil().max(1.0) as usize;
-            propagate(
-                &tr.model,
-                &tr.states[k],
-                &tr.controls[k],
-                &tr.controls[k + 1],
-                dt,
-                steps,
-                |t, x, u| {
-                    if t > 0.0 || k == 0 {
-                        fine.push((t0 + t, *x, *u));
-                    }
-                },
-            );
-        }
-        Self { fine }
+        Self { fine: tr.dense() }
     }
 
     fn at(&self, t: f64) -> Option<(State, Control)> {

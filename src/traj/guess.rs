@@ -34,9 +34,10 @@
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3, Vector4};
 
+use super::error::TrajectoryError;
 use super::model::{Control, Model, State, G0};
+use super::problem::TrajectoryProblem;
 use super::snap::Snap;
-use super::{TrajectoryError, TrajectoryProblem};
 use crate::frames::wrap_pi;
 
 /// States, controls and segment times of a guess.

@@ -37,6 +37,8 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 
+use super::problem::{LosMode, TrajectoryProblem};
+
 /// Number of states.
 pub const NX: usize = 14;
 /// Number of controls.
@@ -68,6 +70,44 @@ pub const PATH_NAMES: [&str; 8] = [
 
 /// Index of the slow-zone term after the keep-outs.
 pub const SLOW_ZONE: usize = 5;
+
+/// The optimiser's trigger zones are this much larger than the zones the
+/// verification checks, so that the product form σ · c of the state-triggered
+/// constraint is not weak where verification starts to require c ≤ 0.
+pub const ZONE_MARGIN: f64 = 1.25;
+
+/// Builds the model of a problem (keep-outs, target, limits).
+pub fn model_of(p: &TrajectoryProblem) -> Model {
+    let v = &p.vehicle;
+    let mut span: f64 = 1.0;
+    for q in p.views.iter().map(|v| v.position_m).chain([p.end_m]) {
+        span = span.max((q - p.start_m).amax());
+    }
+    Model {
+        mass_kg: v.mass_kg,
+        inertia_kg_m2: Vector3::from(v.inertia_diag_kg_m2),
+        keep_outs: p
+            .keep_outs
+            .iter()
+            .map(|e| (Vector3::from(e.centre_m), e.shape_inverse()))
+            .collect(),
+        target_m: p.target_centre_m.coords,
+        cos_los: p.los.psi_max_rad.cos(),
+        max_speed_m_s: v.max_speed_m_s,
+        max_rate_rad_s: v.max_rate_rad_s,
+        sin2_half_tilt: (v.max_tilt_rad / 2.0).sin().powi(2),
+        min_altitude_m: p.min_altitude_m,
+        length_scale_m: span,
+        zones_m: match p.los.mode {
+            LosMode::Always => Vec::new(),
+            LosMode::Triggered => p.views.iter().map(|v| v.position_m.coords).collect(),
+        },
+        zone_radius_m: ZONE_MARGIN * p.los.trigger_radius_m,
+        slow_speed_m_s: p.los.slow_speed_m_s,
+        max_climb_m_s: v.max_climb_m_s,
+        max_descent_m_s: v.max_descent_m_s,
+    }
+}
 
 /// The quadrotor and its path constraints.
 #[derive(Debug, Clone)]

@@ -8,9 +8,20 @@
 //! the unit quaternion (scalar first, Hamilton) rotating body FLU vectors into
 //! ENU. Yaw is the ENU heading of the body x axis, counter-clockwise from east
 //! (yaw_ned = π/2 − yaw_enu is done in `frames`, nowhere else).
+//!
+//! [`Trajectory::sampled`] makes one of the optimiser's [`Trajectory`]: from
+//! every node the nonlinear dynamics are integrated with the first-order-hold
+//! controls at 200 Hz, and the samples interpolate linearly between those steps.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
+
+use super::discretize::propagate;
+use super::model::{boresight, rotation, Control, State};
+use super::scvx::Trajectory;
+
+/// The step of [`Trajectory::dense`], s (200 Hz).
+pub const DENSE_STEP_S: f64 = 0.005;
 
 /// One sample of the planned flight.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -85,5 +96,104 @@ impl SampledTrajectory {
             .windows(2)
             .map(|w| (w[1].position_enu_m - w[0].position_enu_m).norm())
             .sum()
+    }
+}
+
+impl Trajectory {
+    /// The state and control from every node propagated by the nonlinear
+    /// dynamics with the FOH controls every [`DENSE_STEP_S`] (each node once),
+    /// with their times.
+    pub fn dense(&self) -> Vec<(f64, State, Control)> {
+        let mut fine = Vec::new();
+        for k in 0..self.segment_dt_s.len() {
+            let dt = self.segment_dt_s[k];
+            let t0 = self.node_times_s[k];
+            let steps = (dt / DENSE_STEP_S).ceil().max(1.0) as usize;
+            propagate(
+                &self.model,
+                &self.states[k],
+                &self.controls[k],
+                &self.controls[k + 1],
+                dt,
+                steps,
+                |t, x, u| {
+                    if t > 0.0 || k == 0 {
+                        fine.push((t0 + t, *x, *u));
+                    }
+                },
+            );
+        }
+        fine
+    }
+
+    /// The trajectory resampled at `rate_hz` (linear interpolation of
+    /// [`Trajectory::dense`]), with a view event at every view node.
+    pub fn sampled(&self, rate_hz: f64) -> SampledTrajectory {
+        let rate = if rate_hz.is_finite() && rate_hz > 0.0 {
+            rate_hz
+        } else {
+            10.0
+        };
+        let fine = self.dense();
+        let tf = self.final_time_s();
+        let count = (tf * rate).floor() as usize;
+        let mut times: Vec<f64> = (0..=count).map(|i| i as f64 / rate).collect();
+        if times.last().is_some_and(|t| tf - t > 1e-9) {
+            times.push(tf);
+        }
+        let mut samples = Vec::with_capacity(times.len());
+        let mut j = 0;
+        for t in times {
+            while j + 2 < fine.len() && fine[j + 1].0 < t {
+                j += 1;
+            }
+            let (ta, xa, ua) = &fine[j];
+            let (tb, xb, ub) = &fine[(j + 1).min(fine.len() - 1)];
+            let a = if tb > ta {
+                ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let x = xa * (1.0 - a) + xb * a;
+            let u = ua * (1.0 - a) + ub * a;
+            samples.push(self.sample_at(t, &x, &u));
+        }
+        let views = self
+            .view_nodes
+            .iter()
+            .map(|&(k, v)| ViewEvent {
+                t_s: self.node_times_s[k],
+                view_id: v,
+                position_enu_m: Point3::from(self.states[k].fixed_rows::<3>(0).into_owned()),
+                look_at_enu_m: self.look_at_m[v],
+                kind: CaptureKind::View,
+            })
+            .collect();
+        SampledTrajectory { samples, views }
+    }
+
+    fn sample_at(&self, t: f64, x: &State, u: &Control) -> TrajectorySample {
+        let q = x.fixed_rows::<4>(6).into_owned();
+        let qn = q / q.norm();
+        let f = self.model.f(x, u);
+        let (c, _) = boresight(&qn);
+        // heading ψ = atan2(c_y, c_x) of the boresight c = R e₁, ċ = R (ω × e₁)
+        let om = x.fixed_rows::<3>(10).into_owned();
+        let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
+        let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
+        let yaw_rate = (c.x * cdot.y - c.y * cdot.x) / h2;
+        let uq =
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qn[0], qn[1], qn[2], qn[3]));
+        TrajectorySample {
+            t_s: t,
+            position_enu_m: Point3::from(x.fixed_rows::<3>(0).into_owned()),
+            velocity_enu_m_s: x.fixed_rows::<3>(3).into_owned(),
+            accel_enu_m_s2: f.fixed_rows::<3>(3).into_owned(),
+            attitude_wxyz: [uq.w, uq.i, uq.j, uq.k],
+            yaw_enu_rad: c.y.atan2(c.x),
+            yaw_rate_rad_s: yaw_rate,
+            thrust_n: u[0],
+            camera_pitch_rad: c.z.atan2(c.xy().norm()),
+        }
     }
 }

@@ -66,11 +66,14 @@ use clarabel::solver::{
 use nalgebra::{Point3, Vector3, Vector4};
 
 use super::discretize::{segment, Segment};
+use super::error::TrajectoryError;
 use super::guess;
-use super::model::{look_quaternion, los_value, Control, Model, State, G0, NU, NX, SLOW_ZONE};
+use super::model::{
+    look_quaternion, los_value, model_of, Control, Model, State, G0, NU, NX, SLOW_ZONE,
+};
+use super::problem::{LosMode, TrajectoryProblem};
 use super::tour::Tour;
 use super::verify::{self, Tolerances, VerificationReport};
-use super::{LosMode, TrajectoryError, TrajectoryProblem};
 
 /// Fewest segments between consecutive waypoints of the initial guess.
 const MIN_WAYPOINT_GAP: usize = 6;
@@ -771,39 +774,6 @@ impl Ctx<'_> {
     }
 }
 
-/// Builds the model of a problem (keep-outs, target, limits).
-pub fn model_of(p: &TrajectoryProblem) -> Model {
-    let v = &p.vehicle;
-    let mut span: f64 = 1.0;
-    for q in p.views.iter().map(|v| v.position_m).chain([p.end_m]) {
-        span = span.max((q - p.start_m).amax());
-    }
-    Model {
-        mass_kg: v.mass_kg,
-        inertia_kg_m2: Vector3::from(v.inertia_diag_kg_m2),
-        keep_outs: p
-            .keep_outs
-            .iter()
-            .map(|e| (Vector3::from(e.centre_m), e.shape_inverse()))
-            .collect(),
-        target_m: p.target_centre_m.coords,
-        cos_los: p.los.psi_max_rad.cos(),
-        max_speed_m_s: v.max_speed_m_s,
-        max_rate_rad_s: v.max_rate_rad_s,
-        sin2_half_tilt: (v.max_tilt_rad / 2.0).sin().powi(2),
-        min_altitude_m: p.min_altitude_m,
-        length_scale_m: span,
-        zones_m: match p.los.mode {
-            LosMode::Always => Vec::new(),
-            LosMode::Triggered => p.views.iter().map(|v| v.position_m.coords).collect(),
-        },
-        zone_radius_m: ZONE_MARGIN * p.los.trigger_radius_m,
-        slow_speed_m_s: p.los.slow_speed_m_s,
-        max_climb_m_s: v.max_climb_m_s,
-        max_descent_m_s: v.max_descent_m_s,
-    }
-}
-
 /// Triggered mode: the guess's speed inside a trigger zone, as a fraction of
 /// the slow-zone limit.
 const TRIGGERED_GUESS_SLOW: f64 = 0.8;
@@ -893,11 +863,6 @@ fn triggered_guess_attitude(
         .unwrap_or_else(Vector3::x);
     look_quaternion(&(h * pitch.cos() + Vector3::z() * pitch.sin()))
 }
-
-/// The optimiser's trigger zones are this much larger than the zones the
-/// verification checks, so that the product form σ · c of the state-triggered
-/// constraint is not weak where verification starts to require c ≤ 0.
-pub const ZONE_MARGIN: f64 = 1.25;
 
 fn invalid(field: &str, problem: String) -> TrajectoryError {
     TrajectoryError::Invalid {

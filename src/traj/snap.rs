@@ -26,7 +26,7 @@
 
 use nalgebra::{DMatrix, Vector3};
 
-use super::TrajectoryError;
+use super::error::TrajectoryError;
 
 /// Coefficients per leg: `[axis][j]` for τ^j.
 type Leg = [[f64; 8]; 3];

@@ -16,7 +16,7 @@
 
 use nalgebra::{Point3, Vector3};
 
-use super::TrajectoryProblem;
+use super::problem::TrajectoryProblem;
 use crate::scene::keepout::Ellipsoid;
 
 /// An ordered tour.

@@ -1,4 +1,4 @@
-//! Verification of a plan between its nodes, and its resampling.
+//! Verification of a plan between its nodes.
 //!
 //! From every node the nonlinear dynamics (eqs. 4.1–4.4) are integrated by RK4
 //! with the first-order-hold controls at ≥ 100 Hz (`Tolerances::check_dt_s`),
@@ -13,17 +13,16 @@
 //! In the triggered line-of-sight mode (Problem 2 / 4) `line_of_sight` is the
 //! worst c₁ over the samples inside a trigger zone (within
 //! `los.trigger_radius_m` of a view; the optimiser works with a zone
-//! [`ZONE_MARGIN`](super::scvx::ZONE_MARGIN) times larger) and
+//! [`ZONE_MARGIN`](super::model::ZONE_MARGIN) times larger) and
 //! `slow_zone_speed` the largest speed there against `los.slow_speed_m_s`;
 //! `zone_samples` counts those samples.
 
-use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Vector3, Vector4};
 
 use super::discretize::propagate;
-use super::model::{boresight, los_value, rotation, Control, Model, State};
-use super::sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
-use super::scvx::Trajectory;
-use super::{LosMode, TrajectoryError, TrajectoryProblem};
+use super::error::TrajectoryError;
+use super::model::{boresight, los_value, Control, Model, State};
+use super::problem::{LosMode, TrajectoryProblem};
 
 /// Allowed excess of each constraint and the check step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -344,97 +343,5 @@ pub fn check(report: &VerificationReport, _tol: &Tolerances) -> Result<(), Traje
             limit: v.limit,
         }),
         None => Ok(()),
-    }
-}
-
-impl Trajectory {
-    /// The trajectory resampled at `rate_hz` (nonlinear propagation from each
-    /// node with the FOH controls, linear interpolation between 200 Hz steps),
-    /// with a view event at every view node.
-    pub fn sampled(&self, rate_hz: f64) -> SampledTrajectory {
-        let rate = if rate_hz.is_finite() && rate_hz > 0.0 {
-            rate_hz
-        } else {
-            10.0
-        };
-        let mut fine: Vec<(f64, State, Control)> = Vec::new();
-        for k in 0..self.segment_dt_s.len() {
-            let dt = self.segment_dt_s[k];
-            let t0 = self.node_times_s[k];
-            let steps = (dt / 0.005).ceil().max(1.0) as usize;
-            propagate(
-                &self.model,
-                &self.states[k],
-                &self.controls[k],
-                &self.controls[k + 1],
-                dt,
-                steps,
-                |t, x, u| {
-                    if t > 0.0 || k == 0 {
-                        fine.push((t0 + t, *x, *u));
-                    }
-                },
-            );
-        }
-        let tf = self.final_time_s();
-        let count = (tf * rate).floor() as usize;
-        let mut times: Vec<f64> = (0..=count).map(|i| i as f64 / rate).collect();
-        if times.last().is_some_and(|t| tf - t > 1e-9) {
-            times.push(tf);
-        }
-        let mut samples = Vec::with_capacity(times.len());
-        let mut j = 0;
-        for t in times {
-            while j + 2 < fine.len() && fine[j + 1].0 < t {
-                j += 1;
-            }
-            let (ta, xa, ua) = &fine[j];
-            let (tb, xb, ub) = &fine[(j + 1).min(fine.len() - 1)];
-            let a = if tb > ta {
-                ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let x = xa * (1.0 - a) + xb * a;
-            let u = ua * (1.0 - a) + ub * a;
-            samples.push(self.sample_at(t, &x, &u));
-        }
-        let views = self
-            .view_nodes
-            .iter()
-            .map(|&(k, v)| ViewEvent {
-                t_s: self.node_times_s[k],
-                view_id: v,
-                position_enu_m: Point3::from(self.states[k].fixed_rows::<3>(0).into_owned()),
-                look_at_enu_m: self.look_at_m[v],
-                kind: CaptureKind::View,
-            })
-            .collect();
-        SampledTrajectory { samples, views }
-    }
-
-    fn sample_at(&self, t: f64, x: &State, u: &Control) -> TrajectorySample {
-        let q = x.fixed_rows::<4>(6).into_owned();
-        let qn = q / q.norm();
-        let f = self.model.f(x, u);
-        let (c, _) = boresight(&qn);
-        // heading ψ = atan2(c_y, c_x) of the boresight c = R e₁, ċ = R (ω × e₁)
-        let om = x.fixed_rows::<3>(10).into_owned();
-        let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
-        let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
-        let yaw_rate = (c.x * cdot.y - c.y * cdot.x) / h2;
-        let uq =
-            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qn[0], qn[1], qn[2], qn[3]));
-        TrajectorySample {
-            t_s: t,
-            position_enu_m: Point3::from(x.fixed_rows::<3>(0).into_owned()),
-            velocity_enu_m_s: x.fixed_rows::<3>(3).into_owned(),
-            accel_enu_m_s2: f.fixed_rows::<3>(3).into_owned(),
-            attitude_wxyz: [uq.w, uq.i, uq.j, uq.k],
-            yaw_enu_rad: c.y.atan2(c.x),
-            yaw_rate_rad_s: yaw_rate,
-            thrust_n: u[0],
-            camera_pitch_rad: c.z.atan2(c.xy().norm()),
-        }
     }
 }

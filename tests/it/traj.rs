@@ -8,8 +8,8 @@ use rand_chacha::ChaCha8Rng;
 use scanplan::scene::keepout::Ellipsoid;
 use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
 use scanplan::traj::discretize::{propagate, segment};
+use scanplan::traj::model::model_of;
 use scanplan::traj::model::{Control, Model, State, NU, NX};
-use scanplan::traj::scvx::model_of;
 use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, of_problem, plan};
 use scanplan::traj::{
     solve, LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem,

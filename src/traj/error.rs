@@ -1,0 +1,60 @@
+//! The trajectory stage's error.
+
+/// A failure of the trajectory stage.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrajectoryError {
+    /// A constraint cannot be met (or is not met by the converged plan).
+    #[error("infeasible: {constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}")]
+    Infeasible {
+        /// Which constraint.
+        constraint: String,
+        /// Where, seconds from the start.
+        t_s: f64,
+        /// Its value there.
+        value: f64,
+        /// The limit it exceeds.
+        limit: f64,
+    },
+    /// The problem itself is malformed.
+    #[error("invalid trajectory problem: {field} {problem}")]
+    Invalid {
+        /// Which field.
+        field: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A requirement of the problem that no trajectory can meet, found before
+    /// optimising (which requirement, and the numbers that contradict it).
+    #[error("cannot be met: {requirement}: {detail}")]
+    Unreachable {
+        /// What is required (names the view, zone or field).
+        requirement: String,
+        /// Why it cannot be met, with the numbers.
+        detail: String,
+    },
+    /// SCvx stopped at `max_iterations` without converging: a buffer on a
+    /// linearised constraint (or the virtual control, or the step) is still
+    /// above its tolerance.
+    #[error("SCvx did not converge in {iterations} iterations: {constraint} is {value:.3e}, tolerance {tolerance:.3e}")]
+    NotConverged {
+        /// The constraint with slack, or `virtual_control` / `trust_region_step`.
+        constraint: String,
+        /// Its buffer (or norm) at the last iteration.
+        value: f64,
+        /// The convergence tolerance.
+        tolerance: f64,
+        /// Iterations run.
+        iterations: usize,
+    },
+    /// The initial guess could not be built (a degenerate tour).
+    #[error("initial guess: {0}")]
+    Guess(String),
+    /// The convex solver failed on a subproblem.
+    #[error("convex subproblem failed at SCvx iteration {iteration}: {status}")]
+    Solver {
+        /// The SCvx iteration.
+        iteration: usize,
+        /// The solver status.
+        status: String,
+    },
+}
