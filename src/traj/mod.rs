@@ -22,7 +22,6 @@ pub mod bench_problems;
 pub mod csv;
 pub mod discretize;
 mod error;
-pub mod guess;
 pub mod model;
 mod problem;
 pub mod sampled;

@@ -1,5 +1,5 @@
 //! A dynamically consistent first guess for SCvx (line of sight everywhere,
-//! Problem 1): a minimum-snap polynomial through the tour ([`super::snap`]),
+//! Problem 1): a minimum-snap polynomial through the tour ([`crate::traj::snap`]),
 //! mapped to states and controls by the quadrotor's differential flatness
 //! (Mellinger & Kumar 2011).
 //!
@@ -34,15 +34,15 @@
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3, Vector4};
 
-use super::error::TrajectoryError;
-use super::model::{Control, Model, State, G0};
-use super::problem::TrajectoryProblem;
-use super::snap::Snap;
 use crate::frames::wrap_pi;
+use crate::traj::error::TrajectoryError;
+use crate::traj::model::{Control, Model, State, G0};
+use crate::traj::problem::TrajectoryProblem;
+use crate::traj::snap::{LegPeaks, Snap};
 
 /// States, controls and segment times of a guess.
 #[derive(Debug, Clone)]
-pub struct Guess {
+pub(super) struct Guess {
     /// State at each node (y = 0; the caller integrates it).
     pub x: Vec<State>,
     /// Control at each node.
@@ -85,10 +85,27 @@ fn body_rate(r0: &Matrix3<f64>, rm: &Matrix3<f64>, rp: &Matrix3<f64>, h: f64) ->
     )
 }
 
+/// Leg i spans `seg_counts[i]` segments; its duration is kept within their
+/// segment-time bounds (1 % inside).
+struct Legs {
+    seg_counts: Vec<f64>,
+    smin: f64,
+    smax: f64,
+}
+
+impl Legs {
+    fn bounds(&self, i: usize, t: f64) -> f64 {
+        t.clamp(
+            self.seg_counts[i] * self.smin * 1.01,
+            self.seg_counts[i] * self.smax * 0.99,
+        )
+    }
+}
+
 /// The flatness guess through `waypoints_m` (start, views in tour order,
 /// end) with waypoint i on node `wp_nodes[i]`; `views[i]` is the view index
 /// of interior waypoint i (None for the ends).
-pub fn flat(
+pub(super) fn flat(
     model: &Model,
     p: &TrajectoryProblem,
     waypoints_m: &[Point3<f64>],
@@ -96,17 +113,64 @@ pub fn flat(
     views: &[Option<usize>],
     speed_fraction: f64,
 ) -> Result<Guess, TrajectoryError> {
-    let veh = &p.vehicle;
-    let n = p.nodes;
-    let m = waypoints_m.len() - 1;
     let (smin, smax) = p.segment_time_bounds_s;
     let wps: Vec<Vector3<f64>> = waypoints_m.iter().map(|w| w.coords).collect();
+    let legs = Legs {
+        seg_counts: wp_nodes.windows(2).map(|w| (w[1] - w[0]) as f64).collect(),
+        smin,
+        smax,
+    };
+    let (snap, durations) = timed_snap(p, &wps, &legs, speed_fraction)?;
+    if std::env::var_os("SCANPLAN_SCVX_TRACE").is_some() {
+        for (i, pk) in snap.leg_peaks().iter().enumerate() {
+            eprintln!(
+                "guess leg {i}: {:.2} m in {:.2} s over {} segments, peaks {pk:?}",
+                (wps[i + 1] - wps[i]).norm(),
+                durations[i],
+                legs.seg_counts[i]
+            );
+        }
+    }
+    let node_t = node_times_s(&snap, &durations, &legs.seg_counts, p.nodes)?;
+    let flight = Flight {
+        knots: heading_knots(p, model, &wps, views, &snap),
+        target_m: model.target_m,
+        snap,
+    };
+    let (mut xs, us) = flight.nodes(p, &node_t);
+    // the ends are level (the boundary conditions fix q_x = q_y = 0 at the end)
+    let n = p.nodes;
+    for k in [0, n - 1] {
+        let yaw = flight.yaw_at(node_t[k]);
+        let mut q = Vector4::new((yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin());
+        let nb = if k == 0 { 1 } else { n - 2 };
+        if q.dot(&xs[nb].fixed_rows::<4>(6)) < 0.0 {
+            q = -q;
+        }
+        xs[k].fixed_rows_mut::<4>(6).copy_from(&q);
+    }
+    let segment_dt_s = node_t.windows(2).map(|w| w[1] - w[0]).collect();
+    Ok(Guess {
+        x: xs,
+        u: us,
+        segment_dt_s,
+    })
+}
+
+/// The minimum-snap polynomial through `wps` with its leg durations:
+/// rest-to-rest leg times at the guess speed (vertical legs slower), then one
+/// uniform time scaling.
+fn timed_snap(
+    p: &TrajectoryProblem,
+    wps: &[Vector3<f64>],
+    legs: &Legs,
+    speed_fraction: f64,
+) -> Result<(Snap, Vec<f64>), TrajectoryError> {
+    let veh = &p.vehicle;
+    let m = wps.len() - 1;
     let tilt_guess = 0.8 * veh.max_tilt_rad;
     let a_c = 0.5 * G0 * tilt_guess.tan();
     let v_c = speed_fraction * veh.max_speed_m_s;
-    let seg_counts: Vec<f64> = wp_nodes.windows(2).map(|w| (w[1] - w[0]) as f64).collect();
-    let bounds =
-        |i: usize, t: f64| t.clamp(seg_counts[i] * smin * 1.01, seg_counts[i] * smax * 0.99);
     // rest-to-rest leg times at the guess speed (vertical legs slower)
     let mut durations: Vec<f64> = (0..m)
         .map(|i| {
@@ -127,18 +191,17 @@ pub fn flat(
             } else {
                 2.0 * (l / a_c).sqrt()
             };
-            bounds(i, t.max(0.4))
+            legs.bounds(i, t.max(0.4))
         })
         .collect();
     let accel: Vec<Option<Vector3<f64>>> = vec![None; m + 1];
-    let mut snap = Snap::through(&wps, &durations, &accel)?;
+    let mut snap = Snap::through(wps, &durations, &accel)?;
     // one uniform time scaling: the polynomial's shape is kept, its speeds
     // scale by 1/α and its accelerations by 1/α², so the peak speed becomes
     // `speed_fraction` of the limit unless a vertical rate or the
     // acceleration of 0.8 θ_max needs it slower
     let peaks = snap.leg_peaks();
-    let max_of =
-        |f: &dyn Fn(&super::snap::LegPeaks) -> f64| peaks.iter().map(f).fold(0.0, f64::max);
+    let max_of = |f: &dyn Fn(&LegPeaks) -> f64| peaks.iter().map(f).fold(0.0, f64::max);
     let alpha = [
         max_of(&|pk| pk.speed_m_s) / v_c,
         max_of(&|pk| pk.climb_m_s) / (PEAK_FRACTION * veh.max_climb_m_s),
@@ -149,24 +212,23 @@ pub fn flat(
     .fold(0.0, f64::max);
     if alpha.is_finite() && alpha > 0.0 && (alpha - 1.0).abs() > 1e-3 {
         for (i, d) in durations.iter_mut().enumerate() {
-            *d = bounds(i, *d * alpha);
+            *d = legs.bounds(i, *d * alpha);
         }
-        snap = Snap::through(&wps, &durations, &accel)?;
+        snap = Snap::through(wps, &durations, &accel)?;
     }
-    if std::env::var_os("SCANPLAN_SCVX_TRACE").is_some() {
-        for (i, pk) in snap.leg_peaks().iter().enumerate() {
-            eprintln!(
-                "guess leg {i}: {:.2} m in {:.2} s over {} segments, peaks {pk:?}",
-                (wps[i + 1] - wps[i]).norm(),
-                durations[i],
-                seg_counts[i]
-            );
-        }
-    }
-    // node times: each leg's nodes uniform in time
+    Ok((snap, durations))
+}
+
+/// Node times, s: each leg's nodes uniform in time.
+fn node_times_s(
+    snap: &Snap,
+    durations: &[f64],
+    seg_counts: &[f64],
+    n: usize,
+) -> Result<Vec<f64>, TrajectoryError> {
     let mut node_t = Vec::with_capacity(n);
     let starts = snap.leg_starts_s();
-    for i in 0..m {
+    for i in 0..durations.len() {
         let k = seg_counts[i] as usize;
         for j in 0..k {
             node_t.push(starts[i] + durations[i] * j as f64 / k as f64);
@@ -179,8 +241,21 @@ pub fn flat(
             node_t.len()
         )));
     }
-    // heading offsets at the views (look-at against target heading)
-    let knots: Vec<(f64, f64)> = (0..=m)
+    Ok(node_t)
+}
+
+/// The heading offset (look-at against target heading) at each waypoint, at
+/// the waypoint's time.
+fn heading_knots(
+    p: &TrajectoryProblem,
+    model: &Model,
+    wps: &[Vector3<f64>],
+    views: &[Option<usize>],
+    snap: &Snap,
+) -> Vec<(f64, f64)> {
+    let m = wps.len() - 1;
+    let starts = snap.leg_starts_s();
+    (0..=m)
         .map(|i| {
             let t = if i < m { starts[i] } else { snap.duration_s() };
             let off = match views[i] {
@@ -192,10 +267,27 @@ pub fn flat(
             };
             (t, off)
         })
-        .collect();
-    let yaw_at = |t: f64| -> f64 {
-        let r = snap.at(t).position_m;
-        let base = heading(&r, &model.target_m);
+        .collect()
+}
+
+/// Half-width of the central differences of the body rate and its
+/// derivative, s.
+const RATE_STEP_S: f64 = 0.02;
+
+/// The polynomial with its heading: the flat outputs (r, ψ) mapped to states.
+struct Flight {
+    snap: Snap,
+    /// (time s, heading offset rad) at each waypoint.
+    knots: Vec<(f64, f64)>,
+    target_m: Vector3<f64>,
+}
+
+impl Flight {
+    /// ψ(t): towards the target plus the offsets blended by a smoothstep.
+    fn yaw_at(&self, t: f64) -> f64 {
+        let knots = &self.knots;
+        let r = self.snap.at(t).position_m;
+        let base = heading(&r, &self.target_m);
         let i = knots
             .windows(2)
             .position(|w| t <= w[1].0)
@@ -205,70 +297,78 @@ pub fn flat(
         let s = ((t - t0) / (t1 - t0).max(1e-9)).clamp(0.0, 1.0);
         let s = s * s * (3.0 - 2.0 * s);
         base + o0 + wrap_pi(o1 - o0) * s
-    };
-    let rot_at = |t: f64| attitude(&snap.at(t).accel_m_s2, yaw_at(t));
-    let h = 0.02;
-    let span = snap.duration_s();
-    let rate_at = |t: f64| {
-        let (tm, tp) = ((t - h).max(0.0), (t + h).min(span));
+    }
+
+    fn rot_at(&self, t: f64) -> Matrix3<f64> {
+        attitude(&self.snap.at(t).accel_m_s2, self.yaw_at(t))
+    }
+
+    fn rate_at(&self, t: f64) -> Vector3<f64> {
+        let (tm, tp) = self.around(t);
         let hh = 0.5 * (tp - tm);
-        body_rate(&rot_at(t), &rot_at(tm), &rot_at(tp), hh.max(1e-9))
-    };
-    let jd = Vector3::from(veh.inertia_diag_kg_m2);
-    let mut xs = Vec::with_capacity(n);
-    let mut us = Vec::with_capacity(n);
-    let mut prev_q: Option<Vector4<f64>> = None;
-    for (k, &t) in node_t.iter().enumerate() {
-        let fo = snap.at(t);
-        let rot = rot_at(t);
-        let mut q = quat_wxyz(&rot);
-        if prev_q.is_some_and(|pq| pq.dot(&q) < 0.0) {
-            q = -q;
-        }
-        prev_q = Some(q);
-        let at_end = k == 0 || k == n - 1;
-        let w = if at_end { Vector3::zeros() } else { rate_at(t) };
-        let (tm, tp) = ((t - h).max(0.0), (t + h).min(span));
-        let wdot = if at_end {
-            Vector3::zeros()
-        } else {
-            (rate_at(tp) - rate_at(tm)) / (tp - tm).max(1e-9)
-        };
-        let tau = jd.component_mul(&wdot) + w.cross(&jd.component_mul(&w));
-        let thrust = (veh.mass_kg * (fo.accel_m_s2 + Vector3::new(0.0, 0.0, G0)).norm())
-            .clamp(veh.thrust_min_n, veh.thrust_max_n);
-        let mut x = State::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&fo.position_m);
-        if !at_end {
-            x.fixed_rows_mut::<3>(3).copy_from(&fo.velocity_m_s);
-        }
-        x.fixed_rows_mut::<4>(6).copy_from(&q);
-        x.fixed_rows_mut::<3>(10).copy_from(&w);
-        xs.push(x);
-        let lim = veh.max_torque_nm;
-        us.push(Control::new(
-            thrust,
-            tau.x.clamp(-lim, lim),
-            tau.y.clamp(-lim, lim),
-            tau.z.clamp(-lim, lim),
-        ));
+        body_rate(
+            &self.rot_at(t),
+            &self.rot_at(tm),
+            &self.rot_at(tp),
+            hh.max(1e-9),
+        )
     }
-    // the ends are level (the boundary conditions fix q_x = q_y = 0 at the end)
-    for k in [0, n - 1] {
-        let yaw = yaw_at(node_t[k]);
-        let mut q = Vector4::new((yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin());
-        let nb = if k == 0 { 1 } else { n - 2 };
-        if q.dot(&xs[nb].fixed_rows::<4>(6)) < 0.0 {
-            q = -q;
-        }
-        xs[k].fixed_rows_mut::<4>(6).copy_from(&q);
+
+    /// t ∓ [`RATE_STEP_S`] within the flight.
+    fn around(&self, t: f64) -> (f64, f64) {
+        let h = RATE_STEP_S;
+        ((t - h).max(0.0), (t + h).min(self.snap.duration_s()))
     }
-    let segment_dt_s = node_t.windows(2).map(|w| w[1] - w[0]).collect();
-    Ok(Guess {
-        x: xs,
-        u: us,
-        segment_dt_s,
-    })
+
+    /// States and controls at the node times (quaternions sign-continuous,
+    /// rest at the ends, thrust and torques within their limits).
+    fn nodes(&self, p: &TrajectoryProblem, node_t: &[f64]) -> (Vec<State>, Vec<Control>) {
+        let veh = &p.vehicle;
+        let n = node_t.len();
+        let jd = Vector3::from(veh.inertia_diag_kg_m2);
+        let mut xs = Vec::with_capacity(n);
+        let mut us = Vec::with_capacity(n);
+        let mut prev_q: Option<Vector4<f64>> = None;
+        for (k, &t) in node_t.iter().enumerate() {
+            let fo = self.snap.at(t);
+            let mut q = quat_wxyz(&self.rot_at(t));
+            if prev_q.is_some_and(|pq| pq.dot(&q) < 0.0) {
+                q = -q;
+            }
+            prev_q = Some(q);
+            let at_end = k == 0 || k == n - 1;
+            let w = if at_end {
+                Vector3::zeros()
+            } else {
+                self.rate_at(t)
+            };
+            let (tm, tp) = self.around(t);
+            let wdot = if at_end {
+                Vector3::zeros()
+            } else {
+                (self.rate_at(tp) - self.rate_at(tm)) / (tp - tm).max(1e-9)
+            };
+            let tau = jd.component_mul(&wdot) + w.cross(&jd.component_mul(&w));
+            let thrust = (veh.mass_kg * (fo.accel_m_s2 + Vector3::new(0.0, 0.0, G0)).norm())
+                .clamp(veh.thrust_min_n, veh.thrust_max_n);
+            let mut x = State::zeros();
+            x.fixed_rows_mut::<3>(0).copy_from(&fo.position_m);
+            if !at_end {
+                x.fixed_rows_mut::<3>(3).copy_from(&fo.velocity_m_s);
+            }
+            x.fixed_rows_mut::<4>(6).copy_from(&q);
+            x.fixed_rows_mut::<3>(10).copy_from(&w);
+            xs.push(x);
+            let lim = veh.max_torque_nm;
+            us.push(Control::new(
+                thrust,
+                tau.x.clamp(-lim, lim),
+                tau.y.clamp(-lim, lim),
+                tau.z.clamp(-lim, lim),
+            ));
+        }
+        (xs, us)
+    }
 }
 
 #[cfg(test)]
