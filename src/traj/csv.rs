@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
 
 use super::model::{boresight, rotation, Control, State};
-use super::sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
+use super::sampled::{interpolate, CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
 use crate::frames::Geodetic;
 use crate::output::{write_atomic, OutputError};
@@ -155,14 +155,7 @@ impl Dense {
             return None;
         }
         let j = f.partition_point(|e| e.0 < t).saturating_sub(1);
-        let (ta, xa, ua) = &f[j];
-        let (tb, xb, ub) = &f[(j + 1).min(f.len() - 1)];
-        let a = if tb > ta {
-            ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        Some((xa * (1.0 - a) + xb * a, ua * (1.0 - a) + ub * a))
+        Some(interpolate(f, j, t))
     }
 }
 
@@ -191,75 +184,90 @@ pub fn write(
     if let Some(h) = meta.home_enu_m {
         text.push_str(&format!("# home_enu_m={} {} {}\n", h.x, h.y, h.z));
     }
-    text.push_str(&COLUMNS.join(","));
-    text.push('\n');
     let dense = nodes.map(Dense::of);
-    let empty3 = ["", "", ""].map(String::from);
-    for (i, s) in traj.samples.iter().enumerate() {
-        let (om, tq) = match dense.as_ref().and_then(|d| d.at(s.t_s)) {
-            Some((x, u)) => ([x[10], x[11], x[12]].map(num), [u[1], u[2], u[3]].map(num)),
-            None => (empty3.clone(), empty3.clone()),
-        };
-        let c = camera_axis(&s.attitude_wxyz);
-        let mut f: Vec<String> = vec!["sample".into(), i.to_string(), num(s.t_s)];
-        f.extend(s.position_enu_m.iter().map(|x| num(*x)));
-        f.extend(s.velocity_enu_m_s.iter().map(|x| num(*x)));
-        f.extend(s.accel_enu_m_s2.iter().map(|x| num(*x)));
-        f.extend(s.attitude_wxyz.iter().map(|x| num(*x)));
-        f.extend(om);
-        f.extend([num(0.0), num(0.0), num(s.thrust_n)]);
-        f.extend(tq);
-        f.extend(c.iter().map(|x| num(*x)));
-        f.extend([s.yaw_enu_rad, s.yaw_rate_rad_s, s.camera_pitch_rad].map(num));
-        f.extend(empty3.clone());
-        text.push_str(&f.join(","));
-        text.push('\n');
-    }
+    let mut lines = vec![COLUMNS.join(",")];
+    lines.extend(
+        traj.samples
+            .iter()
+            .enumerate()
+            .map(|(i, s)| sample_row(i, s, dense.as_ref())),
+    );
     if let Some(tr) = nodes {
-        for k in 0..tr.states.len() {
-            let (x, u) = (&tr.states[k], &tr.controls[k]);
-            let q = x.fixed_rows::<4>(6).into_owned();
-            let qn = q / q.norm();
-            let uq = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                qn[0], qn[1], qn[2], qn[3],
-            ));
-            let (c, _) = boresight(&qn);
-            let om = x.fixed_rows::<3>(10).into_owned();
-            let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
-            let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
-            let acc = tr.model.f(x, u).fixed_rows::<3>(3).into_owned();
-            let mut f: Vec<String> = vec!["node".into(), k.to_string(), num(tr.node_times_s[k])];
-            f.extend((0..6).map(|i| num(x[i])));
-            f.extend(acc.iter().map(|x| num(*x)));
-            f.extend([uq.w, uq.i, uq.j, uq.k].map(num));
-            f.extend(om.iter().map(|x| num(*x)));
-            f.extend([num(0.0), num(0.0), num(u[0])]);
-            f.extend((1..4).map(|i| num(u[i])));
-            f.extend(c.iter().map(|x| num(*x)));
-            f.extend([
-                num(c.y.atan2(c.x)),
-                num((c.x * cdot.y - c.y * cdot.x) / h2),
-                num(c.z.atan2(c.xy().norm())),
-            ]);
-            f.extend(empty3.clone());
-            text.push_str(&f.join(","));
-            text.push('\n');
-        }
+        lines.extend((0..tr.states.len()).map(|k| node_row(tr, k)));
     }
-    for v in &traj.views {
-        let kind = match v.kind {
-            CaptureKind::View => "view",
-            CaptureKind::InPassing => "capture",
-        };
-        let mut f: Vec<String> = vec![kind.into(), v.view_id.to_string(), num(v.t_s)];
-        f.extend(v.position_enu_m.iter().map(|x| num(*x)));
-        f.extend(std::iter::repeat_n(String::new(), 25));
-        f.extend(v.look_at_enu_m.iter().map(|x| num(*x)));
-        text.push_str(&f.join(","));
+    lines.extend(traj.views.iter().map(view_row));
+    for l in lines {
+        text.push_str(&l);
         text.push('\n');
     }
     write_atomic(path, |w| w.write_all(text.as_bytes()))?;
     Ok(())
+}
+
+fn empty3() -> [String; 3] {
+    ["", "", ""].map(String::from)
+}
+
+/// The `sample` row of sample `i` (ω and τ from `dense` when given).
+fn sample_row(i: usize, s: &TrajectorySample, dense: Option<&Dense>) -> String {
+    let (om, tq) = match dense.and_then(|d| d.at(s.t_s)) {
+        Some((x, u)) => ([x[10], x[11], x[12]].map(num), [u[1], u[2], u[3]].map(num)),
+        None => (empty3(), empty3()),
+    };
+    let c = camera_axis(&s.attitude_wxyz);
+    let mut f: Vec<String> = vec!["sample".into(), i.to_string(), num(s.t_s)];
+    f.extend(s.position_enu_m.iter().map(|x| num(*x)));
+    f.extend(s.velocity_enu_m_s.iter().map(|x| num(*x)));
+    f.extend(s.accel_enu_m_s2.iter().map(|x| num(*x)));
+    f.extend(s.attitude_wxyz.iter().map(|x| num(*x)));
+    f.extend(om);
+    f.extend([num(0.0), num(0.0), num(s.thrust_n)]);
+    f.extend(tq);
+    f.extend(c.iter().map(|x| num(*x)));
+    f.extend([s.yaw_enu_rad, s.yaw_rate_rad_s, s.camera_pitch_rad].map(num));
+    f.extend(empty3());
+    f.join(",")
+}
+
+/// The `node` row of node `k` of the optimiser's trajectory.
+fn node_row(tr: &Trajectory, k: usize) -> String {
+    let (x, u) = (&tr.states[k], &tr.controls[k]);
+    let q = x.fixed_rows::<4>(6).into_owned();
+    let qn = q / q.norm();
+    let uq = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qn[0], qn[1], qn[2], qn[3]));
+    let (c, _) = boresight(&qn);
+    let om = x.fixed_rows::<3>(10).into_owned();
+    let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
+    let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
+    let acc = tr.model.f(x, u).fixed_rows::<3>(3).into_owned();
+    let mut f: Vec<String> = vec!["node".into(), k.to_string(), num(tr.node_times_s[k])];
+    f.extend((0..6).map(|i| num(x[i])));
+    f.extend(acc.iter().map(|x| num(*x)));
+    f.extend([uq.w, uq.i, uq.j, uq.k].map(num));
+    f.extend(om.iter().map(|x| num(*x)));
+    f.extend([num(0.0), num(0.0), num(u[0])]);
+    f.extend((1..4).map(|i| num(u[i])));
+    f.extend(c.iter().map(|x| num(*x)));
+    f.extend([
+        num(c.y.atan2(c.x)),
+        num((c.x * cdot.y - c.y * cdot.x) / h2),
+        num(c.z.atan2(c.xy().norm())),
+    ]);
+    f.extend(empty3());
+    f.join(",")
+}
+
+/// The `view` or `capture` row of a view event.
+fn view_row(v: &ViewEvent) -> String {
+    let kind = match v.kind {
+        CaptureKind::View => "view",
+        CaptureKind::InPassing => "capture",
+    };
+    let mut f: Vec<String> = vec![kind.into(), v.view_id.to_string(), num(v.t_s)];
+    f.extend(v.position_enu_m.iter().map(|x| num(*x)));
+    f.extend(std::iter::repeat_n(String::new(), 25));
+    f.extend(v.look_at_enu_m.iter().map(|x| num(*x)));
+    f.join(",")
 }
 
 struct Row<'a> {
@@ -383,194 +391,249 @@ pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
         path: path.to_path_buf(),
         source,
     })?;
-    let mut meta = CsvMeta::default();
-    let mut header_seen = false;
-    let mut samples: Vec<TrajectorySample> = Vec::new();
-    let mut views: Vec<ViewEvent> = Vec::new();
-    let mut view_lines: Vec<usize> = Vec::new();
-    let mut nodes = 0usize;
-    let mut last_node_t = f64::NEG_INFINITY;
+    let mut r = Reader {
+        path,
+        meta: CsvMeta::default(),
+        header_seen: false,
+        samples: Vec::new(),
+        views: Vec::new(),
+        view_lines: Vec::new(),
+        nodes: 0,
+        last_node_t: f64::NEG_INFINITY,
+    };
     for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
         let l = raw.trim_end_matches('\r');
-        if l.trim().is_empty() {
-            continue;
+        if !l.trim().is_empty() {
+            r.line(i + 1, l)?;
         }
-        if !header_seen {
+    }
+    r.finish(text.lines().count())
+}
+
+/// What [`read`] has read so far.
+struct Reader<'a> {
+    path: &'a Path,
+    meta: CsvMeta,
+    header_seen: bool,
+    samples: Vec<TrajectorySample>,
+    views: Vec<ViewEvent>,
+    /// The line of each view.
+    view_lines: Vec<usize>,
+    nodes: usize,
+    last_node_t: f64,
+}
+
+impl Reader<'_> {
+    fn parse_err(&self, line: usize, column: usize, name: &str, message: String) -> CsvError {
+        CsvError::Parse {
+            path: self.path.to_path_buf(),
+            line,
+            column,
+            name: name.into(),
+            message,
+        }
+    }
+
+    /// One non-empty line `l` (number `line`).
+    fn line(&mut self, line: usize, l: &str) -> Result<(), CsvError> {
+        if !self.header_seen {
             if let Some(m) = l.strip_prefix('#') {
-                parse_meta(path, line, m, &mut meta)?;
-                continue;
+                return parse_meta(self.path, line, m, &mut self.meta);
             }
-            let got: Vec<&str> = l.split(',').map(str::trim).collect();
-            for (c, want) in COLUMNS.iter().enumerate() {
-                if got.get(c) != Some(want) {
-                    return Err(CsvError::Parse {
-                        path: path.to_path_buf(),
-                        line,
-                        column: c + 1,
-                        name: (*want).into(),
-                        message: format!(
-                            "header has {:?}, expected {want:?} (header: {})",
-                            got.get(c).copied().unwrap_or(""),
-                            COLUMNS.join(",")
-                        ),
-                    });
-                }
-            }
-            if got.len() != COLUMNS.len() {
-                return Err(CsvError::Parse {
-                    path: path.to_path_buf(),
-                    line,
-                    column: COLUMNS.len() + 1,
-                    name: "(end)".into(),
-                    message: format!(
-                        "header has {} columns, expected {}",
-                        got.len(),
-                        COLUMNS.len()
-                    ),
-                });
-            }
-            header_seen = true;
-            continue;
+            self.header(line, l)?;
+            self.header_seen = true;
+            return Ok(());
         }
         let fields: Vec<&str> = l.split(',').collect();
         if fields.len() != COLUMNS.len() {
-            return Err(CsvError::Parse {
-                path: path.to_path_buf(),
+            return Err(self.parse_err(
                 line,
-                column: fields.len().min(COLUMNS.len()),
-                name: COLUMNS[fields.len().clamp(1, COLUMNS.len()) - 1].into(),
-                message: format!("{} fields, expected {}", fields.len(), COLUMNS.len()),
-            });
+                fields.len().min(COLUMNS.len()),
+                COLUMNS[fields.len().clamp(1, COLUMNS.len()) - 1],
+                format!("{} fields, expected {}", fields.len(), COLUMNS.len()),
+            ));
         }
-        let row = Row { path, line, fields };
+        let row = Row {
+            path: self.path,
+            line,
+            fields,
+        };
         let kind = row.fields[0].trim();
         match kind {
-            "sample" | "node" => {
-                let idx = row.index()?;
-                let t_s = row.f(2)?;
-                let r = row.v3(3)?;
-                let v = row.v3(6)?;
-                let a = row.v3(9)?;
-                let q = [row.f(12)?, row.f(13)?, row.f(14)?, row.f(15)?];
-                let qn = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-                if (qn - 1.0).abs() > 1e-6 {
-                    return Err(row.err(12, format!("quaternion norm {qn}, expected 1")));
-                }
-                for c in 16..19 {
-                    row.opt(c)?;
-                }
-                row.f(19)?;
-                row.f(20)?;
-                let thrust_n = row.f(21)?;
-                if thrust_n < 0.0 {
-                    return Err(row.err(21, format!("thrust {thrust_n} N, expected >= 0")));
-                }
-                for c in 22..25 {
-                    row.opt(c)?;
-                }
-                row.v3(25)?;
-                let yaw = row.f(28)?;
-                let yaw_rate = row.f(29)?;
-                let pitch = row.f(30)?;
-                row.empty(31..34, kind)?;
-                if kind == "node" {
-                    if idx != nodes {
-                        return Err(row.err(1, format!("node {idx}, expected {nodes}")));
-                    }
-                    if t_s < last_node_t {
-                        return Err(row.err(2, format!("t_s {t_s} decreases from {last_node_t}")));
-                    }
-                    last_node_t = t_s;
-                    nodes += 1;
-                    continue;
-                }
-                if idx != samples.len() {
-                    return Err(row.err(1, format!("sample {idx}, expected {}", samples.len())));
-                }
-                if let Some(prev) = samples.last() {
-                    if t_s <= prev.t_s {
-                        return Err(
-                            row.err(2, format!("t_s {t_s} does not increase from {}", prev.t_s))
-                        );
-                    }
-                }
-                samples.push(TrajectorySample {
-                    t_s,
-                    position_enu_m: Point3::from(r),
-                    velocity_enu_m_s: v,
-                    accel_enu_m_s2: a,
-                    attitude_wxyz: q,
-                    yaw_enu_rad: yaw,
-                    yaw_rate_rad_s: yaw_rate,
-                    thrust_n,
-                    camera_pitch_rad: pitch,
-                });
-            }
-            "view" | "capture" => {
-                let view_id = row.index()?;
-                let t_s = row.f(2)?;
-                let r = row.v3(3)?;
-                row.empty(6..31, kind)?;
-                let look = row.v3(31)?;
-                if let Some(prev) = views.last() {
-                    if t_s < prev.t_s {
-                        return Err(row.err(2, format!("t_s {t_s} decreases from {}", prev.t_s)));
-                    }
-                }
-                view_lines.push(line);
-                views.push(ViewEvent {
-                    t_s,
-                    view_id,
-                    position_enu_m: Point3::from(r),
-                    look_at_enu_m: Point3::from(look),
-                    kind: if kind == "view" {
-                        CaptureKind::View
-                    } else {
-                        CaptureKind::InPassing
-                    },
-                });
-            }
-            other => {
-                return Err(row.err(
-                    0,
-                    format!("{other:?}, expected sample, node, view or capture"),
-                ))
-            }
+            "sample" | "node" => self.state_row(&row, kind),
+            "view" | "capture" => self.view_row(&row, kind),
+            other => Err(row.err(
+                0,
+                format!("{other:?}, expected sample, node, view or capture"),
+            )),
         }
     }
-    if !header_seen {
-        return Err(CsvError::Parse {
-            path: path.to_path_buf(),
-            line: text.lines().count().max(1),
-            column: 1,
-            name: "kind".into(),
-            message: format!("no header line (expected {})", COLUMNS.join(",")),
-        });
+
+    /// The header line: exactly [`COLUMNS`].
+    fn header(&self, line: usize, l: &str) -> Result<(), CsvError> {
+        let got: Vec<&str> = l.split(',').map(str::trim).collect();
+        for (c, want) in COLUMNS.iter().enumerate() {
+            if got.get(c) != Some(want) {
+                return Err(self.parse_err(
+                    line,
+                    c + 1,
+                    want,
+                    format!(
+                        "header has {:?}, expected {want:?} (header: {})",
+                        got.get(c).copied().unwrap_or(""),
+                        COLUMNS.join(",")
+                    ),
+                ));
+            }
+        }
+        if got.len() != COLUMNS.len() {
+            return Err(self.parse_err(
+                line,
+                COLUMNS.len() + 1,
+                "(end)",
+                format!(
+                    "header has {} columns, expected {}",
+                    got.len(),
+                    COLUMNS.len()
+                ),
+            ));
+        }
+        Ok(())
     }
-    if samples.len() < 2 {
-        return Err(CsvError::TooShort {
-            path: path.to_path_buf(),
-            samples: samples.len(),
-        });
+
+    /// A `sample` or `node` row.
+    fn state_row(&mut self, row: &Row<'_>, kind: &str) -> Result<(), CsvError> {
+        let (idx, sample) = parse_state(row, kind)?;
+        let t_s = sample.t_s;
+        if kind == "node" {
+            if idx != self.nodes {
+                return Err(row.err(1, format!("node {idx}, expected {}", self.nodes)));
+            }
+            if t_s < self.last_node_t {
+                return Err(row.err(2, format!("t_s {t_s} decreases from {}", self.last_node_t)));
+            }
+            self.last_node_t = t_s;
+            self.nodes += 1;
+            return Ok(());
+        }
+        if idx != self.samples.len() {
+            return Err(row.err(1, format!("sample {idx}, expected {}", self.samples.len())));
+        }
+        if let Some(prev) = self.samples.last() {
+            if t_s <= prev.t_s {
+                return Err(row.err(2, format!("t_s {t_s} does not increase from {}", prev.t_s)));
+            }
+        }
+        self.samples.push(sample);
+        Ok(())
     }
-    let tf = samples.last().map_or(0.0, |s| s.t_s);
-    if let Some(i) = views.iter().position(|v| v.t_s > tf + 1e-9) {
-        let v = &views[i];
-        return Err(CsvError::Parse {
-            path: path.to_path_buf(),
-            line: view_lines[i],
-            column: 3,
-            name: "t_s".into(),
-            message: format!(
-                "view {} at {} s is after the last sample ({tf} s)",
-                v.view_id, v.t_s
-            ),
+
+    /// A `view` or `capture` row.
+    fn view_row(&mut self, row: &Row<'_>, kind: &str) -> Result<(), CsvError> {
+        let view_id = row.index()?;
+        let t_s = row.f(2)?;
+        let r = row.v3(3)?;
+        row.empty(6..31, kind)?;
+        let look = row.v3(31)?;
+        if let Some(prev) = self.views.last() {
+            if t_s < prev.t_s {
+                return Err(row.err(2, format!("t_s {t_s} decreases from {}", prev.t_s)));
+            }
+        }
+        self.view_lines.push(row.line);
+        self.views.push(ViewEvent {
+            t_s,
+            view_id,
+            position_enu_m: Point3::from(r),
+            look_at_enu_m: Point3::from(look),
+            kind: if kind == "view" {
+                CaptureKind::View
+            } else {
+                CaptureKind::InPassing
+            },
         });
+        Ok(())
     }
-    Ok(TrajectoryFile {
-        meta,
-        trajectory: SampledTrajectory { samples, views },
-        nodes,
-    })
+
+    /// The file after its last line (`n_lines` lines).
+    fn finish(self, n_lines: usize) -> Result<TrajectoryFile, CsvError> {
+        if !self.header_seen {
+            return Err(self.parse_err(
+                n_lines.max(1),
+                1,
+                "kind",
+                format!("no header line (expected {})", COLUMNS.join(",")),
+            ));
+        }
+        if self.samples.len() < 2 {
+            return Err(CsvError::TooShort {
+                path: self.path.to_path_buf(),
+                samples: self.samples.len(),
+            });
+        }
+        let tf = self.samples.last().map_or(0.0, |s| s.t_s);
+        if let Some(i) = self.views.iter().position(|v| v.t_s > tf + 1e-9) {
+            let v = &self.views[i];
+            return Err(self.parse_err(
+                self.view_lines[i],
+                3,
+                "t_s",
+                format!(
+                    "view {} at {} s is after the last sample ({tf} s)",
+                    v.view_id, v.t_s
+                ),
+            ));
+        }
+        Ok(TrajectoryFile {
+            meta: self.meta,
+            trajectory: SampledTrajectory {
+                samples: self.samples,
+                views: self.views,
+            },
+            nodes: self.nodes,
+        })
+    }
+}
+
+/// The index and the sample of a `sample` or `node` row, every column checked.
+fn parse_state(row: &Row<'_>, kind: &str) -> Result<(usize, TrajectorySample), CsvError> {
+    let idx = row.index()?;
+    let t_s = row.f(2)?;
+    let r = row.v3(3)?;
+    let v = row.v3(6)?;
+    let a = row.v3(9)?;
+    let q = [row.f(12)?, row.f(13)?, row.f(14)?, row.f(15)?];
+    let qn = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (qn - 1.0).abs() > 1e-6 {
+        return Err(row.err(12, format!("quaternion norm {qn}, expected 1")));
+    }
+    for c in 16..19 {
+        row.opt(c)?;
+    }
+    row.f(19)?;
+    row.f(20)?;
+    let thrust_n = row.f(21)?;
+    if thrust_n < 0.0 {
+        return Err(row.err(21, format!("thrust {thrust_n} N, expected >= 0")));
+    }
+    for c in 22..25 {
+        row.opt(c)?;
+    }
+    row.v3(25)?;
+    let yaw = row.f(28)?;
+    let yaw_rate = row.f(29)?;
+    let pitch = row.f(30)?;
+    row.empty(31..34, kind)?;
+    let sample = TrajectorySample {
+        t_s,
+        position_enu_m: Point3::from(r),
+        velocity_enu_m_s: v,
+        accel_enu_m_s2: a,
+        attitude_wxyz: q,
+        yaw_enu_rad: yaw,
+        yaw_rate_rad_s: yaw_rate,
+        thrust_n,
+        camera_pitch_rad: pitch,
+    };
+    Ok((idx, sample))
 }

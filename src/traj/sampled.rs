@@ -99,6 +99,19 @@ impl SampledTrajectory {
     }
 }
 
+/// The state and control at `t` between the [`Trajectory::dense`] samples `j`
+/// and `j + 1` (linear; clamped to them).
+pub(super) fn interpolate(fine: &[(f64, State, Control)], j: usize, t: f64) -> (State, Control) {
+    let (ta, xa, ua) = &fine[j];
+    let (tb, xb, ub) = &fine[(j + 1).min(fine.len() - 1)];
+    let a = if tb > ta {
+        ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (xa * (1.0 - a) + xb * a, ua * (1.0 - a) + ub * a)
+}
+
 impl Trajectory {
     /// The state and control from every node propagated by the nonlinear
     /// dynamics with the FOH controls every [`DENSE_STEP_S`] (each node once),
@@ -147,15 +160,7 @@ impl Trajectory {
             while j + 2 < fine.len() && fine[j + 1].0 < t {
                 j += 1;
             }
-            let (ta, xa, ua) = &fine[j];
-            let (tb, xb, ub) = &fine[(j + 1).min(fine.len() - 1)];
-            let a = if tb > ta {
-                ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let x = xa * (1.0 - a) + xb * a;
-            let u = ua * (1.0 - a) + ub * a;
+            let (x, u) = interpolate(&fine, j, t);
             samples.push(self.sample_at(t, &x, &u));
         }
         let views = self

@@ -71,6 +71,50 @@ fn basis_row(r: usize, tau_is_one: bool) -> [f64; 8] {
     row
 }
 
+/// The linear system of the coefficients, filled one row at a time.
+struct System<'a> {
+    durations_s: &'a [f64],
+    dim: usize,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    row: usize,
+}
+
+impl<'a> System<'a> {
+    fn new(durations_s: &'a [f64]) -> Self {
+        let dim = 8 * durations_s.len();
+        Self {
+            durations_s,
+            dim,
+            a: DMatrix::zeros(dim, dim),
+            b: DMatrix::zeros(dim, 3),
+            row: 0,
+        }
+    }
+
+    /// One row: Σ sign · dʳ/dtʳ of the basis at τ = 0 or 1 of each `(leg, r,
+    /// τ is 1, sign)` term (scaled by T^−r) = `rhs` per axis, scaled to unit
+    /// ∞-norm.
+    fn put(&mut self, terms: &[(usize, usize, bool, f64)], rhs: Vector3<f64>) {
+        let (row, dim) = (self.row, self.dim);
+        for &(leg, r, one, sign) in terms {
+            let scale = sign / self.durations_s[leg].powi(r as i32);
+            for (j, v) in basis_row(r, one).iter().enumerate() {
+                self.a[(row, 8 * leg + j)] += v * scale;
+            }
+        }
+        let norm = (0..dim).map(|c| self.a[(row, c)].abs()).fold(0.0, f64::max);
+        let s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
+        for c in 0..dim {
+            self.a[(row, c)] *= s;
+        }
+        for ax in 0..3 {
+            self.b[(row, ax)] = rhs[ax] * s;
+        }
+        self.row += 1;
+    }
+}
+
 impl Snap {
     /// The minimum-snap polynomial through `waypoints_m` (≥ 2) with leg
     /// durations `durations_s` (one fewer, each > 0), at rest at both ends;
@@ -94,95 +138,38 @@ impl Snap {
                 "a leg duration is {t} s, expected > 0"
             )));
         }
-        let dim = 8 * m;
-        let mut a = DMatrix::<f64>::zeros(dim, dim);
-        let mut b = DMatrix::<f64>::zeros(dim, 3);
-        let mut row = 0;
-        let col = |leg: usize| 8 * leg;
-        // put one row: entries of `coeffs` on `leg` scaled by T^−r, rhs per axis
-        let put = |a: &mut DMatrix<f64>,
-                   b: &mut DMatrix<f64>,
-                   row: &mut usize,
-                   terms: &[(usize, usize, bool, f64)],
-                   rhs: Vector3<f64>| {
-            for &(leg, r, one, sign) in terms {
-                let scale = sign / durations_s[leg].powi(r as i32);
-                for (j, v) in basis_row(r, one).iter().enumerate() {
-                    a[(*row, col(leg) + j)] += v * scale;
-                }
-            }
-            let norm = (0..dim).map(|c| a[(*row, c)].abs()).fold(0.0, f64::max);
-            let s = if norm > 0.0 { 1.0 / norm } else { 1.0 };
-            for c in 0..dim {
-                a[(*row, c)] *= s;
-            }
-            for ax in 0..3 {
-                b[(*row, ax)] = rhs[ax] * s;
-            }
-            *row += 1;
-        };
+        let mut sys = System::new(durations_s);
         for leg in 0..m {
-            put(
-                &mut a,
-                &mut b,
-                &mut row,
-                &[(leg, 0, false, 1.0)],
-                waypoints_m[leg],
-            );
-            put(
-                &mut a,
-                &mut b,
-                &mut row,
-                &[(leg, 0, true, 1.0)],
-                waypoints_m[leg + 1],
-            );
+            sys.put(&[(leg, 0, false, 1.0)], waypoints_m[leg]);
+            sys.put(&[(leg, 0, true, 1.0)], waypoints_m[leg + 1]);
         }
         for r in 1..=3 {
-            put(
-                &mut a,
-                &mut b,
-                &mut row,
-                &[(0, r, false, 1.0)],
-                Vector3::zeros(),
-            );
-            put(
-                &mut a,
-                &mut b,
-                &mut row,
-                &[(m - 1, r, true, 1.0)],
-                Vector3::zeros(),
-            );
+            sys.put(&[(0, r, false, 1.0)], Vector3::zeros());
+            sys.put(&[(m - 1, r, true, 1.0)], Vector3::zeros());
         }
         for (w, &fixed) in accel_m_s2.iter().enumerate().take(m).skip(1) {
             for r in 1..=6 {
                 match (fixed, r) {
-                    (Some(acc), 2) => {
-                        put(&mut a, &mut b, &mut row, &[(w - 1, 2, true, 1.0)], acc);
-                    }
-                    (Some(acc), 5) => {
-                        put(&mut a, &mut b, &mut row, &[(w, 2, false, 1.0)], acc);
-                    }
-                    _ => put(
-                        &mut a,
-                        &mut b,
-                        &mut row,
+                    (Some(acc), 2) => sys.put(&[(w - 1, 2, true, 1.0)], acc),
+                    (Some(acc), 5) => sys.put(&[(w, 2, false, 1.0)], acc),
+                    _ => sys.put(
                         &[(w - 1, r, true, 1.0), (w, r, false, -1.0)],
                         Vector3::zeros(),
                     ),
                 }
             }
         }
-        debug_assert_eq!(row, dim);
-        let x = a
-            .lu()
-            .solve(&b)
-            .ok_or_else(|| TrajectoryError::Guess("the minimum-snap system is singular".into()))?;
+        debug_assert_eq!(sys.row, sys.dim);
+        let x =
+            sys.a.lu().solve(&sys.b).ok_or_else(|| {
+                TrajectoryError::Guess("the minimum-snap system is singular".into())
+            })?;
         let legs = (0..m)
             .map(|leg| {
                 let mut c = [[0.0; 8]; 3];
                 for (ax, ca) in c.iter_mut().enumerate() {
                     for (j, v) in ca.iter_mut().enumerate() {
-                        *v = x[(col(leg) + j, ax)];
+                        *v = x[(8 * leg + j, ax)];
                     }
                 }
                 c

@@ -22,7 +22,7 @@ use nalgebra::{Vector3, Vector4};
 use super::discretize::propagate;
 use super::error::TrajectoryError;
 use super::model::{boresight, los_value, Control, Model, State};
-use super::problem::{LosMode, TrajectoryProblem};
+use super::problem::{LosMode, TrajectoryProblem, VehicleParams};
 
 /// Allowed excess of each constraint and the check step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,14 +166,6 @@ pub fn verify(
     view_nodes: &[(usize, usize)],
     tol: &Tolerances,
 ) -> VerificationReport {
-    let veh = &p.vehicle;
-    let mut w = Worst(Vec::new());
-    let mut t0 = 0.0;
-    let mut length = 0.0;
-    let mut energy = 0.0;
-    let mut samples = 0;
-    let mut zone_samples = 0;
-    let triggered = p.los.mode == LosMode::Triggered;
     // 1 − (1 − δ/a)² ≈ 2δ/a for a depth δ inside the smallest semi-axis a = 1/√λ_max(Q⁻¹).
     let keep_out_tol: Vec<f64> = model
         .keep_outs
@@ -183,148 +175,196 @@ pub fn verify(
             2.0 * tol.keep_out_m * lambda_max.sqrt()
         })
         .collect();
+    let mut c = Checker {
+        p,
+        model,
+        tol,
+        keep_out_tol,
+        w: Worst(Vec::new()),
+        length: 0.0,
+        energy: 0.0,
+        samples: 0,
+        zone_samples: 0,
+    };
+    let mut t0 = 0.0;
     for k in 0..dt_s.len() {
-        let dt = dt_s[k];
+        c.segment(&x[k], &x[k + 1], &u[k], &u[k + 1], dt_s[k], t0);
+        t0 += dt_s[k];
+    }
+    let node_t = |k: usize| dt_s[..k].iter().sum::<f64>();
+    for &(k, v) in view_nodes {
+        c.view(&x[k], v, node_t(k));
+    }
+    VerificationReport {
+        constraints: c.w.0,
+        final_time_s: t0,
+        path_length_m: c.length,
+        energy_n2_s: c.energy,
+        samples: c.samples,
+        zone_samples: c.zone_samples,
+    }
+}
+
+/// The running verification: the worst sample of every constraint so far,
+/// and the path length and energy.
+struct Checker<'a> {
+    p: &'a TrajectoryProblem,
+    model: &'a Model,
+    tol: &'a Tolerances,
+    /// The keep-out tolerance of each ellipsoid (in units of its constraint).
+    keep_out_tol: Vec<f64>,
+    w: Worst,
+    length: f64,
+    energy: f64,
+    samples: usize,
+    zone_samples: usize,
+}
+
+impl Checker<'_> {
+    /// The segment from `x0` (at `t0`, s) over `dt` s with the FOH controls
+    /// `u0` → `u1`, integrated at ≥ 1 / `check_dt_s`; `x1` is the next node.
+    fn segment(&mut self, x0: &State, x1: &State, u0: &Control, u1: &Control, dt: f64, t0: f64) {
+        let (p, model, tol) = (self.p, self.model, *self.tol);
+        let veh = &p.vehicle;
         let steps = (dt / tol.check_dt_s).ceil().max(1.0) as usize;
         let h = dt / steps as f64;
         let mut prev_r: Option<Vector3<f64>> = None;
         let mut prev_t2: Option<f64> = None;
-        let end = propagate(model, &x[k], &u[k], &u[k + 1], dt, steps, |t, xs, us| {
-            samples += 1;
-            let ts = t0 + t;
+        let end = propagate(model, x0, u0, u1, dt, steps, |t, xs, us| {
+            self.sample(t0 + t, xs, us);
             let r = xs.fixed_rows::<3>(0).into_owned();
-            let v = xs.fixed_rows::<3>(3).into_owned();
-            let q = xs.fixed_rows::<4>(6).into_owned();
-            let om = xs.fixed_rows::<3>(10).into_owned();
-            for (i, (c, qi)) in model.keep_outs.iter().enumerate() {
-                let d = r - c;
-                w.see(
-                    &format!("keep_out[{i}]"),
-                    1.0 - d.dot(&(qi * d)),
-                    0.0,
-                    ts,
-                    keep_out_tol[i],
-                );
-            }
-            let qn = q / q.norm();
-            let (g, _, _) = los_value(model.cos_los, &model.target_m, &r, &qn);
-            if triggered {
-                let inside = p
-                    .views
-                    .iter()
-                    .any(|pv| (r - pv.position_m.coords).norm() < p.los.trigger_radius_m);
-                if inside {
-                    zone_samples += 1;
-                    w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
-                    w.see(
-                        "slow_zone_speed",
-                        v.norm(),
-                        p.los.slow_speed_m_s,
-                        ts,
-                        tol.speed_m_s,
-                    );
-                }
-            } else {
-                w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
-            }
-            if p.max_altitude_m.is_finite() {
-                w.see(
-                    "altitude_max",
-                    r.z - p.max_altitude_m,
-                    0.0,
-                    ts,
-                    tol.altitude_m,
-                );
-            }
-            w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
-            if veh.max_climb_m_s.is_finite() {
-                w.see("climb_rate", v.z, veh.max_climb_m_s, ts, tol.speed_m_s);
-            }
-            if veh.max_descent_m_s.is_finite() {
-                w.see("descent_rate", -v.z, veh.max_descent_m_s, ts, tol.speed_m_s);
-            }
-            w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);
-            w.see("tilt", tilt_of(&q), veh.max_tilt_rad, ts, tol.tilt_rad);
-            w.see("altitude", p.min_altitude_m - r.z, 0.0, ts, tol.altitude_m);
             let tn = us[0];
-            let crel = tol.control_rel;
-            w.see(
-                "thrust_max",
-                tn,
-                veh.thrust_max_n,
-                ts,
-                crel * veh.thrust_max_n,
-            );
-            w.see(
-                "thrust_min",
-                -tn,
-                -veh.thrust_min_n,
-                ts,
-                crel * veh.thrust_max_n,
-            );
-            let tq = us.fixed_rows::<3>(1).amax();
-            w.see(
-                "torque",
-                tq,
-                veh.max_torque_nm,
-                ts,
-                crel * veh.max_torque_nm,
-            );
             if let Some(pr) = prev_r {
-                length += (r - pr).norm();
+                self.length += (r - pr).norm();
             }
             if let Some(p2) = prev_t2 {
-                energy += 0.5 * (p2 + tn * tn) * h;
+                self.energy += 0.5 * (p2 + tn * tn) * h;
             }
             prev_r = Some(r);
             prev_t2 = Some(tn * tn);
         });
-        let rate = (u[k + 1][0] - u[k][0]).abs() / dt;
-        w.see(
+        let rate = (u1[0] - u0[0]).abs() / dt;
+        self.w.see(
             "thrust_rate",
             rate,
             veh.max_thrust_rate_n_s,
             t0,
             tol.control_rel * veh.max_thrust_rate_n_s,
         );
-        let dr = (end.fixed_rows::<3>(0) - x[k + 1].fixed_rows::<3>(0)).norm();
-        w.see("defect_position", dr, 0.0, t0 + dt, tol.defect_m);
-        let dq = (end.fixed_rows::<4>(6) - x[k + 1].fixed_rows::<4>(6)).amax();
-        w.see("defect_attitude", dq, 0.0, t0 + dt, tol.defect_q);
-        t0 += dt;
+        let dr = (end.fixed_rows::<3>(0) - x1.fixed_rows::<3>(0)).norm();
+        self.w
+            .see("defect_position", dr, 0.0, t0 + dt, tol.defect_m);
+        let dq = (end.fixed_rows::<4>(6) - x1.fixed_rows::<4>(6)).amax();
+        self.w
+            .see("defect_attitude", dq, 0.0, t0 + dt, tol.defect_q);
     }
-    let node_t = |k: usize| dt_s[..k].iter().sum::<f64>();
-    for &(k, v) in view_nodes {
-        let r = x[k].fixed_rows::<3>(0).into_owned();
-        let q = x[k].fixed_rows::<4>(6).into_owned();
+
+    /// Every path and control constraint at one sample (time `ts`, s).
+    fn sample(&mut self, ts: f64, xs: &State, us: &Control) {
+        let (p, model, tol) = (self.p, self.model, *self.tol);
+        let veh = &p.vehicle;
+        let w = &mut self.w;
+        self.samples += 1;
+        let r = xs.fixed_rows::<3>(0).into_owned();
+        let v = xs.fixed_rows::<3>(3).into_owned();
+        let q = xs.fixed_rows::<4>(6).into_owned();
+        let om = xs.fixed_rows::<3>(10).into_owned();
+        for (i, (c, qi)) in model.keep_outs.iter().enumerate() {
+            let d = r - c;
+            w.see(
+                &format!("keep_out[{i}]"),
+                1.0 - d.dot(&(qi * d)),
+                0.0,
+                ts,
+                self.keep_out_tol[i],
+            );
+        }
+        let qn = q / q.norm();
+        let (g, _, _) = los_value(model.cos_los, &model.target_m, &r, &qn);
+        if p.los.mode == LosMode::Triggered {
+            let inside = p
+                .views
+                .iter()
+                .any(|pv| (r - pv.position_m.coords).norm() < p.los.trigger_radius_m);
+            if inside {
+                self.zone_samples += 1;
+                w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+                w.see(
+                    "slow_zone_speed",
+                    v.norm(),
+                    p.los.slow_speed_m_s,
+                    ts,
+                    tol.speed_m_s,
+                );
+            }
+        } else {
+            w.see("line_of_sight", g, 0.0, ts, tol.line_of_sight);
+        }
+        if p.max_altitude_m.is_finite() {
+            w.see(
+                "altitude_max",
+                r.z - p.max_altitude_m,
+                0.0,
+                ts,
+                tol.altitude_m,
+            );
+        }
+        w.see("speed", v.norm(), veh.max_speed_m_s, ts, tol.speed_m_s);
+        if veh.max_climb_m_s.is_finite() {
+            w.see("climb_rate", v.z, veh.max_climb_m_s, ts, tol.speed_m_s);
+        }
+        if veh.max_descent_m_s.is_finite() {
+            w.see("descent_rate", -v.z, veh.max_descent_m_s, ts, tol.speed_m_s);
+        }
+        w.see("rate", om.norm(), veh.max_rate_rad_s, ts, tol.rate_rad_s);
+        w.see("tilt", tilt_of(&q), veh.max_tilt_rad, ts, tol.tilt_rad);
+        w.see("altitude", p.min_altitude_m - r.z, 0.0, ts, tol.altitude_m);
+        see_controls(w, veh, &tol, ts, us);
+    }
+
+    /// The position and look-at of view `v` at its node `x` (time `t_s`, s).
+    fn view(&mut self, x: &State, v: usize, t_s: f64) {
+        let (p, tol) = (self.p, self.tol);
+        let r = x.fixed_rows::<3>(0).into_owned();
+        let q = x.fixed_rows::<4>(6).into_owned();
         let view = &p.views[v];
         let d = (r - view.position_m.coords).norm();
-        w.see(
-            "view_position",
-            d,
-            p.view_tolerance_m,
-            node_t(k),
-            tol.view_m,
-        );
+        self.w
+            .see("view_position", d, p.view_tolerance_m, t_s, tol.view_m);
         let (c, _) = boresight(&(q / q.norm()));
         let dir = (view.look_at_m.coords - r).normalize();
         let ang = c.dot(&dir).clamp(-1.0, 1.0).acos();
-        w.see(
-            "view_look",
-            ang,
-            p.los.view_psi_rad,
-            node_t(k),
-            tol.view_rad,
-        );
+        self.w
+            .see("view_look", ang, p.los.view_psi_rad, t_s, tol.view_rad);
     }
-    VerificationReport {
-        constraints: w.0,
-        final_time_s: t0,
-        path_length_m: length,
-        energy_n2_s: energy,
-        samples,
-        zone_samples,
-    }
+}
+
+/// Thrust and torque bounds at one sample.
+fn see_controls(w: &mut Worst, veh: &VehicleParams, tol: &Tolerances, ts: f64, us: &Control) {
+    let tn = us[0];
+    let crel = tol.control_rel;
+    w.see(
+        "thrust_max",
+        tn,
+        veh.thrust_max_n,
+        ts,
+        crel * veh.thrust_max_n,
+    );
+    w.see(
+        "thrust_min",
+        -tn,
+        -veh.thrust_min_n,
+        ts,
+        crel * veh.thrust_max_n,
+    );
+    let tq = us.fixed_rows::<3>(1).amax();
+    w.see(
+        "torque",
+        tq,
+        veh.max_torque_nm,
+        ts,
+        crel * veh.max_torque_nm,
+    );
 }
 
 /// Refuses a plan with any constraint above its tolerance (the worst one, by

@@ -93,24 +93,23 @@ pub(super) fn trace_views(sp: &Subproblem<'_>, re: &Iterate) {
 pub(super) fn trace_step(sp: &Subproblem<'_>, re: &Iterate, cand: &Candidate) {
     let c = &cand.it;
     let mut worst = (0.0, String::new());
+    let mut see = |d: f64, what: &dyn Fn() -> String| {
+        if d > worst.0 {
+            worst = (d, what());
+        }
+    };
     for k in 0..sp.lay.n {
         let dxk = sp.scale_x(&(c.x[k] - re.x[k]));
         for i in 0..NX {
-            if dxk[i].abs() > worst.0 {
-                worst = (
-                    dxk[i].abs(),
-                    format!("x[{k}][{i}] {} -> {}", re.x[k][i], c.x[k][i]),
-                );
-            }
+            see(dxk[i].abs(), &|| {
+                format!("x[{k}][{i}] {} -> {}", re.x[k][i], c.x[k][i])
+            });
         }
         let duk = sp.scale_u(&(c.u[k] - re.u[k]));
         for j in 0..NU {
-            if duk[j].abs() > worst.0 {
-                worst = (
-                    duk[j].abs(),
-                    format!("u[{k}][{j}] {} -> {}", re.u[k][j], c.u[k][j]),
-                );
-            }
+            see(duk[j].abs(), &|| {
+                format!("u[{k}][{j}] {} -> {}", re.u[k][j], c.u[k][j])
+            });
         }
     }
     let mut dmax = (0.0, 0, 0);

@@ -13,7 +13,7 @@
 use nalgebra::Vector3;
 
 use super::triggered;
-use super::Waypoints;
+use super::waypoints::Waypoints;
 use crate::traj::model::{look_quaternion, Control, Model, State, G0};
 use crate::traj::problem::{LosMode, TrajectoryProblem};
 use crate::traj::scvx::settings::ScvxSettings;
