@@ -384,7 +384,7 @@ fn parse_meta(path: &Path, line: usize, text: &str, meta: &mut CsvMeta) -> Resul
     Ok(())
 }
 
-/// Reads a trajectory CSV written by [`write`] (or by hand with the same
+/// Reads a trajectory CSV written by [`write()`] (or by hand with the same
 /// header). Errors name the file, line and column.
 pub fn read(path: &Path) -> Result<TrajectoryFile, CsvError> {
     let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {

@@ -4,8 +4,8 @@
 //! State x ∈ ℝ¹⁴ (indices in brackets):
 //! r [0..3] position ENU m, v [3..6] velocity ENU m/s, q [6..10] attitude
 //! body FLU → ENU (scalar first, Hamilton), ω [10..13] body rate rad/s,
-//! y [13] the CTCS integral of path-constraint violation.
-//! Control u ∈ ℝ⁴: T [0] collective thrust along body +z (T_B = (0, 0, T)), N;
+//! y \[13\] the CTCS integral of path-constraint violation.
+//! Control u ∈ ℝ⁴: T \[0\] collective thrust along body +z (T_B = (0, 0, T)), N;
 //! τ [1..4] body torque N·m. The control is a first-order hold between nodes.
 //!
 //! ```text

@@ -28,10 +28,10 @@
 //!
 //! **Trust region.** A quadratic penalty w_tr ‖z − z̄‖² (scaled) keeps the
 //! step where the linearisation holds; w_tr adapts with the ratio of actual
-//! to predicted decrease of the merit ([`trust_region`]).
+//! to predicted decrease of the merit (`trust_region`).
 //!
 //! The subproblem, in scaled variables x = D_x x̂, u = D_u û, s = D_s ŝ
-//! ([`subproblem`]):
+//! (`subproblem`):
 //!
 //! ```text
 //! min  w_t Σ s_k Δτ + w_u/N Σ ‖û_k‖² + w_ν Σ ‖ν_k‖₁ + w_b Σ b
@@ -55,33 +55,33 @@
 //! itself a variable. The tilt cone is exact: for a unit quaternion
 //! 1 − 2(q_x² + q_y²) = cos θ.
 //!
-//! One run ([`solve_once`]): check the problem and the tour ([`check`]),
-//! build the first guess through the tour ([`guess`]), fix the layout and the
-//! scaling ([`layout`], [`subproblem`]), assemble the SOCP once and set
-//! Clarabel up on it ([`rows`], [`cost`], [`workspace`]), then iterate
-//! ([`solver`]: one iteration is [`iterate`], then [`trust_region`] and
-//! [`convergence`]) until converged or at `max_iterations`; the last accepted
+//! One run ([`solve_once`]): check the problem and the tour (`check`),
+//! build the first guess through the tour (`guess`), fix the layout and the
+//! scaling (`layout`, `subproblem`), assemble the SOCP once and set
+//! Clarabel up on it (`rows`, `cost`, `workspace`), then iterate
+//! (`solver`: one iteration is `iterate`, then `trust_region` and
+//! `convergence`) until converged or at `max_iterations`; the last accepted
 //! iterate is verified between the nodes ([`crate::traj::verify`]) and
-//! returned ([`solution`]). [`solve_unchecked`] retries from other first
+//! returned (`solution`). [`solve_unchecked`] retries from other first
 //! guesses; [`solve`] refuses what did not converge or verify.
 //!
 //! | module | holds |
 //! |---|---|
-//! | [`settings`] | weights, tolerances, trust-region rule, guess kind |
-//! | [`check`] | what is refused before SCvx runs |
-//! | [`guess`] | the first guess (linear, triggered, flat) |
-//! | [`variables`] | the iterate (x, u, s) and its discretisation |
-//! | [`layout`] | the column of every variable |
-//! | [`subproblem`] | what stays fixed over the iterations: scaling, view nodes |
-//! | [`rows`] | the constraint rows |
-//! | [`cost`] | the cost, the linearised and nonlinear merits, the weights |
-//! | [`workspace`] | the buffers and the Clarabel solver, updated in place |
-//! | [`iterate`] | one iteration |
-//! | [`trust_region`] | the ratio test and the trust-weight update |
-//! | [`convergence`] | the convergence test and the buffer-weight growth |
-//! | [`solver`] | the loop |
-//! | [`solution`] | the trajectory and its logs |
-//! | [`log`] | progress and trace output |
+//! | `settings` | weights, tolerances, trust-region rule, guess kind |
+//! | `check` | what is refused before SCvx runs |
+//! | `guess` | the first guess (linear, triggered, flat) |
+//! | `variables` | the iterate (x, u, s) and its discretisation |
+//! | `layout` | the column of every variable |
+//! | `subproblem` | what stays fixed over the iterations: scaling, view nodes |
+//! | `rows` | the constraint rows |
+//! | `cost` | the cost, the linearised and nonlinear merits, the weights |
+//! | `workspace` | the buffers and the Clarabel solver, updated in place |
+//! | `iterate` | one iteration |
+//! | `trust_region` | the ratio test and the trust-weight update |
+//! | `convergence` | the convergence test and the buffer-weight growth |
+//! | `solver` | the loop |
+//! | `solution` | the trajectory and its logs |
+//! | `log` | progress and trace output |
 
 mod check;
 mod convergence;
