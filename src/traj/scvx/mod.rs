@@ -41,7 +41,7 @@
 //!      ‖v_k‖ ≤ v_max, ‖ω_k‖ ≤ ω_max, ‖(q_x, q_y)‖ ≤ sin(θ_max/2)        (4.6–4.8)
 //!      T_min ≤ T_k ≤ T_max, |τ_k| ≤ τ_max, |T_{k+1} − T_k| ≤ Ṫ_max Δτ s_k (4.13–4.15)
 //!      z_k ≥ z_min, s_min ≤ s_k Δτ ≤ s_max
-//!      y_{k+1} − y_k ≤ ε + b                                          (4.34, CTCS)
+//!      y_{k+1} − y_k ≤ ε (1 + b)                                      (4.34, CTCS)
 //!      keep-out, line of sight at every node, look-at at view nodes:
 //!        g(x̄_k) + ∇g(x̄_k)ᵀ (x_k − x̄_k) ≤ b                           (4.9, 4.12)
 //!      ‖r_k − p_view‖ ≤ tol at each view's node
