@@ -72,7 +72,7 @@ pub struct SyntheticScene {
 
 /// Ground elevation of the synthetic site, metres.
 pub fn ground_z_m(x: f64, y: f64) -> f64 {
-    0.04 * x + 0.02 * y + 0.3 * (x / 9.0).sin() * (y / 11.0).cos()
+    BUILT_IN_GROUND.z_m(x, y)
 }
 
 /// The building outline, counter-clockwise.
@@ -183,44 +183,160 @@ impl Builder {
     }
 }
 
-/// Generates the built-in scene for a seed. Same seed, same cloud, bit for bit.
-pub fn generate(seed: u64) -> SyntheticScene {
-    let mut b = Builder {
-        rng: ChaCha8Rng::seed_from_u64(seed),
-        noise: Normal::new(0.0, 0.02).expect("constant, valid standard deviation"),
-        positions: Vec::new(),
-        colors: Vec::new(),
-        labels: Vec::new(),
-        normals: Vec::new(),
-    };
-    let ground_color = [96, 120, 70];
-    let wall_color = [190, 170, 150];
-    let roof_color = [120, 60, 50];
+impl Builder {
+    /// An empty builder whose draws come from `seed`, with 2 cm range noise.
+    fn new(seed: u64) -> Self {
+        Builder {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            noise: Normal::new(0.0, 0.02).expect("constant, valid standard deviation"),
+            positions: Vec::new(),
+            colors: Vec::new(),
+            labels: Vec::new(),
+            normals: Vec::new(),
+        }
+    }
 
-    // Ground on a jittered 0.25 m grid, not under the building.
-    let spacing = 0.25;
-    let n = (2.0 * HALF_EXTENT_M / spacing) as usize;
-    for i in 0..n {
-        for j in 0..n {
-            let x = -HALF_EXTENT_M + (i as f64 + b.rng.random::<f64>()) * spacing;
-            let y = -HALF_EXTENT_M + (j as f64 + b.rng.random::<f64>()) * spacing;
-            if inside_l(x, y, 0.0) {
-                continue;
+    /// Ground on a jittered 0.25 m grid over the whole site, less the points
+    /// `covered` says stand under a building.
+    fn ground(&mut self, g: &GroundShape, covered: impl Fn(&Point3<f64>) -> bool) {
+        let spacing = 0.25;
+        let n = (2.0 * HALF_EXTENT_M / spacing) as usize;
+        for i in 0..n {
+            for j in 0..n {
+                let x = -HALF_EXTENT_M + (i as f64 + self.rng.random::<f64>()) * spacing;
+                let y = -HALF_EXTENT_M + (j as f64 + self.rng.random::<f64>()) * spacing;
+                let p = Point3::new(x, y, g.z_m(x, y));
+                if covered(&p) {
+                    continue;
+                }
+                self.push(p, g.normal(x, y), SyntheticLabel::Ground, [96, 120, 70]);
             }
-            let h = 1e-3;
-            let gx = (ground_z_m(x + h, y) - ground_z_m(x - h, y)) / (2.0 * h);
-            let gy = (ground_z_m(x, y + h) - ground_z_m(x, y - h)) / (2.0 * h);
-            let nrm = Vector3::new(-gx, -gy, 1.0).normalize();
-            b.push(
-                Point3::new(x, y, ground_z_m(x, y)),
-                nrm,
-                SyntheticLabel::Ground,
-                ground_color,
+        }
+    }
+
+    /// A chimney standing on `base` (its foot's centre): the side and a
+    /// dark cap, `size_m` = [radius, height].
+    fn chimney(&mut self, base: Point3<f64>, size_m: [f64; 2], label: SyntheticLabel) {
+        let [r, h] = size_m;
+        self.cylinder(base, r, h, 0.12, label, [150, 80, 60]);
+        self.disc(base + Vector3::z() * h, r, 0.12, true, label, [60, 60, 60]);
+    }
+
+    /// A tower's tank standing on `bottom` (its floor's centre): side, floor
+    /// and top, `size_m` = [radius, height].
+    fn tank(&mut self, bottom: Point3<f64>, size_m: [f64; 2]) {
+        let [r, h] = size_m;
+        let (label, colour) = (SyntheticLabel::Tower, [200, 200, 210]);
+        self.cylinder(bottom, r, h, 0.2, label, colour);
+        self.disc(bottom, r, 0.2, false, label, colour);
+        self.disc(bottom + Vector3::z() * h, r, 0.2, true, label, colour);
+    }
+
+    /// A tree's foliage: a shell round `centre`, crown radius `r` (flattened
+    /// to 0.85 r vertically), points up to 35 % deep into it.
+    fn foliage(&mut self, centre: Point3<f64>, r: f64, label: SyntheticLabel) {
+        let count = (4.0 * std::f64::consts::PI * r * r * 20.0) as usize;
+        for _ in 0..count {
+            // A direction on the unit sphere, a depth into the foliage shell.
+            let z: f64 = self.rng.random_range(-1.0..1.0);
+            let a = self.rng.random::<f64>() * std::f64::consts::TAU;
+            let s = (1.0 - z * z).sqrt();
+            let dir = Vector3::new(s * a.cos(), s * a.sin(), z);
+            let depth = 1.0 - 0.35 * self.rng.random::<f64>().powi(2);
+            let p = centre + Vector3::new(dir.x * r, dir.y * r, dir.z * r * 0.85) * depth;
+            self.push(p, dir, label, [40, 110, 40]);
+        }
+    }
+
+    /// Isolated outliers anywhere over the site: `air` of them 3–30 m above
+    /// the ground, then `below` of them 0.5–3 m under it (multipath).
+    fn outliers(&mut self, g: &GroundShape, air: usize, below: usize) {
+        for k in 0..air + below {
+            let x = self.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+            let y = self.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+            let dz = if k < air {
+                self.rng.random_range(3.0..30.0)
+            } else {
+                -self.rng.random_range(0.5..3.0)
+            };
+            self.push(
+                Point3::new(x, y, g.z_m(x, y) + dz),
+                Vector3::z(),
+                SyntheticLabel::Noise,
+                [255, 0, 255],
             );
         }
     }
 
-    // Building: walls from the ground up to the eaves, the base at the lowest corner.
+    /// The scene made of the points pushed so far, with its ground truth.
+    fn into_scene(
+        self,
+        building_outline_m: Vec<[f64; 2]>,
+        building_height_m: f64,
+        layout: Option<Layout>,
+    ) -> SyntheticScene {
+        SyntheticScene {
+            cloud: PointCloud {
+                positions_m: self.positions,
+                colors: Some(self.colors),
+                normals: None,
+                classes: None,
+                offset_m: Vector3::zeros(),
+            },
+            labels: self.labels,
+            true_normals: self.normals,
+            building_outline_m,
+            building_height_m,
+            layout,
+        }
+    }
+}
+
+/// The ground of the built-in scene, [`ground_z_m`].
+const BUILT_IN_GROUND: GroundShape = GroundShape {
+    slope_x: 0.04,
+    slope_y: 0.02,
+    amplitude_m: 0.3,
+    wavelength_x_m: 9.0,
+    wavelength_y_m: 11.0,
+};
+
+/// Generates the built-in scene for a seed. Same seed, same cloud, bit for bit.
+pub fn generate(seed: u64) -> SyntheticScene {
+    let mut b = Builder::new(seed);
+    // Ground, not under the building.
+    b.ground(&BUILT_IN_GROUND, |p| inside_l(p.x, p.y, 0.0));
+    let eaves_z = built_in_walls(&mut b);
+    built_in_roof(&mut b, eaves_z);
+    // Chimney on the roof of the east wing.
+    let roof_top = eaves_z + SLAB_M;
+    b.chimney(
+        Point3::new(8.0, 12.0, roof_top),
+        [0.6, 2.5],
+        SyntheticLabel::Building,
+    );
+    // Free-standing tower: a 0.8 m mast with a 3 m tank on top.
+    let tower = Point3::new(-24.0, 16.0, ground_z_m(-24.0, 16.0));
+    b.cylinder(
+        tower,
+        0.8,
+        14.0,
+        0.15,
+        SyntheticLabel::Tower,
+        [170, 170, 180],
+    );
+    b.tank(tower + Vector3::z() * 14.0, [3.0, 4.0]);
+    built_in_trees(&mut b);
+    // Isolated outliers in the air (0.05 % of the points).
+    let air = b.positions.len() / 2000;
+    b.outliers(&BUILT_IN_GROUND, air, 0);
+    b.into_scene(OUTLINE.to_vec(), EAVES_M, None)
+}
+
+/// The built-in building's walls, from the ground up to the eaves, their
+/// base at the lowest corner; returns the eaves' height (local ENU z, metres).
+fn built_in_walls(b: &mut Builder) -> f64 {
+    let wall_color = [190, 170, 150];
     let base_z = OUTLINE
         .iter()
         .map(|c| ground_z_m(c[0], c[1]))
@@ -256,7 +372,15 @@ pub fn generate(seed: u64) -> SyntheticScene {
             }
         }
     }
-    // Roof slab with overhang: top, soffit (underside beyond the walls) and fascia.
+    top_z
+}
+
+/// The built-in building's roof slab on the eaves at `eaves_z` (metres),
+/// overhanging the walls: its top, its soffit (the underside beyond the
+/// walls) and its fascia.
+fn built_in_roof(b: &mut Builder, eaves_z: f64) {
+    let wall_color = [190, 170, 150];
+    let roof_color = [120, 60, 50];
     let roof_spacing = 0.2;
     let (x0, x1, y0, y1) = (
         -12.0 - OVERHANG_M,
@@ -274,14 +398,14 @@ pub fn generate(seed: u64) -> SyntheticScene {
                 continue;
             }
             b.push(
-                Point3::new(x, y, top_z + SLAB_M),
+                Point3::new(x, y, eaves_z + SLAB_M),
                 Vector3::z(),
                 SyntheticLabel::Building,
                 roof_color,
             );
             if !inside_l(x, y, 0.0) {
                 b.push(
-                    Point3::new(x, y, top_z),
+                    Point3::new(x, y, eaves_z),
                     -Vector3::z(),
                     SyntheticLabel::Building,
                     wall_color,
@@ -304,7 +428,7 @@ pub fn generate(seed: u64) -> SyntheticScene {
         let d = Vector3::new(p1[0] - p0[0], p1[1] - p0[1], 0.0);
         let outward = Vector3::new(d.y, -d.x, 0.0).normalize();
         b.rect(
-            Point3::new(p0[0], p0[1], top_z),
+            Point3::new(p0[0], p0[1], eaves_z),
             d,
             Vector3::z() * SLAB_M,
             0.1,
@@ -313,56 +437,12 @@ pub fn generate(seed: u64) -> SyntheticScene {
             roof_color,
         );
     }
-    // Chimney on the roof of the east wing.
-    let roof_top = top_z + SLAB_M;
-    let chimney = Point3::new(8.0, 12.0, roof_top);
-    b.cylinder(
-        chimney,
-        0.6,
-        2.5,
-        0.12,
-        SyntheticLabel::Building,
-        [150, 80, 60],
-    );
-    b.disc(
-        chimney + Vector3::z() * 2.5,
-        0.6,
-        0.12,
-        true,
-        SyntheticLabel::Building,
-        [60, 60, 60],
-    );
+}
 
-    // Free-standing tower: a 0.8 m mast with a 3 m tank on top.
-    let tower = Point3::new(-24.0, 16.0, ground_z_m(-24.0, 16.0));
-    b.cylinder(
-        tower,
-        0.8,
-        14.0,
-        0.15,
-        SyntheticLabel::Tower,
-        [170, 170, 180],
-    );
-    let tank = tower + Vector3::z() * 14.0;
-    b.cylinder(tank, 3.0, 4.0, 0.2, SyntheticLabel::Tower, [200, 200, 210]);
-    b.disc(
-        tank,
-        3.0,
-        0.2,
-        false,
-        SyntheticLabel::Tower,
-        [200, 200, 210],
-    );
-    b.disc(
-        tank + Vector3::z() * 4.0,
-        3.0,
-        0.2,
-        true,
-        SyntheticLabel::Tower,
-        [200, 200, 210],
-    );
-
-    // Trees: (x, y, crown radius, trunk height). Two stand close to the south wall.
+/// The built-in scene's trees, trunk and foliage; two stand close to the
+/// south wall.
+fn built_in_trees(b: &mut Builder) {
+    // (x, y, crown radius, trunk height).
     let trees: [(f64, f64, f64, f64); 7] = [
         (-6.0, -9.5, 2.8, 2.5),
         (6.0, -10.0, 3.2, 3.0),
@@ -376,47 +456,7 @@ pub fn generate(seed: u64) -> SyntheticScene {
         let label = SyntheticLabel::Tree(id as u16);
         let base = Point3::new(x, y, ground_z_m(x, y));
         b.cylinder(base, 0.2, trunk_h + 0.5, 0.1, label, [90, 60, 40]);
-        let centre = base + Vector3::z() * (trunk_h + r * 0.9);
-        let count = (4.0 * std::f64::consts::PI * r * r * 20.0) as usize;
-        for _ in 0..count {
-            // A direction on the unit sphere, a depth into the foliage shell.
-            let z: f64 = b.rng.random_range(-1.0..1.0);
-            let a = b.rng.random::<f64>() * std::f64::consts::TAU;
-            let s = (1.0 - z * z).sqrt();
-            let dir = Vector3::new(s * a.cos(), s * a.sin(), z);
-            let depth = 1.0 - 0.35 * b.rng.random::<f64>().powi(2);
-            let p = centre + Vector3::new(dir.x * r, dir.y * r, dir.z * r * 0.85) * depth;
-            b.push(p, dir, label, [40, 110, 40]);
-        }
-    }
-
-    // Isolated outliers in the air (0.05 % of the points).
-    let outliers = b.positions.len() / 2000;
-    for _ in 0..outliers {
-        let x = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-        let y = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-        let z = ground_z_m(x, y) + b.rng.random_range(3.0..30.0);
-        b.push(
-            Point3::new(x, y, z),
-            Vector3::z(),
-            SyntheticLabel::Noise,
-            [255, 0, 255],
-        );
-    }
-
-    SyntheticScene {
-        cloud: PointCloud {
-            positions_m: b.positions,
-            colors: Some(b.colors),
-            normals: None,
-            classes: None,
-            offset_m: Vector3::zeros(),
-        },
-        labels: b.labels,
-        true_normals: b.normals,
-        building_outline_m: OUTLINE.to_vec(),
-        building_height_m: EAVES_M,
-        layout: None,
+        b.foliage(base + Vector3::z() * (trunk_h + r * 0.9), r, label);
     }
 }
 
@@ -781,30 +821,96 @@ fn recentre(plan: &mut [([f64; 4], f64)]) -> [f64; 2] {
 }
 
 /// Draws the layout of a seed (no points yet): same seed, same layout.
+///
+/// The draws come in a fixed order, each step below taking the next ones:
+/// the ground, the target's kind and yaw, its wings, the part that joins
+/// them (an arch's deck, a footbridge), its eaves, its chimney, then the
+/// towers, the other buildings and the trees.
 pub fn random_layout(seed: u64) -> Layout {
     // A stream of its own, so that the layout does not depend on how many
     // points are sampled.
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5ca9_1a40_u64.rotate_left(32));
+    let ground = draw_ground(&mut rng);
+    let kind = TargetKind::ALL[rng.random_range(0..TargetKind::ALL.len())];
+    let target = draw_target(&mut rng, kind, &ground);
+    let mut placer = Placer {
+        placed: vec![([0.0, 0.0], target.radius_m())],
+    };
+    let towers = draw_towers(&mut rng, &mut placer);
+    let others = draw_other_buildings(&mut rng, &mut placer, &ground, &target);
+    let mut trees = Vec::new();
+    let site = TreeSite {
+        placed: &placer.placed,
+        others: &others,
+        target: &target,
+    };
+    site.draw_wall_trees(&mut rng, &mut trees);
+    site.draw_free_trees(&mut rng, &mut trees);
+    Layout {
+        seed,
+        ground,
+        kind,
+        target,
+        others,
+        towers,
+        trees,
+    }
+}
+
+/// A layout's ground: a planar slope up to 0.35 in any direction, with
+/// undulations up to 0.8 m.
+fn draw_ground(rng: &mut ChaCha8Rng) -> GroundShape {
     let slope = rng.random_range(0.0..0.35);
     let dir = rng.random_range(0.0..std::f64::consts::TAU);
-    let ground = GroundShape {
+    GroundShape {
         slope_x: slope * dir.cos(),
         slope_y: slope * dir.sin(),
         amplitude_m: rng.random_range(0.0..0.8),
         wavelength_x_m: rng.random_range(6.0..14.0),
         wavelength_y_m: rng.random_range(6.0..14.0),
-    };
-    let kind = TargetKind::ALL[rng.random_range(0..TargetKind::ALL.len())];
-    let mut target = BuildingSpec {
-        centre_m: [0.0, 0.0],
+    }
+}
+
+/// A building frame at `centre_m` with a drawn yaw, no parts yet.
+fn draw_frame(rng: &mut ChaCha8Rng, centre_m: [f64; 2]) -> BuildingSpec {
+    BuildingSpec {
+        centre_m,
         yaw_rad: rng.random_range(0.0..std::f64::consts::PI),
         parts: Vec::new(),
         overhang_m: 0.0,
         chimney: None,
         chimney_size_m: [0.0, 0.0],
-    };
-    let mut extra: Vec<BoxPart> = Vec::new();
-    let mut plan: Vec<([f64; 4], f64)> = match kind {
+    }
+}
+
+/// The target building of a `kind` at the site centre: its frame, wings,
+/// joining part, eaves and chimney.
+fn draw_target(rng: &mut ChaCha8Rng, kind: TargetKind, ground: &GroundShape) -> BuildingSpec {
+    let mut target = draw_frame(rng, [0.0, 0.0]);
+    let mut plan = draw_wing_plan(rng, kind);
+    recentre(&mut plan);
+    target.parts = wings(ground, &target, &plan);
+    let mut extra: Vec<BoxPart> = draw_joint(rng, kind, ground, &target).into_iter().collect();
+    if rng.random_bool(0.6) {
+        target.overhang_m = rng.random_range(0.3..0.8);
+        let deck = extra.first().filter(|_| kind == TargetKind::Arch);
+        let slabs = eaves_slabs(&target, deck);
+        extra.extend(slabs);
+    }
+    if rng.random_bool(0.5) {
+        if let Some((at, size_m)) = draw_chimney(rng, &target) {
+            target.chimney = Some(at);
+            target.chimney_size_m = size_m;
+        }
+    }
+    target.parts.extend(extra);
+    target
+}
+
+/// The wings of a target of `kind` in plan (building frame: [x0, y0, x1,
+/// y1], eaves height above the ground), not yet centred.
+fn draw_wing_plan(rng: &mut ChaCha8Rng, kind: TargetKind) -> Vec<([f64; 4], f64)> {
+    match kind {
         TargetKind::Block => {
             let (w, d) = (rng.random_range(14.0..26.0), rng.random_range(9.0..16.0));
             vec![(
@@ -862,9 +968,17 @@ pub fn random_layout(seed: u64) -> Layout {
                 ),
             ]
         }
-    };
-    recentre(&mut plan);
-    target.parts = wings(&ground, &target, &plan);
+    }
+}
+
+/// The part that joins a target's two wings, for the kinds that have one:
+/// an arch's deck over the passage, a bridged block's footbridge.
+fn draw_joint(
+    rng: &mut ChaCha8Rng,
+    kind: TargetKind,
+    ground: &GroundShape,
+    target: &BuildingSpec,
+) -> Option<BoxPart> {
     match kind {
         TargetKind::Arch => {
             // The deck over the passage, from the passage's height (above the
@@ -874,14 +988,14 @@ pub fn random_layout(seed: u64) -> Layout {
                 [west.max_m[0], west.min_m[1]],
                 [east.min_m[0], west.max_m[1]],
             );
-            let (_, ground_top) = ground_range(&ground, &target, lo, hi);
+            let (_, ground_top) = ground_range(ground, target, lo, hi);
             let passage = ground_top + rng.random_range(3.5..5.0);
             let top = west.max_m[2].min(east.max_m[2]).max(passage + 2.5);
-            extra.push(BoxPart {
+            Some(BoxPart {
                 min_m: [lo[0], lo[1], passage],
                 max_m: [hi[0], hi[1], top],
                 on_ground: false,
-            });
+            })
         }
         TargetKind::Bridged => {
             // A 3 m × 3 m footbridge between the two, 3.5 m or more above the
@@ -889,75 +1003,92 @@ pub fn random_layout(seed: u64) -> Layout {
             let (a, b) = (target.parts[0], target.parts[1]);
             let yc = (0.5 * (b.min_m[1] + b.max_m[1])).clamp(a.min_m[1] + 1.5, a.max_m[1] - 1.5);
             let (lo, hi) = ([a.max_m[0], yc - 1.5], [b.min_m[0], yc + 1.5]);
-            let (_, ground_top) = ground_range(&ground, &target, lo, hi);
+            let (_, ground_top) = ground_range(ground, target, lo, hi);
             let low = ground_top + 3.5;
             let high = (a.max_m[2].min(b.max_m[2]) - 3.5).max(low + 0.1);
             let z0 = rng.random_range(low..high);
-            extra.push(BoxPart {
+            Some(BoxPart {
                 min_m: [lo[0], lo[1], z0],
                 max_m: [hi[0], hi[1], z0 + 3.0],
                 on_ground: false,
-            });
+            })
         }
-        _ => {}
+        _ => None,
     }
-    if rng.random_bool(0.6) {
-        target.overhang_m = rng.random_range(0.3..0.8);
-        let mut slabs = roof_slabs(&target.parts, target.overhang_m);
-        if let (TargetKind::Arch, Some(deck)) = (kind, extra.first()) {
-            slabs.push(BoxPart {
-                min_m: [
-                    deck.min_m[0],
-                    deck.min_m[1] - target.overhang_m,
-                    deck.max_m[2],
-                ],
-                max_m: [
-                    deck.max_m[0],
-                    deck.max_m[1] + target.overhang_m,
-                    deck.max_m[2] + SLAB_M,
-                ],
-                on_ground: false,
-            });
-        }
-        extra.extend(slabs);
-    }
-    if rng.random_bool(0.5) {
-        let roof = target
-            .parts
-            .iter()
-            .filter(|b| b.max_m[0] - b.min_m[0] > 3.0 && b.max_m[1] - b.min_m[1] > 3.0)
-            .max_by(|a, b| a.max_m[2].total_cmp(&b.max_m[2]))
-            .copied();
-        if let Some(r) = roof {
-            let x = rng.random_range(r.min_m[0] + 1.5..r.max_m[0] - 1.5);
-            let y = rng.random_range(r.min_m[1] + 1.5..r.max_m[1] - 1.5);
-            let z = r.max_m[2] + if target.overhang_m > 0.0 { SLAB_M } else { 0.0 };
-            target.chimney = Some([x, y, z]);
-            target.chimney_size_m = [rng.random_range(0.4..0.7), rng.random_range(1.5..3.0)];
-        }
-    }
-    target.parts.extend(extra);
-    let target_r = target.radius_m();
+}
 
-    // Towers and other buildings round the target, none overlapping.
-    let mut placed: Vec<([f64; 2], f64)> = vec![([0.0, 0.0], target_r)];
-    let mut place = |rng: &mut ChaCha8Rng, r: f64, gap: f64| -> Option<[f64; 2]> {
+/// The roof slabs of a target whose eaves overhang by its `overhang_m`:
+/// one over every wing and, for an arch, one over its `deck`.
+fn eaves_slabs(target: &BuildingSpec, deck: Option<&BoxPart>) -> Vec<BoxPart> {
+    let overhang_m = target.overhang_m;
+    let mut slabs = roof_slabs(&target.parts, overhang_m);
+    if let Some(deck) = deck {
+        slabs.push(BoxPart {
+            min_m: [deck.min_m[0], deck.min_m[1] - overhang_m, deck.max_m[2]],
+            max_m: [
+                deck.max_m[0],
+                deck.max_m[1] + overhang_m,
+                deck.max_m[2] + SLAB_M,
+            ],
+            on_ground: false,
+        });
+    }
+    slabs
+}
+
+/// A chimney on the highest wing wider than 3 m both ways (none if there
+/// is no such wing): its foot (building frame x, y, roof z) and its
+/// [radius, height], metres.
+fn draw_chimney(rng: &mut ChaCha8Rng, target: &BuildingSpec) -> Option<([f64; 3], [f64; 2])> {
+    let r = target
+        .parts
+        .iter()
+        .filter(|b| b.max_m[0] - b.min_m[0] > 3.0 && b.max_m[1] - b.min_m[1] > 3.0)
+        .max_by(|a, b| a.max_m[2].total_cmp(&b.max_m[2]))
+        .copied()?;
+    let x = rng.random_range(r.min_m[0] + 1.5..r.max_m[0] - 1.5);
+    let y = rng.random_range(r.min_m[1] + 1.5..r.max_m[1] - 1.5);
+    let z = r.max_m[2] + if target.overhang_m > 0.0 { SLAB_M } else { 0.0 };
+    Some((
+        [x, y, z],
+        [rng.random_range(0.4..0.7), rng.random_range(1.5..3.0)],
+    ))
+}
+
+/// Where the towers and other buildings stand round the target, none
+/// overlapping: circles (centre, radius, metres), the target's first.
+struct Placer {
+    placed: Vec<([f64; 2], f64)>,
+}
+
+impl Placer {
+    /// A place for a circle of radius `r` (metres) at least `gap` from every
+    /// circle placed so far and inside the site, from up to 60 draws; the
+    /// circle is placed there.
+    fn place(&mut self, rng: &mut ChaCha8Rng, r: f64, gap: f64) -> Option<[f64; 2]> {
+        let target_r = self.placed[0].1;
         for _ in 0..60 {
             let a = rng.random_range(0.0..std::f64::consts::TAU);
             let d = rng.random_range(target_r + r + gap..(target_r + r + gap).max(37.0 - r) + 0.1);
             let p = [d * a.cos(), d * a.sin()];
             let inside =
                 p[0].abs() <= HALF_EXTENT_M - r - 1.0 && p[1].abs() <= HALF_EXTENT_M - r - 1.0;
-            let clear = placed
+            let clear = self
+                .placed
                 .iter()
                 .all(|(q, rq)| (p[0] - q[0]).hypot(p[1] - q[1]) >= r + rq + gap);
             if inside && clear {
-                placed.push((p, r));
+                self.placed.push((p, r));
                 return Some(p);
             }
         }
         None
-    };
+    }
+}
+
+/// Up to two towers (a mast with a tank, or a taller bare mast), each 6 m or
+/// more clear of the rest.
+fn draw_towers(rng: &mut ChaCha8Rng, placer: &mut Placer) -> Vec<TowerSpec> {
     let n_towers = [0, 1, 1, 2][rng.random_range(0..4)];
     let mut towers = Vec::new();
     for _ in 0..n_towers {
@@ -974,24 +1105,40 @@ pub fn random_layout(seed: u64) -> Layout {
                 tank_m: None,
             }
         };
-        if let Some(p) = place(&mut rng, t.radius_m(), 6.0) {
+        if let Some(p) = placer.place(rng, t.radius_m(), 6.0) {
             towers.push(TowerSpec { centre_m: p, ..t });
         }
     }
-    let (tw, td) = {
-        let on: Vec<&BoxPart> = target.parts.iter().filter(|b| b.on_ground).collect();
-        let w = on
-            .iter()
-            .map(|b| b.max_m[0])
-            .fold(f64::NEG_INFINITY, f64::max)
-            - on.iter().map(|b| b.min_m[0]).fold(f64::INFINITY, f64::min);
-        let d = on
-            .iter()
-            .map(|b| b.max_m[1])
-            .fold(f64::NEG_INFINITY, f64::max)
-            - on.iter().map(|b| b.min_m[1]).fold(f64::INFINITY, f64::min);
-        (w, d)
-    };
+    towers
+}
+
+/// The bounding rectangle of a building's wings (its ground-standing
+/// boxes), building frame: ([x0, y0], [x1, y1]), metres.
+fn wing_bounds_m(spec: &BuildingSpec) -> ([f64; 2], [f64; 2]) {
+    spec.parts.iter().filter(|p| p.on_ground).fold(
+        (
+            [f64::INFINITY, f64::INFINITY],
+            [f64::NEG_INFINITY, f64::NEG_INFINITY],
+        ),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p.min_m[0]), lo[1].min(p.min_m[1])],
+                [hi[0].max(p.max_m[0]), hi[1].max(p.max_m[1])],
+            )
+        },
+    )
+}
+
+/// Up to three smaller one-box buildings, each 5 m or more clear of the
+/// rest, no wider, deeper or taller than most of the target.
+fn draw_other_buildings(
+    rng: &mut ChaCha8Rng,
+    placer: &mut Placer,
+    ground: &GroundShape,
+    target: &BuildingSpec,
+) -> Vec<BuildingSpec> {
+    let (lo, hi) = wing_bounds_m(target);
+    let (tw, td) = (hi[0] - lo[0], hi[1] - lo[1]);
     let target_h = target
         .parts
         .iter()
@@ -1005,109 +1152,119 @@ pub fn random_layout(seed: u64) -> Layout {
         let d = rng.random_range(5.0..(0.6 * td).max(6.0));
         let h = rng.random_range(4.0..(0.7 * target_h).max(5.0));
         let r = 0.5 * w.hypot(d);
-        let Some(p) = place(&mut rng, r, 5.0) else {
+        let Some(p) = placer.place(rng, r, 5.0) else {
             continue;
         };
-        let mut spec = BuildingSpec {
-            centre_m: p,
-            yaw_rad: rng.random_range(0.0..std::f64::consts::PI),
-            parts: Vec::new(),
-            overhang_m: 0.0,
-            chimney: None,
-            chimney_size_m: [0.0, 0.0],
-        };
+        let mut spec = draw_frame(rng, p);
         spec.parts = wings(
-            &ground,
+            ground,
             &spec,
             &[([-w / 2.0, -d / 2.0, w / 2.0, d / 2.0], h)],
         );
         others.push(spec);
     }
+    others
+}
 
-    // Trees: some hugging the target's walls (crown 0.7..2 m from the wall or
-    // the eaves), the rest anywhere clear.
-    let mut trees: Vec<TreeSpec> = Vec::new();
-    let clear_of_obstacles = |trees: &[TreeSpec], x: f64, y: f64, r: f64| {
+/// What the trees of a layout must keep clear of: the placed circles (the
+/// target's first), the other buildings and the target.
+struct TreeSite<'a> {
+    placed: &'a [([f64; 2], f64)],
+    others: &'a [BuildingSpec],
+    target: &'a BuildingSpec,
+}
+
+impl TreeSite<'_> {
+    /// Whether a crown of radius `r` at (x, y) (metres) is inside the site
+    /// and clear of the towers and other buildings by 2 m, and of the
+    /// `trees` so far by 1 m (the target is each caller's own test).
+    fn clear_of_obstacles(&self, trees: &[TreeSpec], x: f64, y: f64, r: f64) -> bool {
         x.abs() <= HALF_EXTENT_M - r - 1.0
             && y.abs() <= HALF_EXTENT_M - r - 1.0
-            && placed[1..]
+            && self.placed[1..]
                 .iter()
                 .all(|(q, rq)| (x - q[0]).hypot(y - q[1]) >= r + rq + 2.0)
-            && others.iter().all(|o| o.distance_m(x, y) >= r + 2.0)
+            && self.others.iter().all(|o| o.distance_m(x, y) >= r + 2.0)
             && trees
                 .iter()
                 .all(|t| (x - t.centre_m[0]).hypot(y - t.centre_m[1]) >= r + t.crown_m + 1.0)
-    };
-    let n_near = [0, 1, 2, 3][rng.random_range(0..4)];
-    let wings_only: Vec<BoxPart> = target
-        .parts
-        .iter()
-        .filter(|b| b.on_ground)
-        .copied()
-        .collect();
-    for _ in 0..n_near {
-        for _ in 0..40 {
-            let r = rng.random_range(2.0..3.2);
-            let trunk = rng.random_range(2.0..3.2);
-            let wing = wings_only[rng.random_range(0..wings_only.len())];
-            let side = rng.random_range(0..4);
-            let s = rng.random_range(0.15..0.85);
-            let gap = rng.random_range((target.overhang_m + 0.7)..2.0);
-            let (x, y) = match side {
-                0 => (
-                    wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
-                    wing.min_m[1] - gap - r,
-                ),
-                1 => (
-                    wing.max_m[0] + gap + r,
-                    wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
-                ),
-                2 => (
-                    wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
-                    wing.max_m[1] + gap + r,
-                ),
-                _ => (
-                    wing.min_m[0] - gap - r,
-                    wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
-                ),
-            };
-            let w = target.to_world(&Point3::new(x, y, 0.0));
-            // Clear of every box (walls, eaves, decks) by 0.7 m, and of the rest.
-            if target.distance_m(w.x, w.y) >= r + 0.7 && clear_of_obstacles(&trees, w.x, w.y, r) {
-                trees.push(TreeSpec {
-                    centre_m: [w.x, w.y],
-                    crown_m: r,
-                    trunk_m: trunk,
-                });
-                break;
+    }
+
+    /// Up to three trees hugging the target's walls: crown 0.7–2 m from a
+    /// wing's wall or the eaves, clear of every box by 0.7 m; 40 draws each.
+    fn draw_wall_trees(&self, rng: &mut ChaCha8Rng, trees: &mut Vec<TreeSpec>) {
+        let target = self.target;
+        let n_near = [0, 1, 2, 3][rng.random_range(0..4)];
+        let wings_only: Vec<BoxPart> = target
+            .parts
+            .iter()
+            .filter(|b| b.on_ground)
+            .copied()
+            .collect();
+        for _ in 0..n_near {
+            for _ in 0..40 {
+                let r = rng.random_range(2.0..3.2);
+                let trunk = rng.random_range(2.0..3.2);
+                let wing = wings_only[rng.random_range(0..wings_only.len())];
+                let side = rng.random_range(0..4);
+                let s = rng.random_range(0.15..0.85);
+                let gap = rng.random_range((target.overhang_m + 0.7)..2.0);
+                let (x, y) = match side {
+                    0 => (
+                        wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
+                        wing.min_m[1] - gap - r,
+                    ),
+                    1 => (
+                        wing.max_m[0] + gap + r,
+                        wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
+                    ),
+                    2 => (
+                        wing.min_m[0] + s * (wing.max_m[0] - wing.min_m[0]),
+                        wing.max_m[1] + gap + r,
+                    ),
+                    _ => (
+                        wing.min_m[0] - gap - r,
+                        wing.min_m[1] + s * (wing.max_m[1] - wing.min_m[1]),
+                    ),
+                };
+                let w = target.to_world(&Point3::new(x, y, 0.0));
+                // Clear of every box (walls, eaves, decks) by 0.7 m, and of the rest.
+                if target.distance_m(w.x, w.y) >= r + 0.7
+                    && self.clear_of_obstacles(trees, w.x, w.y, r)
+                {
+                    trees.push(TreeSpec {
+                        centre_m: [w.x, w.y],
+                        crown_m: r,
+                        trunk_m: trunk,
+                    });
+                    break;
+                }
             }
         }
     }
-    let n_free = rng.random_range(3..=8);
-    for _ in 0..n_free {
-        for _ in 0..40 {
-            let r = rng.random_range(2.0..3.5);
-            let trunk = rng.random_range(2.0..3.2);
-            let x = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-            let y = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-            if target.distance_m(x, y) >= r + 3.0 && clear_of_obstacles(&trees, x, y, r) {
-                trees.push(TreeSpec {
-                    centre_m: [x, y],
-                    crown_m: r,
-                    trunk_m: trunk,
-                });
-                break;
+
+    /// Three to eight trees anywhere 3 m or more clear of the target and
+    /// clear of the rest; 40 draws each.
+    fn draw_free_trees(&self, rng: &mut ChaCha8Rng, trees: &mut Vec<TreeSpec>) {
+        let n_free = rng.random_range(3..=8);
+        for _ in 0..n_free {
+            for _ in 0..40 {
+                let r = rng.random_range(2.0..3.5);
+                let trunk = rng.random_range(2.0..3.2);
+                let x = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+                let y = rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
+                if self.target.distance_m(x, y) >= r + 3.0
+                    && self.clear_of_obstacles(trees, x, y, r)
+                {
+                    trees.push(TreeSpec {
+                        centre_m: [x, y],
+                        crown_m: r,
+                        trunk_m: trunk,
+                    });
+                    break;
+                }
             }
         }
-    }
-    Layout {
-        seed,
-        ground,
-        kind,
-        target,
-        others,
-        towers,
-        trees,
     }
 }
 
@@ -1188,10 +1345,7 @@ impl Builder {
             }
         }
         if let Some(c) = spec.chimney {
-            let [r, h] = spec.chimney_size_m;
-            let base = spec.to_world(&Point3::from(c));
-            self.cylinder(base, r, h, 0.12, label, [150, 80, 60]);
-            self.disc(base + Vector3::z() * h, r, 0.12, true, label, [60, 60, 60]);
+            self.chimney(spec.to_world(&Point3::from(c)), spec.chimney_size_m, label);
         }
     }
 }
@@ -1204,30 +1358,11 @@ impl Builder {
 pub fn generate_random(seed: u64) -> SyntheticScene {
     let layout = random_layout(seed);
     let g = layout.ground;
-    let mut b = Builder {
-        rng: ChaCha8Rng::seed_from_u64(seed),
-        noise: Normal::new(0.0, 0.02).expect("constant, valid standard deviation"),
-        positions: Vec::new(),
-        colors: Vec::new(),
-        labels: Vec::new(),
-        normals: Vec::new(),
-    };
+    let mut b = Builder::new(seed);
     let buildings: Vec<&BuildingSpec> = std::iter::once(&layout.target)
         .chain(&layout.others)
         .collect();
-    let spacing = 0.25;
-    let n = (2.0 * HALF_EXTENT_M / spacing) as usize;
-    for i in 0..n {
-        for j in 0..n {
-            let x = -HALF_EXTENT_M + (i as f64 + b.rng.random::<f64>()) * spacing;
-            let y = -HALF_EXTENT_M + (j as f64 + b.rng.random::<f64>()) * spacing;
-            let p = Point3::new(x, y, g.z_m(x, y));
-            if buildings.iter().any(|s| s.contains_world(&p)) {
-                continue;
-            }
-            b.push(p, g.normal(x, y), SyntheticLabel::Ground, [96, 120, 70]);
-        }
-    }
+    b.ground(&g, |p| buildings.iter().any(|s| s.contains_world(p)));
     b.building(
         &layout.target,
         &g,
@@ -1245,102 +1380,23 @@ pub fn generate_random(seed: u64) -> SyntheticScene {
         );
     }
     for t in &layout.towers {
-        let [r, h] = t.mast_m;
-        // Sunk into the slope so that no side floats above the ground.
-        let sink = r * g.slope() + 0.3;
-        let foot = Point3::new(
-            t.centre_m[0],
-            t.centre_m[1],
-            g.z_m(t.centre_m[0], t.centre_m[1]),
-        );
-        let start = b.positions.len();
-        b.cylinder(
-            foot - Vector3::z() * sink,
-            r,
-            h + sink,
-            0.15,
-            SyntheticLabel::Tower,
-            [170, 170, 180],
-        );
-        b.drop_below_ground(start, &g);
-        let top = foot + Vector3::z() * h;
-        match t.tank_m {
-            Some([tr, th]) => {
-                b.cylinder(top, tr, th, 0.2, SyntheticLabel::Tower, [200, 200, 210]);
-                b.disc(top, tr, 0.2, false, SyntheticLabel::Tower, [200, 200, 210]);
-                b.disc(
-                    top + Vector3::z() * th,
-                    tr,
-                    0.2,
-                    true,
-                    SyntheticLabel::Tower,
-                    [200, 200, 210],
-                );
-            }
-            None => b.disc(top, r, 0.15, true, SyntheticLabel::Tower, [170, 170, 180]),
-        }
+        b.tower(t, &g);
     }
     for (id, t) in layout.trees.iter().enumerate() {
-        let label = SyntheticLabel::Tree(id as u16);
-        let (x, y, r) = (t.centre_m[0], t.centre_m[1], t.crown_m);
-        let base = Point3::new(x, y, g.z_m(x, y));
-        let start = b.positions.len();
-        b.cylinder(
-            base - Vector3::z() * 0.3,
-            0.2,
-            t.trunk_m + 0.8,
-            0.1,
-            label,
-            [90, 60, 40],
-        );
-        b.drop_below_ground(start, &g);
-        let centre = base + Vector3::z() * (t.trunk_m + r * 0.9);
-        let count = (4.0 * std::f64::consts::PI * r * r * 20.0) as usize;
-        for _ in 0..count {
-            let z: f64 = b.rng.random_range(-1.0..1.0);
-            let a = b.rng.random::<f64>() * std::f64::consts::TAU;
-            let s = (1.0 - z * z).sqrt();
-            let dir = Vector3::new(s * a.cos(), s * a.sin(), z);
-            let depth = 1.0 - 0.35 * b.rng.random::<f64>().powi(2);
-            let p = centre + Vector3::new(dir.x * r, dir.y * r, dir.z * r * 0.85) * depth;
-            b.push(p, dir, label, [40, 110, 40]);
-        }
+        b.tree(t, SyntheticLabel::Tree(id as u16), &g);
     }
     // Outliers: 0.05 % in the air, and a few below the ground (multipath).
-    let (air, low) = (b.positions.len() / 2000, b.positions.len() / 20000);
-    for k in 0..air + low {
-        let x = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-        let y = b.rng.random_range(-HALF_EXTENT_M..HALF_EXTENT_M);
-        let dz = if k < air {
-            b.rng.random_range(3.0..30.0)
-        } else {
-            -b.rng.random_range(0.5..3.0)
-        };
-        b.push(
-            Point3::new(x, y, g.z_m(x, y) + dz),
-            Vector3::z(),
-            SyntheticLabel::Noise,
-            [255, 0, 255],
-        );
-    }
-    let t = &layout.target;
-    let wings: Vec<&BoxPart> = t.parts.iter().filter(|p| p.on_ground).collect();
-    let (x0, y0, x1, y1) = wings.iter().fold(
-        (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |a, p| {
-            (
-                a.0.min(p.min_m[0]),
-                a.1.min(p.min_m[1]),
-                a.2.max(p.max_m[0]),
-                a.3.max(p.max_m[1]),
-            )
-        },
-    );
+    let (air, below) = (b.positions.len() / 2000, b.positions.len() / 20000);
+    b.outliers(&g, air, below);
+    let (outline, height_m) = target_outline(&layout.target);
+    b.into_scene(outline, height_m, Some(layout))
+}
+
+/// A random target's outline (its wings' turned bounding rectangle, local
+/// ENU x/y metres, counter-clockwise) and its eaves' height above its base
+/// (the highest eaves, metres).
+fn target_outline(t: &BuildingSpec) -> (Vec<[f64; 2]>, f64) {
+    let ([x0, y0], [x1, y1]) = wing_bounds_m(t);
     let outline: Vec<[f64; 2]> = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
         .iter()
         .map(|c| {
@@ -1348,32 +1404,62 @@ pub fn generate_random(seed: u64) -> SyntheticScene {
             [w.x, w.y]
         })
         .collect();
+    let wings = t.parts.iter().filter(|p| p.on_ground);
     let base = wings
-        .iter()
+        .clone()
         .map(|p| p.min_m[2])
         .fold(f64::INFINITY, f64::min)
         + 0.2;
-    let top = wings
-        .iter()
-        .map(|p| p.max_m[2])
-        .fold(f64::NEG_INFINITY, f64::max);
-    SyntheticScene {
-        cloud: PointCloud {
-            positions_m: b.positions,
-            colors: Some(b.colors),
-            normals: None,
-            offset_m: Vector3::zeros(),
-            classes: None,
-        },
-        labels: b.labels,
-        true_normals: b.normals,
-        building_outline_m: outline,
-        building_height_m: top - base,
-        layout: Some(layout),
-    }
+    let top = wings.map(|p| p.max_m[2]).fold(f64::NEG_INFINITY, f64::max);
+    (outline, top - base)
 }
 
 impl Builder {
+    /// A tower of a random layout: its mast, sunk into the slope so that no
+    /// side floats above the ground, then its tank or a cap on the mast.
+    fn tower(&mut self, t: &TowerSpec, g: &GroundShape) {
+        let [r, h] = t.mast_m;
+        let sink = r * g.slope() + 0.3;
+        let foot = Point3::new(
+            t.centre_m[0],
+            t.centre_m[1],
+            g.z_m(t.centre_m[0], t.centre_m[1]),
+        );
+        let start = self.positions.len();
+        self.cylinder(
+            foot - Vector3::z() * sink,
+            r,
+            h + sink,
+            0.15,
+            SyntheticLabel::Tower,
+            [170, 170, 180],
+        );
+        self.drop_below_ground(start, g);
+        let top = foot + Vector3::z() * h;
+        match t.tank_m {
+            Some(size_m) => self.tank(top, size_m),
+            None => self.disc(top, r, 0.15, true, SyntheticLabel::Tower, [170, 170, 180]),
+        }
+    }
+
+    /// A tree of a random layout: its trunk, sunk 0.3 m into the ground,
+    /// and its foliage.
+    fn tree(&mut self, t: &TreeSpec, label: SyntheticLabel, g: &GroundShape) {
+        let (x, y, r) = (t.centre_m[0], t.centre_m[1], t.crown_m);
+        let base = Point3::new(x, y, g.z_m(x, y));
+        let start = self.positions.len();
+        self.cylinder(
+            base - Vector3::z() * 0.3,
+            0.2,
+            t.trunk_m + 0.8,
+            0.1,
+            label,
+            [90, 60, 40],
+        );
+        self.drop_below_ground(start, g);
+        self.foliage(base + Vector3::z() * (t.trunk_m + r * 0.9), r, label);
+    }
+
     /// Drops the points pushed since `start` that lie below the ground.
     fn drop_below_ground(&mut self, start: usize, g: &GroundShape) {
         let mut k = start;
