@@ -84,6 +84,9 @@ impl Sim {
         r
     }
 
+    /// Runs one command and says how it went; replies other than the ACK
+    /// (a requested message) go to `extra`. Each group of commands has a
+    /// step of its own below.
     fn execute(
         &mut self,
         command: MavCmd,
@@ -94,104 +97,16 @@ impl Sim {
     ) -> MavResult {
         use MavCmd::*;
         use MavResult::*;
-        let px4 = self.cfg.personality == Personality::Px4;
         match command {
             MAV_CMD_COMPONENT_ARM_DISARM => {
                 let force = p[1] == FORCE_MAGIC;
                 if p[0] >= 0.5 {
-                    if self.armed {
-                        return MAV_RESULT_ACCEPTED;
-                    }
-                    if !self.home_set && !force {
-                        // ArduPilot: every arming failure is MAV_RESULT_FAILED, the checks'
-                        // texts prefixed "Arm: " when run by an arming request.
-                        return if px4 {
-                            self.deny(
-                                MAV_RESULT_TEMPORARILY_REJECTED,
-                                "Preflight Fail: GPS fix / EKF not ready",
-                            )
-                        } else {
-                            self.deny(MAV_RESULT_FAILED, "Arm: Need Position Estimate")
-                        };
-                    }
-                    if !px4
-                        && matches!(
-                            self.mode,
-                            FlightMode::Mission | FlightMode::Rtl | FlightMode::Land
-                        )
-                        && !force
-                    {
-                        let text = format!(
-                            "Arm: {} mode not armable",
-                            self.mode.name(Personality::ArduPilot)
-                        );
-                        return self.deny(MAV_RESULT_FAILED, &text);
-                    }
-                    if px4 && self.mode == FlightMode::Guided && !self.external_stream_ok() {
-                        return self.deny(MAV_RESULT_DENIED, "Arming denied: no offboard signal");
-                    }
-                    self.arm();
-                    MAV_RESULT_ACCEPTED
+                    self.arm_command(force)
                 } else {
-                    if !self.armed {
-                        return MAV_RESULT_ACCEPTED;
-                    }
-                    if self.airborne && !force {
-                        if !px4 {
-                            return MAV_RESULT_FAILED; // Copter: silently refused in the air
-                        }
-                        return self.deny(MAV_RESULT_DENIED, "Disarm denied: vehicle in air");
-                    }
-                    self.disarm("command");
-                    MAV_RESULT_ACCEPTED
+                    self.disarm_command(force)
                 }
             }
-            MAV_CMD_NAV_TAKEOFF => {
-                if !self.armed {
-                    if !px4 {
-                        return MAV_RESULT_FAILED; // do_user_takeoff: not armed
-                    }
-                    return self.deny(MAV_RESULT_DENIED, "Takeoff denied: disarmed");
-                }
-                if !px4 && self.mode != FlightMode::Guided {
-                    return self.deny(MAV_RESULT_FAILED, "Takeoff: mode must be GUIDED");
-                }
-                if !px4 && (self.airborne || self.takeoff_target.is_some()) {
-                    // Copter's do_user_takeoff: "can't takeoff again" unless landed.
-                    return MAV_RESULT_FAILED;
-                }
-                let home_alt = self.cfg.home.alt_m;
-                // COMMAND_INT says its frame; COMMAND_LONG follows the firmware: PX4 param7 is
-                // AMSL, ArduPilot param7 is relative to home.
-                let rel_alt = match int {
-                    Some(c) if crate::mission::is_relative_frame(c.frame) => f64::from(c.z),
-                    Some(c) => f64::from(c.z) - home_alt,
-                    None if px4 => f64::from(p[6]) - home_alt,
-                    None => f64::from(p[6]),
-                };
-                let rel_alt = if rel_alt.is_finite() {
-                    rel_alt
-                } else {
-                    self.default_takeoff_alt_m()
-                };
-                let rel_alt = if rel_alt < 1.0 {
-                    self.statustext(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        "Takeoff altitude too low: 1 m",
-                    );
-                    1.0
-                } else {
-                    rel_alt
-                };
-                let pos = self.pos();
-                self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
-                if px4 {
-                    self.enter_mode(FlightMode::Takeoff);
-                    // enter_mode keeps an existing target; make sure ours is used.
-                    self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
-                }
-                MAV_RESULT_ACCEPTED
-            }
+            MAV_CMD_NAV_TAKEOFF => self.takeoff_command(p, int),
             MAV_CMD_NAV_LAND => self.mode_result(FlightMode::Land),
             MAV_CMD_NAV_RETURN_TO_LAUNCH => self.mode_result(FlightMode::Rtl),
             MAV_CMD_DO_SET_MODE => {
@@ -204,18 +119,7 @@ impl Sim {
                     None => self.deny(MAV_RESULT_UNSUPPORTED, "Unsupported mode"),
                 }
             }
-            MAV_CMD_MISSION_START => {
-                if self.missions.mission().is_empty() {
-                    return self.deny(MAV_RESULT_DENIED, "Mission start denied: no mission");
-                }
-                let first = p[0].max(0.0) as u16;
-                if (first > 0 || self.mode != FlightMode::Mission)
-                    && self.set_current_item(first).is_err()
-                {
-                    return MAV_RESULT_DENIED;
-                }
-                self.mode_result(FlightMode::Mission)
-            }
+            MAV_CMD_MISSION_START => self.mission_start_command(p),
             MAV_CMD_DO_SET_MISSION_CURRENT => {
                 let seq = p[0];
                 if seq < 0.0 {
@@ -235,39 +139,190 @@ impl Sim {
                 }
                 MAV_RESULT_ACCEPTED
             }
-            MAV_CMD_CONDITION_YAW => {
-                if px4 {
-                    return MAV_RESULT_UNSUPPORTED;
-                }
-                if !p[0].is_finite() {
-                    return MAV_RESULT_DENIED;
-                }
-                let cur = self.yaw();
-                let mut target = f64::from(p[0]).to_radians();
-                if p[3] >= 1.0 {
-                    target = cur + if p[2] < 0.0 { -target } else { target };
-                }
-                self.hold_yaw = crate::vehicle::wrap_pi(target);
-                self.external_yaw = self.hold_yaw;
-                if let Some(e) = &mut self.external {
-                    e.yaw = Some(self.hold_yaw);
-                    e.yaw_rate = None;
-                }
-                MAV_RESULT_ACCEPTED
-            }
+            MAV_CMD_CONDITION_YAW => self.condition_yaw_command(p),
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
             | MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE
-            | MAV_CMD_DO_MOUNT_CONTROL
-                if !self.gimbal_enabled() =>
-            {
-                // PX4 MNT_MODE_IN -1: the gimbal module is not running and the commander
-                // leaves gimbal commands to it, so nothing answers. ArduPilot MNT1_TYPE 0:
-                // AP_Mount has no backend → FAILED.
-                if px4 {
-                    self.no_ack = true;
-                }
-                MAV_RESULT_FAILED
+            | MAV_CMD_DO_MOUNT_CONTROL => self.gimbal_command(command, p, peer),
+            MAV_CMD_IMAGE_START_CAPTURE
+            | MAV_CMD_IMAGE_STOP_CAPTURE
+            | MAV_CMD_DO_DIGICAM_CONTROL
+            | MAV_CMD_DO_SET_CAM_TRIGG_DIST => self.camera_command(command, p),
+            MAV_CMD_REQUEST_MESSAGE
+            | MAV_CMD_SET_MESSAGE_INTERVAL
+            | MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+            | MAV_CMD_GET_HOME_POSITION => self.message_command(command, p, extra),
+            _ => MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// Whether the emulator plays PX4 (else ArduPilot).
+    fn is_px4(&self) -> bool {
+        self.cfg.personality == Personality::Px4
+    }
+
+    /// COMPONENT_ARM_DISARM param1 1: arms unless a check refuses (`force`:
+    /// the checks bypassed), with each firmware's result and text.
+    fn arm_command(&mut self, force: bool) -> MavResult {
+        use MavResult::*;
+        let px4 = self.is_px4();
+        if self.armed {
+            return MAV_RESULT_ACCEPTED;
+        }
+        if !self.home_set && !force {
+            // ArduPilot: every arming failure is MAV_RESULT_FAILED, the checks'
+            // texts prefixed "Arm: " when run by an arming request.
+            return if px4 {
+                self.deny(
+                    MAV_RESULT_TEMPORARILY_REJECTED,
+                    "Preflight Fail: GPS fix / EKF not ready",
+                )
+            } else {
+                self.deny(MAV_RESULT_FAILED, "Arm: Need Position Estimate")
+            };
+        }
+        if !px4
+            && matches!(
+                self.mode,
+                FlightMode::Mission | FlightMode::Rtl | FlightMode::Land
+            )
+            && !force
+        {
+            let text = format!(
+                "Arm: {} mode not armable",
+                self.mode.name(Personality::ArduPilot)
+            );
+            return self.deny(MAV_RESULT_FAILED, &text);
+        }
+        if px4 && self.mode == FlightMode::Guided && !self.external_stream_ok() {
+            return self.deny(MAV_RESULT_DENIED, "Arming denied: no offboard signal");
+        }
+        self.arm();
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// COMPONENT_ARM_DISARM param1 0: disarms unless in the air (`force`:
+    /// even then).
+    fn disarm_command(&mut self, force: bool) -> MavResult {
+        use MavResult::*;
+        if !self.armed {
+            return MAV_RESULT_ACCEPTED;
+        }
+        if self.airborne && !force {
+            if !self.is_px4() {
+                return MAV_RESULT_FAILED; // Copter: silently refused in the air
             }
+            return self.deny(MAV_RESULT_DENIED, "Disarm denied: vehicle in air");
+        }
+        self.disarm("command");
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// NAV_TAKEOFF: sets the takeoff target above the vehicle (at least 1 m
+    /// above home) if armed and, on ArduPilot, in GUIDED on the ground.
+    fn takeoff_command(&mut self, p: [f32; 7], int: Option<&COMMAND_INT_DATA>) -> MavResult {
+        use MavResult::*;
+        let px4 = self.is_px4();
+        if !self.armed {
+            if !px4 {
+                return MAV_RESULT_FAILED; // do_user_takeoff: not armed
+            }
+            return self.deny(MAV_RESULT_DENIED, "Takeoff denied: disarmed");
+        }
+        if !px4 && self.mode != FlightMode::Guided {
+            return self.deny(MAV_RESULT_FAILED, "Takeoff: mode must be GUIDED");
+        }
+        if !px4 && (self.airborne || self.takeoff_target.is_some()) {
+            // Copter's do_user_takeoff: "can't takeoff again" unless landed.
+            return MAV_RESULT_FAILED;
+        }
+        let home_alt = self.cfg.home.alt_m;
+        // COMMAND_INT says its frame; COMMAND_LONG follows the firmware: PX4 param7 is
+        // AMSL, ArduPilot param7 is relative to home.
+        let rel_alt = match int {
+            Some(c) if crate::mission::is_relative_frame(c.frame) => f64::from(c.z),
+            Some(c) => f64::from(c.z) - home_alt,
+            None if px4 => f64::from(p[6]) - home_alt,
+            None => f64::from(p[6]),
+        };
+        let rel_alt = if rel_alt.is_finite() {
+            rel_alt
+        } else {
+            self.default_takeoff_alt_m()
+        };
+        let rel_alt = if rel_alt < 1.0 {
+            self.statustext(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                "Takeoff altitude too low: 1 m",
+            );
+            1.0
+        } else {
+            rel_alt
+        };
+        let pos = self.pos();
+        self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
+        if px4 {
+            self.enter_mode(FlightMode::Takeoff);
+            // enter_mode keeps an existing target; make sure ours is used.
+            self.takeoff_target = Some(Vector3::new(pos.x, pos.y, -rel_alt));
+        }
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// MISSION_START: flies the mission from item param1 (the current one
+    /// when 0 and already in mission mode).
+    fn mission_start_command(&mut self, p: [f32; 7]) -> MavResult {
+        use MavResult::*;
+        if self.missions.mission().is_empty() {
+            return self.deny(MAV_RESULT_DENIED, "Mission start denied: no mission");
+        }
+        let first = p[0].max(0.0) as u16;
+        if (first > 0 || self.mode != FlightMode::Mission) && self.set_current_item(first).is_err()
+        {
+            return MAV_RESULT_DENIED;
+        }
+        self.mode_result(FlightMode::Mission)
+    }
+
+    /// CONDITION_YAW (ArduPilot only): holds the yaw param1 degrees,
+    /// absolute or (param4 1) relative in the direction of param3.
+    fn condition_yaw_command(&mut self, p: [f32; 7]) -> MavResult {
+        use MavResult::*;
+        if self.is_px4() {
+            return MAV_RESULT_UNSUPPORTED;
+        }
+        if !p[0].is_finite() {
+            return MAV_RESULT_DENIED;
+        }
+        let cur = self.yaw();
+        let mut target = f64::from(p[0]).to_radians();
+        if p[3] >= 1.0 {
+            target = cur + if p[2] < 0.0 { -target } else { target };
+        }
+        self.hold_yaw = crate::vehicle::wrap_pi(target);
+        self.external_yaw = self.hold_yaw;
+        if let Some(e) = &mut self.external {
+            e.yaw = Some(self.hold_yaw);
+            e.yaw_rate = None;
+        }
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// The gimbal commands: GIMBAL_MANAGER_CONFIGURE, GIMBAL_MANAGER_PITCHYAW
+    /// and MOUNT_CONTROL (`peer`: who sent it).
+    fn gimbal_command(&mut self, command: MavCmd, p: [f32; 7], peer: Peer) -> MavResult {
+        use MavCmd::*;
+        use MavResult::*;
+        let px4 = self.is_px4();
+        if !self.gimbal_enabled() {
+            // PX4 MNT_MODE_IN -1: the gimbal module is not running and the commander
+            // leaves gimbal commands to it, so nothing answers. ArduPilot MNT1_TYPE 0:
+            // AP_Mount has no backend → FAILED.
+            if px4 {
+                self.no_ack = true;
+            }
+            return MAV_RESULT_FAILED;
+        }
+        match command {
             MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE => {
                 if px4 {
                     self.gimbal_configure(p[0], p[1], peer);
@@ -298,6 +353,17 @@ impl Sim {
                 }
                 MAV_RESULT_ACCEPTED
             }
+            _ => MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// The camera commands: IMAGE_START_CAPTURE, IMAGE_STOP_CAPTURE,
+    /// DIGICAM_CONTROL and SET_CAM_TRIGG_DIST.
+    fn camera_command(&mut self, command: MavCmd, p: [f32; 7]) -> MavResult {
+        use MavCmd::*;
+        use MavResult::*;
+        let px4 = self.is_px4();
+        match command {
             MAV_CMD_IMAGE_START_CAPTURE | MAV_CMD_IMAGE_STOP_CAPTURE if px4 => {
                 // PX4's commander answers camera-protocol commands sent to the autopilot
                 // itself: they are meant for a MAVLink camera component.
@@ -346,6 +412,22 @@ impl Sim {
                 }
                 MAV_RESULT_ACCEPTED
             }
+            _ => MAV_RESULT_UNSUPPORTED,
+        }
+    }
+
+    /// The message commands: REQUEST_MESSAGE, SET_MESSAGE_INTERVAL,
+    /// REQUEST_AUTOPILOT_CAPABILITIES and GET_HOME_POSITION; the messages
+    /// asked for go to `extra`.
+    fn message_command(
+        &mut self,
+        command: MavCmd,
+        p: [f32; 7],
+        extra: &mut Vec<MavMessage>,
+    ) -> MavResult {
+        use MavCmd::*;
+        use MavResult::*;
+        match command {
             MAV_CMD_REQUEST_MESSAGE | MAV_CMD_SET_MESSAGE_INTERVAL
                 if !(p[0].is_finite() && p[0] >= 0.0) =>
             {
