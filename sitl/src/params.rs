@@ -101,7 +101,8 @@ pub struct Params {
     values: Vec<f64>,
 }
 
-fn def(
+/// A parameter's definition in one line (`(min, max)` its accepted range).
+const fn def(
     name: &'static str,
     kind: ParamKind,
     default: f64,
@@ -118,12 +119,229 @@ fn def(
     }
 }
 
-/// The parameter set of `p` (sorted by name). `cruise_speed_m_s` and `rtl_alt_m` set the
-/// defaults of the personality's cruise-speed and RTL-altitude parameters.
-pub fn definitions(p: Personality, cruise_speed_m_s: f64, rtl_alt_m: f64) -> Vec<ParamDef> {
+/// PX4's navigation parameters with fixed defaults: take-off altitude,
+/// acceptance radius, offboard loss, autonomous climb, descent and
+/// acceleration.
+const PX4_NAVIGATION: [ParamDef; 6] = [
+    def(
+        "MIS_TAKEOFF_ALT",
+        ParamKind::Real32,
+        2.5,
+        (0.0, 80.0),
+        "m take-off altitude above home",
+    ),
+    def(
+        "COM_OF_LOSS_T",
+        ParamKind::Real32,
+        1.0,
+        (0.0, 60.0),
+        "s offboard loss timeout",
+    ),
+    def(
+        "NAV_ACC_RAD",
+        ParamKind::Real32,
+        2.0,
+        (0.05, 200.0),
+        "m waypoint acceptance radius (PX4 default 10; emulator 2)",
+    ),
+    def(
+        "MPC_Z_V_AUTO_UP",
+        ParamKind::Real32,
+        3.0,
+        (0.5, 8.0),
+        "m/s climb speed in autonomous modes",
+    ),
+    def(
+        "MPC_Z_V_AUTO_DN",
+        ParamKind::Real32,
+        1.5,
+        (0.5, 4.0),
+        "m/s descent speed in autonomous modes",
+    ),
+    def(
+        "MPC_ACC_HOR",
+        ParamKind::Real32,
+        3.0,
+        (2.0, 15.0),
+        "m/s^2 horizontal acceleration in autonomous modes (reported only)",
+    ),
+];
+
+/// PX4's geofence parameters.
+const PX4_GEOFENCE: [ParamDef; 3] = [
+    def(
+        "GF_ACTION",
+        ParamKind::Int32,
+        2.0,
+        (0.0, 5.0),
+        "geofence action: 0 none 1 warn 2 hold 3 RTL 4 terminate 5 land",
+    ),
+    def(
+        "GF_MAX_HOR_DIST",
+        ParamKind::Real32,
+        0.0,
+        (0.0, 10000.0),
+        "m max horizontal distance from home (0 off)",
+    ),
+    def(
+        "GF_MAX_VER_DIST",
+        ParamKind::Real32,
+        0.0,
+        (0.0, 10000.0),
+        "m max altitude above home (0 off)",
+    ),
+];
+
+/// PX4's system, camera and gimbal parameters.
+const PX4_SYSTEM_AND_PAYLOAD: [ParamDef; 4] = [
+    def(
+        "SYS_AUTOSTART",
+        ParamKind::Int32,
+        4001.0,
+        (0.0, 9_999_999.0),
+        "airframe (4001 generic quad)",
+    ),
+    def(
+        "MAV_SYS_ID",
+        ParamKind::Int32,
+        1.0,
+        (1.0, 250.0),
+        "MAVLink system id (read at boot)",
+    ),
+    def(
+        "TRIG_MODE",
+        ParamKind::Int32,
+        4.0,
+        (0.0, 4.0),
+        "camera trigger: 0 disabled (firmware default), 4 distance on command",
+    ),
+    def(
+        "MNT_MODE_IN",
+        ParamKind::Int32,
+        4.0,
+        (-1.0, 4.0),
+        "gimbal input: -1 disabled (firmware default), 4 MAVLink gimbal v2",
+    ),
+];
+
+/// ArduPilot's navigation parameters with fixed defaults: waypoint radius,
+/// climb, descent and acceleration, guided timeout.
+const ARDUPILOT_NAVIGATION: [ParamDef; 5] = [
+    def(
+        "WPNAV_RADIUS",
+        ParamKind::Real32,
+        200.0,
+        (5.0, 1000.0),
+        "cm waypoint radius",
+    ),
+    def(
+        "WPNAV_SPEED_UP",
+        ParamKind::Real32,
+        250.0,
+        (10.0, 1000.0),
+        "cm/s waypoint climb speed",
+    ),
+    def(
+        "WPNAV_SPEED_DN",
+        ParamKind::Real32,
+        150.0,
+        (10.0, 500.0),
+        "cm/s waypoint descent speed",
+    ),
+    def(
+        "WPNAV_ACCEL",
+        ParamKind::Real32,
+        250.0,
+        (50.0, 500.0),
+        "cm/s^2 waypoint horizontal acceleration (reported only)",
+    ),
+    def(
+        "GUID_TIMEOUT",
+        ParamKind::Real32,
+        3.0,
+        (0.1, 5.0),
+        "s guided velocity/acceleration timeout",
+    ),
+];
+
+/// ArduPilot's fence parameters.
+const ARDUPILOT_FENCE: [ParamDef; 6] = [
+    def(
+        "FENCE_ENABLE",
+        ParamKind::Int8,
+        0.0,
+        (0.0, 1.0),
+        "fence enabled",
+    ),
+    def(
+        "FENCE_TYPE",
+        ParamKind::Int8,
+        7.0,
+        (0.0, 15.0),
+        "bitmask: 1 max alt 2 circle 4 polygon 8 min alt",
+    ),
+    def(
+        "FENCE_ACTION",
+        ParamKind::Int8,
+        1.0,
+        (0.0, 5.0),
+        "0 report 1 RTL or land 2 land 3 SmartRTL/RTL/land 4 brake/land 5 SmartRTL/land",
+    ),
+    def(
+        "FENCE_ALT_MAX",
+        ParamKind::Real32,
+        100.0,
+        (10.0, 1000.0),
+        "m max altitude above home",
+    ),
+    def(
+        "FENCE_RADIUS",
+        ParamKind::Real32,
+        300.0,
+        (30.0, 10000.0),
+        "m circle radius around home",
+    ),
+    def(
+        "FENCE_MARGIN",
+        ParamKind::Real32,
+        2.0,
+        (1.0, 10.0),
+        "m distance kept from the fence",
+    ),
+];
+
+/// ArduPilot's system, camera and mount parameters.
+const ARDUPILOT_SYSTEM_AND_PAYLOAD: [ParamDef; 3] = [
+    def(
+        "CAM1_TYPE",
+        ParamKind::Int8,
+        1.0,
+        (0.0, 7.0),
+        "camera 1 type: 0 none, 1 servo (firmware default 0)",
+    ),
+    def(
+        "MNT1_TYPE",
+        ParamKind::Int8,
+        1.0,
+        (0.0, 10.0),
+        "mount 1 type: 0 none, 1 servo (firmware default 0)",
+    ),
+    def(
+        "SYSID_THISMAV",
+        ParamKind::Int16,
+        1.0,
+        (1.0, 255.0),
+        "MAVLink system id",
+    ),
+];
+
+/// The two parameters of `p` whose defaults the caller sets: its cruise
+/// speed (`cruise_speed_m_s`) and its RTL altitude (`rtl_alt_m`), each in
+/// the firmware's own unit.
+fn speed_and_rtl_altitude(p: Personality, cruise_speed_m_s: f64, rtl_alt_m: f64) -> [ParamDef; 2] {
     use ParamKind::*;
-    let mut v = match p {
-        Personality::Px4 => vec![
+    match p {
+        Personality::Px4 => [
             def(
                 "MPC_XY_CRUISE",
                 Real32,
@@ -132,105 +350,14 @@ pub fn definitions(p: Personality, cruise_speed_m_s: f64, rtl_alt_m: f64) -> Vec
                 "m/s mission cruise speed",
             ),
             def(
-                "MIS_TAKEOFF_ALT",
-                Real32,
-                2.5,
-                (0.0, 80.0),
-                "m take-off altitude above home",
-            ),
-            def(
-                "COM_OF_LOSS_T",
-                Real32,
-                1.0,
-                (0.0, 60.0),
-                "s offboard loss timeout",
-            ),
-            def(
-                "NAV_ACC_RAD",
-                Real32,
-                2.0,
-                (0.05, 200.0),
-                "m waypoint acceptance radius (PX4 default 10; emulator 2)",
-            ),
-            def(
                 "RTL_RETURN_ALT",
                 Real32,
                 rtl_alt_m,
                 (0.0, 150.0),
                 "m RTL return altitude above home",
             ),
-            def(
-                "GF_ACTION",
-                Int32,
-                2.0,
-                (0.0, 5.0),
-                "geofence action: 0 none 1 warn 2 hold 3 RTL 4 terminate 5 land",
-            ),
-            def(
-                "GF_MAX_HOR_DIST",
-                Real32,
-                0.0,
-                (0.0, 10000.0),
-                "m max horizontal distance from home (0 off)",
-            ),
-            def(
-                "GF_MAX_VER_DIST",
-                Real32,
-                0.0,
-                (0.0, 10000.0),
-                "m max altitude above home (0 off)",
-            ),
-            def(
-                "SYS_AUTOSTART",
-                Int32,
-                4001.0,
-                (0.0, 9_999_999.0),
-                "airframe (4001 generic quad)",
-            ),
-            def(
-                "MAV_SYS_ID",
-                Int32,
-                1.0,
-                (1.0, 250.0),
-                "MAVLink system id (read at boot)",
-            ),
-            def(
-                "MPC_Z_V_AUTO_UP",
-                Real32,
-                3.0,
-                (0.5, 8.0),
-                "m/s climb speed in autonomous modes",
-            ),
-            def(
-                "MPC_Z_V_AUTO_DN",
-                Real32,
-                1.5,
-                (0.5, 4.0),
-                "m/s descent speed in autonomous modes",
-            ),
-            def(
-                "MPC_ACC_HOR",
-                Real32,
-                3.0,
-                (2.0, 15.0),
-                "m/s^2 horizontal acceleration in autonomous modes (reported only)",
-            ),
-            def(
-                "TRIG_MODE",
-                Int32,
-                4.0,
-                (0.0, 4.0),
-                "camera trigger: 0 disabled (firmware default), 4 distance on command",
-            ),
-            def(
-                "MNT_MODE_IN",
-                Int32,
-                4.0,
-                (-1.0, 4.0),
-                "gimbal input: -1 disabled (firmware default), 4 MAVLink gimbal v2",
-            ),
         ],
-        Personality::ArduPilot => vec![
+        Personality::ArduPilot => [
             def(
                 "WPNAV_SPEED",
                 Real32,
@@ -239,106 +366,31 @@ pub fn definitions(p: Personality, cruise_speed_m_s: f64, rtl_alt_m: f64) -> Vec
                 "cm/s waypoint horizontal speed",
             ),
             def(
-                "WPNAV_RADIUS",
-                Real32,
-                200.0,
-                (5.0, 1000.0),
-                "cm waypoint radius",
-            ),
-            def(
-                "WPNAV_SPEED_UP",
-                Real32,
-                250.0,
-                (10.0, 1000.0),
-                "cm/s waypoint climb speed",
-            ),
-            def(
-                "WPNAV_SPEED_DN",
-                Real32,
-                150.0,
-                (10.0, 500.0),
-                "cm/s waypoint descent speed",
-            ),
-            def(
-                "WPNAV_ACCEL",
-                Real32,
-                250.0,
-                (50.0, 500.0),
-                "cm/s^2 waypoint horizontal acceleration (reported only)",
-            ),
-            def(
-                "CAM1_TYPE",
-                Int8,
-                1.0,
-                (0.0, 7.0),
-                "camera 1 type: 0 none, 1 servo (firmware default 0)",
-            ),
-            def(
-                "MNT1_TYPE",
-                Int8,
-                1.0,
-                (0.0, 10.0),
-                "mount 1 type: 0 none, 1 servo (firmware default 0)",
-            ),
-            def(
-                "GUID_TIMEOUT",
-                Real32,
-                3.0,
-                (0.1, 5.0),
-                "s guided velocity/acceleration timeout",
-            ),
-            def(
                 "RTL_ALT",
                 Int32,
                 (rtl_alt_m * 100.0).round(),
                 (30.0, 300_000.0),
                 "cm RTL altitude",
             ),
-            def("FENCE_ENABLE", Int8, 0.0, (0.0, 1.0), "fence enabled"),
-            def(
-                "FENCE_TYPE",
-                Int8,
-                7.0,
-                (0.0, 15.0),
-                "bitmask: 1 max alt 2 circle 4 polygon 8 min alt",
-            ),
-            def(
-                "FENCE_ACTION",
-                Int8,
-                1.0,
-                (0.0, 5.0),
-                "0 report 1 RTL or land 2 land 3 SmartRTL/RTL/land 4 brake/land 5 SmartRTL/land",
-            ),
-            def(
-                "FENCE_ALT_MAX",
-                Real32,
-                100.0,
-                (10.0, 1000.0),
-                "m max altitude above home",
-            ),
-            def(
-                "FENCE_RADIUS",
-                Real32,
-                300.0,
-                (30.0, 10000.0),
-                "m circle radius around home",
-            ),
-            def(
-                "FENCE_MARGIN",
-                Real32,
-                2.0,
-                (1.0, 10.0),
-                "m distance kept from the fence",
-            ),
-            def(
-                "SYSID_THISMAV",
-                Int16,
-                1.0,
-                (1.0, 255.0),
-                "MAVLink system id",
-            ),
+        ],
+    }
+}
+
+/// The parameter set of `p` (sorted by name). `cruise_speed_m_s` and `rtl_alt_m` set the
+/// defaults of the personality's cruise-speed and RTL-altitude parameters.
+pub fn definitions(p: Personality, cruise_speed_m_s: f64, rtl_alt_m: f64) -> Vec<ParamDef> {
+    let fixed: &[&[ParamDef]] = match p {
+        Personality::Px4 => &[&PX4_NAVIGATION, &PX4_GEOFENCE, &PX4_SYSTEM_AND_PAYLOAD],
+        Personality::ArduPilot => &[
+            &ARDUPILOT_NAVIGATION,
+            &ARDUPILOT_FENCE,
+            &ARDUPILOT_SYSTEM_AND_PAYLOAD,
         ],
     };
+    let mut v: Vec<ParamDef> = speed_and_rtl_altitude(p, cruise_speed_m_s, rtl_alt_m)
+        .into_iter()
+        .chain(fixed.iter().flat_map(|group| group.iter().cloned()))
+        .collect();
     v.sort_by(|a, b| a.name.cmp(b.name));
     v
 }
