@@ -476,167 +476,16 @@ impl Sim {
     /// Flies the item `it`; returns guidance while it runs, `None` when it completed.
     fn nav_step(&mut self, it: &MISSION_ITEM_INT_DATA) -> Option<Guidance> {
         use MavCmd::*;
-        let p = self.pos();
-        let yaw_now = self.yaw();
         let start = self.auto.phase == AutoPhase::Start;
         match it.command {
-            MAV_CMD_NAV_TAKEOFF => {
-                if start {
-                    let mut t = self.item_position(it);
-                    t.x = p.x;
-                    t.y = p.y;
-                    t.z = t.z.min(-1.0);
-                    self.auto.target = t;
-                    self.auto.yaw = yaw_now;
-                    self.auto.phase = AutoPhase::Active;
-                    if !self.armed {
-                        return Some(Guidance::Idle);
-                    }
-                }
-                if p.z <= self.auto.target.z + 0.5 {
-                    self.hold_pos = Vector3::new(p.x, p.y, self.auto.target.z);
-                    self.hold_yaw = self.auto.yaw;
-                    self.item_reached(it.seq);
-                    return None;
-                }
-                Some(Guidance::Track(
-                    self.climb_setpoint(self.auto.target, self.auto.yaw),
-                ))
-            }
+            MAV_CMD_NAV_TAKEOFF => self.nav_takeoff(it, start),
             MAV_CMD_NAV_WAYPOINT | MAV_CMD_NAV_LOITER_TIME | MAV_CMD_NAV_LOITER_UNLIM => {
                 if start {
-                    let t = self.item_position(it);
-                    self.auto.target = t;
-                    let accept = if it.command == MAV_CMD_NAV_WAYPOINT && it.param2 > 0.0 {
-                        f64::from(it.param2)
-                    } else {
-                        self.accept_radius_m()
-                    };
-                    self.auto.accept_m = accept;
-                    self.auto.leg_done_s = match self.cfg.personality {
-                        // The target covers the leg up to the radius at the speed
-                        // limit, and never in less than 0.5 s.
-                        Personality::ArduPilot => {
-                            let leg = ((t - p).norm() - accept).max(0.0);
-                            self.time_s + (leg / self.cruise_speed_m_s.max(0.1)).max(0.5)
-                        }
-                        Personality::Px4 => self.time_s,
-                    };
-                    self.auto.pass_m_s = if it.command == MAV_CMD_NAV_WAYPOINT {
-                        self.pass_speed_m_s(it, t, p, accept)
-                    } else {
-                        0.0
-                    };
-                    let d = t - p;
-                    let toward = if d.x.hypot(d.y) > 1.0 {
-                        d.y.atan2(d.x)
-                    } else {
-                        yaw_now
-                    };
-                    let px4_yaw = it.command == MAV_CMD_NAV_WAYPOINT
-                        && self.cfg.personality == Personality::Px4
-                        && it.param4.is_finite();
-                    let loiter_yaw = it.command == MAV_CMD_NAV_LOITER_TIME
-                        && self.cfg.personality == Personality::Px4
-                        && it.param4.is_finite();
-                    self.auto.yaw = if px4_yaw || loiter_yaw {
-                        wrap_pi(f64::from(it.param4).to_radians())
-                    } else {
-                        toward
-                    };
-                    self.auto.phase = AutoPhase::Active;
+                    self.start_waypoint(it);
                 }
-                let t = self.auto.target;
-                let d = t - p;
-                if self.auto.phase == AutoPhase::Active
-                    && d.x.hypot(d.y) <= self.auto.accept_m
-                    && d.z.abs() <= 1.0
-                    && self.time_s >= self.auto.leg_done_s
-                {
-                    self.auto.phase = AutoPhase::Holding;
-                    let hold = match it.command {
-                        MAV_CMD_NAV_LOITER_UNLIM => f64::INFINITY,
-                        _ => f64::from(it.param1).max(0.0),
-                    };
-                    self.auto.hold_until_s = self.time_s + hold;
-                }
-                if self.auto.phase == AutoPhase::Holding && self.time_s >= self.auto.hold_until_s {
-                    // Both firmwares report the waypoint when its hold time is over.
-                    self.item_reached(it.seq);
-                    self.hold_pos = t;
-                    self.hold_yaw = self.auto.yaw;
-                    return None;
-                }
-                if !self.airborne && !self.armed {
-                    return Some(Guidance::Idle);
-                }
-                let mut sp = Setpoint::hold(t, self.auto.yaw);
-                sp.max_speed_h_m_s = self.cruise_speed_m_s;
-                sp.max_climb_m_s = self.auto_climb_m_s();
-                sp.max_descent_m_s = self.auto_descent_m_s();
-                let dist = d.norm();
-                if self.auto.phase == AutoPhase::Active && self.auto.pass_m_s > 0.0 && dist > 1e-6 {
-                    let v = (self.auto.pass_m_s.powi(2)
-                        + 2.0 * PASS_BRAKE_M_S2 * (dist - self.auto.accept_m).max(0.0))
-                    .sqrt()
-                    .min(self.cruise_speed_m_s);
-                    // Velocity toward the waypoint (it homes on it from wherever the
-                    // vehicle is), no position term: the speed is the profile's.
-                    let u = d / dist;
-                    // the vertical part within the climb / descent limits
-                    let vz_max = if u.z < 0.0 {
-                        sp.max_climb_m_s
-                    } else {
-                        sp.max_descent_m_s
-                    };
-                    let v = if u.z.abs() * v > vz_max {
-                        vz_max / u.z.abs()
-                    } else {
-                        v
-                    };
-                    sp.pos_ned_m = [None; 3];
-                    sp.vel_ned_m_s = [Some(u.x * v), Some(u.y * v), Some(u.z * v)];
-                    if v < self.cruise_speed_m_s && dist > self.auto.accept_m {
-                        // On the braking curve: its deceleration as feed-forward, so the
-                        // velocity loop does not lag the profile into the corner.
-                        let a = -u * PASS_BRAKE_M_S2;
-                        sp.acc_ned_m_s2 = [Some(a.x), Some(a.y), Some(a.z)];
-                    }
-                }
-                Some(Guidance::Track(sp))
+                self.nav_waypoint(it)
             }
-            MAV_CMD_NAV_LAND => {
-                if start {
-                    let t = self.item_position(it);
-                    let has_xy = is_global_frame(it.frame) && (it.x != 0 || it.y != 0);
-                    self.auto.target = if has_xy {
-                        Vector3::new(t.x, t.y, p.z)
-                    } else {
-                        p
-                    };
-                    self.auto.yaw = yaw_now;
-                    self.auto.descending = false;
-                    self.auto.phase = AutoPhase::Active;
-                }
-                if !self.airborne && self.has_flown {
-                    self.item_reached(it.seq);
-                    self.auto.idle_on_ground = true;
-                    return None;
-                }
-                let t = self.auto.target;
-                if !self.auto.descending {
-                    if (t - p).xy().norm() < 1.0 {
-                        self.auto.descending = true;
-                    } else {
-                        let mut sp = Setpoint::hold(t, self.auto.yaw);
-                        sp.max_speed_h_m_s = self.cruise_speed_m_s;
-                        return Some(Guidance::Track(sp));
-                    }
-                }
-                Some(Guidance::Track(
-                    self.land_setpoint((t.x, t.y), self.auto.yaw),
-                ))
-            }
+            MAV_CMD_NAV_LAND => self.nav_land(it, start),
             MAV_CMD_NAV_RETURN_TO_LAUNCH if self.cfg.personality == Personality::Px4 => {
                 // PX4: reached at once; the commander switches to AUTO.RTL, which ends the
                 // mission (climb to RTL_RETURN_ALT, return, land, disarm).
@@ -645,25 +494,7 @@ impl Sim {
                 self.mission_seq = self.missions.mission().len().saturating_sub(1) as u16;
                 None
             }
-            MAV_CMD_NAV_DELAY => {
-                if start {
-                    self.auto.target = self.hold_pos;
-                    self.auto.yaw = self.hold_yaw;
-                    self.auto.hold_until_s = self.time_s + f64::from(it.param1).max(0.0);
-                    self.auto.phase = AutoPhase::Active;
-                }
-                if self.time_s >= self.auto.hold_until_s {
-                    self.item_reached(it.seq);
-                    return None;
-                }
-                if !self.airborne {
-                    return Some(Guidance::Idle);
-                }
-                Some(Guidance::Track(Setpoint::hold(
-                    self.auto.target,
-                    self.auto.yaw,
-                )))
-            }
+            MAV_CMD_NAV_DELAY => self.nav_delay(it, start),
             MAV_CMD_NAV_RETURN_TO_LAUNCH => {
                 if start {
                     self.rtl_start();
@@ -686,5 +517,211 @@ impl Sim {
                 }
             }
         }
+    }
+
+    /// NAV_TAKEOFF: climbs straight up to the item's altitude (at least 1 m),
+    /// keeping the heading it started with.
+    fn nav_takeoff(&mut self, it: &MISSION_ITEM_INT_DATA, start: bool) -> Option<Guidance> {
+        let p = self.pos();
+        if start {
+            let mut t = self.item_position(it);
+            t.x = p.x;
+            t.y = p.y;
+            t.z = t.z.min(-1.0);
+            self.auto.target = t;
+            self.auto.yaw = self.yaw();
+            self.auto.phase = AutoPhase::Active;
+            if !self.armed {
+                return Some(Guidance::Idle);
+            }
+        }
+        if p.z <= self.auto.target.z + 0.5 {
+            self.hold_pos = Vector3::new(p.x, p.y, self.auto.target.z);
+            self.hold_yaw = self.auto.yaw;
+            self.item_reached(it.seq);
+            return None;
+        }
+        Some(Guidance::Track(
+            self.climb_setpoint(self.auto.target, self.auto.yaw),
+        ))
+    }
+
+    /// Starts a NAV_WAYPOINT / NAV_LOITER_TIME / NAV_LOITER_UNLIM: its target,
+    /// acceptance radius, earliest completion (ArduPilot), pass-through speed
+    /// and heading (param4 on PX4, else toward the target).
+    fn start_waypoint(&mut self, it: &MISSION_ITEM_INT_DATA) {
+        use MavCmd::*;
+        let p = self.pos();
+        let yaw_now = self.yaw();
+        let t = self.item_position(it);
+        self.auto.target = t;
+        let accept = if it.command == MAV_CMD_NAV_WAYPOINT && it.param2 > 0.0 {
+            f64::from(it.param2)
+        } else {
+            self.accept_radius_m()
+        };
+        self.auto.accept_m = accept;
+        self.auto.leg_done_s = match self.cfg.personality {
+            // The target covers the leg up to the radius at the speed
+            // limit, and never in less than 0.5 s.
+            Personality::ArduPilot => {
+                let leg = ((t - p).norm() - accept).max(0.0);
+                self.time_s + (leg / self.cruise_speed_m_s.max(0.1)).max(0.5)
+            }
+            Personality::Px4 => self.time_s,
+        };
+        self.auto.pass_m_s = if it.command == MAV_CMD_NAV_WAYPOINT {
+            self.pass_speed_m_s(it, t, p, accept)
+        } else {
+            0.0
+        };
+        let d = t - p;
+        let toward = if d.x.hypot(d.y) > 1.0 {
+            d.y.atan2(d.x)
+        } else {
+            yaw_now
+        };
+        let px4_yaw = it.command == MAV_CMD_NAV_WAYPOINT
+            && self.cfg.personality == Personality::Px4
+            && it.param4.is_finite();
+        let loiter_yaw = it.command == MAV_CMD_NAV_LOITER_TIME
+            && self.cfg.personality == Personality::Px4
+            && it.param4.is_finite();
+        self.auto.yaw = if px4_yaw || loiter_yaw {
+            wrap_pi(f64::from(it.param4).to_radians())
+        } else {
+            toward
+        };
+        self.auto.phase = AutoPhase::Active;
+    }
+
+    /// A started waypoint or loiter: flies to its target, holds there for
+    /// param1 s (a NAV_LOITER_UNLIM for ever) and then completes.
+    fn nav_waypoint(&mut self, it: &MISSION_ITEM_INT_DATA) -> Option<Guidance> {
+        use MavCmd::*;
+        let p = self.pos();
+        let t = self.auto.target;
+        let d = t - p;
+        if self.auto.phase == AutoPhase::Active
+            && d.x.hypot(d.y) <= self.auto.accept_m
+            && d.z.abs() <= 1.0
+            && self.time_s >= self.auto.leg_done_s
+        {
+            self.auto.phase = AutoPhase::Holding;
+            let hold = match it.command {
+                MAV_CMD_NAV_LOITER_UNLIM => f64::INFINITY,
+                _ => f64::from(it.param1).max(0.0),
+            };
+            self.auto.hold_until_s = self.time_s + hold;
+        }
+        if self.auto.phase == AutoPhase::Holding && self.time_s >= self.auto.hold_until_s {
+            // Both firmwares report the waypoint when its hold time is over.
+            self.item_reached(it.seq);
+            self.hold_pos = t;
+            self.hold_yaw = self.auto.yaw;
+            return None;
+        }
+        if !self.airborne && !self.armed {
+            return Some(Guidance::Idle);
+        }
+        Some(Guidance::Track(self.waypoint_setpoint(d)))
+    }
+
+    /// The setpoint toward the waypoint target `d` away (NED, metres): hold
+    /// at the target or, on a pass-through leg, the velocity of the braking
+    /// profile of the module doc within the climb and descent limits.
+    fn waypoint_setpoint(&self, d: Vector3<f64>) -> Setpoint {
+        let mut sp = Setpoint::hold(self.auto.target, self.auto.yaw);
+        sp.max_speed_h_m_s = self.cruise_speed_m_s;
+        sp.max_climb_m_s = self.auto_climb_m_s();
+        sp.max_descent_m_s = self.auto_descent_m_s();
+        let dist = d.norm();
+        if !(self.auto.phase == AutoPhase::Active && self.auto.pass_m_s > 0.0 && dist > 1e-6) {
+            return sp;
+        }
+        let v = (self.auto.pass_m_s.powi(2)
+            + 2.0 * PASS_BRAKE_M_S2 * (dist - self.auto.accept_m).max(0.0))
+        .sqrt()
+        .min(self.cruise_speed_m_s);
+        // Velocity toward the waypoint (it homes on it from wherever the
+        // vehicle is), no position term: the speed is the profile's.
+        let u = d / dist;
+        // the vertical part within the climb / descent limits
+        let vz_max = if u.z < 0.0 {
+            sp.max_climb_m_s
+        } else {
+            sp.max_descent_m_s
+        };
+        let v = if u.z.abs() * v > vz_max {
+            vz_max / u.z.abs()
+        } else {
+            v
+        };
+        sp.pos_ned_m = [None; 3];
+        sp.vel_ned_m_s = [Some(u.x * v), Some(u.y * v), Some(u.z * v)];
+        if v < self.cruise_speed_m_s && dist > self.auto.accept_m {
+            // On the braking curve: its deceleration as feed-forward, so the
+            // velocity loop does not lag the profile into the corner.
+            let a = -u * PASS_BRAKE_M_S2;
+            sp.acc_ned_m_s2 = [Some(a.x), Some(a.y), Some(a.z)];
+        }
+        sp
+    }
+
+    /// NAV_LAND: flies over the item's position (if it has one, else stays),
+    /// then descends and completes on touchdown.
+    fn nav_land(&mut self, it: &MISSION_ITEM_INT_DATA, start: bool) -> Option<Guidance> {
+        let p = self.pos();
+        if start {
+            let t = self.item_position(it);
+            let has_xy = is_global_frame(it.frame) && (it.x != 0 || it.y != 0);
+            self.auto.target = if has_xy {
+                Vector3::new(t.x, t.y, p.z)
+            } else {
+                p
+            };
+            self.auto.yaw = self.yaw();
+            self.auto.descending = false;
+            self.auto.phase = AutoPhase::Active;
+        }
+        if !self.airborne && self.has_flown {
+            self.item_reached(it.seq);
+            self.auto.idle_on_ground = true;
+            return None;
+        }
+        let t = self.auto.target;
+        if !self.auto.descending {
+            if (t - p).xy().norm() < 1.0 {
+                self.auto.descending = true;
+            } else {
+                let mut sp = Setpoint::hold(t, self.auto.yaw);
+                sp.max_speed_h_m_s = self.cruise_speed_m_s;
+                return Some(Guidance::Track(sp));
+            }
+        }
+        Some(Guidance::Track(
+            self.land_setpoint((t.x, t.y), self.auto.yaw),
+        ))
+    }
+
+    /// NAV_DELAY: holds where the vehicle is for param1 s.
+    fn nav_delay(&mut self, it: &MISSION_ITEM_INT_DATA, start: bool) -> Option<Guidance> {
+        if start {
+            self.auto.target = self.hold_pos;
+            self.auto.yaw = self.hold_yaw;
+            self.auto.hold_until_s = self.time_s + f64::from(it.param1).max(0.0);
+            self.auto.phase = AutoPhase::Active;
+        }
+        if self.time_s >= self.auto.hold_until_s {
+            self.item_reached(it.seq);
+            return None;
+        }
+        if !self.airborne {
+            return Some(Guidance::Idle);
+        }
+        Some(Guidance::Track(Setpoint::hold(
+            self.auto.target,
+            self.auto.yaw,
+        )))
     }
 }
