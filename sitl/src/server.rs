@@ -14,8 +14,10 @@ use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::error::MessageReadError;
-use mavlink::{Connectable, MavConnection, MavlinkVersion, TcpConfig, UdpConfig, UdpMode};
+use mavlink::error::{MessageReadError, MessageWriteError};
+use mavlink::{
+    Connectable, MavConnection, MavHeader, MavlinkVersion, TcpConfig, UdpConfig, UdpMode,
+};
 
 use crate::error::SitlError;
 use crate::fault::{FaultConfig, FaultStats, FaultyPipe};
@@ -287,6 +289,11 @@ impl Server {
     }
 
     /// Runs until `stop` is set, the simulated-time limit is reached or a TCP client leaves.
+    ///
+    /// Each tick: take in what came (with the inbound faults and the signing
+    /// check) and hand it to the vehicle, step the vehicle, send what is due
+    /// (with the outbound faults), write the log, then wait for the next tick
+    /// or the next message.
     pub fn run(&mut self, stop: Arc<AtomicBool>) -> Result<RunSummary, SitlError> {
         let mut log = match &self.cfg.log {
             Some(p) => Some(FlightLogWriter::create(p)?),
@@ -303,162 +310,35 @@ impl Server {
                 corrupt_dropped: 0,
             });
         };
-        let (tx, rx) = mpsc::channel::<RawFrame>();
-        let reader_stop = stop.clone();
-        let reader_conn = conn.clone();
-        let reader = std::thread::spawn(move || -> Result<(), String> {
-            while !reader_stop.load(Ordering::Relaxed) {
-                // Raw frames: the signing check needs the signature bytes.
-                match reader_conn.recv_raw() {
-                    Ok(m) => {
-                        if tx.send(RawFrame::from(m)).is_err() {
-                            return Ok(());
-                        }
-                    }
-                    Err(MessageReadError::Parse(_)) => continue,
-                    Err(MessageReadError::Io(e))
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                        ) =>
-                    {
-                        continue
-                    }
-                    Err(MessageReadError::Io(e))
-                        if e.kind() == std::io::ErrorKind::UnexpectedEof =>
-                    {
-                        return Ok(()); // TCP client closed.
-                    }
-                    Err(MessageReadError::Io(e))
-                        if e.kind() == std::io::ErrorKind::ConnectionReset =>
-                    {
-                        continue; // UDP: ICMP port unreachable from a vanished client.
-                    }
-                    Err(e) => return Err(e.to_string()),
-                }
-            }
-            Ok(())
-        });
-        let seed = self.sim.config().seed;
-        let mut inbound: FaultyPipe<RawFrame> =
-            FaultyPipe::new(self.cfg.fault_in, seed ^ 0x1111_1111);
-        let mut outbound: FaultyPipe<MavMessage> =
-            FaultyPipe::new(self.cfg.fault_out, seed ^ 0x2222_2222);
-        let mut header = vehicle_header(self.sim.config());
-        let mut signing = Signing::new(self.cfg.signing);
-        let mut corrupt_dropped = 0u64;
+        let (reader, rx) = spawn_reader(conn.clone(), stop.clone());
+        let mut link = self.open_link(conn, rx);
         let speedup = self.sim.config().speedup;
-        let start = Instant::now();
-        let mut last = start;
-        let mut last_flush = start;
-        let (mut received, mut sent) = (0u64, 0u64);
-        let result = loop {
-            if stop.load(Ordering::Relaxed) {
-                break Ok(());
-            }
-            if reader.is_finished() {
-                break Ok(());
-            }
+        let (mut last, mut last_flush) = (link.start, link.start);
+        while !stop.load(Ordering::Relaxed) && !reader.is_finished() {
             let now = Instant::now();
-            let now_s = (now - start).as_secs_f64();
-            let cut = self.link_cut.load(Ordering::Relaxed);
-            while let Ok(m) = rx.try_recv() {
-                if !cut {
-                    inbound.push(m, now_s);
-                }
-            }
-            for (mut raw, mark) in inbound.pop_due_marked(now_s) {
-                if let Some(mark) = mark {
-                    crate::fault::corrupt(raw.bytes_mut(), mark);
-                    if !raw.crc_ok() {
-                        corrupt_dropped += 1;
-                        continue;
-                    }
-                }
-                let Ok(Some((h, m))) = signing.accept(&raw) else {
-                    continue; // Refused by the signing check (counted), or does not parse.
-                };
-                received += 1;
-                for r in self.sim.handle(&m, &h) {
-                    outbound.push(r, now_s);
-                }
-            }
+            let now_s = (now - link.start).as_secs_f64();
+            self.receive(&mut link, now_s);
             let dt_wall = (now - last).as_secs_f64().min(0.1);
             last = now;
             for m in self.sim.step(dt_wall * speedup) {
-                outbound.push(m, now_s);
+                link.outbound.push(m, now_s);
             }
-            let mut peer_gone = false;
-            for (m, mark) in outbound.pop_due_marked(now_s) {
-                // UDP before the first client: nothing to send to (Ok(0)); send errors of a
-                // vanished UDP client are not fatal either. A broken TCP stream ends the run.
-                let r = if signing.active() || mark.is_some() {
-                    // Encoded here: signed, and/or with one byte flipped.
-                    header.sequence = header.sequence.wrapping_add(1);
-                    let mut f = signing.sign(header, &m).unwrap_or_else(|| {
-                        let mut f = mavlink::MAVLinkV2MessageRaw::new();
-                        f.serialize_message(header, &m);
-                        f
-                    });
-                    if let Some(mark) = mark {
-                        let n = f.raw_bytes().len();
-                        crate::fault::corrupt(&mut f.as_mut_slice()[..n], mark);
-                    }
-                    conn.send_raw(&mavlink::MAVLinkMessageRaw::V2(f))
-                } else {
-                    conn.send(&header, &m)
-                };
-                match r {
-                    Ok(n) if n > 0 => sent += 1,
-                    Ok(_) => {}
-                    Err(_) => {
-                        if matches!(self.cfg.listen, ListenAddr::TcpIn(_)) {
-                            peer_gone = true;
-                            break;
-                        }
-                    }
-                }
+            if !self.send_due(&mut link, now_s) {
+                break; // The TCP client is gone.
             }
-            if peer_gone {
-                break Ok(());
-            }
-            let records = self.sim.drain_log();
-            if let Some(w) = &mut log {
-                w.write(&records)?;
-                if (now - last_flush).as_secs_f64() > 0.5 {
-                    w.flush()?;
-                    last_flush = now;
-                }
-            }
-            if let Some(m) = &mut self.memory_log {
-                m.extend(records);
+            let flush = (now - last_flush).as_secs_f64() > 0.5;
+            self.record(&mut log, flush)?;
+            if flush {
+                last_flush = now;
             }
             if self.cfg.max_sim_s.is_some_and(|m| self.sim.time_s() >= m) {
-                break Ok(());
+                break;
             }
-            let next = now + Duration::from_secs_f64(self.cfg.tick_s);
-            if let Some(d) = next.checked_duration_since(Instant::now()) {
-                // Wait for the next tick, but wake as soon as a message arrives, so
-                // a reply never waits for the tick (a mission transfer is one
-                // round trip per item).
-                if let Ok(m) = rx.recv_timeout(d) {
-                    if !self.link_cut.load(Ordering::Relaxed) {
-                        inbound.push(m, (Instant::now() - start).as_secs_f64());
-                    }
-                }
-            }
-        };
+            link.wait_for_tick(now, self.cfg.tick_s, &self.link_cut);
+        }
         stop.store(true, Ordering::Relaxed);
         let reader_result = reader.join();
-        let records = self.sim.drain_log();
-        if let Some(w) = &mut log {
-            w.write(&records)?;
-            w.flush()?;
-        }
-        if let Some(m) = &mut self.memory_log {
-            m.extend(records);
-        }
-        result?;
+        self.record(&mut log, true)?;
         match reader_result {
             Ok(Ok(())) => {}
             Ok(Err(e)) => return Err(SitlError::Recv(e)),
@@ -466,13 +346,191 @@ impl Server {
         }
         Ok(RunSummary {
             sim_s: self.sim.time_s(),
-            received,
-            sent,
-            fault_in: inbound.stats,
-            fault_out: outbound.stats,
-            signing: signing.stats,
-            corrupt_dropped,
+            received: link.received,
+            sent: link.sent,
+            fault_in: link.inbound.stats,
+            fault_out: link.outbound.stats,
+            signing: link.signing.stats,
+            corrupt_dropped: link.corrupt_dropped,
         })
+    }
+
+    /// The state of a run's link on `conn`, frames arriving on `rx`: the
+    /// faulty pipes (seeded from the vehicle's seed), the header and the
+    /// signing.
+    fn open_link(&self, conn: Conn, rx: mpsc::Receiver<RawFrame>) -> RunLink {
+        let seed = self.sim.config().seed;
+        RunLink {
+            conn,
+            rx,
+            inbound: FaultyPipe::new(self.cfg.fault_in, seed ^ 0x1111_1111),
+            outbound: FaultyPipe::new(self.cfg.fault_out, seed ^ 0x2222_2222),
+            header: vehicle_header(self.sim.config()),
+            signing: Signing::new(self.cfg.signing),
+            start: Instant::now(),
+            received: 0,
+            sent: 0,
+            corrupt_dropped: 0,
+        }
+    }
+
+    /// Takes the frames that came (none while the link is cut) into the
+    /// inbound pipe, and hands those due at `now_s` that survive their
+    /// corruption and the signing check to the vehicle; its replies go to
+    /// the outbound pipe.
+    fn receive(&mut self, link: &mut RunLink, now_s: f64) {
+        let cut = self.link_cut.load(Ordering::Relaxed);
+        while let Ok(m) = link.rx.try_recv() {
+            if !cut {
+                link.inbound.push(m, now_s);
+            }
+        }
+        for (mut raw, mark) in link.inbound.pop_due_marked(now_s) {
+            if let Some(mark) = mark {
+                crate::fault::corrupt(raw.bytes_mut(), mark);
+                if !raw.crc_ok() {
+                    link.corrupt_dropped += 1;
+                    continue;
+                }
+            }
+            let Ok(Some((h, m))) = link.signing.accept(&raw) else {
+                continue; // Refused by the signing check (counted), or does not parse.
+            };
+            link.received += 1;
+            for r in self.sim.handle(&m, &h) {
+                link.outbound.push(r, now_s);
+            }
+        }
+    }
+
+    /// Sends the messages due at `now_s`; false when the TCP client is gone.
+    fn send_due(&mut self, link: &mut RunLink, now_s: f64) -> bool {
+        for (m, mark) in link.outbound.pop_due_marked(now_s) {
+            // UDP before the first client: nothing to send to (Ok(0)); send errors of a
+            // vanished UDP client are not fatal either. A broken TCP stream ends the run.
+            match link.send(&m, mark) {
+                Ok(n) if n > 0 => link.sent += 1,
+                Ok(_) => {}
+                Err(_) => {
+                    if matches!(self.cfg.listen, ListenAddr::TcpIn(_)) {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Writes the vehicle's new log records to `log` (flushed if `flush`)
+    /// and keeps them in memory if asked to.
+    fn record(&mut self, log: &mut Option<FlightLogWriter>, flush: bool) -> Result<(), SitlError> {
+        let records = self.sim.drain_log();
+        if let Some(w) = log {
+            w.write(&records)?;
+            if flush {
+                w.flush()?;
+            }
+        }
+        if let Some(m) = &mut self.memory_log {
+            m.extend(records);
+        }
+        Ok(())
+    }
+}
+
+/// Starts the thread that reads raw frames from `conn` into the returned
+/// channel until `stop` is set or a TCP client leaves; frames that do not
+/// parse are skipped.
+fn spawn_reader(
+    conn: Conn,
+    stop: Arc<AtomicBool>,
+) -> (
+    std::thread::JoinHandle<Result<(), String>>,
+    mpsc::Receiver<RawFrame>,
+) {
+    let (tx, rx) = mpsc::channel::<RawFrame>();
+    let reader = std::thread::spawn(move || -> Result<(), String> {
+        while !stop.load(Ordering::Relaxed) {
+            // Raw frames: the signing check needs the signature bytes.
+            match conn.recv_raw() {
+                Ok(m) => {
+                    if tx.send(RawFrame::from(m)).is_err() {
+                        return Ok(());
+                    }
+                }
+                Err(MessageReadError::Parse(_)) => continue,
+                Err(MessageReadError::Io(e))
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    continue
+                }
+                Err(MessageReadError::Io(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+                    return Ok(()); // TCP client closed.
+                }
+                Err(MessageReadError::Io(e)) if e.kind() == std::io::ErrorKind::ConnectionReset => {
+                    continue; // UDP: ICMP port unreachable from a vanished client.
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        Ok(())
+    });
+    (reader, rx)
+}
+
+/// One run's link: the connection, the frames the reader thread passes on,
+/// the faulty pipes each way, the signing and the counters of the summary.
+struct RunLink {
+    conn: Conn,
+    rx: mpsc::Receiver<RawFrame>,
+    inbound: FaultyPipe<RawFrame>,
+    outbound: FaultyPipe<MavMessage>,
+    header: MavHeader,
+    signing: Signing,
+    /// When the run started (the pipes' clock counts from it).
+    start: Instant,
+    received: u64,
+    sent: u64,
+    corrupt_dropped: u64,
+}
+
+impl RunLink {
+    /// Sends `m`, encoded here when it is signed or has a byte flipped
+    /// (`mark`); the bytes written.
+    fn send(&mut self, m: &MavMessage, mark: Option<u32>) -> Result<usize, MessageWriteError> {
+        if !(self.signing.active() || mark.is_some()) {
+            return self.conn.send(&self.header, m);
+        }
+        self.header.sequence = self.header.sequence.wrapping_add(1);
+        let mut f = self.signing.sign(self.header, m).unwrap_or_else(|| {
+            let mut f = mavlink::MAVLinkV2MessageRaw::new();
+            f.serialize_message(self.header, m);
+            f
+        });
+        if let Some(mark) = mark {
+            let n = f.raw_bytes().len();
+            crate::fault::corrupt(&mut f.as_mut_slice()[..n], mark);
+        }
+        self.conn.send_raw(&mavlink::MAVLinkMessageRaw::V2(f))
+    }
+
+    /// Waits for the tick after `now` (`tick_s` wall seconds), but wakes as
+    /// soon as a message arrives, so a reply never waits for the tick (a
+    /// mission transfer is one round trip per item); the message is taken
+    /// in unless the link is cut.
+    fn wait_for_tick(&mut self, now: Instant, tick_s: f64, link_cut: &AtomicBool) {
+        let next = now + Duration::from_secs_f64(tick_s);
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            if let Ok(m) = self.rx.recv_timeout(d) {
+                if !link_cut.load(Ordering::Relaxed) {
+                    self.inbound
+                        .push(m, (Instant::now() - self.start).as_secs_f64());
+                }
+            }
+        }
     }
 }
 
