@@ -118,14 +118,40 @@ fn ardupilot_sanity(it: &MISSION_ITEM_INT_DATA) -> Result<(), MavMissionResult> 
 pub fn ardupilot_store(
     it: &MISSION_ITEM_INT_DATA,
 ) -> Result<MISSION_ITEM_INT_DATA, MavMissionResult> {
-    use MavCmd::*;
     ardupilot_sanity(it)?;
+    let p = ardupilot_stored_params(it).ok_or(MavMissionResult::MAV_MISSION_UNSUPPORTED)?;
+    let (frame, x, y, z) = if ardupilot_has_location(it.command) {
+        ardupilot_stored_location(it)?
+    } else {
+        let (x, y, z) = ardupilot_stored_xyz(it);
+        (MavFrame::MAV_FRAME_GLOBAL, x, y, z)
+    };
+    Ok(MISSION_ITEM_INT_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        x,
+        y,
+        z,
+        seq: it.seq,
+        command: it.command,
+        target_system: 0,
+        target_component: 0,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: it.mission_type,
+    })
+}
+
+/// param1..4 of `it` as ArduPilot returns them: per command, each through
+/// its storage field's C type and back to float (None: a command it does
+/// not store).
+fn ardupilot_stored_params(it: &MISSION_ITEM_INT_DATA) -> Option<[f32; 4]> {
+    use MavCmd::*;
     let [a, b, c, d] = [it.param1, it.param2, it.param3, it.param4];
-    let mut x = 0;
-    let mut y = 0;
-    let mut z = 0.0f32;
-    // (param1..4 as returned), per command: the storage field's C type, then back to float.
-    let p: [f32; 4] = match it.command {
+    Some(match it.command {
         MAV_CMD_NAV_WAYPOINT
         | MAV_CMD_NAV_TAKEOFF
         | MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT
@@ -148,30 +174,7 @@ pub fn ardupilot_store(
             let r = u16f(c.abs());
             [0.0, 0.0, if c < 0.0 { -r } else { r }, 0.0]
         }
-        MAV_CMD_NAV_LOITER_TURNS => {
-            let small = a > 0.0 && a < 1.0;
-            let turns = if small { a * 256.0 } else { a };
-            let lo = c_i32(turns.min(255.0)) as u16;
-            let big = c.abs() > 255.0;
-            let r = if big {
-                c_i32((c.abs() * 0.1).min(255.0)) as u8
-            } else {
-                c_i32(c.abs()) as u8
-            };
-            let p1 = lo | (u16::from(r) << 8);
-            let mut turns_out = f32::from(p1 & 0xff);
-            if small {
-                turns_out /= 256.0;
-            }
-            let mut rad = f32::from(p1 >> 8);
-            if c < 0.0 {
-                rad = -rad;
-            }
-            if big {
-                rad *= 10.0;
-            }
-            [turns_out, 0.0, rad, flag(d > 0.0)]
-        }
+        MAV_CMD_NAV_LOITER_TURNS => loiter_turns_params(a, c, d),
         MAV_CMD_NAV_LOITER_TIME => [
             u16f(a),
             0.0,
@@ -201,21 +204,9 @@ pub fn ardupilot_store(
         MAV_CMD_DO_REPEAT_RELAY => [u8f(a), i16f(b), c, 0.0],
         MAV_CMD_DO_SET_SERVO => [u8f(a), u16f(b), 0.0, 0.0],
         MAV_CMD_DO_REPEAT_SERVO => [u8f(a), u16f(b), i16f(c), d],
-        MAV_CMD_DO_DIGICAM_CONFIGURE => {
-            x = i32::from(it.x as u8);
-            y = i32::from(it.y as u8);
-            z = it.z;
-            [u8f(a), u16f(b), u8f(c), u16f(d)]
-        }
-        MAV_CMD_DO_DIGICAM_CONTROL => {
-            x = i32::from(it.x as u8);
-            y = i32::from(it.y as u8);
-            [u8f(a), u8f(b), i8f(c), u8f(d)]
-        }
-        MAV_CMD_DO_MOUNT_CONTROL => {
-            z = 2.0; // MAV_MOUNT_MODE_MAVLINK_TARGETING
-            [a, b, c, 0.0]
-        }
+        MAV_CMD_DO_DIGICAM_CONFIGURE => [u8f(a), u16f(b), u8f(c), u16f(d)],
+        MAV_CMD_DO_DIGICAM_CONTROL => [u8f(a), u8f(b), i8f(c), u8f(d)],
+        MAV_CMD_DO_MOUNT_CONTROL => [a, b, c, 0.0],
         MAV_CMD_DO_SET_CAM_TRIGG_DIST => [a, 0.0, u8f(c), 0.0],
         MAV_CMD_DO_GRIPPER => [u8f(a), u8f(b), 0.0, 0.0],
         MAV_CMD_DO_GUIDED_LIMITS => [u16f(a), b, c, d],
@@ -235,62 +226,84 @@ pub fn ardupilot_store(
         MAV_CMD_NAV_PAYLOAD_PLACE => [f32::from(c_i32(a * 100.0) as u16) * 0.01, 0.0, 0.0, 0.0],
         MAV_CMD_NAV_SET_YAW_SPEED => [a, b, u8f(c), 0.0],
         MAV_CMD_DO_WINCH => [u8f(a), u8f(b), c, d],
-        MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
-            x = i32::from(it.x as u8);
-            z = u8f(it.z);
-            [i8f(a), i16f(b), i8f(c), i8f(d)]
-        }
+        MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => [i8f(a), i16f(b), i8f(c), i8f(d)],
         MAV_CMD_IMAGE_START_CAPTURE => [u8f(a), b, u16f(c), u16f(d)],
         MAV_CMD_SET_CAMERA_ZOOM | MAV_CMD_SET_CAMERA_FOCUS => [u8f(a), b, 0.0, 0.0],
         MAV_CMD_SET_CAMERA_SOURCE => [u8f(a), u8f(b), u8f(c), 0.0],
-        _ => return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED),
-    };
-    let mut frame = MavFrame::MAV_FRAME_GLOBAL;
-    if ardupilot_has_location(it.command) {
-        if it.x.unsigned_abs() > 900_000_000 {
-            return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM5_X);
-        }
-        if it.y.unsigned_abs() > 1_800_000_000 {
-            return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y);
-        }
-        if it.z.is_nan() || it.z.abs() >= 83_000.0 {
-            return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM7);
-        }
-        frame = match it.frame {
-            MavFrame::MAV_FRAME_MISSION
-            | MavFrame::MAV_FRAME_GLOBAL
-            | MavFrame::MAV_FRAME_GLOBAL_INT => MavFrame::MAV_FRAME_GLOBAL,
-            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-            | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => {
-                MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
-            }
-            MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT => {
-                MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT
-            }
-            _ => return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME),
-        };
-        x = it.x;
-        y = it.y;
-        // int32 centimetres (float multiply, C truncation), back as float metres.
-        z = c_i32(it.z * 100.0) as f32 * 0.01;
-    }
-    Ok(MISSION_ITEM_INT_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        x,
-        y,
-        z,
-        seq: it.seq,
-        command: it.command,
-        target_system: 0,
-        target_component: 0,
-        frame,
-        current: 0,
-        autocontinue: 1,
-        mission_type: it.mission_type,
+        _ => return None,
     })
+}
+
+/// NAV_LOITER_TURNS' param1..4 as stored: turns (below 1 in 1/256) and
+/// radius (above 255 m in tens of metres) packed in one `uint16`, the
+/// exit-xtrack flag from param4.
+fn loiter_turns_params(a: f32, c: f32, d: f32) -> [f32; 4] {
+    let small = a > 0.0 && a < 1.0;
+    let turns = if small { a * 256.0 } else { a };
+    let lo = c_i32(turns.min(255.0)) as u16;
+    let big = c.abs() > 255.0;
+    let r = if big {
+        c_i32((c.abs() * 0.1).min(255.0)) as u8
+    } else {
+        c_i32(c.abs()) as u8
+    };
+    let p1 = lo | (u16::from(r) << 8);
+    let mut turns_out = f32::from(p1 & 0xff);
+    if small {
+        turns_out /= 256.0;
+    }
+    let mut rad = f32::from(p1 >> 8);
+    if c < 0.0 {
+        rad = -rad;
+    }
+    if big {
+        rad *= 10.0;
+    }
+    [turns_out, 0.0, rad, flag(d > 0.0)]
+}
+
+/// x, y, z of a non-location item as ArduPilot returns them: the camera,
+/// mount and gimbal commands keep some in their own fields, the rest none.
+fn ardupilot_stored_xyz(it: &MISSION_ITEM_INT_DATA) -> (i32, i32, f32) {
+    use MavCmd::*;
+    match it.command {
+        MAV_CMD_DO_DIGICAM_CONFIGURE => (i32::from(it.x as u8), i32::from(it.y as u8), it.z),
+        MAV_CMD_DO_DIGICAM_CONTROL => (i32::from(it.x as u8), i32::from(it.y as u8), 0.0),
+        MAV_CMD_DO_MOUNT_CONTROL => (0, 0, 2.0), // MAV_MOUNT_MODE_MAVLINK_TARGETING
+        MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => (i32::from(it.x as u8), 0, u8f(it.z)),
+        _ => (0, 0, 0.0),
+    }
+}
+
+/// The frame, x, y and z of a location item as ArduPilot returns them
+/// (lat/lon as given, the altitude as int32 centimetres), or the error it
+/// refuses a latitude, longitude, altitude or frame with.
+fn ardupilot_stored_location(
+    it: &MISSION_ITEM_INT_DATA,
+) -> Result<(MavFrame, i32, i32, f32), MavMissionResult> {
+    if it.x.unsigned_abs() > 900_000_000 {
+        return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM5_X);
+    }
+    if it.y.unsigned_abs() > 1_800_000_000 {
+        return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y);
+    }
+    if it.z.is_nan() || it.z.abs() >= 83_000.0 {
+        return Err(MavMissionResult::MAV_MISSION_INVALID_PARAM7);
+    }
+    let frame = match it.frame {
+        MavFrame::MAV_FRAME_MISSION
+        | MavFrame::MAV_FRAME_GLOBAL
+        | MavFrame::MAV_FRAME_GLOBAL_INT => MavFrame::MAV_FRAME_GLOBAL,
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => {
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+        }
+        MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT | MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT => {
+            MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT
+        }
+        _ => return Err(MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME),
+    };
+    // int32 centimetres (float multiply, C truncation), back as float metres.
+    Ok((frame, it.x, it.y, c_i32(it.z * 100.0) as f32 * 0.01))
 }
 
 /// Whether `f` is a global frame PX4 parses as a coordinate item (0, 3, 5, 6).
