@@ -252,9 +252,54 @@ pub(crate) fn relax(
     penalty: Penalty,
     deadline: Instant,
 ) -> Result<SipRelaxation, CoverError> {
+    let mut lp = solve_lp(inst, req, deadline)?;
+    let keep = if break_symmetry {
+        fix_by_reduced_cost(inst, req, &mut lp, ub)
+    } else {
+        vec![true; inst.n_cols()]
+    };
+    let qcols = qp_core(inst, req, &mut lp, &keep);
+    let mut model = Model::new(inst, req, qcols);
+    let objective = QpObjective::new(inst, &model, &lp.reduced, break_symmetry, penalty);
+    let qp = qp_sequence(&mut model, &objective, &mut lp.v, break_symmetry, deadline)?;
+    Ok(SipRelaxation {
+        lp_value: lp.value,
+        v: lp.v,
+        y: lp.y,
+        reduced: lp.reduced,
+        qps: qp.qps,
+        dive_fixings: qp.dive_fixings,
+        integral: qp.integral,
+        lp_s: lp.seconds,
+        qp_failure: qp.qp_failure,
+    })
+}
+
+/// The LP relaxation's solution, over all columns.
+struct LpRelaxation {
+    /// The LP's columns: those that cover some required row.
+    cols: Vec<u32>,
+    /// Lower bound: the LP value less the solver's tolerance.
+    value: f64,
+    /// Row duals (0 on uncoverable rows).
+    y: Vec<f64>,
+    /// Reduced costs `c − Aᵀy`.
+    reduced: Vec<f64>,
+    /// The LP solution, clamped to [0, 1] (0 off the LP's columns); the
+    /// steps after it update it.
+    v: Vec<f64>,
+    /// Seconds spent on the LP.
+    seconds: f64,
+}
+
+/// Stage 1: the LP over the columns that cover something, with its bound,
+/// duals and reduced costs.
+fn solve_lp(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    deadline: Instant,
+) -> Result<LpRelaxation, CoverError> {
     let n_all = inst.n_cols();
-    let mean_c = (inst.costs().iter().sum::<f64>() / n_all.max(1) as f64).max(1e-9);
-    // ---- LP over the columns that cover something.
     let useful: Vec<u32> = (0..n_all as u32)
         .filter(|&j| inst.cols()[j as usize].iter().any(|&i| req[i as usize] > 0))
         .collect();
@@ -264,11 +309,11 @@ pub(crate) fn relax(
     let t_lp = Instant::now();
     let mut solver = lp.solver(&p0, &q_lp, deadline)?;
     solver.solve();
-    let lp_s = t_lp.elapsed().as_secs_f64();
+    let seconds = t_lp.elapsed().as_secs_f64();
     check_status(solver.solution.status, "LP relaxation")?;
     // An interior-point value is only accurate to the solver tolerance: take the smaller
     // of primal and dual objective, minus that tolerance, as the bound.
-    let lp_value = solver.solution.obj_val.min(solver.solution.obj_val_dual)
+    let value = solver.solution.obj_val.min(solver.solution.obj_val_dual)
         - 1e-6 * (1.0 + solver.solution.obj_val.abs());
     let mut y = vec![0.0; inst.n_rows()];
     {
@@ -283,17 +328,34 @@ pub(crate) fn relax(
     let reduced: Vec<f64> = (0..n_all)
         .map(|j| inst.costs()[j] - inst.cols()[j].iter().map(|&i| y[i as usize]).sum::<f64>())
         .collect();
-    let mut v_all = vec![0.0; n_all];
+    let mut v = vec![0.0; n_all];
     for (k, &j) in lp.cols.iter().enumerate() {
-        v_all[j as usize] = solver.solution.x[k].clamp(0.0, 1.0);
+        v[j as usize] = solver.solution.x[k].clamp(0.0, 1.0);
     }
-    drop(solver);
-    // ---- Reduced-cost fixing to 0 (never the last columns a row needs).
+    Ok(LpRelaxation {
+        cols: lp.cols,
+        value,
+        y,
+        reduced,
+        v,
+        seconds,
+    })
+}
+
+/// Reduced-cost fixing to 0 against the cover cost `ub` (never the last
+/// columns a row needs): the columns kept; a fixed column's `v` is set to 0.
+fn fix_by_reduced_cost(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    lp: &mut LpRelaxation,
+    ub: f64,
+) -> Vec<bool> {
     let gap = if inst.integral_costs() {
         1.0 - 1e-6
     } else {
         1e-9
     };
+    let reduced = &lp.reduced;
     let mut avail: Vec<u32> = inst.rows().iter().map(|r| r.len() as u32).collect();
     let mut order: Vec<u32> = lp.cols.clone();
     order.sort_by(|&a, &b| {
@@ -301,10 +363,10 @@ pub(crate) fn relax(
             .total_cmp(&reduced[a as usize])
             .then(a.cmp(&b))
     });
-    let mut keep = vec![true; n_all];
+    let mut keep = vec![true; inst.n_cols()];
     for &j in &order {
         let ju = j as usize;
-        if !break_symmetry || lp_value + reduced[ju] <= ub - gap {
+        if lp.value + reduced[ju] <= ub - gap {
             break;
         }
         if inst.cols()[ju]
@@ -312,15 +374,22 @@ pub(crate) fn relax(
             .all(|&i| avail[i as usize] > req[i as usize])
         {
             keep[ju] = false;
-            v_all[ju] = 0.0;
+            lp.v[ju] = 0.0;
             for &i in &inst.cols()[ju] {
                 avail[i as usize] -= 1;
             }
         }
     }
-    // Core for the QPs: per row the CORE_PER_ROW columns of smallest reduced cost, plus
-    // the LP support. The QPs carry only these; rounding may still use any column.
-    let mut in_core = vec![false; n_all];
+    keep
+}
+
+/// The core for the QPs: per row the CORE_PER_ROW kept columns of smallest
+/// reduced cost, plus the LP support. The QPs carry only these (the `v` of
+/// the others not in the support is set to 0); rounding may still use any
+/// column.
+fn qp_core(inst: &SetCoverInstance, req: &[u32], lp: &mut LpRelaxation, keep: &[bool]) -> Vec<u32> {
+    let reduced = &lp.reduced;
+    let mut in_core = vec![false; inst.n_cols()];
     let mut buf: Vec<u32> = Vec::new();
     for (i, row) in inst.rows().iter().enumerate() {
         if req[i] == 0 {
@@ -341,49 +410,113 @@ pub(crate) fn relax(
         .cols
         .iter()
         .copied()
-        .filter(|&j| keep[j as usize] && (in_core[j as usize] || v_all[j as usize] > TOL_INT))
+        .filter(|&j| keep[j as usize] && (in_core[j as usize] || lp.v[j as usize] > TOL_INT))
         .collect();
-    for (j, v) in v_all.iter_mut().enumerate() {
+    for (j, v) in lp.v.iter_mut().enumerate() {
         if !(keep[j] && in_core[j]) && *v <= TOL_INT {
             *v = 0.0;
         }
     }
-    drop(lp);
-    let mut model = Model::new(inst, req, qcols);
-    let n = model.n();
-    // ---- QP sequence.
-    let rho = RHO * mean_c;
-    let mut lambda = LAMBDA0 * mean_c;
-    let c: Vec<f64> = model
-        .cols
-        .iter()
-        .map(|&j| inst.costs()[j as usize])
-        .collect();
-    let d: Vec<f64> = model.cols.iter().map(|&j| reduced[j as usize]).collect();
-    let mut v: Vec<f64> = model.cols.iter().map(|&j| v_all[j as usize]).collect();
-    let build_q = |v: &[f64], lambda: f64| -> Vec<f64> {
-        (0..n)
+    qcols
+}
+
+/// The linear term of the QPs over a model's columns (module doc):
+/// `q = c + λ (∇f(v) + bias) − ρ v`, the bias `d / mean(c)` when breaking
+/// symmetry.
+struct QpObjective {
+    /// Costs of the model's columns.
+    c: Vec<f64>,
+    /// LP reduced costs of the model's columns.
+    d: Vec<f64>,
+    /// Mean cost over all columns (at least 10⁻⁹).
+    mean_c: f64,
+    /// Trust-region weight `ρ`.
+    rho: f64,
+    break_symmetry: bool,
+    penalty: Penalty,
+}
+
+impl QpObjective {
+    fn new(
+        inst: &SetCoverInstance,
+        model: &Model,
+        reduced: &[f64],
+        break_symmetry: bool,
+        penalty: Penalty,
+    ) -> Self {
+        let mean_c = (inst.costs().iter().sum::<f64>() / inst.n_cols().max(1) as f64).max(1e-9);
+        Self {
+            c: model
+                .cols
+                .iter()
+                .map(|&j| inst.costs()[j as usize])
+                .collect(),
+            d: model.cols.iter().map(|&j| reduced[j as usize]).collect(),
+            mean_c,
+            rho: RHO * mean_c,
+            break_symmetry,
+            penalty,
+        }
+    }
+
+    /// `q` at the iterate `v` with penalty weight `lambda`.
+    fn q(&self, v: &[f64], lambda: f64) -> Vec<f64> {
+        (0..self.c.len())
             .map(|k| {
-                let bias = if break_symmetry { d[k] / mean_c } else { 0.0 };
-                c[k] + lambda * (penalty.gradient(v[k]) + bias) - rho * v[k]
+                let bias = if self.break_symmetry {
+                    self.d[k] / self.mean_c
+                } else {
+                    0.0
+                };
+                self.c[k] + lambda * (self.penalty.gradient(v[k]) + bias) - self.rho * v[k]
             })
             .collect()
-    };
+    }
+}
+
+/// What the QP sequence did.
+struct QpOutcome {
+    qps: u64,
+    dive_fixings: u64,
+    integral: bool,
+    qp_failure: Option<SolverStatus>,
+}
+
+/// The fractional entries of `v` (farther than TOL_INT from 0 and 1).
+fn count_fractional(v: &[f64]) -> usize {
+    v.iter().filter(|&&x| x.min(1.0 - x) > TOL_INT).count()
+}
+
+/// Stage 2: the QP sequence over `model`'s columns, from and back into
+/// `v_all` (all columns), until integral, MAX_QP QPs, a failed QP or the
+/// deadline; with `break_symmetry`, a stall dives.
+fn qp_sequence(
+    model: &mut Model,
+    objective: &QpObjective,
+    v_all: &mut [f64],
+    break_symmetry: bool,
+    deadline: Instant,
+) -> Result<QpOutcome, CoverError> {
+    let n = model.n();
+    let rho = objective.rho;
+    let mut lambda = LAMBDA0 * objective.mean_c;
+    let mut v: Vec<f64> = model.cols.iter().map(|&j| v_all[j as usize]).collect();
     let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![rho; n]);
-    let mut solver = model.solver(&p, &build_q(&v, lambda), deadline)?;
-    let mut qps = 0;
-    let mut dive_fixings = 0;
-    let mut qp_failure = None;
-    let frac = |v: &[f64]| v.iter().filter(|&&x| x.min(1.0 - x) > TOL_INT).count();
-    let mut integral = frac(&v) == 0;
+    let mut solver = model.solver(&p, &objective.q(&v, lambda), deadline)?;
+    let mut out = QpOutcome {
+        qps: 0,
+        dive_fixings: 0,
+        integral: count_fractional(&v) == 0,
+        qp_failure: None,
+    };
     let mut best_frac = usize::MAX;
     let mut no_progress = 0;
-    while !integral && (qps as usize) < MAX_QP && Instant::now() < deadline {
+    while !out.integral && (out.qps as usize) < MAX_QP && Instant::now() < deadline {
         solver.solve();
-        qps += 1;
+        out.qps += 1;
         if check_status(solver.solution.status, "QP").is_err() {
             // A failed subproblem ends the sequence; round from the last good iterate.
-            qp_failure = Some(solver.solution.status);
+            out.qp_failure = Some(solver.solution.status);
             break;
         }
         let mut step: f64 = 0.0;
@@ -392,9 +525,9 @@ pub(crate) fn relax(
             step = step.max((x - *vk).abs());
             *vk = x;
         }
-        let n_frac = frac(&v);
-        integral = n_frac == 0;
-        if integral {
+        let n_frac = count_fractional(&v);
+        out.integral = n_frac == 0;
+        if out.integral {
             break;
         }
         if n_frac < best_frac {
@@ -406,28 +539,12 @@ pub(crate) fn relax(
         let mut b_changed = false;
         if break_symmetry && (step < TOL_STEP || no_progress >= MAX_NO_PROGRESS) {
             no_progress = 0;
-            // Stalled on a fractional point: dive on the most promising fractional column.
-            let mut fractional: Vec<usize> =
-                (0..n).filter(|&k| v[k].min(1.0 - v[k]) > TOL_INT).collect();
-            fractional.sort_by(|&a, &b| {
-                v[b].total_cmp(&v[a])
-                    .then(d[a].total_cmp(&d[b]))
-                    .then(a.cmp(&b))
-            });
-            for &k in fractional.iter().take((fractional.len() / 20).max(1)) {
-                model.fix_one(k);
-                dive_fixings += 1;
-                b_changed = true;
-            }
-            for (k, &vk) in v.iter().enumerate() {
-                if vk >= 1.0 - TOL_INT && !model.is_fixed_one(k) {
-                    model.fix_one(k);
-                    b_changed = true;
-                }
-            }
+            let (fixings, changed) = dive(model, &v, &objective.d);
+            out.dive_fixings += fixings;
+            b_changed = changed;
         }
         lambda *= LAMBDA_GROWTH;
-        let q = build_q(&v, lambda);
+        let q = objective.q(&v, lambda);
         let upd = solver.update_q(&q).and_then(|()| {
             if b_changed {
                 solver.update_b(&model.b)
@@ -443,17 +560,36 @@ pub(crate) fn relax(
     for (k, &j) in model.cols.iter().enumerate() {
         v_all[j as usize] = v[k];
     }
-    Ok(SipRelaxation {
-        lp_value,
-        v: v_all,
-        y,
-        reduced,
-        qps,
-        dive_fixings,
-        integral,
-        lp_s,
-        qp_failure,
-    })
+    Ok(out)
+}
+
+/// Stalled on a fractional point `v`: fixes to 1 the most promising
+/// fractional columns (largest `v`, then smallest reduced cost `d`, then
+/// lowest index; one, or 5 % of them) and those already at 1. Returns the
+/// dive's fixings and whether any bound changed.
+fn dive(model: &mut Model, v: &[f64], d: &[f64]) -> (u64, bool) {
+    let mut fixings = 0;
+    let mut changed = false;
+    let mut fractional: Vec<usize> = (0..model.n())
+        .filter(|&k| v[k].min(1.0 - v[k]) > TOL_INT)
+        .collect();
+    fractional.sort_by(|&a, &b| {
+        v[b].total_cmp(&v[a])
+            .then(d[a].total_cmp(&d[b]))
+            .then(a.cmp(&b))
+    });
+    for &k in fractional.iter().take((fractional.len() / 20).max(1)) {
+        model.fix_one(k);
+        fixings += 1;
+        changed = true;
+    }
+    for (k, &vk) in v.iter().enumerate() {
+        if vk >= 1.0 - TOL_INT && !model.is_fixed_one(k) {
+            model.fix_one(k);
+            changed = true;
+        }
+    }
+    (fixings, changed)
 }
 
 /// Rounds `v ≥ ½` up, completes with the greedy, prunes.
