@@ -185,13 +185,30 @@ impl Context<'_> {
     }
 
     /// Settings for a constraint (base name as the verification and the
-    /// optimiser give it: `view_look`, `keep_out`, `speed`, …).
+    /// optimiser give it: `view_look`, `keep_out`, `speed`, …), by group.
     fn settings_for(&self, p: &TrajectoryProblem, base: &str) -> Vec<SettingHint> {
+        match base {
+            "view_look" | "view_position" | "keep_out" | "line_of_sight" => {
+                self.view_settings(base)
+            }
+            "speed" | "climb_rate" | "descent_rate" | "slow_zone_speed" | "slow_zone" => {
+                self.speed_settings(base)
+            }
+            "rate" | "tilt" | "altitude" | "altitude_max" => {
+                self.attitude_and_altitude_settings(base)
+            }
+            "thrust_max" | "thrust_min" | "torque" | "thrust_rate" => self.control_settings(base),
+            "defect_position" | "defect_attitude" | "ctcs" => self.convergence_settings(p, base),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Settings for the view and scene constraints: `view_look`, `view_position`,
+    /// `keep_out`, `line_of_sight`.
+    fn view_settings(&self, base: &str) -> Vec<SettingHint> {
         let m = self.mission;
-        let tr = &m.trajectory;
-        let tol = &tr.tolerances;
-        let v = &m.vehicle;
-        let opt = |x: Option<f64>| x.map_or_else(|| "not set (speed limit only)".into(), num);
+        let tr = &self.mission.trajectory;
+        let tol = &self.mission.trajectory.tolerances;
         match base {
             "view_look" => vec![
                 self.hint(
@@ -246,6 +263,18 @@ impl Context<'_> {
                     "larger: more excess of c₁ = cos(los_max) − cos(angle) allowed when verifying",
                 ),
             ],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Settings for the speed constraints: `speed`, `climb_rate`,
+    /// `descent_rate`, `slow_zone_speed` / `slow_zone`.
+    fn speed_settings(&self, base: &str) -> Vec<SettingHint> {
+        let tr = &self.mission.trajectory;
+        let tol = &self.mission.trajectory.tolerances;
+        let v = &self.mission.vehicle;
+        let opt = |x: Option<f64>| x.map_or_else(|| "not set (speed limit only)".into(), num);
+        match base {
             "speed" => vec![
                 self.hint(
                     "[vehicle] max_speed_m_s",
@@ -294,6 +323,17 @@ impl Context<'_> {
                     "smaller: shorter slow zones",
                 ),
             ],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Settings for the body-rate, tilt and altitude constraints: `rate`,
+    /// `tilt`, `altitude`, `altitude_max`.
+    fn attitude_and_altitude_settings(&self, base: &str) -> Vec<SettingHint> {
+        let tr = &self.mission.trajectory;
+        let tol = &self.mission.trajectory.tolerances;
+        let v = &self.mission.vehicle;
+        match base {
             "rate" => vec![
                 self.hint(
                     "[vehicle] max_rate_deg_s",
@@ -335,6 +375,16 @@ impl Context<'_> {
                 num(v.max_alt_m),
                 "the highest altitude (ENU z of the mission frame)",
             )],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Settings for the thrust and torque constraints: `thrust_max`,
+    /// `thrust_min`, `torque`, `thrust_rate`.
+    fn control_settings(&self, base: &str) -> Vec<SettingHint> {
+        let tol = &self.mission.trajectory.tolerances;
+        let v = &self.mission.vehicle;
+        match base {
             "thrust_max" | "thrust_min" | "torque" | "thrust_rate" => {
                 let (key, val) = match base {
                     "thrust_max" => ("[vehicle] thrust_max_n", v.thrust_max_n),
@@ -351,6 +401,16 @@ impl Context<'_> {
                     ),
                 ]
             }
+            _ => Vec::new(),
+        }
+    }
+
+    /// Settings for the constraints the optimiser meets by converging:
+    /// `defect_position`, `defect_attitude`, `ctcs`.
+    fn convergence_settings(&self, p: &TrajectoryProblem, base: &str) -> Vec<SettingHint> {
+        let tr = &self.mission.trajectory;
+        let tol = &self.mission.trajectory.tolerances;
+        match base {
             "defect_position" | "defect_attitude" => {
                 let mut s = vec![self.iterations_hint()];
                 s.extend(self.nodes_hint(p, true));
