@@ -673,136 +673,50 @@ fn offer_fallback(
     mut r: refusal::Refusal,
     attempt: Option<Trajectory>,
 ) -> Result<PlanOutcome, PlanError> {
-    let Parts {
-        views,
-        problem,
-        home_enu_m,
-        mut times,
-        settings,
-        t_all,
-    } = parts;
-    let n_views = views.planned.len();
-    let visibility = crate::views::visibility_model(scene, &views.plan);
-    let coverage = |sampled: &mut SampledTrajectory, poses: &[Pose]| {
-        captures::add_in_passing(
-            sampled,
-            n_views,
-            poses,
-            &visibility,
-            &views.plan.viewability.views_per_cell,
-            mission.views.k as u32,
-            // Coverage figures of the views alone.
-            &captures::InPassingSettings {
-                front_overlap: 0.0,
-                ..in_passing_settings(mission, 0)
-            },
-        )
-        .1
+    let coverage = ViewCoverage {
+        mission,
+        views: &parts.views,
+        visibility: crate::views::visibility_model(scene, &parts.views.plan),
     };
-    // The refused attempt's report (what plan_refused.json carries).
-    let attempt_times = times;
-    let attempt_report = |r: &refusal::Refusal| {
-        attempt.as_ref().map(|t| {
-            let mut sampled = t.sampled(mission.trajectory.sample_rate_hz);
-            sampled.views.retain(|v| v.view_id < n_views);
-            let in_passing = coverage(&mut sampled, &captures::reached_view_poses(t, n_views));
-            let o = PlanOutcome {
-                scene: SceneSummary::of(scene),
-                views: views.clone(),
-                problem: problem.clone(),
-                trajectory: Some(t.clone()),
-                fallback: None,
-                sampled,
-                in_passing,
-                in_passing_poses: Vec::new(),
-                home_enu_m,
-                times: attempt_times,
-                settings,
-            };
-            let mut rep = PlanReport::of(&o, mission);
-            rep.refusal = Some(r.clone());
-            rep
-        })
+    let refuse = |r: refusal::Refusal| {
+        // The refused attempt's report (what plan_refused.json carries).
+        let rep = attempt
+            .as_ref()
+            .map(|t| attempt_report(scene, mission, &parts, t, &coverage, &r));
+        refused(r, mission, &parts.views, rep)
     };
     if opts.strict {
         r.fallback = Some(STRICT.into());
-        let rep = attempt_report(&r);
-        return Err(refused(r, mission, &views, rep));
+        return Err(refuse(r));
     }
+    let mut times = parts.times;
     let t = Instant::now();
-    let route = fallback::route(
-        &problem.start_m,
-        &problem.end_m,
-        &views.planned,
-        &problem.target_centre_m,
-        &problem.keep_outs,
-        problem.min_altitude_m,
-    );
-    let mut flight = fallback::fly(
-        route,
-        &views.planned,
-        &problem.target_centre_m,
-        &fallback::speed_limits(&problem.vehicle),
-        mission.trajectory.sample_rate_hz,
-    );
+    let mut flight = fly_fallback(mission, &parts.views, &parts.problem);
     times.sampling_s = t.elapsed().as_secs_f64();
-    let tol_m = mission.trajectory.tolerances.altitude_m;
-    let (lo, hi) = flight
-        .sampled
-        .samples
-        .iter()
-        .map(|s| s.position_enu_m.z)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
-            (a.min(z), b.max(z))
-        });
-    let not_offered = if lo < problem.min_altitude_m - tol_m {
-        Some(format!(
-            "the waypoint fallback flies down to z = {lo:.2} m, below [trajectory] min_altitude_m = {}",
-            refusal::num(problem.min_altitude_m)
-        ))
-    } else if hi > problem.max_altitude_m + tol_m {
-        Some(format!(
-            "the waypoint fallback climbs to z = {hi:.2} m, above [vehicle] max_alt_m = {}",
-            refusal::num(problem.max_altitude_m)
-        ))
-    } else {
-        None
-    };
-    let gate = match not_offered {
+    let gate = match fallback_altitude_refusal(mission, &parts.problem, &flight) {
         Some(why) => Err(why),
-        None => {
-            let ctx =
-                crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(scene));
-            match crate::safety::check(&flight.sampled, &ctx) {
-                Ok(g) => Ok(g),
-                Err(crate::safety::SafetyError::Refused { report }) => {
-                    for c in report.failures() {
-                        gate_settings(&mut r, mission, c.name);
-                    }
-                    Err(format!(
-                        "the waypoint fallback fails the safety gate: {}",
-                        report.failures_text()
-                    ))
-                }
-                Err(e) => Err(format!(
-                    "the safety gate cannot check the waypoint fallback: {e}"
-                )),
-            }
-        }
+        None => gate_fallback(scene, mission, &flight, &mut r),
     };
     let gate = match gate {
         Ok(g) => g,
         Err(why) => {
             r.fallback = Some(why);
-            let rep = attempt_report(&r);
-            return Err(refused(r, mission, &views, rep));
+            return Err(refuse(r));
         }
     };
     let t = Instant::now();
-    let planned = image_poses(&views.planned, &[]);
-    let in_passing = coverage(&mut flight.sampled, &planned);
+    let planned = image_poses(&parts.views.planned, &[]);
+    let in_passing = coverage.of(&mut flight.sampled, &planned);
     times.in_passing_s = t.elapsed().as_secs_f64();
-    times.total_s = times.scene_s + times.views_s + times.cover_s + t_all.elapsed().as_secs_f64();
+    times.total_s =
+        times.scene_s + times.views_s + times.cover_s + parts.t_all.elapsed().as_secs_f64();
+    let Parts {
+        views,
+        problem,
+        home_enu_m,
+        settings,
+        ..
+    } = parts;
     Ok(PlanOutcome {
         scene: SceneSummary::of(scene),
         views,
@@ -821,6 +735,146 @@ fn offer_fallback(
         times,
         settings,
     })
+}
+
+/// The coverage figures of a flight's captures at the planned views alone
+/// (no front overlap of captures in passing).
+struct ViewCoverage<'a> {
+    mission: &'a Mission,
+    views: &'a ViewsOutcome,
+    visibility: crate::views::visibility::VisibilityModel,
+}
+
+impl ViewCoverage<'_> {
+    /// The coverage of `sampled` with images taken at `poses`.
+    fn of(&self, sampled: &mut SampledTrajectory, poses: &[Pose]) -> captures::InPassingSummary {
+        captures::add_in_passing(
+            sampled,
+            self.views.planned.len(),
+            poses,
+            &self.visibility,
+            &self.views.plan.viewability.views_per_cell,
+            self.mission.views.k as u32,
+            // Coverage figures of the views alone.
+            &captures::InPassingSettings {
+                front_overlap: 0.0,
+                ..in_passing_settings(self.mission, 0)
+            },
+        )
+        .1
+    }
+}
+
+/// The report of the refused SCvx attempt `t`, refusal `r` in it.
+fn attempt_report(
+    scene: &Scene,
+    mission: &Mission,
+    parts: &Parts,
+    t: &Trajectory,
+    coverage: &ViewCoverage,
+    r: &refusal::Refusal,
+) -> PlanReport {
+    let n_views = parts.views.planned.len();
+    let mut sampled = t.sampled(mission.trajectory.sample_rate_hz);
+    sampled.views.retain(|v| v.view_id < n_views);
+    let in_passing = coverage.of(&mut sampled, &captures::reached_view_poses(t, n_views));
+    let o = PlanOutcome {
+        scene: SceneSummary::of(scene),
+        views: parts.views.clone(),
+        problem: parts.problem.clone(),
+        trajectory: Some(t.clone()),
+        fallback: None,
+        sampled,
+        in_passing,
+        in_passing_poses: Vec::new(),
+        home_enu_m: parts.home_enu_m,
+        times: parts.times,
+        settings: parts.settings,
+    };
+    let mut rep = PlanReport::of(&o, mission);
+    rep.refusal = Some(r.clone());
+    rep
+}
+
+/// The waypoint fallback: the route through the planned views around the
+/// keep-outs, flown with the vehicle's speed limits and sampled.
+fn fly_fallback(
+    mission: &Mission,
+    views: &ViewsOutcome,
+    problem: &TrajectoryProblem,
+) -> fallback::FallbackFlight {
+    let route = fallback::route(
+        &problem.start_m,
+        &problem.end_m,
+        &views.planned,
+        &problem.target_centre_m,
+        &problem.keep_outs,
+        problem.min_altitude_m,
+    );
+    fallback::fly(
+        route,
+        &views.planned,
+        &problem.target_centre_m,
+        &fallback::speed_limits(&problem.vehicle),
+        mission.trajectory.sample_rate_hz,
+    )
+}
+
+/// Why the fallback `flight` is not offered for its altitude (below the
+/// problem's least or above its greatest, beyond the tolerance), if so.
+fn fallback_altitude_refusal(
+    mission: &Mission,
+    problem: &TrajectoryProblem,
+    flight: &fallback::FallbackFlight,
+) -> Option<String> {
+    let tol_m = mission.trajectory.tolerances.altitude_m;
+    let (lo, hi) = flight
+        .sampled
+        .samples
+        .iter()
+        .map(|s| s.position_enu_m.z)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), z| {
+            (a.min(z), b.max(z))
+        });
+    if lo < problem.min_altitude_m - tol_m {
+        Some(format!(
+            "the waypoint fallback flies down to z = {lo:.2} m, below [trajectory] min_altitude_m = {}",
+            refusal::num(problem.min_altitude_m)
+        ))
+    } else if hi > problem.max_altitude_m + tol_m {
+        Some(format!(
+            "the waypoint fallback climbs to z = {hi:.2} m, above [vehicle] max_alt_m = {}",
+            refusal::num(problem.max_altitude_m)
+        ))
+    } else {
+        None
+    }
+}
+
+/// The safety gate's report on the fallback `flight`, or why it is not
+/// offered; the settings behind each failed check go into `r`.
+fn gate_fallback(
+    scene: &Scene,
+    mission: &Mission,
+    flight: &fallback::FallbackFlight,
+    r: &mut refusal::Refusal,
+) -> Result<crate::safety::SafetyReport, String> {
+    let ctx = crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(scene));
+    match crate::safety::check(&flight.sampled, &ctx) {
+        Ok(g) => Ok(g),
+        Err(crate::safety::SafetyError::Refused { report }) => {
+            for c in report.failures() {
+                gate_settings(r, mission, c.name);
+            }
+            Err(format!(
+                "the waypoint fallback fails the safety gate: {}",
+                report.failures_text()
+            ))
+        }
+        Err(e) => Err(format!(
+            "the safety gate cannot check the waypoint fallback: {e}"
+        )),
+    }
 }
 
 /// The mission settings behind a failed safety-gate check.
