@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
 
 use super::command::{command_long, FlightMode};
-use super::{Link, LinkError};
+use super::{Link, LinkError, Vehicle};
 use crate::frames::{AltitudeFrame, LocalFrame};
 use crate::mavlink_out::setpoints::{
     capture_command, gimbal_command, gimbal_configure_command, global_int_message,
@@ -139,6 +139,70 @@ fn sleep_until(t: Instant) {
     }
 }
 
+/// Where an offboard stream stands: its clock and send times, the mode
+/// switch, the next camera trigger and the report so far.
+struct StreamState {
+    start: Instant,
+    sent_at: Vec<Instant>,
+    max_late_ms: f64,
+    /// DO_SET_MODE sent so far.
+    mode_attempts: u32,
+    /// When DO_SET_MODE was last sent.
+    mode_sent_at: Option<Instant>,
+    /// The vehicle accepted the mode switch.
+    mode_acked: bool,
+    /// The vehicle has reported the offboard mode since.
+    mode_seen: bool,
+    /// Index of the next trigger in `SetpointStream::triggers`.
+    next_trigger: usize,
+    capture_seq: u32,
+    report: StreamReport,
+}
+
+impl StreamState {
+    fn new(total: usize) -> Self {
+        Self {
+            start: Instant::now(),
+            sent_at: Vec::with_capacity(total),
+            max_late_ms: 0.0,
+            mode_attempts: 0,
+            mode_sent_at: None,
+            mode_acked: false,
+            mode_seen: false,
+            next_trigger: 0,
+            capture_seq: 0,
+            report: StreamReport {
+                setpoints_sent: 0,
+                trajectory_setpoints_sent: 0,
+                captures_sent: 0,
+                captures_accepted: 0,
+                gimbal_sent: 0,
+                gimbal_accepted: 0,
+                period_mean_ms: 0.0,
+                period_std_ms: 0.0,
+                max_late_ms: 0.0,
+                interrupted: false,
+            },
+        }
+    }
+}
+
+/// What an offboard stream sends: the setpoints, how, to whom.
+struct StreamPlan<'a> {
+    stream: &'a SetpointStream,
+    frame: &'a LocalFrame,
+    cfg: &'a StreamConfig,
+    vehicle: Vehicle,
+    /// Setpoints of the first one before the trajectory's.
+    pre: usize,
+}
+
+impl StreamPlan<'_> {
+    fn target(&self) -> (u8, u8) {
+        (self.vehicle.sysid, self.vehicle.compid)
+    }
+}
+
 impl Link {
     /// Streams `stream` to the vehicle (which must be armed and flying for the
     /// trajectory to be flown) and reports timing; see the module doc.
@@ -149,23 +213,16 @@ impl Link {
         cfg: &StreamConfig,
         stop: &AtomicBool,
     ) -> Result<StreamReport, LinkError> {
-        let v = self.vehicle()?;
-        let target = (v.sysid, v.compid);
-        let Some(first) = stream.setpoints.first() else {
+        let vehicle = self.vehicle()?;
+        if stream.setpoints.is_empty() {
             return Err(LinkError::Invalid("empty setpoint stream".into()));
-        };
-        let period = Duration::from_secs_f64(1.0 / stream.rate_hz);
-        let pre = (cfg.pre_stream_s * stream.rate_hz).ceil() as usize;
-        let (timeout, retries) = (self.config().timeout, self.config().retries);
-        let (main, sub) = FlightMode::Offboard.main_sub(v.flavour);
-        let base = f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits());
-        let mode_cmd = |attempt: u32| {
-            command_long(
-                MavCmd::MAV_CMD_DO_SET_MODE,
-                [base, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
-                target,
-                attempt.min(255) as u8,
-            )
+        }
+        let plan = StreamPlan {
+            stream,
+            frame,
+            cfg,
+            vehicle,
+            pre: (cfg.pre_stream_s * stream.rate_hz).ceil() as usize,
         };
         if !stream.triggers.is_empty() || stream.gimbal_every > 0 {
             self.take_gimbal_control()?;
@@ -179,144 +236,11 @@ impl Link {
                 text: self.last_statustext(),
             });
         }
-        let start = Instant::now();
-        let mut sent_at = Vec::with_capacity(pre + stream.setpoints.len());
-        let mut max_late = 0.0f64;
-        let mut mode_attempts = 0u32;
-        let mut mode_sent_at: Option<Instant> = None;
-        let mut mode_acked = false;
-        let mut mode_seen = false;
-        let mut report = StreamReport {
-            setpoints_sent: 0,
-            trajectory_setpoints_sent: 0,
-            captures_sent: 0,
-            captures_accepted: 0,
-            gimbal_sent: 0,
-            gimbal_accepted: 0,
-            period_mean_ms: 0.0,
-            period_std_ms: 0.0,
-            max_late_ms: 0.0,
-            interrupted: false,
-        };
-        let mut triggers = stream.triggers.iter().peekable();
-        let mut capture_seq = 0u32;
-        let total = pre + stream.setpoints.len();
-        let mut result = Ok(());
-        for k in 0..total {
-            if stop.load(Ordering::Relaxed) {
-                report.interrupted = true;
-                break;
-            }
-            let deadline = start + period * k as u32;
-            sleep_until(deadline);
-            max_late = max_late.max((Instant::now() - deadline).as_secs_f64() * 1e3);
-            let traj_k = k.checked_sub(pre);
-            let sp = traj_k.map_or(first, |i| &stream.setpoints[i]);
-            let t_ms = (deadline - start).as_millis() as u32;
-            let msg = match cfg.global {
-                None => local_ned_message(sp, stream.fields, t_ms, target),
-                Some(alt) => global_int_message(sp, stream.fields, frame, alt, t_ms, target),
-            };
-            self.send(&msg)?;
-            sent_at.push(Instant::now());
-            report.setpoints_sent += 1;
-            if let Some(i) = traj_k {
-                report.trajectory_setpoints_sent += 1;
-                while let Some(tr) = triggers.peek() {
-                    if tr.setpoint_index > i {
-                        break;
-                    }
-                    self.send(&gimbal_command(
-                        tr.gimbal_pitch_rad,
-                        tr.gimbal_yaw_rad,
-                        target,
-                    ))?;
-                    capture_seq += 1;
-                    self.send(&capture_command(capture_seq, target))?;
-                    report.gimbal_sent += 1;
-                    report.captures_sent += 1;
-                    triggers.next();
-                }
-                if stream.gimbal_every > 0 && i % stream.gimbal_every == 0 {
-                    self.send(&gimbal_command(
-                        sp.gimbal_pitch_rad,
-                        sp.gimbal_yaw_rad,
-                        target,
-                    ))?;
-                    report.gimbal_sent += 1;
-                }
-            }
-            // Mode switch, from inside the loop.
-            if k + 1 >= pre && !mode_acked {
-                let due = mode_sent_at.is_none_or(|t| t.elapsed() >= timeout);
-                if due {
-                    if mode_attempts > retries {
-                        result = Err(LinkError::Timeout {
-                            what: "COMMAND_ACK for MAV_CMD_DO_SET_MODE (offboard)".into(),
-                            attempts: mode_attempts,
-                            timeout_ms: timeout.as_millis() as u64,
-                        });
-                        break;
-                    }
-                    self.send(&mode_cmd(mode_attempts))?;
-                    mode_attempts += 1;
-                    mode_sent_at = Some(Instant::now());
-                }
-            }
-            // Everything that arrived meanwhile.
-            while let Some((h, m)) = self.recv_timeout(Duration::ZERO)? {
-                if h.system_id != u32::from(v.sysid) {
-                    continue;
-                }
-                if let MavMessage::COMMAND_ACK(a) = &m {
-                    if a.command == MavCmd::MAV_CMD_DO_SET_MODE && !mode_acked {
-                        match a.result {
-                            MavResult::MAV_RESULT_ACCEPTED => mode_acked = true,
-                            MavResult::MAV_RESULT_IN_PROGRESS => {}
-                            r => {
-                                result = Err(LinkError::CommandRejected {
-                                    command: MavCmd::MAV_CMD_DO_SET_MODE,
-                                    result: r,
-                                    text: self.last_statustext(),
-                                });
-                            }
-                        }
-                    }
-                }
-                if let MavMessage::HEARTBEAT(hb) = &m {
-                    if h.component_id == v.compid && !self.state.armed {
-                        result = Err(LinkError::Disarmed {
-                            during: "offboard stream",
-                            relative_alt_m: self.state.relative_alt_m,
-                            text: self.last_statustext(),
-                        });
-                    }
-                    if h.component_id == v.compid {
-                        let in_mode = FlightMode::Offboard.matches(v.flavour, hb.custom_mode);
-                        if mode_acked && in_mode {
-                            mode_seen = true;
-                        } else if mode_seen && !in_mode {
-                            result = Err(LinkError::ModeLost {
-                                expected: format!("{:?} offboard mode", v.flavour),
-                                custom_mode: hb.custom_mode,
-                            });
-                        }
-                    }
-                }
-            }
-            if result.is_err() {
-                break;
-            }
-            let age = self.heartbeat_age_s();
-            if age > cfg.telemetry_timeout.as_secs_f64() {
-                result = Err(LinkError::TelemetryLost { silent_s: age });
-                break;
-            }
-        }
-        let (mean, std) = stats(&sent_at);
-        report.period_mean_ms = mean;
-        report.period_std_ms = std;
-        report.max_late_ms = max_late;
+        let mut s = StreamState::new(plan.pre + stream.setpoints.len());
+        let result = self.stream_setpoints(&plan, &mut s, stop);
+        let mut report = s.report;
+        (report.period_mean_ms, report.period_std_ms) = stats(&s.sent_at);
+        report.max_late_ms = s.max_late_ms;
         result?;
         if let Some(mode) = cfg.end.mode() {
             self.set_mode(mode)?;
@@ -325,6 +249,172 @@ impl Link {
         self.idle(Duration::from_millis(300))?;
         self.check_payload_acks(first_ack, &mut report)?;
         Ok(report)
+    }
+
+    /// The stream's loop: setpoint k (the first one during the pre-stream)
+    /// at `start + k / rate_hz`, its payload commands, the mode switch once
+    /// the pre-stream is out, what the vehicle says; until the end, `stop`
+    /// or an error.
+    fn stream_setpoints(
+        &mut self,
+        plan: &StreamPlan,
+        s: &mut StreamState,
+        stop: &AtomicBool,
+    ) -> Result<(), LinkError> {
+        let stream = plan.stream;
+        let target = plan.target();
+        let period = Duration::from_secs_f64(1.0 / stream.rate_hz);
+        for k in 0..plan.pre + stream.setpoints.len() {
+            if stop.load(Ordering::Relaxed) {
+                s.report.interrupted = true;
+                break;
+            }
+            let deadline = s.start + period * k as u32;
+            sleep_until(deadline);
+            s.max_late_ms = s
+                .max_late_ms
+                .max((Instant::now() - deadline).as_secs_f64() * 1e3);
+            let traj_k = k.checked_sub(plan.pre);
+            let sp = &stream.setpoints[traj_k.unwrap_or(0)];
+            let t_ms = (deadline - s.start).as_millis() as u32;
+            let msg = match plan.cfg.global {
+                None => local_ned_message(sp, stream.fields, t_ms, target),
+                Some(alt) => global_int_message(sp, stream.fields, plan.frame, alt, t_ms, target),
+            };
+            self.send(&msg)?;
+            s.sent_at.push(Instant::now());
+            s.report.setpoints_sent += 1;
+            if let Some(i) = traj_k {
+                s.report.trajectory_setpoints_sent += 1;
+                self.send_payload_commands(plan, s, i)?;
+            }
+            // Mode switch, from inside the loop.
+            if k + 1 >= plan.pre && !s.mode_acked {
+                self.send_mode_switch(plan, s)?;
+            }
+            self.watch_during_stream(plan, s)?;
+            let age = self.heartbeat_age_s();
+            if age > plan.cfg.telemetry_timeout.as_secs_f64() {
+                return Err(LinkError::TelemetryLost { silent_s: age });
+            }
+        }
+        Ok(())
+    }
+
+    /// After trajectory setpoint `i`: a gimbal command and a camera trigger
+    /// for every trigger due by it, and the periodic gimbal command.
+    fn send_payload_commands(
+        &mut self,
+        plan: &StreamPlan,
+        s: &mut StreamState,
+        i: usize,
+    ) -> Result<(), LinkError> {
+        let (stream, target) = (plan.stream, plan.target());
+        while let Some(tr) = stream.triggers.get(s.next_trigger) {
+            if tr.setpoint_index > i {
+                break;
+            }
+            self.send(&gimbal_command(
+                tr.gimbal_pitch_rad,
+                tr.gimbal_yaw_rad,
+                target,
+            ))?;
+            s.capture_seq += 1;
+            self.send(&capture_command(s.capture_seq, target))?;
+            s.report.gimbal_sent += 1;
+            s.report.captures_sent += 1;
+            s.next_trigger += 1;
+        }
+        if stream.gimbal_every > 0 && i % stream.gimbal_every == 0 {
+            let sp = &stream.setpoints[i];
+            self.send(&gimbal_command(
+                sp.gimbal_pitch_rad,
+                sp.gimbal_yaw_rad,
+                target,
+            ))?;
+            s.report.gimbal_sent += 1;
+        }
+        Ok(())
+    }
+
+    /// Sends DO_SET_MODE OFFBOARD / GUIDED when none is awaited or the last
+    /// one timed out; a timeout after `retries` resends is an error.
+    fn send_mode_switch(&mut self, plan: &StreamPlan, s: &mut StreamState) -> Result<(), LinkError> {
+        let (timeout, retries) = (self.config().timeout, self.config().retries);
+        if !s.mode_sent_at.is_none_or(|t| t.elapsed() >= timeout) {
+            return Ok(());
+        }
+        if s.mode_attempts > retries {
+            return Err(LinkError::Timeout {
+                what: "COMMAND_ACK for MAV_CMD_DO_SET_MODE (offboard)".into(),
+                attempts: s.mode_attempts,
+                timeout_ms: timeout.as_millis() as u64,
+            });
+        }
+        let (main, sub) = FlightMode::Offboard.main_sub(plan.vehicle.flavour);
+        let base = f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits());
+        self.send(&command_long(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [base, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
+            plan.target(),
+            s.mode_attempts.min(255) as u8,
+        ))?;
+        s.mode_attempts += 1;
+        s.mode_sent_at = Some(Instant::now());
+        Ok(())
+    }
+
+    /// Everything the vehicle sent meanwhile: the mode switch's ACK, and from
+    /// its HEARTBEATs a disarm or a lost offboard mode (the last such error
+    /// of the batch is the one returned).
+    fn watch_during_stream(
+        &mut self,
+        plan: &StreamPlan,
+        s: &mut StreamState,
+    ) -> Result<(), LinkError> {
+        let v = plan.vehicle;
+        let mut result = Ok(());
+        while let Some((h, m)) = self.recv_timeout(Duration::ZERO)? {
+            if h.system_id != u32::from(v.sysid) {
+                continue;
+            }
+            if let MavMessage::COMMAND_ACK(a) = &m {
+                if a.command == MavCmd::MAV_CMD_DO_SET_MODE && !s.mode_acked {
+                    match a.result {
+                        MavResult::MAV_RESULT_ACCEPTED => s.mode_acked = true,
+                        MavResult::MAV_RESULT_IN_PROGRESS => {}
+                        r => {
+                            result = Err(LinkError::CommandRejected {
+                                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                                result: r,
+                                text: self.last_statustext(),
+                            });
+                        }
+                    }
+                }
+            }
+            if let MavMessage::HEARTBEAT(hb) = &m {
+                if h.component_id == v.compid && !self.state.armed {
+                    result = Err(LinkError::Disarmed {
+                        during: "offboard stream",
+                        relative_alt_m: self.state.relative_alt_m,
+                        text: self.last_statustext(),
+                    });
+                }
+                if h.component_id == v.compid {
+                    let in_mode = FlightMode::Offboard.matches(v.flavour, hb.custom_mode);
+                    if s.mode_acked && in_mode {
+                        s.mode_seen = true;
+                    } else if s.mode_seen && !in_mode {
+                        result = Err(LinkError::ModeLost {
+                            expected: format!("{:?} offboard mode", v.flavour),
+                            custom_mode: hb.custom_mode,
+                        });
+                    }
+                }
+            }
+        }
+        result
     }
 
     /// DO_GIMBAL_MANAGER_CONFIGURE: this ground station takes primary control

@@ -477,7 +477,9 @@ pub fn ground_stage(
     })
 }
 
-/// Runs the scene stage on a cloud, z = 0 placed by `datum`.
+/// Runs the scene stage on a cloud, z = 0 placed by `datum`: the ground
+/// removed, what stands above it clustered, the target chosen (and merged
+/// with its close neighbours), keep-outs round it and the other clusters.
 pub fn process_with(
     source_name: String,
     raw: PointCloud,
@@ -491,41 +493,19 @@ pub fn process_with(
         ground: ground_idx,
         z_datum,
     } = ground_stage(source_name, raw, s, datum)?;
-    let emptied = |step, before, field| SceneError::Emptied {
-        source_name: source_name.clone(),
-        step,
-        before,
-        field,
-    };
+    let ground_vs_class = ground_agreement(&cloud, &ground_idx);
     let mut is_ground = vec![false; cloud.len()];
     for &i in &ground_idx {
         is_ground[i] = true;
     }
-    let ground_vs_class = cloud.classes.as_ref().map(|cl| {
-        let class_ground = cl.iter().filter(|&&c| c == CLASS_GROUND).count();
-        let both = ground_idx
-            .iter()
-            .filter(|&&i| cl[i] == CLASS_GROUND)
-            .count();
-        let share = |n: usize, of: usize| if of == 0 { 0.0 } else { n as f64 / of as f64 };
-        let a = GroundAgreement {
-            class_ground,
-            filter_ground: ground_idx.len(),
-            class_ground_found: share(both, class_ground),
-            filter_ground_in_class: share(both, ground_idx.len()),
-        };
-        tracing::info!(
-            "ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} filter ground points are class 2",
-            100.0 * a.class_ground_found,
-            a.class_ground,
-            100.0 * a.filter_ground_in_class,
-            a.filter_ground
-        );
-        a
-    });
     let above: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
     if above.is_empty() {
-        return Err(emptied("ground removal", cloud.len(), "scene.ground"));
+        return Err(SceneError::Emptied {
+            source_name,
+            step: "ground removal",
+            before: cloud.len(),
+            field: "scene.ground",
+        });
     }
     let above_pts: Vec<Point3<f64>> = above.iter().map(|&i| cloud.positions_m[i]).collect();
     let c = &s.cluster;
@@ -548,15 +528,14 @@ pub fn process_with(
             )
         })
         .collect();
-    let target_ground_z_m_all = robust_low_z(
-        &ground_idx
-            .iter()
-            .map(|&i| cloud.positions_m[i].z)
-            .collect::<Vec<_>>(),
-    )
-    .unwrap_or(0.0);
     if clusters.is_empty() {
-        let spacing_m = median_spacing_m(&above_pts);
+        let target_ground_z_m = robust_low_z(
+            &ground_idx
+                .iter()
+                .map(|&i| cloud.positions_m[i].z)
+                .collect::<Vec<_>>(),
+        )
+        .unwrap_or(0.0);
         return Err(SceneError::NoClusters {
             source_name: source_name.clone(),
             points: above.len(),
@@ -564,7 +543,7 @@ pub fn process_with(
             min_points: c.min_points,
             max_points: c.max_points,
             largest,
-            spacing_m,
+            spacing_m: median_spacing_m(&above_pts),
             partial: Box::new(Scene {
                 source_name,
                 points_read,
@@ -578,7 +557,7 @@ pub fn process_with(
                     curvature: Vec::new(),
                 },
                 keep_outs: Vec::new(),
-                target_ground_z_m: target_ground_z_m_all,
+                target_ground_z_m,
                 z_datum,
                 ground_vs_class,
             }),
@@ -588,67 +567,14 @@ pub fn process_with(
         source_name: source_name.clone(),
         problem,
     })?;
-    let mut ids = vec![chosen];
-    if s.target.merge_within_m > 0.0 {
-        let tpts: Vec<Point3<f64>> = clusters[chosen]
-            .indices
-            .iter()
-            .map(|&i| cloud.positions_m[i])
-            .collect();
-        let tindex = KdIndex::new(&tpts);
-        for cl in &clusters {
-            if cl.id == chosen {
-                continue;
-            }
-            let near = cl.indices.iter().any(|&i| {
-                tindex
-                    .nearest_k(&cloud.positions_m[i], 1)
-                    .first()
-                    .is_some_and(|&(_, d2)| d2.sqrt() <= s.target.merge_within_m)
-            });
-            if near {
-                ids.push(cl.id);
-            }
+    let ids = merged_target_ids(&clusters, &cloud, chosen, s.target.merge_within_m);
+    let target = target_of(&clusters, &cloud, &ids, s.normals.k);
+    let keep_outs = keep_outs_of(&target, &clusters, &cloud, chosen, &ids, s).map_err(|source| {
+        SceneError::KeepOut {
+            source_name: source_name.clone(),
+            source,
         }
-    }
-    let mut tidx: Vec<usize> = ids
-        .iter()
-        .flat_map(|&id| clusters[id].indices.iter().copied())
-        .collect();
-    tidx.sort_unstable();
-    let mut tcloud = cloud.select(&tidx);
-    let nrm = estimate_normals(&tcloud.positions_m, s.normals.k, Orientation::Outward);
-    tcloud.normals = Some(nrm.normals);
-    let target = Target {
-        cluster_ids: ids.clone(),
-        indices: tidx,
-        cloud: tcloud,
-        curvature: nrm.curvature,
-    };
-    let margin = s.keep_out.margin_m;
-    let keep_err = |source| SceneError::KeepOut {
-        source_name: source_name.clone(),
-        source,
-    };
-    let mut keep_outs = vec![keep_out_zone(
-        &target.cloud.positions_m,
-        chosen,
-        KeepOutKind::Target,
-        margin,
-    )
-    .map_err(keep_err)?];
-    for cl in &clusters {
-        if ids.contains(&cl.id) || cl.points < s.keep_out.min_points.max(4) {
-            continue;
-        }
-        let pts: Vec<Point3<f64>> = cl.indices.iter().map(|&i| cloud.positions_m[i]).collect();
-        match keep_out_zone(&pts, cl.id, KeepOutKind::Obstacle, margin) {
-            Ok(k) => keep_outs.push(k),
-            // A cluster whose points are all identical has no volume to avoid.
-            Err(KeepOutError::TooFewPoints { .. }) => {}
-            Err(e) => return Err(keep_err(e)),
-        }
-    }
+    })?;
     let target_ground_z_m = ground_under(&cloud, &ground_idx, &target);
     Ok(Scene {
         source_name,
@@ -662,6 +588,118 @@ pub fn process_with(
         z_datum,
         ground_vs_class,
     })
+}
+
+/// How the ground filter's points agree with the cloud's LAS class 2, if it
+/// has classes (logged too).
+fn ground_agreement(cloud: &PointCloud, ground_idx: &[usize]) -> Option<GroundAgreement> {
+    let cl = cloud.classes.as_ref()?;
+    let class_ground = cl.iter().filter(|&&c| c == CLASS_GROUND).count();
+    let both = ground_idx
+        .iter()
+        .filter(|&&i| cl[i] == CLASS_GROUND)
+        .count();
+    let share = |n: usize, of: usize| if of == 0 { 0.0 } else { n as f64 / of as f64 };
+    let a = GroundAgreement {
+        class_ground,
+        filter_ground: ground_idx.len(),
+        class_ground_found: share(both, class_ground),
+        filter_ground_in_class: share(both, ground_idx.len()),
+    };
+    tracing::info!(
+        "ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} filter ground points are class 2",
+        100.0 * a.class_ground_found,
+        a.class_ground,
+        100.0 * a.filter_ground_in_class,
+        a.filter_ground
+    );
+    Some(a)
+}
+
+/// The target's cluster ids: the `chosen` one, then (when `merge_within_m`
+/// > 0) every cluster with a point within that distance of it, metres.
+fn merged_target_ids(
+    clusters: &[Cluster],
+    cloud: &PointCloud,
+    chosen: usize,
+    merge_within_m: f64,
+) -> Vec<usize> {
+    let mut ids = vec![chosen];
+    if merge_within_m <= 0.0 {
+        return ids;
+    }
+    let tpts: Vec<Point3<f64>> = clusters[chosen]
+        .indices
+        .iter()
+        .map(|&i| cloud.positions_m[i])
+        .collect();
+    let tindex = KdIndex::new(&tpts);
+    for cl in clusters {
+        if cl.id == chosen {
+            continue;
+        }
+        let near = cl.indices.iter().any(|&i| {
+            tindex
+                .nearest_k(&cloud.positions_m[i], 1)
+                .first()
+                .is_some_and(|&(_, d2)| d2.sqrt() <= merge_within_m)
+        });
+        if near {
+            ids.push(cl.id);
+        }
+    }
+    ids
+}
+
+/// The target made of the clusters `ids`: its points (ascending indices)
+/// with outward normals from `normals_k` neighbours, and their curvature.
+fn target_of(clusters: &[Cluster], cloud: &PointCloud, ids: &[usize], normals_k: usize) -> Target {
+    let mut tidx: Vec<usize> = ids
+        .iter()
+        .flat_map(|&id| clusters[id].indices.iter().copied())
+        .collect();
+    tidx.sort_unstable();
+    let mut tcloud = cloud.select(&tidx);
+    let nrm = estimate_normals(&tcloud.positions_m, normals_k, Orientation::Outward);
+    tcloud.normals = Some(nrm.normals);
+    Target {
+        cluster_ids: ids.to_vec(),
+        indices: tidx,
+        cloud: tcloud,
+        curvature: nrm.curvature,
+    }
+}
+
+/// The keep-out zones: the target's (id `chosen`), then one per other
+/// cluster of enough points (not in `ids`; one with no volume is left out).
+fn keep_outs_of(
+    target: &Target,
+    clusters: &[Cluster],
+    cloud: &PointCloud,
+    chosen: usize,
+    ids: &[usize],
+    s: &SceneSection,
+) -> Result<Vec<KeepOut>, KeepOutError> {
+    let margin = s.keep_out.margin_m;
+    let mut keep_outs = vec![keep_out_zone(
+        &target.cloud.positions_m,
+        chosen,
+        KeepOutKind::Target,
+        margin,
+    )?];
+    for cl in clusters {
+        if ids.contains(&cl.id) || cl.points < s.keep_out.min_points.max(4) {
+            continue;
+        }
+        let pts: Vec<Point3<f64>> = cl.indices.iter().map(|&i| cloud.positions_m[i]).collect();
+        match keep_out_zone(&pts, cl.id, KeepOutKind::Obstacle, margin) {
+            Ok(k) => keep_outs.push(k),
+            // A cluster whose points are all identical has no volume to avoid.
+            Err(KeepOutError::TooFewPoints { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(keep_outs)
 }
 
 fn ground_under(cloud: &PointCloud, ground: &[usize], target: &Target) -> f64 {

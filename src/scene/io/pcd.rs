@@ -98,73 +98,102 @@ fn packed_rgb(f: &Field) -> Rgb8 {
     [(v >> 16) as u8, (v >> 8) as u8, v as u8]
 }
 
+/// Reads a PCD file: its header and field layout, a check of the body's
+/// size against the header, then the points.
 pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadError> {
-    let pb = || path.to_path_buf();
     let mut bytes = Vec::new();
     file.read_to_end(&mut bytes)
-        .map_err(|source| CloudReadError::Io { path: pb(), source })?;
+        .map_err(|source| CloudReadError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
     check_magic(path, &bytes)?;
+    let (meta, data_start) = read_header(path, &bytes)?;
+    let fields = Fields::of(path, &meta)?;
+    let n = check_body_size(path, &meta, &bytes[data_start..])?;
+    let ascii = meta.data == DataKind::Ascii;
+    read_points(path, &bytes, data_start, ascii, &fields, n)
+}
 
-    let mut cur = Cursor::new(&bytes[..]);
+/// The parsed header and the offset of the data after it.
+fn read_header(path: &Path, bytes: &[u8]) -> Result<(PcdMeta, usize), CloudReadError> {
+    let mut cur = Cursor::new(bytes);
     let meta = PcdMeta::from_reader(&mut cur).map_err(|e| match e {
         pcd_rs::Error::ParseError { line, desc } => CloudReadError::BadHeader {
-            path: pb(),
+            path: path.to_path_buf(),
             line: Some(line),
             message: desc,
         },
         other => CloudReadError::BadHeader {
-            path: pb(),
+            path: path.to_path_buf(),
             line: None,
             message: other.to_string(),
         },
     })?;
-    let data_start = cur.position() as usize;
-    let data = &bytes[data_start..];
-    let header_lines = bytes[..data_start].iter().filter(|&&b| b == b'\n').count();
+    Ok((meta, cur.position() as usize))
+}
 
-    // Index of each named field within a record (padding `_` fields are not in records).
-    let named: Vec<_> = meta.field_defs.iter().filter(|d| !d.is_padding()).collect();
-    let find = |name: &str| -> Result<Option<usize>, CloudReadError> {
-        let Some(i) = named.iter().position(|d| d.name == name) else {
-            return Ok(None);
+/// Where the fields we read stand in a record (padding `_` fields are not
+/// in records): x, y, z, and the normal and packed colour if present.
+struct Fields {
+    xyz: [usize; 3],
+    normal: Option<[usize; 3]>,
+    rgb: Option<usize>,
+}
+
+impl Fields {
+    /// The layout of `meta`'s records; a field we read must have COUNT 1,
+    /// and a colour must be packed in 4 bytes.
+    fn of(path: &Path, meta: &PcdMeta) -> Result<Self, CloudReadError> {
+        let named: Vec<_> = meta.field_defs.iter().filter(|d| !d.is_padding()).collect();
+        let find = |name: &str| -> Result<Option<usize>, CloudReadError> {
+            let Some(i) = named.iter().position(|d| d.name == name) else {
+                return Ok(None);
+            };
+            if named[i].count != 1 {
+                return Err(CloudReadError::UnsupportedType {
+                    path: path.to_path_buf(),
+                    property: name.into(),
+                    found: format!("{} with COUNT {}", kind_name(named[i].kind), named[i].count),
+                    expected: "COUNT 1",
+                });
+            }
+            Ok(Some(i))
         };
-        if named[i].count != 1 {
-            return Err(CloudReadError::UnsupportedType {
-                path: pb(),
-                property: name.into(),
-                found: format!("{} with COUNT {}", kind_name(named[i].kind), named[i].count),
-                expected: "COUNT 1",
-            });
+        let mut xyz = [0usize; 3];
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            xyz[k] = find(axis)?.ok_or_else(|| CloudReadError::MissingField {
+                path: path.to_path_buf(),
+                field: format!("field '{axis}'"),
+            })?;
         }
-        Ok(Some(i))
-    };
-    let mut xyz = [0usize; 3];
-    for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-        xyz[k] = find(axis)?.ok_or_else(|| CloudReadError::MissingField {
-            path: pb(),
-            field: format!("field '{axis}'"),
-        })?;
-    }
-    let normal_idx = match (find("normal_x")?, find("normal_y")?, find("normal_z")?) {
-        (Some(a), Some(b), Some(c)) => Some([a, b, c]),
-        _ => None,
-    };
-    let rgb_idx = match find("rgb")? {
-        Some(i) => Some(i),
-        None => find("rgba")?,
-    };
-    if let Some(i) = rgb_idx {
-        let k = named[i].kind;
-        if !matches!(k, ValueKind::F32 | ValueKind::U32 | ValueKind::I32) {
-            return Err(CloudReadError::UnsupportedType {
-                path: pb(),
-                property: named[i].name.clone(),
-                found: kind_name(k).into(),
-                expected: "a packed colour of 4 bytes (F 4 or U 4)",
-            });
+        let normal = match (find("normal_x")?, find("normal_y")?, find("normal_z")?) {
+            (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+            _ => None,
+        };
+        let rgb = match find("rgb")? {
+            Some(i) => Some(i),
+            None => find("rgba")?,
+        };
+        if let Some(i) = rgb {
+            let k = named[i].kind;
+            if !matches!(k, ValueKind::F32 | ValueKind::U32 | ValueKind::I32) {
+                return Err(CloudReadError::UnsupportedType {
+                    path: path.to_path_buf(),
+                    property: named[i].name.clone(),
+                    found: kind_name(k).into(),
+                    expected: "a packed colour of 4 bytes (F 4 or U 4)",
+                });
+            }
         }
+        Ok(Self { xyz, normal, rgb })
     }
+}
 
+/// The header's point count, checked against the `data` after the header
+/// (`pcd-rs` would panic on a compressed block smaller than the header says).
+fn check_body_size(path: &Path, meta: &PcdMeta, data: &[u8]) -> Result<usize, CloudReadError> {
+    let pb = || path.to_path_buf();
     let n = usize::try_from(meta.num_points).unwrap_or(usize::MAX);
     if n == 0 {
         return Err(CloudReadError::NoPoints {
@@ -221,18 +250,33 @@ pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadErr
             }
         }
     }
-    let ascii = meta.data == DataKind::Ascii;
+    Ok(n)
+}
+
+/// The `n` points of the file `bytes` (data from `data_start`, `ascii` or
+/// binary), NaN points dropped; an error names the point (and, in ascii,
+/// its line).
+fn read_points(
+    path: &Path,
+    bytes: &[u8],
+    data_start: usize,
+    ascii: bool,
+    fields: &Fields,
+    n: usize,
+) -> Result<RawCloud, CloudReadError> {
+    let pb = || path.to_path_buf();
+    let data = &bytes[data_start..];
+    let header_lines = bytes[..data_start].iter().filter(|&&b| b == b'\n').count();
+    let reader = DynReader::from_bytes(bytes).map_err(|e| CloudReadError::BadHeader {
+        path: pb(),
+        line: None,
+        message: e.to_string(),
+    })?;
     let data_lines = if ascii {
         data.iter().filter(|&&b| b == b'\n').count() + usize::from(data.last() != Some(&b'\n'))
     } else {
         0
     };
-
-    let reader = DynReader::from_bytes(&bytes).map_err(|e| CloudReadError::BadHeader {
-        path: pb(),
-        line: None,
-        message: e.to_string(),
-    })?;
     let mut positions = Vec::with_capacity(n.min(1 << 24));
     let mut normals = Vec::new();
     let mut colors = Vec::new();
@@ -253,7 +297,8 @@ pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadErr
             }
         })?;
         let f = &rec.0;
-        let p = [val(f, xyz[0]), val(f, xyz[1]), val(f, xyz[2])];
+        let [xi, yi, zi] = fields.xyz;
+        let p = [val(f, xi), val(f, yi), val(f, zi)];
         if p.iter().all(|v| v.is_nan()) {
             // PCL's "no measurement" point in organized clouds: dropped (module doc).
             continue;
@@ -269,10 +314,10 @@ pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadErr
             });
         }
         positions.push(p);
-        if let Some([a, b, c]) = normal_idx {
+        if let Some([a, b, c]) = fields.normal {
             normals.push(Vector3::new(val(f, a), val(f, b), val(f, c)));
         }
-        if let Some(c) = rgb_idx {
+        if let Some(c) = fields.rgb {
             colors.push(f.get(c).map_or([0; 3], packed_rgb));
         }
     }
@@ -284,8 +329,8 @@ pub(super) fn read(path: &Path, mut file: File) -> Result<RawCloud, CloudReadErr
     }
     Ok(RawCloud {
         positions,
-        colors: rgb_idx.map(|_| colors),
-        normals: normal_idx.map(|_| normals),
+        colors: fields.rgb.map(|_| colors),
+        normals: fields.normal.map(|_| normals),
         classes: None,
     })
 }
