@@ -88,6 +88,31 @@ fn type_index(t: MavMissionType) -> usize {
 /// Fence points PX4 stores (dataman `DM_KEY_FENCE_POINTS_MAX`).
 pub const PX4_FENCE_POINTS_MAX: usize = 64;
 
+/// The mission item `$m` as a `$ty` (MISSION_ITEM or MISSION_ITEM_INT): the
+/// same fields, `x` and `y` through `$xy`.
+macro_rules! item_as {
+    ($ty:ident, $m:expr, $xy:expr) => {{
+        let (m, xy) = ($m, $xy);
+        $ty {
+            param1: m.param1,
+            param2: m.param2,
+            param3: m.param3,
+            param4: m.param4,
+            x: xy(m.x),
+            y: xy(m.y),
+            z: m.z,
+            seq: m.seq,
+            command: m.command,
+            target_system: m.target_system,
+            target_component: m.target_component,
+            frame: m.frame,
+            current: m.current,
+            autocontinue: m.autocontinue,
+            mission_type: m.mission_type,
+        }
+    }};
+}
+
 /// Converts a legacy float MISSION_ITEM into the integer form (degrees → degE7 for global frames).
 pub fn item_from_float(m: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
     let global = is_global_frame(m.frame);
@@ -98,23 +123,7 @@ pub fn item_from_float(m: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
             (f64::from(v) * 1e4).round() as i32
         }
     };
-    MISSION_ITEM_INT_DATA {
-        param1: m.param1,
-        param2: m.param2,
-        param3: m.param3,
-        param4: m.param4,
-        x: conv(m.x),
-        y: conv(m.y),
-        z: m.z,
-        seq: m.seq,
-        command: m.command,
-        target_system: m.target_system,
-        target_component: m.target_component,
-        frame: m.frame,
-        current: m.current,
-        autocontinue: m.autocontinue,
-        mission_type: m.mission_type,
-    }
+    item_as!(MISSION_ITEM_INT_DATA, m, conv)
 }
 
 /// Converts a stored item into the legacy float MISSION_ITEM.
@@ -127,23 +136,7 @@ pub fn item_to_float(m: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
             (f64::from(v) * 1e-4) as f32
         }
     };
-    MISSION_ITEM_DATA {
-        param1: m.param1,
-        param2: m.param2,
-        param3: m.param3,
-        param4: m.param4,
-        x: conv(m.x),
-        y: conv(m.y),
-        z: m.z,
-        seq: m.seq,
-        command: m.command,
-        target_system: m.target_system,
-        target_component: m.target_component,
-        frame: m.frame,
-        current: m.current,
-        autocontinue: m.autocontinue,
-        mission_type: m.mission_type,
-    }
+    item_as!(MISSION_ITEM_DATA, m, conv)
 }
 
 /// Whether `x`/`y` of an item in this frame are latitude/longitude. The same list as

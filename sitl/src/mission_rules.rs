@@ -457,6 +457,7 @@ mod tests {
     use MavCmd::*;
     use MavMissionResult::*;
 
+    /// A mission item of seq 3.
     fn it(
         command: MavCmd,
         frame: MavFrame,
@@ -465,24 +466,7 @@ mod tests {
         y: i32,
         z: f32,
     ) -> MISSION_ITEM_INT_DATA {
-        MISSION_ITEM_INT_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            x,
-            y,
-            z,
-            seq: 3,
-            command,
-            target_system: 1,
-            target_component: 1,
-            frame,
-            current: 0,
-            autocontinue: 1,
-            mission_type:
-                mavlink::dialects::ardupilotmega::MavMissionType::MAV_MISSION_TYPE_MISSION,
-        }
+        crate::sim::test_support::item(3, command, frame, p, x, y, z)
     }
     const REL_INT: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
     const MIS: MavFrame = MavFrame::MAV_FRAME_MISSION;

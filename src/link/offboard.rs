@@ -339,7 +339,11 @@ impl Link {
 
     /// Sends DO_SET_MODE OFFBOARD / GUIDED when none is awaited or the last
     /// one timed out; a timeout after `retries` resends is an error.
-    fn send_mode_switch(&mut self, plan: &StreamPlan, s: &mut StreamState) -> Result<(), LinkError> {
+    fn send_mode_switch(
+        &mut self,
+        plan: &StreamPlan,
+        s: &mut StreamState,
+    ) -> Result<(), LinkError> {
         let (timeout, retries) = (self.config().timeout, self.config().retries);
         if !s.mode_sent_at.is_none_or(|t| t.elapsed() >= timeout) {
             return Ok(());

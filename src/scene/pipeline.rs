@@ -14,7 +14,7 @@ use super::cloud::PointCloud;
 use super::io::{read_cloud, CloudReadError, OffsetMode, ReadOptions};
 use super::keepout::{keep_out_zone, KeepOut, KeepOutError, KeepOutKind};
 use super::normals::{estimate_normals, Orientation};
-use super::settings::{OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
+use super::settings::{ClusterSection, OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
 use super::{cluster, filter, ground, synthetic};
 use crate::spatial::KdIndex;
 
@@ -486,95 +486,33 @@ pub fn process_with(
     s: &SceneSection,
     datum: DatumRule,
 ) -> Result<Scene, SceneError> {
+    let grounded = ground_stage(source_name, raw, s, datum)?;
+    let ground_vs_class = ground_agreement(&grounded.cloud, &grounded.ground);
+    let above = AboveGround::cluster(&grounded, &s.cluster)?;
+    if above.clusters.is_empty() {
+        return Err(no_clusters(grounded, above, &s.cluster, ground_vs_class));
+    }
     let Grounded {
         source_name,
         points_read,
         cloud,
         ground: ground_idx,
         z_datum,
-    } = ground_stage(source_name, raw, s, datum)?;
-    let ground_vs_class = ground_agreement(&cloud, &ground_idx);
-    let mut is_ground = vec![false; cloud.len()];
-    for &i in &ground_idx {
-        is_ground[i] = true;
-    }
-    let above: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
-    if above.is_empty() {
-        return Err(SceneError::Emptied {
-            source_name,
-            step: "ground removal",
-            before: cloud.len(),
-            field: "scene.ground",
-        });
-    }
-    let above_pts: Vec<Point3<f64>> = above.iter().map(|&i| cloud.positions_m[i]).collect();
-    let c = &s.cluster;
-    let groups = cluster::euclidean_clusters(&above_pts, c.tolerance_m, 1, usize::MAX);
-    let largest = groups.first().map_or(0, Vec::len);
-    let extent = cloud
-        .bounds_m()
-        .unwrap_or((Point3::origin(), Point3::origin()));
-    let clusters: Vec<Cluster> = groups
-        .into_iter()
-        .filter(|g| g.len() >= c.min_points && g.len() <= c.max_points)
-        .enumerate()
-        .map(|(id, members)| {
-            cluster_of(
-                id,
-                members.into_iter().map(|k| above[k]).collect(),
-                &cloud,
-                &extent,
-                c.tolerance_m,
-            )
-        })
-        .collect();
-    if clusters.is_empty() {
-        let target_ground_z_m = robust_low_z(
-            &ground_idx
-                .iter()
-                .map(|&i| cloud.positions_m[i].z)
-                .collect::<Vec<_>>(),
-        )
-        .unwrap_or(0.0);
-        return Err(SceneError::NoClusters {
-            source_name: source_name.clone(),
-            points: above.len(),
-            tolerance_m: c.tolerance_m,
-            min_points: c.min_points,
-            max_points: c.max_points,
-            largest,
-            spacing_m: median_spacing_m(&above_pts),
-            partial: Box::new(Scene {
-                source_name,
-                points_read,
-                cloud,
-                ground: ground_idx,
-                clusters: Vec::new(),
-                target: Target {
-                    cluster_ids: Vec::new(),
-                    indices: Vec::new(),
-                    cloud: PointCloud::default(),
-                    curvature: Vec::new(),
-                },
-                keep_outs: Vec::new(),
-                target_ground_z_m,
-                z_datum,
-                ground_vs_class,
-            }),
-        });
-    }
+    } = grounded;
+    let clusters = above.clusters;
     let chosen = select_target(&clusters, &cloud, s).map_err(|problem| SceneError::NoTarget {
         source_name: source_name.clone(),
         problem,
     })?;
     let ids = merged_target_ids(&clusters, &cloud, chosen, s.target.merge_within_m);
     let target = target_of(&clusters, &cloud, &ids, s.normals.k);
-    let keep_outs = keep_outs_of(&target, &clusters, &cloud, chosen, &ids, s).map_err(|source| {
-        SceneError::KeepOut {
-            source_name: source_name.clone(),
-            source,
-        }
-    })?;
+    let keep_outs =
+        keep_outs_of(&target, &clusters, &cloud, chosen, &ids, s).map_err(|source| {
+            SceneError::KeepOut {
+                source_name: source_name.clone(),
+                source,
+            }
+        })?;
     let target_ground_z_m = ground_under(&cloud, &ground_idx, &target);
     Ok(Scene {
         source_name,
@@ -588,6 +526,108 @@ pub fn process_with(
         z_datum,
         ground_vs_class,
     })
+}
+
+/// What stands above the ground, clustered.
+struct AboveGround {
+    /// Indices of the points that are not ground (ascending).
+    indices: Vec<usize>,
+    /// Their positions, metres.
+    points_m: Vec<Point3<f64>>,
+    /// The clusters of an accepted size, ids in order.
+    clusters: Vec<Cluster>,
+    /// Points of the largest cluster of any size.
+    largest: usize,
+}
+
+impl AboveGround {
+    /// The points of `g` off its ground, in Euclidean clusters by `c`; an
+    /// error if the ground is all there is.
+    fn cluster(g: &Grounded, c: &ClusterSection) -> Result<Self, SceneError> {
+        let cloud = &g.cloud;
+        let mut is_ground = vec![false; cloud.len()];
+        for &i in &g.ground {
+            is_ground[i] = true;
+        }
+        let indices: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
+        if indices.is_empty() {
+            return Err(SceneError::Emptied {
+                source_name: g.source_name.clone(),
+                step: "ground removal",
+                before: cloud.len(),
+                field: "scene.ground",
+            });
+        }
+        let points_m: Vec<Point3<f64>> = indices.iter().map(|&i| cloud.positions_m[i]).collect();
+        let groups = cluster::euclidean_clusters(&points_m, c.tolerance_m, 1, usize::MAX);
+        let largest = groups.first().map_or(0, Vec::len);
+        let extent = cloud
+            .bounds_m()
+            .unwrap_or((Point3::origin(), Point3::origin()));
+        let clusters: Vec<Cluster> = groups
+            .into_iter()
+            .filter(|g| g.len() >= c.min_points && g.len() <= c.max_points)
+            .enumerate()
+            .map(|(id, members)| {
+                cluster_of(
+                    id,
+                    members.into_iter().map(|k| indices[k]).collect(),
+                    cloud,
+                    &extent,
+                    c.tolerance_m,
+                )
+            })
+            .collect();
+        Ok(Self {
+            indices,
+            points_m,
+            clusters,
+            largest,
+        })
+    }
+}
+
+/// The error for a cloud with no cluster of an accepted size above its
+/// ground, carrying the scene so far (no target, no keep-outs).
+fn no_clusters(
+    g: Grounded,
+    above: AboveGround,
+    c: &ClusterSection,
+    ground_vs_class: Option<GroundAgreement>,
+) -> SceneError {
+    let target_ground_z_m = robust_low_z(
+        &g.ground
+            .iter()
+            .map(|&i| g.cloud.positions_m[i].z)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap_or(0.0);
+    SceneError::NoClusters {
+        source_name: g.source_name.clone(),
+        points: above.indices.len(),
+        tolerance_m: c.tolerance_m,
+        min_points: c.min_points,
+        max_points: c.max_points,
+        largest: above.largest,
+        spacing_m: median_spacing_m(&above.points_m),
+        partial: Box::new(Scene {
+            source_name: g.source_name,
+            points_read: g.points_read,
+            cloud: g.cloud,
+            ground: g.ground,
+            clusters: Vec::new(),
+            target: Target {
+                cluster_ids: Vec::new(),
+                indices: Vec::new(),
+                cloud: PointCloud::default(),
+                curvature: Vec::new(),
+            },
+            keep_outs: Vec::new(),
+            target_ground_z_m,
+            z_datum: g.z_datum,
+            ground_vs_class,
+        }),
+    }
 }
 
 /// How the ground filter's points agree with the cloud's LAS class 2, if it

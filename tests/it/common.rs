@@ -2,8 +2,8 @@
 //! raw-UDP vehicle, pymavlink, the `scanplan` binary, the built-in mission and
 //! its target zone.
 
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
@@ -27,6 +27,11 @@ pub fn frame() -> LocalFrame {
         lon_deg: -122.308,
         alt_amsl_m: 30.0,
     })
+}
+
+/// The ground station's address for an emulator on 127.0.0.1 `port`.
+pub fn udpout(port: u16) -> String {
+    format!("udpout:127.0.0.1:{port}")
 }
 
 /// An in-process emulator on 127.0.0.1 (UDP, port 0), stopped on drop; its
@@ -209,6 +214,42 @@ pub fn py_script(name: &str) -> PathBuf {
 /// The `scanplan` binary.
 pub fn scanplan() -> Command {
     Command::new(env!("CARGO_BIN_EXE_scanplan"))
+}
+
+/// `scanplan plan dir/mission.toml --out dir/out ARGS` on `mission_text`:
+/// (output, stdout, stderr).
+pub fn plan_cli(dir: &Path, mission_text: &str, args: &[&str]) -> (Output, String, String) {
+    let m = dir.join("mission.toml");
+    std::fs::write(&m, mission_text).unwrap();
+    let r = scanplan()
+        .arg("plan")
+        .arg(&m)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .args(args)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&r.stdout).into_owned();
+    let err = String::from_utf8_lossy(&r.stderr).into_owned();
+    (r, out, err)
+}
+
+/// `scanplan export --trajectory OUT/trajectory.csv --out EXP` succeeds and
+/// rebuilds the `mission.plan` of the plan output `out`.
+pub fn export_rebuilds_the_mission(out: &Path, exp: &Path) {
+    let r = scanplan()
+        .args(["export", "--trajectory"])
+        .arg(out.join("trajectory.csv"))
+        .arg("--out")
+        .arg(exp)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(
+        std::fs::read_to_string(exp.join("mission.plan")).unwrap(),
+        std::fs::read_to_string(out.join("mission.plan")).unwrap(),
+        "export --trajectory rebuilds the same mission"
+    );
 }
 
 /// `missions/builtin.toml` with `section` (TOML text) added before its `[output]`.

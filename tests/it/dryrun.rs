@@ -151,6 +151,20 @@ fn plan() -> &'static DryRunInput {
     })
 }
 
+/// Dry-runs the shared plan with `cfg` and checks the flight
+/// ([`check_flight`]) and its tracking: the nearest distance to the path
+/// for a mission, the time-aligned one offboard.
+fn fly_and_check(cfg: &DryRunConfig) -> dryrun::DryRunReport {
+    let r = dryrun::run(plan(), cfg).expect("dry run");
+    check_flight(&r);
+    let (error_m, max_m) = match cfg.mode {
+        DryRunMode::Mission => (r.tracking.nearest_max_m, MISSION_NEAREST_MAX_M),
+        DryRunMode::Offboard => (r.tracking.time_aligned_max_m, OFFBOARD_ALIGNED_MAX_M),
+    };
+    assert!(error_m <= max_m, "{:?}", r.tracking);
+    r
+}
+
 fn check_flight(r: &dryrun::DryRunReport) {
     eprintln!("{r}");
     let c = &r.captures;
@@ -209,13 +223,7 @@ fn dry_run_mission_px4() {
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = DryRunConfig::new(DryRunMode::Mission, Flavour::Px4);
     cfg.out_dir = Some(dir.path().to_path_buf());
-    let r = dryrun::run(plan(), &cfg).expect("dry run");
-    check_flight(&r);
-    assert!(
-        r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M,
-        "{:?}",
-        r.tracking
-    );
+    let r = fly_and_check(&cfg);
     assert!(r.mission_items > 0);
     for f in ["flight_log.csv", "captures.json", "dryrun.json"] {
         assert!(dir.path().join(f).is_file(), "{f}");
@@ -236,25 +244,13 @@ fn dry_run_mission_px4() {
 #[test]
 fn dry_run_mission_ardupilot() {
     let cfg = DryRunConfig::new(DryRunMode::Mission, Flavour::ArduPilot);
-    let r = dryrun::run(plan(), &cfg).expect("dry run");
-    check_flight(&r);
-    assert!(
-        r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M,
-        "{:?}",
-        r.tracking
-    );
+    fly_and_check(&cfg);
 }
 
 #[test]
 fn dry_run_offboard_px4() {
     let cfg = DryRunConfig::new(DryRunMode::Offboard, Flavour::Px4);
-    let r = dryrun::run(plan(), &cfg).expect("dry run");
-    check_flight(&r);
-    assert!(
-        r.tracking.time_aligned_max_m <= OFFBOARD_ALIGNED_MAX_M,
-        "{:?}",
-        r.tracking
-    );
+    let r = fly_and_check(&cfg);
     assert!(r.setpoints_sent > 0);
 }
 
@@ -297,11 +293,5 @@ fn dry_run_refuses_bad_config() {
 fn dry_run_offboard_ardupilot() {
     let mut cfg = DryRunConfig::new(DryRunMode::Offboard, Flavour::ArduPilot);
     cfg.speedup = 20.0;
-    let r = dryrun::run(plan(), &cfg).expect("dry run");
-    check_flight(&r);
-    assert!(
-        r.tracking.time_aligned_max_m <= OFFBOARD_ALIGNED_MAX_M,
-        "{:?}",
-        r.tracking
-    );
+    fly_and_check(&cfg);
 }

@@ -30,14 +30,16 @@ use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
 use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
-use crate::common::{frame, frame_bytes, py_script, pymavlink, raw_vehicle, scanplan, Emulator};
+use crate::common::{
+    frame, frame_bytes, py_script, pymavlink, raw_vehicle, scanplan, udpout, Emulator,
+};
 
 fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Emulator {
     Emulator::new_with(personality, tweak, |_| {})
 }
 
 fn link_to(port: u16) -> Link {
-    let mut link = Link::connect(&format!("udpout:127.0.0.1:{port}")).expect("connect");
+    let mut link = Link::connect(&udpout(port)).expect("connect");
     link.discover(None, Duration::from_secs(5))
         .expect("discover");
     link
@@ -299,7 +301,7 @@ fn no_vehicle_and_wrong_system_id_are_clear_errors() {
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = sock.local_addr().unwrap().port();
     drop(sock);
-    let mut link = Link::connect(&format!("udpout:127.0.0.1:{port}")).unwrap();
+    let mut link = Link::connect(&udpout(port)).unwrap();
     let t0 = Instant::now();
     let e = link.discover(None, Duration::from_millis(400)).unwrap_err();
     assert!(matches!(e, LinkError::NoVehicle { .. }), "{e}");
@@ -310,7 +312,7 @@ fn no_vehicle_and_wrong_system_id_are_clear_errors() {
     ));
 
     let v = sitl(Personality::Px4, |_| {});
-    let mut link = Link::connect(&format!("udpout:127.0.0.1:{}", v.port)).unwrap();
+    let mut link = Link::connect(&udpout(v.port)).unwrap();
     let e = link
         .discover(Some(42), Duration::from_millis(1500))
         .unwrap_err();
@@ -587,7 +589,7 @@ fn a_vehicle_that_never_requests_times_out_after_bounded_retries() {
         }
     });
     let mut link = Link::connect_with(
-        &format!("udpout:127.0.0.1:{port}"),
+        &udpout(port),
         LinkConfig {
             timeout: Duration::from_millis(200),
             ..LinkConfig::default()
@@ -721,6 +723,21 @@ fn malformed_wpl_names_the_line() {
 
 // ----- CLI ------------------------------------------------------------------------------
 
+/// `scanplan COMMAND --orbit ORBIT --wait-s WAIT_S --connect URL`.
+fn orbit_command(command: &str, orbit: &str, wait_s: &str, url: &str) -> Command {
+    let mut c = scanplan();
+    c.args([
+        command,
+        "--orbit",
+        orbit,
+        "--wait-s",
+        wait_s,
+        "--connect",
+        url,
+    ]);
+    c
+}
+
 #[test]
 fn cli_export_upload_and_bad_input() {
     let bin = env!("CARGO_BIN_EXE_scanplan");
@@ -763,16 +780,7 @@ fn cli_export_upload_and_bad_input() {
     // A vehicle whose home is not the plan's take-off point (the built-in
     // mission's origin, ~270 m away) is refused before anything is uploaded.
     let v = sitl(Personality::ArduPilot, |c| c.prearm_settle_s = 0.2);
-    let out = Command::new(bin)
-        .args([
-            "upload",
-            "--orbit",
-            "15,8,30,4",
-            "--wait-s",
-            "5",
-            "--connect",
-        ])
-        .arg(format!("udpout:127.0.0.1:{}", v.port))
+    let out = orbit_command("upload", "15,8,30,4", "5", &udpout(v.port))
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -791,16 +799,7 @@ fn cli_export_upload_and_bad_input() {
             alt_m: origin.alt_m,
         };
     });
-    let out = Command::new(bin)
-        .args([
-            "upload",
-            "--orbit",
-            "15,8,30,4",
-            "--wait-s",
-            "5",
-            "--connect",
-        ])
-        .arg(format!("udpout:127.0.0.1:{}", v.port))
+    let out = orbit_command("upload", "15,8,30,4", "5", &udpout(v.port))
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -814,16 +813,7 @@ fn cli_export_upload_and_bad_input() {
         "{stdout}"
     );
 
-    let out = Command::new(bin)
-        .args([
-            "upload",
-            "--orbit",
-            "15,8,30,4",
-            "--wait-s",
-            "0.3",
-            "--connect",
-            "udpout:127.0.0.1:9",
-        ])
+    let out = orbit_command("upload", "15,8,30,4", "0.3", "udpout:127.0.0.1:9")
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
@@ -1013,16 +1003,7 @@ fn offboard_stream_stops_when_telemetry_stops() {
 #[test]
 fn cli_stream_stops_cleanly_on_ctrl_c() {
     let v = sitl(Personality::Px4, |c| c.prearm_settle_s = 0.5);
-    let mut child = scanplan()
-        .args([
-            "stream",
-            "--orbit",
-            "10,10,60,0",
-            "--wait-s",
-            "5",
-            "--connect",
-        ])
-        .arg(format!("udpout:127.0.0.1:{}", v.port))
+    let mut child = orbit_command("stream", "10,10,60,0", "5", &udpout(v.port))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -1128,7 +1109,7 @@ fn cli_mission_clear_and_set_current() {
         link.upload(&plan.items, MavMissionType::MAV_MISSION_TYPE_MISSION)
             .unwrap();
         drop(link);
-        let addr = format!("udpout:127.0.0.1:{}", v.port);
+        let addr = udpout(v.port);
         let run = |args: &[&str]| {
             let out = Command::new(bin)
                 .args(args)

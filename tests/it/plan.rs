@@ -9,7 +9,7 @@ use scanplan::mission::Mission;
 use scanplan::plan::{self, PlanOutcome, PlanReport};
 use scanplan::traj::{csv, CaptureKind};
 
-use crate::common::{builtin_toml_with, scanplan};
+use crate::common::{builtin_toml_with, export_rebuilds_the_mission, plan_cli, scanplan};
 
 pub fn builtin() -> &'static PlanOutcome {
     static PLAN: OnceLock<PlanOutcome> = OnceLock::new();
@@ -138,35 +138,13 @@ fn cli_plan_writes_the_outputs_and_export_reads_them() {
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let exp = dir.path().join("export");
-    let r = scanplan()
-        .args(["export", "--trajectory"])
-        .arg(out.join("trajectory.csv"))
-        .arg("--out")
-        .arg(&exp)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    assert_eq!(
-        std::fs::read_to_string(exp.join("mission.plan")).unwrap(),
-        std::fs::read_to_string(out.join("mission.plan")).unwrap(),
-        "export --trajectory rebuilds the same mission"
-    );
+    export_rebuilds_the_mission(&out, &dir.path().join("export"));
 }
 
 /// `scanplan plan` on `mission_text` (written to `dir/mission.toml`, outputs
 /// to `dir/out`): expects exit 2 and gives its stderr.
 fn plan_refused(dir: &Path, mission_text: &str) -> String {
-    let m = dir.join("mission.toml");
-    std::fs::write(&m, mission_text).unwrap();
-    let r = scanplan()
-        .arg("plan")
-        .arg(&m)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr).into_owned();
+    let (r, _, err) = plan_cli(dir, mission_text, &[]);
     assert_eq!(r.status.code(), Some(2), "{err}");
     err
 }

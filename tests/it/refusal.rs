@@ -7,7 +7,6 @@
 //! `--strict`); the verification tolerances as mission settings.
 
 use std::path::Path;
-use std::process::Output;
 use std::sync::OnceLock;
 
 use scanplan::mission::{Mission, TolerancesSection};
@@ -16,25 +15,7 @@ use scanplan::scene::pipeline::Scene;
 use scanplan::traj::scvx::NotConverged;
 use scanplan::traj::{Tolerances, TrajectoryError};
 
-use crate::common::{builtin_toml_with, scanplan};
-
-/// `scanplan plan dir/mission.toml --out dir/out ARGS` on `mission_text`:
-/// (output, stdout, stderr).
-fn plan_cli(dir: &Path, mission_text: &str, args: &[&str]) -> (Output, String, String) {
-    let m = dir.join("mission.toml");
-    std::fs::write(&m, mission_text).unwrap();
-    let r = scanplan()
-        .arg("plan")
-        .arg(&m)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .args(args)
-        .output()
-        .unwrap();
-    let out = String::from_utf8_lossy(&r.stdout).into_owned();
-    let err = String::from_utf8_lossy(&r.stderr).into_owned();
-    (r, out, err)
-}
+use crate::common::{builtin_toml_with, export_rebuilds_the_mission, plan_cli, scanplan};
 
 /// The first line of the `error: ` message.
 fn first_error_line(stderr: &str) -> &str {
@@ -144,19 +125,7 @@ fn not_converged_without_strict_writes_the_gate_checked_fallback_with_exit_4() {
     assert_eq!(back.trajectory.views.len(), n, "a camera event per view");
     assert_eq!(back.nodes, 0, "no SCvx nodes in a fallback's CSV");
     assert!(out.join("mission.plan").is_file());
-    let exp = dir.path().join("export");
-    let r = scanplan()
-        .args(["export", "--trajectory"])
-        .arg(out.join("trajectory.csv"))
-        .arg("--out")
-        .arg(&exp)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    assert_eq!(
-        std::fs::read_to_string(exp.join("mission.plan")).unwrap(),
-        std::fs::read_to_string(out.join("mission.plan")).unwrap()
-    );
+    export_rebuilds_the_mission(&out, &dir.path().join("export"));
 }
 
 /// `dry-run` flies the fallback unchanged (mission builder, gate, emulator) and exits 4.

@@ -20,7 +20,7 @@ use scanplan::scene::keepout::{keep_out_zone, KeepOut, KeepOutKind};
 use scanplan::traj::{SampledTrajectory, TrajectorySample};
 use scanplan_sitl::Personality;
 
-use crate::common::{frame, frame_bytes, pymavlink, Emulator};
+use crate::common::{frame, frame_bytes, pymavlink, udpout, Emulator};
 
 /// A box of points [lo, hi] (5 per side) as a keep-out with `margin_m`.
 fn box_zone(id: usize, lo: [f64; 3], hi: [f64; 3], margin_m: f64) -> KeepOut {
@@ -456,7 +456,7 @@ fn flight_upload_gates_then_uploads_mission_and_fence() {
             home_enu_m: nalgebra::Point3::origin(),
             home_tolerance_m: None,
         };
-        let addr = format!("udpout:127.0.0.1:{}", v.port);
+        let addr = udpout(v.port);
         let (mut link, plan, s) = flight::upload(
             &addr,
             None,
@@ -501,7 +501,7 @@ fn a_refused_plan_never_reaches_the_vehicle() {
         home_enu_m: nalgebra::Point3::origin(),
         home_tolerance_m: None,
     };
-    let addr = format!("udpout:127.0.0.1:{}", v.port);
+    let addr = udpout(v.port);
     let e = flight::upload(
         &addr,
         None,

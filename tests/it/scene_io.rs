@@ -10,30 +10,19 @@ use scanplan::scene::io::{
 };
 use scanplan::scene::PointCloud;
 
-const BUNNY: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/scenes/bun_zipper.ply"
-);
-const LAMPPOST: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/scenes/lamppost.pcd"
-);
-const LION: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/scenes/lion_takanawa.copc.laz"
-);
-const AUTZEN: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/scenes/autzen_trim.laz"
-);
-const SAMP11: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/ground/samp11-utm.pcd"
-);
-const SAMP12: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/ground/samp12-utm.pcd"
-);
+/// A file under `../shared/data` (read-only test data), as a `&'static str`.
+macro_rules! data_file {
+    ($rel:literal) => {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/", $rel)
+    };
+}
+
+const BUNNY: &str = data_file!("scenes/bun_zipper.ply");
+const LAMPPOST: &str = data_file!("scenes/lamppost.pcd");
+const LION: &str = data_file!("scenes/lion_takanawa.copc.laz");
+const AUTZEN: &str = data_file!("scenes/autzen_trim.laz");
+const SAMP11: &str = data_file!("ground/samp11-utm.pcd");
+const SAMP12: &str = data_file!("ground/samp12-utm.pcd");
 
 fn no_offset() -> ReadOptions {
     ReadOptions {
@@ -51,6 +40,17 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
     p
+}
+
+/// Where a non-finite coordinate was found, (point index, line), if that is
+/// the error.
+fn non_finite_at(err: &CloudReadError) -> Option<(usize, Option<usize>)> {
+    match err {
+        CloudReadError::NonFinite {
+            point_index, line, ..
+        } => Some((*point_index, *line)),
+        _ => None,
+    }
 }
 
 /// Reads `path`, expecting failure, and checks the message names the file.
@@ -499,13 +499,7 @@ fn nan_coordinate_in_xyz_names_the_line() {
     let dir = tempfile::tempdir().unwrap();
     let path = write(dir.path(), "nan.xyz", b"x y z\n1 2 3\nNaN 2 3\n");
     let err = read_err(&path);
-    let CloudReadError::NonFinite {
-        line, point_index, ..
-    } = err
-    else {
-        panic!("expected NonFinite, got {err}");
-    };
-    assert_eq!((line, point_index), (Some(3), 1));
+    assert_eq!(non_finite_at(&err), Some((1, Some(3))), "{err}");
     assert!(err_text_has_line(&path, "line 3"));
 
     let path = write(dir.path(), "short.txt", b"1 2 3\n1 2\n");
@@ -532,17 +526,7 @@ fn nan_coordinate_in_ply_binary_and_ascii() {
     ];
     let path = write(dir.path(), "nan.ply", &binary_ply(false, &pts, 2));
     let err = read_err(&path);
-    assert!(
-        matches!(
-            err,
-            CloudReadError::NonFinite {
-                point_index: 1,
-                line: None,
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert_eq!(non_finite_at(&err), Some((1, None)), "{err}");
 
     let path = write(
         dir.path(),
@@ -550,17 +534,7 @@ fn nan_coordinate_in_ply_binary_and_ascii() {
         b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 2\n",
     );
     let err = read_err(&path);
-    assert!(
-        matches!(
-            err,
-            CloudReadError::NonFinite {
-                point_index: 1,
-                line: Some(9),
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert_eq!(non_finite_at(&err), Some((1, Some(9))), "{err}");
 }
 
 #[test]
@@ -572,17 +546,7 @@ fn inf_coordinate_in_pcd_ascii() {
         b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n1 inf 3\n",
     );
     let err = read_err(&path);
-    assert!(
-        matches!(
-            err,
-            CloudReadError::NonFinite {
-                point_index: 1,
-                line: Some(11),
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert_eq!(non_finite_at(&err), Some((1, Some(11))), "{err}");
 }
 
 #[test]

@@ -19,8 +19,8 @@ mod telemetry;
 use std::collections::VecDeque;
 
 use mavlink::dialects::ardupilotmega::{
-    MavMessage, MavMissionType, MavSeverity, MissionState, MISSION_ITEM_REACHED_DATA,
-    STATUSTEXT_DATA,
+    MavMessage, MavMissionType, MavSeverity, MissionState, PositionTargetTypemask,
+    MISSION_ITEM_REACHED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::MavHeader;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -166,6 +166,56 @@ pub struct ExternalSetpoint {
     pub yaw: Option<f64>,
     /// Heading rate, rad/s.
     pub yaw_rate: Option<f64>,
+}
+
+impl ExternalSetpoint {
+    /// What a SET_POSITION_TARGET_* with type mask `m` asks for: each axis of
+    /// `pos`, `vel`, `acc` (NED) and the yaw and yaw rate (`yaw`, rad and
+    /// rad/s) that the mask does not ignore and that is finite.
+    fn masked(
+        m: PositionTargetTypemask,
+        pos: Vector3<f64>,
+        vel: Vector3<f64>,
+        acc: Vector3<f64>,
+        yaw: [f32; 2],
+    ) -> Self {
+        use PositionTargetTypemask as M;
+        let pick = |v: Vector3<f64>, bits: [M; 3]| {
+            [0, 1, 2].map(|i| (!m.contains(bits[i]) && v[i].is_finite()).then_some(v[i]))
+        };
+        let [yaw, yaw_rate] = yaw;
+        Self {
+            pos: pick(
+                pos,
+                [
+                    M::POSITION_TARGET_TYPEMASK_X_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_Y_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+                ],
+            ),
+            vel: pick(
+                vel,
+                [
+                    M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+                ],
+            ),
+            acc: pick(
+                acc,
+                [
+                    M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
+                    M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+                ],
+            ),
+            yaw: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE) && yaw.is_finite())
+                .then_some(wrap_pi(yaw.into())),
+            yaw_rate: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+                && yaw_rate.is_finite())
+            .then_some(yaw_rate.into()),
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -1259,45 +1309,10 @@ impl Sim {
         let pos = rot(Vector3::new(d.x.into(), d.y.into(), d.z.into())) + offset;
         let vel = rot(Vector3::new(d.vx.into(), d.vy.into(), d.vz.into()));
         let acc = rot(Vector3::new(d.afx.into(), d.afy.into(), d.afz.into()));
-        let pick = |v: Vector3<f64>, bits: [M; 3]| {
-            [0, 1, 2].map(|i| (!m.contains(bits[i]) && v[i].is_finite()).then_some(v[i]))
-        };
-        let force = m.contains(M::POSITION_TARGET_TYPEMASK_FORCE_SET);
-        let mut e = ExternalSetpoint {
-            pos: pick(
-                pos,
-                [
-                    M::POSITION_TARGET_TYPEMASK_X_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_Y_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_Z_IGNORE,
-                ],
-            ),
-            vel: pick(
-                vel,
-                [
-                    M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
-                ],
-            ),
-            acc: if force {
-                [None; 3]
-            } else {
-                pick(
-                    acc,
-                    [
-                        M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
-                        M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
-                        M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
-                    ],
-                )
-            },
-            yaw: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE) && d.yaw.is_finite())
-                .then_some(wrap_pi(d.yaw.into())),
-            yaw_rate: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
-                && d.yaw_rate.is_finite())
-            .then_some(d.yaw_rate.into()),
-        };
+        let mut e = ExternalSetpoint::masked(m, pos, vel, acc, [d.yaw, d.yaw_rate]);
+        if m.contains(M::POSITION_TARGET_TYPEMASK_FORCE_SET) {
+            e.acc = [None; 3];
+        }
         if px4_body {
             // PX4 BODY_NED: velocity / acceleration only, the position is ignored.
             e.pos = [None; 3];
@@ -1309,7 +1324,7 @@ impl Sim {
         &mut self,
         d: &mavlink::dialects::ardupilotmega::SET_POSITION_TARGET_GLOBAL_INT_DATA,
     ) {
-        use mavlink::dialects::ardupilotmega::{MavFrame, PositionTargetTypemask as M};
+        use mavlink::dialects::ardupilotmega::MavFrame;
         let px4 = self.cfg.personality == Personality::Px4;
         let rel = match d.coordinate_frame {
             // PX4 takes only the _INT frames (terrain = home-relative on flat ground).
@@ -1342,40 +1357,7 @@ impl Sim {
         let m = d.type_mask;
         let vel = Vector3::new(d.vx.into(), d.vy.into(), d.vz.into());
         let acc = Vector3::new(d.afx.into(), d.afy.into(), d.afz.into());
-        let pick = |v: Vector3<f64>, bits: [M; 3]| {
-            [0, 1, 2].map(|i| (!m.contains(bits[i]) && v[i].is_finite()).then_some(v[i]))
-        };
-        let e = ExternalSetpoint {
-            pos: pick(
-                ned,
-                [
-                    M::POSITION_TARGET_TYPEMASK_X_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_Y_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_Z_IGNORE,
-                ],
-            ),
-            vel: pick(
-                vel,
-                [
-                    M::POSITION_TARGET_TYPEMASK_VX_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_VY_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
-                ],
-            ),
-            acc: pick(
-                acc,
-                [
-                    M::POSITION_TARGET_TYPEMASK_AX_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_AY_IGNORE,
-                    M::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
-                ],
-            ),
-            yaw: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_IGNORE) && d.yaw.is_finite())
-                .then_some(wrap_pi(d.yaw.into())),
-            yaw_rate: (!m.contains(M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
-                && d.yaw_rate.is_finite())
-            .then_some(d.yaw_rate.into()),
-        };
+        let e = ExternalSetpoint::masked(m, ned, vel, acc, [d.yaw, d.yaw_rate]);
         self.record_external(e);
     }
 }
@@ -1392,6 +1374,6 @@ pub fn vehicle_header(cfg: &SimConfig) -> MavHeader {
 #[cfg(test)]
 mod robust_tests;
 #[cfg(test)]
-mod test_support;
+pub(crate) mod test_support;
 #[cfg(test)]
 mod tests;

@@ -1,5 +1,6 @@
-//! Set-up shared by the vehicle's unit tests (`tests` and `robust_tests`): the ground
-//! station's header and the messages both build the same way.
+//! Set-up shared by the vehicle's unit tests (`tests`, `robust_tests` and
+//! `mission_rules`'s): the ground station's header and the messages and
+//! mission items they all build the same way.
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::MavHeader;
 
@@ -36,4 +37,33 @@ pub(super) fn mission_count(count: u16, t: MavMissionType) -> MavMessage {
         mission_type: t,
         opaque_id: 0,
     })
+}
+
+/// A mission item to system 1, component 1, of the mission (not fence or rally).
+pub(crate) fn item(
+    seq: u16,
+    command: MavCmd,
+    frame: MavFrame,
+    p: [f32; 4],
+    x: i32,
+    y: i32,
+    z: f32,
+) -> MISSION_ITEM_INT_DATA {
+    MISSION_ITEM_INT_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        x,
+        y,
+        z,
+        seq,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
 }

@@ -1,7 +1,7 @@
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::MavHeader;
 
-use super::test_support::{command_long, mission_count, GCS};
+use super::test_support::{command_long, item, mission_count, GCS};
 use super::*;
 
 fn cmd(sim: &mut Sim, command: MavCmd, p: [f32; 7]) -> (MavResult, Vec<MavMessage>) {
@@ -79,33 +79,13 @@ fn run_until(sim: &mut Sim, max_s: f64, f: impl Fn(&Sim) -> bool) -> Vec<MavMess
     );
 }
 
-fn item(
-    seq: u16,
-    command: MavCmd,
-    frame: MavFrame,
-    p: [f32; 4],
-    x: i32,
-    y: i32,
-    z: f32,
-) -> MISSION_ITEM_INT_DATA {
-    MISSION_ITEM_INT_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        x,
-        y,
-        z,
-        seq,
-        command,
-        target_system: 1,
-        target_component: 1,
-        frame,
-        current: 0,
-        autocontinue: 1,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-    }
+/// An item without a position (a DO or condition item, MAV_FRAME_MISSION).
+fn do_item(seq: u16, command: MavCmd, p: [f32; 4]) -> MISSION_ITEM_INT_DATA {
+    item(seq, command, MIS, p, 0, 0, 0.0)
 }
+
+/// param1..4 of a NAV item with no hold, radius or orbit, its yaw left to the vehicle.
+const NO_YAW: [f32; 4] = [0.0, 0.0, 0.0, f32::NAN];
 
 /// lat/lon degE7 of a point `n`, `e` metres from home.
 fn ll(sim: &Sim, n: f64, e: f64) -> (i32, i32) {
@@ -155,24 +135,8 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
         v.push(home_placeholder());
     }
     let body = [
-        item(
-            0,
-            MAV_CMD_NAV_TAKEOFF,
-            REL,
-            [0.0, 0.0, 0.0, nan],
-            0,
-            0,
-            10.0,
-        ),
-        item(
-            0,
-            MAV_CMD_DO_CHANGE_SPEED,
-            MIS,
-            [1.0, 6.0, -1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0),
+        do_item(0, MAV_CMD_DO_CHANGE_SPEED, [1.0, 6.0, -1.0, 0.0]),
         item(
             0,
             MAV_CMD_NAV_WAYPOINT,
@@ -196,15 +160,7 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
             0,
             0.0,
         ),
-        item(
-            0,
-            MAV_CMD_IMAGE_START_CAPTURE,
-            MIS,
-            [0.0, 0.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(0, MAV_CMD_IMAGE_START_CAPTURE, [0.0, 0.0, 1.0, 0.0]),
         item(
             0,
             MAV_CMD_NAV_WAYPOINT,
@@ -226,14 +182,10 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
             .unwrap();
         v.insert(
             at,
-            item(
+            do_item(
                 0,
                 MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-                MIS,
                 [-2.0, -2.0, -1.0, -1.0],
-                0,
-                0,
-                0.0,
             ),
         );
     }
@@ -447,17 +399,9 @@ fn ardupilot_guided_takeoff_then_auto_with_condition_yaw() {
         ),
         item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 8.0),
         item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 8.0),
-        item(
-            3,
-            MAV_CMD_CONDITION_YAW,
-            MIS,
-            [270.0, 30.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(3, MAV_CMD_CONDITION_YAW, [270.0, 30.0, 1.0, 0.0]),
         item(4, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
-        item(5, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+        do_item(5, MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 4]),
     ];
     upload(&mut sim, &items);
     // ArduPilot: arming before the fix FAILS (Copter reports every arming failure as
@@ -818,24 +762,8 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
     if home_item {
         v.push(home_placeholder());
     }
-    v.push(item(
-        0,
-        MAV_CMD_NAV_TAKEOFF,
-        REL,
-        [0.0, 0.0, 0.0, f32::NAN],
-        0,
-        0,
-        10.0,
-    ));
-    v.push(item(
-        0,
-        MAV_CMD_NAV_WAYPOINT,
-        REL,
-        [0.0, 0.0, 0.0, f32::NAN],
-        lat,
-        lon,
-        10.0,
-    ));
+    v.push(item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0));
+    v.push(item(0, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 10.0));
     v.push(item(
         0,
         MAV_CMD_NAV_LOITER_UNLIM,
@@ -849,6 +777,28 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
         it.seq = i as u16;
     }
     v
+}
+
+/// Uploads `items`, arms and starts the mission, and flies it (200 s at
+/// most): the greatest climb and descent rates, m/s, while the current item
+/// is one of `seqs`.
+fn fly_max_climb_descent(
+    sim: &mut Sim,
+    items: &[MISSION_ITEM_INT_DATA],
+    seqs: [u16; 2],
+) -> (f64, f64) {
+    upload(sim, items);
+    arm_and_start(sim);
+    let (mut up, mut down) = (0.0f64, 0.0f64);
+    while sim.armed() && sim.time_s() < 200.0 {
+        sim.step(0.02);
+        if seqs.contains(&sim.mission_seq()) {
+            let vz = sim.quad().state.vel_ned_m_s.z;
+            up = up.max(-vz);
+            down = down.max(vz);
+        }
+    }
+    (up, down)
 }
 
 fn arm_and_start(sim: &mut Sim) {
@@ -1310,15 +1260,7 @@ fn px4_pass_through_waypoints_keep_speed_and_slow_for_corners() {
             10.0,
         )
     };
-    let mut m = vec![item(
-        0,
-        MAV_CMD_NAV_TAKEOFF,
-        REL,
-        [0.0, 0.0, 0.0, f32::NAN],
-        0,
-        0,
-        10.0,
-    )];
+    let mut m = vec![item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0)];
     m.push(wp(&sim, 40.0, 0.0, 0.0)); // 1: straight on to 2
     m.push(wp(&sim, 80.0, 0.0, 0.0)); // 2: a 90° corner toward 3
     m.push(wp(&sim, 80.0, 40.0, 2.0)); // 3: held 2 s
@@ -1407,27 +1349,15 @@ fn ardupilot_upload_refuses_nan_params_and_unknown_commands_and_keeps_the_old_mi
     let cases = [
         // NaN param4 is allowed on NAV_WAYPOINT / TAKEOFF / LAND only.
         (
-            item(
+            do_item(
                 0,
                 MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                MIS,
                 [-30.0, 0.0, 0.0, nan],
-                0,
-                0,
-                0.0,
             ),
             MavMissionResult::MAV_MISSION_INVALID_PARAM4,
         ),
         (
-            item(
-                0,
-                MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                MIS,
-                [nan, 0.0, 0.0, 0.0],
-                0,
-                0,
-                0.0,
-            ),
+            do_item(0, MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, [nan, 0.0, 0.0, 0.0]),
             MavMissionResult::MAV_MISSION_INVALID_PARAM1,
         ),
         (
@@ -1443,14 +1373,10 @@ fn ardupilot_upload_refuses_nan_params_and_unknown_commands_and_keeps_the_old_mi
             MavMissionResult::MAV_MISSION_INVALID_PARAM2,
         ),
         (
-            item(
+            do_item(
                 0,
                 MAV_CMD_IMAGE_START_CAPTURE,
-                MIS,
                 [0.0, 0.0, f32::INFINITY, 0.0],
-                0,
-                0,
-                0.0,
             ),
             MavMissionResult::MAV_MISSION_INVALID_PARAM3,
         ),
@@ -1463,14 +1389,10 @@ fn ardupilot_upload_refuses_nan_params_and_unknown_commands_and_keeps_the_old_mi
             MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
         ),
         (
-            item(
+            do_item(
                 0,
                 MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-                MIS,
                 [-2.0, -2.0, -1.0, -1.0],
-                0,
-                0,
-                0.0,
             ),
             MavMissionResult::MAV_MISSION_UNSUPPORTED,
         ),
@@ -1489,15 +1411,7 @@ fn ardupilot_upload_refuses_nan_params_and_unknown_commands_and_keeps_the_old_mi
     let ok = vec![
         home_placeholder(),
         item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0, 0.0, 0.0, nan], 0, 0, 5.0),
-        item(
-            2,
-            MAV_CMD_NAV_WAYPOINT,
-            REL,
-            [0.0, 0.0, 0.0, nan],
-            1,
-            1,
-            5.0,
-        ),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, 1, 1, 5.0),
         item(3, MAV_CMD_NAV_LAND, REL, [0.0, 0.0, 0.0, nan], 0, 0, 0.0),
     ];
     let r = upload_typed(&mut sim, &ok, MavMissionType::MAV_MISSION_TYPE_MISSION);
@@ -1511,15 +1425,7 @@ fn ardupilot_download_returns_items_as_ap_mission_stores_them() {
     let (lat, lon) = ll(&sim, 10.0, 5.0);
     let items = vec![
         home_placeholder(),
-        item(
-            1,
-            MAV_CMD_NAV_TAKEOFF,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            10.0,
-        ),
+        item(1, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0),
         item(
             2,
             MAV_CMD_NAV_WAYPOINT,
@@ -1538,42 +1444,10 @@ fn ardupilot_download_returns_items_as_ap_mission_stores_them() {
             0,
             0.0,
         ),
-        item(
-            4,
-            MAV_CMD_CONDITION_YAW,
-            MIS,
-            [90.0, 20.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            5,
-            MAV_CMD_DO_CHANGE_SPEED,
-            MIS,
-            [1.0, 4.0, -1.0, 3.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            6,
-            MAV_CMD_IMAGE_START_CAPTURE,
-            MIS,
-            [0.0, 0.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            7,
-            MAV_CMD_DO_MOUNT_CONTROL,
-            MIS,
-            [-45.0, 0.0, 0.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(4, MAV_CMD_CONDITION_YAW, [90.0, 20.0, 1.0, 0.0]),
+        do_item(5, MAV_CMD_DO_CHANGE_SPEED, [1.0, 4.0, -1.0, 3.0]),
+        do_item(6, MAV_CMD_IMAGE_START_CAPTURE, [0.0, 0.0, 1.0, 0.0]),
+        do_item(7, MAV_CMD_DO_MOUNT_CONTROL, [-45.0, 0.0, 0.0, 0.0]),
         item(
             8,
             MAV_CMD_NAV_WAYPOINT,
@@ -1583,15 +1457,7 @@ fn ardupilot_download_returns_items_as_ap_mission_stores_them() {
             lon,
             42.0,
         ),
-        item(
-            9,
-            MAV_CMD_NAV_LAND,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            0.0,
-        ),
+        item(9, MAV_CMD_NAV_LAND, REL, NO_YAW, 0, 0, 0.0),
     ];
     upload(&mut sim, &items);
     let wp = download_int(&mut sim, 2);
@@ -1723,24 +1589,8 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
         item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
         item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
         // Leg A → B (4 m): speed, a slow 180° turn, then a picture behind it.
-        item(
-            3,
-            MAV_CMD_DO_CHANGE_SPEED,
-            MIS,
-            [1.0, 2.0, -1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            4,
-            MAV_CMD_CONDITION_YAW,
-            MIS,
-            [180.0, 10.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(3, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
+        do_item(4, MAV_CMD_CONDITION_YAW, [180.0, 10.0, 1.0, 0.0]),
         item(5, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         item(
             6,
@@ -1752,15 +1602,7 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
             6.0,
         ),
         // Leg B → land: yaw to 90° (quick), then the picture.
-        item(
-            7,
-            MAV_CMD_CONDITION_YAW,
-            MIS,
-            [90.0, 0.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(7, MAV_CMD_CONDITION_YAW, [90.0, 0.0, 1.0, 0.0]),
         item(8, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         item(
             9,
@@ -1816,24 +1658,8 @@ fn ardupilot_waypoints_closer_than_the_radius_still_run_the_items_between() {
         item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
         item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
         item(3, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
-        item(
-            4,
-            MAV_CMD_DO_CHANGE_SPEED,
-            MIS,
-            [1.0, 2.0, -1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            5,
-            MAV_CMD_CONDITION_YAW,
-            MIS,
-            [0.0, 0.0, 1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
+        do_item(4, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
+        do_item(5, MAV_CMD_CONDITION_YAW, [0.0, 0.0, 1.0, 0.0]),
         item(6, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], b_lat, b_lon, 6.0),
         item(7, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         item(8, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
@@ -1935,17 +1761,7 @@ fn ardupilot_wpnav_defaults_limit_climb_and_descent_in_auto() {
         item(3, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 5.0),
         item(4, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
     ];
-    upload(&mut sim, &items);
-    arm_and_start(&mut sim);
-    let (mut up, mut down) = (0.0f64, 0.0f64);
-    while sim.armed() && sim.time_s() < 200.0 {
-        sim.step(0.02);
-        if sim.mission_seq() == 2 || sim.mission_seq() == 3 {
-            let vz = sim.quad().state.vel_ned_m_s.z;
-            up = up.max(-vz);
-            down = down.max(vz);
-        }
-    }
+    let (up, down) = fly_max_climb_descent(&mut sim, &items, [2, 3]);
     assert!(up > 1.5 && up < 2.5 * 1.1, "climb {up}");
     assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
 }
@@ -1956,45 +1772,17 @@ fn px4_accepts_its_mission_commands_and_rejects_others() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     let (lat, lon) = ll(&sim, 10.0, 0.0);
     let ok = vec![
-        item(
-            0,
-            MAV_CMD_NAV_TAKEOFF,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            5.0,
-        ),
-        item(
+        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 5.0),
+        do_item(
             0,
             MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-            MIS,
             [-2.0, -2.0, -1.0, -1.0],
-            0,
-            0,
-            0.0,
         ),
-        item(
-            0,
-            MAV_CMD_NAV_DELAY,
-            MIS,
-            [1.0, -1.0, -1.0, -1.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(0, MAV_CMD_VIDEO_START_CAPTURE, MIS, [0.0; 4], 0, 0, 0.0),
-        item(0, MAV_CMD_VIDEO_STOP_CAPTURE, MIS, [0.0; 4], 0, 0, 0.0),
-        item(
-            0,
-            MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
-            MIS,
-            [0.0; 4],
-            0,
-            0,
-            0.0,
-        ),
-        item(0, MAV_CMD_CONDITION_DELAY, MIS, [0.0; 4], 0, 0, 0.0),
+        do_item(0, MAV_CMD_NAV_DELAY, [1.0, -1.0, -1.0, -1.0]),
+        do_item(0, MAV_CMD_VIDEO_START_CAPTURE, [0.0; 4]),
+        do_item(0, MAV_CMD_VIDEO_STOP_CAPTURE, [0.0; 4]),
+        do_item(0, MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL, [0.0; 4]),
+        do_item(0, MAV_CMD_CONDITION_DELAY, [0.0; 4]),
         item(
             0,
             MAV_CMD_NAV_LOITER_TIME,
@@ -2004,7 +1792,7 @@ fn px4_accepts_its_mission_commands_and_rejects_others() {
             lon,
             5.0,
         ),
-        item(0, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+        do_item(0, MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 4]),
     ];
     assert_eq!(
         upload_typed(&mut sim, &ok, MavMissionType::MAV_MISSION_TYPE_MISSION),
@@ -2012,7 +1800,7 @@ fn px4_accepts_its_mission_commands_and_rejects_others() {
     );
     for (bad, want) in [
         (
-            item(0, MAV_CMD_CONDITION_YAW, MIS, [0.0; 4], 0, 0, 0.0),
+            do_item(0, MAV_CMD_CONDITION_YAW, [0.0; 4]),
             MavMissionResult::MAV_MISSION_UNSUPPORTED,
         ),
         (
@@ -2052,15 +1840,7 @@ fn px4_download_returns_relative_items_in_frame_6_and_the_rest_as_uploaded() {
     let (lat, lon) = ll(&sim, 10.0, 0.0);
     let rel = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT;
     let items = vec![
-        item(
-            0,
-            MAV_CMD_NAV_TAKEOFF,
-            rel,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            5.0,
-        ),
+        item(0, MAV_CMD_NAV_TAKEOFF, rel, NO_YAW, 0, 0, 5.0),
         item(
             1,
             MAV_CMD_NAV_WAYPOINT,
@@ -2316,34 +2096,10 @@ fn px4_item_reached_repeats_for_nav_items_and_rtl_item_switches_to_auto_rtl() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     let (lat, lon) = ll(&sim, 15.0, 0.0);
     let items = vec![
-        item(
-            0,
-            MAV_CMD_NAV_TAKEOFF,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            5.0,
-        ),
-        item(
-            1,
-            MAV_CMD_DO_CHANGE_SPEED,
-            MIS,
-            [1.0, 4.0, -1.0, 0.0],
-            0,
-            0,
-            0.0,
-        ),
-        item(
-            2,
-            MAV_CMD_NAV_WAYPOINT,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            lat,
-            lon,
-            5.0,
-        ),
-        item(3, MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0),
+        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 5.0),
+        do_item(1, MAV_CMD_DO_CHANGE_SPEED, [1.0, 4.0, -1.0, 0.0]),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 5.0),
+        do_item(3, MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 4]),
     ];
     upload(&mut sim, &items);
     arm_and_start(&mut sim);
@@ -2434,46 +2190,12 @@ fn px4_mpc_defaults_limit_climb_and_descent_in_auto() {
     }
     let (lat, lon) = ll(&sim, 5.0, 0.0);
     let items = vec![
-        item(
-            0,
-            MAV_CMD_NAV_TAKEOFF,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            0,
-            0,
-            3.0,
-        ),
-        item(
-            1,
-            MAV_CMD_NAV_WAYPOINT,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            lat,
-            lon,
-            35.0,
-        ),
-        item(
-            2,
-            MAV_CMD_NAV_WAYPOINT,
-            REL,
-            [0.0, 0.0, 0.0, f32::NAN],
-            lat,
-            lon,
-            5.0,
-        ),
+        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 3.0),
+        item(1, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 35.0),
+        item(2, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 5.0),
         item(3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
     ];
-    upload(&mut sim, &items);
-    arm_and_start(&mut sim);
-    let (mut up, mut down) = (0.0f64, 0.0f64);
-    while sim.armed() && sim.time_s() < 200.0 {
-        sim.step(0.02);
-        if sim.mission_seq() == 1 || sim.mission_seq() == 2 {
-            let vz = sim.quad().state.vel_ned_m_s.z;
-            up = up.max(-vz);
-            down = down.max(vz);
-        }
-    }
+    let (up, down) = fly_max_climb_descent(&mut sim, &items, [1, 2]);
     assert!(up > 2.0 && up < 3.0 * 1.1, "climb {up}");
     assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
 }
