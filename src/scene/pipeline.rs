@@ -14,7 +14,7 @@ use super::cloud::PointCloud;
 use super::io::{read_cloud, CloudReadError, OffsetMode, ReadOptions};
 use super::keepout::{keep_out_zone, KeepOut, KeepOutError, KeepOutKind};
 use super::normals::{estimate_normals, Orientation};
-use super::settings::{OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
+use super::settings::{ClusterSection, OffsetSpec, SceneSection, SyntheticLayout, TargetSelect};
 use super::{cluster, filter, ground, synthetic};
 use crate::spatial::KdIndex;
 
@@ -477,178 +477,42 @@ pub fn ground_stage(
     })
 }
 
-/// Runs the scene stage on a cloud, z = 0 placed by `datum`.
+/// Runs the scene stage on a cloud, z = 0 placed by `datum`: the ground
+/// removed, what stands above it clustered, the target chosen (and merged
+/// with its close neighbours), keep-outs round it and the other clusters.
 pub fn process_with(
     source_name: String,
     raw: PointCloud,
     s: &SceneSection,
     datum: DatumRule,
 ) -> Result<Scene, SceneError> {
+    let grounded = ground_stage(source_name, raw, s, datum)?;
+    let ground_vs_class = ground_agreement(&grounded.cloud, &grounded.ground);
+    let above = AboveGround::cluster(&grounded, &s.cluster)?;
+    if above.clusters.is_empty() {
+        return Err(no_clusters(grounded, above, &s.cluster, ground_vs_class));
+    }
     let Grounded {
         source_name,
         points_read,
         cloud,
         ground: ground_idx,
         z_datum,
-    } = ground_stage(source_name, raw, s, datum)?;
-    let emptied = |step, before, field| SceneError::Emptied {
-        source_name: source_name.clone(),
-        step,
-        before,
-        field,
-    };
-    let mut is_ground = vec![false; cloud.len()];
-    for &i in &ground_idx {
-        is_ground[i] = true;
-    }
-    let ground_vs_class = cloud.classes.as_ref().map(|cl| {
-        let class_ground = cl.iter().filter(|&&c| c == CLASS_GROUND).count();
-        let both = ground_idx
-            .iter()
-            .filter(|&&i| cl[i] == CLASS_GROUND)
-            .count();
-        let share = |n: usize, of: usize| if of == 0 { 0.0 } else { n as f64 / of as f64 };
-        let a = GroundAgreement {
-            class_ground,
-            filter_ground: ground_idx.len(),
-            class_ground_found: share(both, class_ground),
-            filter_ground_in_class: share(both, ground_idx.len()),
-        };
-        tracing::info!(
-            "ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} filter ground points are class 2",
-            100.0 * a.class_ground_found,
-            a.class_ground,
-            100.0 * a.filter_ground_in_class,
-            a.filter_ground
-        );
-        a
-    });
-    let above: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
-    if above.is_empty() {
-        return Err(emptied("ground removal", cloud.len(), "scene.ground"));
-    }
-    let above_pts: Vec<Point3<f64>> = above.iter().map(|&i| cloud.positions_m[i]).collect();
-    let c = &s.cluster;
-    let groups = cluster::euclidean_clusters(&above_pts, c.tolerance_m, 1, usize::MAX);
-    let largest = groups.first().map_or(0, Vec::len);
-    let extent = cloud
-        .bounds_m()
-        .unwrap_or((Point3::origin(), Point3::origin()));
-    let clusters: Vec<Cluster> = groups
-        .into_iter()
-        .filter(|g| g.len() >= c.min_points && g.len() <= c.max_points)
-        .enumerate()
-        .map(|(id, members)| {
-            cluster_of(
-                id,
-                members.into_iter().map(|k| above[k]).collect(),
-                &cloud,
-                &extent,
-                c.tolerance_m,
-            )
-        })
-        .collect();
-    let target_ground_z_m_all = robust_low_z(
-        &ground_idx
-            .iter()
-            .map(|&i| cloud.positions_m[i].z)
-            .collect::<Vec<_>>(),
-    )
-    .unwrap_or(0.0);
-    if clusters.is_empty() {
-        let spacing_m = median_spacing_m(&above_pts);
-        return Err(SceneError::NoClusters {
-            source_name: source_name.clone(),
-            points: above.len(),
-            tolerance_m: c.tolerance_m,
-            min_points: c.min_points,
-            max_points: c.max_points,
-            largest,
-            spacing_m,
-            partial: Box::new(Scene {
-                source_name,
-                points_read,
-                cloud,
-                ground: ground_idx,
-                clusters: Vec::new(),
-                target: Target {
-                    cluster_ids: Vec::new(),
-                    indices: Vec::new(),
-                    cloud: PointCloud::default(),
-                    curvature: Vec::new(),
-                },
-                keep_outs: Vec::new(),
-                target_ground_z_m: target_ground_z_m_all,
-                z_datum,
-                ground_vs_class,
-            }),
-        });
-    }
+    } = grounded;
+    let clusters = above.clusters;
     let chosen = select_target(&clusters, &cloud, s).map_err(|problem| SceneError::NoTarget {
         source_name: source_name.clone(),
         problem,
     })?;
-    let mut ids = vec![chosen];
-    if s.target.merge_within_m > 0.0 {
-        let tpts: Vec<Point3<f64>> = clusters[chosen]
-            .indices
-            .iter()
-            .map(|&i| cloud.positions_m[i])
-            .collect();
-        let tindex = KdIndex::new(&tpts);
-        for cl in &clusters {
-            if cl.id == chosen {
-                continue;
+    let ids = merged_target_ids(&clusters, &cloud, chosen, s.target.merge_within_m);
+    let target = target_of(&clusters, &cloud, &ids, s.normals.k);
+    let keep_outs =
+        keep_outs_of(&target, &clusters, &cloud, chosen, &ids, s).map_err(|source| {
+            SceneError::KeepOut {
+                source_name: source_name.clone(),
+                source,
             }
-            let near = cl.indices.iter().any(|&i| {
-                tindex
-                    .nearest_k(&cloud.positions_m[i], 1)
-                    .first()
-                    .is_some_and(|&(_, d2)| d2.sqrt() <= s.target.merge_within_m)
-            });
-            if near {
-                ids.push(cl.id);
-            }
-        }
-    }
-    let mut tidx: Vec<usize> = ids
-        .iter()
-        .flat_map(|&id| clusters[id].indices.iter().copied())
-        .collect();
-    tidx.sort_unstable();
-    let mut tcloud = cloud.select(&tidx);
-    let nrm = estimate_normals(&tcloud.positions_m, s.normals.k, Orientation::Outward);
-    tcloud.normals = Some(nrm.normals);
-    let target = Target {
-        cluster_ids: ids.clone(),
-        indices: tidx,
-        cloud: tcloud,
-        curvature: nrm.curvature,
-    };
-    let margin = s.keep_out.margin_m;
-    let keep_err = |source| SceneError::KeepOut {
-        source_name: source_name.clone(),
-        source,
-    };
-    let mut keep_outs = vec![keep_out_zone(
-        &target.cloud.positions_m,
-        chosen,
-        KeepOutKind::Target,
-        margin,
-    )
-    .map_err(keep_err)?];
-    for cl in &clusters {
-        if ids.contains(&cl.id) || cl.points < s.keep_out.min_points.max(4) {
-            continue;
-        }
-        let pts: Vec<Point3<f64>> = cl.indices.iter().map(|&i| cloud.positions_m[i]).collect();
-        match keep_out_zone(&pts, cl.id, KeepOutKind::Obstacle, margin) {
-            Ok(k) => keep_outs.push(k),
-            // A cluster whose points are all identical has no volume to avoid.
-            Err(KeepOutError::TooFewPoints { .. }) => {}
-            Err(e) => return Err(keep_err(e)),
-        }
-    }
+        })?;
     let target_ground_z_m = ground_under(&cloud, &ground_idx, &target);
     Ok(Scene {
         source_name,
@@ -662,6 +526,220 @@ pub fn process_with(
         z_datum,
         ground_vs_class,
     })
+}
+
+/// What stands above the ground, clustered.
+struct AboveGround {
+    /// Indices of the points that are not ground (ascending).
+    indices: Vec<usize>,
+    /// Their positions, metres.
+    points_m: Vec<Point3<f64>>,
+    /// The clusters of an accepted size, ids in order.
+    clusters: Vec<Cluster>,
+    /// Points of the largest cluster of any size.
+    largest: usize,
+}
+
+impl AboveGround {
+    /// The points of `g` off its ground, in Euclidean clusters by `c`; an
+    /// error if the ground is all there is.
+    fn cluster(g: &Grounded, c: &ClusterSection) -> Result<Self, SceneError> {
+        let cloud = &g.cloud;
+        let mut is_ground = vec![false; cloud.len()];
+        for &i in &g.ground {
+            is_ground[i] = true;
+        }
+        let indices: Vec<usize> = (0..cloud.len()).filter(|&i| !is_ground[i]).collect();
+        if indices.is_empty() {
+            return Err(SceneError::Emptied {
+                source_name: g.source_name.clone(),
+                step: "ground removal",
+                before: cloud.len(),
+                field: "scene.ground",
+            });
+        }
+        let points_m: Vec<Point3<f64>> = indices.iter().map(|&i| cloud.positions_m[i]).collect();
+        let groups = cluster::euclidean_clusters(&points_m, c.tolerance_m, 1, usize::MAX);
+        let largest = groups.first().map_or(0, Vec::len);
+        let extent = cloud
+            .bounds_m()
+            .unwrap_or((Point3::origin(), Point3::origin()));
+        let clusters: Vec<Cluster> = groups
+            .into_iter()
+            .filter(|g| g.len() >= c.min_points && g.len() <= c.max_points)
+            .enumerate()
+            .map(|(id, members)| {
+                cluster_of(
+                    id,
+                    members.into_iter().map(|k| indices[k]).collect(),
+                    cloud,
+                    &extent,
+                    c.tolerance_m,
+                )
+            })
+            .collect();
+        Ok(Self {
+            indices,
+            points_m,
+            clusters,
+            largest,
+        })
+    }
+}
+
+/// The error for a cloud with no cluster of an accepted size above its
+/// ground, carrying the scene so far (no target, no keep-outs).
+fn no_clusters(
+    g: Grounded,
+    above: AboveGround,
+    c: &ClusterSection,
+    ground_vs_class: Option<GroundAgreement>,
+) -> SceneError {
+    let target_ground_z_m = robust_low_z(
+        &g.ground
+            .iter()
+            .map(|&i| g.cloud.positions_m[i].z)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap_or(0.0);
+    SceneError::NoClusters {
+        source_name: g.source_name.clone(),
+        points: above.indices.len(),
+        tolerance_m: c.tolerance_m,
+        min_points: c.min_points,
+        max_points: c.max_points,
+        largest: above.largest,
+        spacing_m: median_spacing_m(&above.points_m),
+        partial: Box::new(Scene {
+            source_name: g.source_name,
+            points_read: g.points_read,
+            cloud: g.cloud,
+            ground: g.ground,
+            clusters: Vec::new(),
+            target: Target {
+                cluster_ids: Vec::new(),
+                indices: Vec::new(),
+                cloud: PointCloud::default(),
+                curvature: Vec::new(),
+            },
+            keep_outs: Vec::new(),
+            target_ground_z_m,
+            z_datum: g.z_datum,
+            ground_vs_class,
+        }),
+    }
+}
+
+/// How the ground filter's points agree with the cloud's LAS class 2, if it
+/// has classes (logged too).
+fn ground_agreement(cloud: &PointCloud, ground_idx: &[usize]) -> Option<GroundAgreement> {
+    let cl = cloud.classes.as_ref()?;
+    let class_ground = cl.iter().filter(|&&c| c == CLASS_GROUND).count();
+    let both = ground_idx
+        .iter()
+        .filter(|&&i| cl[i] == CLASS_GROUND)
+        .count();
+    let share = |n: usize, of: usize| if of == 0 { 0.0 } else { n as f64 / of as f64 };
+    let a = GroundAgreement {
+        class_ground,
+        filter_ground: ground_idx.len(),
+        class_ground_found: share(both, class_ground),
+        filter_ground_in_class: share(both, ground_idx.len()),
+    };
+    tracing::info!(
+        "ground filter vs LAS class 2: {:.1} % of the {} class-2 points found, {:.1} % of the {} filter ground points are class 2",
+        100.0 * a.class_ground_found,
+        a.class_ground,
+        100.0 * a.filter_ground_in_class,
+        a.filter_ground
+    );
+    Some(a)
+}
+
+/// The target's cluster ids: the `chosen` one, then (when `merge_within_m`
+/// > 0) every cluster with a point within that distance of it, metres.
+fn merged_target_ids(
+    clusters: &[Cluster],
+    cloud: &PointCloud,
+    chosen: usize,
+    merge_within_m: f64,
+) -> Vec<usize> {
+    let mut ids = vec![chosen];
+    if merge_within_m <= 0.0 {
+        return ids;
+    }
+    let tpts: Vec<Point3<f64>> = clusters[chosen]
+        .indices
+        .iter()
+        .map(|&i| cloud.positions_m[i])
+        .collect();
+    let tindex = KdIndex::new(&tpts);
+    for cl in clusters {
+        if cl.id == chosen {
+            continue;
+        }
+        let near = cl.indices.iter().any(|&i| {
+            tindex
+                .nearest_k(&cloud.positions_m[i], 1)
+                .first()
+                .is_some_and(|&(_, d2)| d2.sqrt() <= merge_within_m)
+        });
+        if near {
+            ids.push(cl.id);
+        }
+    }
+    ids
+}
+
+/// The target made of the clusters `ids`: its points (ascending indices)
+/// with outward normals from `normals_k` neighbours, and their curvature.
+fn target_of(clusters: &[Cluster], cloud: &PointCloud, ids: &[usize], normals_k: usize) -> Target {
+    let mut tidx: Vec<usize> = ids
+        .iter()
+        .flat_map(|&id| clusters[id].indices.iter().copied())
+        .collect();
+    tidx.sort_unstable();
+    let mut tcloud = cloud.select(&tidx);
+    let nrm = estimate_normals(&tcloud.positions_m, normals_k, Orientation::Outward);
+    tcloud.normals = Some(nrm.normals);
+    Target {
+        cluster_ids: ids.to_vec(),
+        indices: tidx,
+        cloud: tcloud,
+        curvature: nrm.curvature,
+    }
+}
+
+/// The keep-out zones: the target's (id `chosen`), then one per other
+/// cluster of enough points (not in `ids`; one with no volume is left out).
+fn keep_outs_of(
+    target: &Target,
+    clusters: &[Cluster],
+    cloud: &PointCloud,
+    chosen: usize,
+    ids: &[usize],
+    s: &SceneSection,
+) -> Result<Vec<KeepOut>, KeepOutError> {
+    let margin = s.keep_out.margin_m;
+    let mut keep_outs = vec![keep_out_zone(
+        &target.cloud.positions_m,
+        chosen,
+        KeepOutKind::Target,
+        margin,
+    )?];
+    for cl in clusters {
+        if ids.contains(&cl.id) || cl.points < s.keep_out.min_points.max(4) {
+            continue;
+        }
+        let pts: Vec<Point3<f64>> = cl.indices.iter().map(|&i| cloud.positions_m[i]).collect();
+        match keep_out_zone(&pts, cl.id, KeepOutKind::Obstacle, margin) {
+            Ok(k) => keep_outs.push(k),
+            // A cluster whose points are all identical has no volume to avoid.
+            Err(KeepOutError::TooFewPoints { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(keep_outs)
 }
 
 fn ground_under(cloud: &PointCloud, ground: &[usize], target: &Target) -> f64 {
