@@ -771,8 +771,9 @@ fn wait_disarmed(link: &mut Link, within: Duration, t0: Instant) -> Result<(), D
             return Err(DryRunError::Timeout {
                 state: if link.state.armed {
                     format!(
-                        "armed (HEARTBEAT custom_mode {:#x})",
-                        link.state.custom_mode
+                        "armed (HEARTBEAT custom_mode {:#x}; {})",
+                        link.state.custom_mode,
+                        mission_progress(&link.state)
                     )
                 } else {
                     "not reporting armed".into()
@@ -789,6 +790,22 @@ fn wait_disarmed(link: &mut Link, within: Duration, t0: Instant) -> Result<(), D
         link.recv_timeout(Duration::from_millis(50))?;
         seen_armed |= link.state.armed;
     }
+}
+
+/// Where in its mission the vehicle is, in its own words (MISSION_CURRENT,
+/// MISSION_ITEM_REACHED, height above home).
+fn mission_progress(state: &crate::link::VehicleState) -> String {
+    let current = state
+        .mission_current
+        .map_or("no MISSION_CURRENT".to_string(), |c| format!("at mission item {c}"));
+    let reached = state
+        .reached
+        .last()
+        .map_or("no item reached".to_string(), |r| format!("last reached item {r}"));
+    let height = state
+        .relative_alt_m
+        .map_or(String::new(), |h| format!(", {h:.1} m above home"));
+    format!("{current}, {reached}{height}")
 }
 
 fn geo_to_enu(frame: &LocalFrame, lat_deg: f64, lon_deg: f64, alt_m: f64) -> Point3<f64> {
