@@ -491,7 +491,12 @@ pub fn check(traj: &SampledTrajectory, ctx: &SafetyContext) -> Result<SafetyRepo
     let mut speed = Worst::new("speed", true, l.max_speed_m_s * tol, "m/s");
     let mut tilt = Worst::new("tilt", true, l.max_tilt_rad.to_degrees() * tol, "deg");
     let mut thrust = Worst::new("thrust", true, l.thrust_max_n * tol, "N");
-    let mut yaw = Worst::new("yaw_rate", true, l.max_yaw_rate_rad_s * tol, "rad/s");
+    let mut yaw = Worst::new(
+        "yaw_rate",
+        true,
+        l.max_yaw_rate_rad_s.to_degrees() * tol,
+        "deg/s",
+    );
     let ts = instants(traj, ctx.rate_hz);
     let mut prev: Option<crate::traj::TrajectorySample> = None;
     for &t in &ts {
@@ -514,7 +519,7 @@ pub fn check(traj: &SampledTrajectory, ctx: &SafetyContext) -> Result<SafetyRepo
             }
         }
         speed.see(v, t, &p);
-        yaw.see(w, t, &p);
+        yaw.see(w.to_degrees(), t, &p);
         let f = s.accel_enu_m_s2 + Vector3::new(0.0, 0.0, G_M_S2);
         let fnorm = f.norm();
         let tilt_deg = if fnorm > 1e-9 {
