@@ -457,17 +457,7 @@ mod tests {
     use MavCmd::*;
     use MavMissionResult::*;
 
-    /// A mission item of seq 3.
-    fn it(
-        command: MavCmd,
-        frame: MavFrame,
-        p: [f32; 4],
-        x: i32,
-        y: i32,
-        z: f32,
-    ) -> MISSION_ITEM_INT_DATA {
-        crate::sim::test_support::item(3, command, frame, p, x, y, z)
-    }
+    use crate::sim::test_support::item;
     const REL_INT: MavFrame = MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT;
     const MIS: MavFrame = MavFrame::MAV_FRAME_MISSION;
     const NAN: f32 = f32::NAN;
@@ -488,7 +478,8 @@ mod tests {
     fn ardupilot_round_trip_matches_ap_mission() {
         // NAV_WAYPOINT: param1 → uint16 p1 (1.7 s → 1), the rest dropped; NaN param4 allowed;
         // INT relative frame → 3; 12.345 m → 1234 cm → 12.34.
-        let (p, f, x, y, z) = ap(it(
+        let (p, f, x, y, z) = ap(item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             REL_INT,
             [1.7, 1.5, 3.0, NAN],
@@ -502,7 +493,8 @@ mod tests {
         assert_eq!(z, 1234.0f32 * 0.01);
         assert!((z - 12.34).abs() < 1e-5);
         // GLOBAL_INT → GLOBAL; negative altitudes truncate toward zero.
-        let (_, f, _, _, z) = ap(it(
+        let (_, f, _, _, z) = ap(item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             MavFrame::MAV_FRAME_GLOBAL_INT,
             [0.0; 4],
@@ -511,49 +503,84 @@ mod tests {
             -0.019,
         ));
         assert_eq!((f, z), (MavFrame::MAV_FRAME_GLOBAL, -0.01));
-        // NAV_TAKEOFF keeps param1 only.
-        assert_eq!(
-            ap(it(
+        // The params stored of (command, frame, params sent, z).
+        for (command, frame, p, z, stored) in [
+            // NAV_TAKEOFF keeps param1 only.
+            (
                 MAV_CMD_NAV_TAKEOFF,
                 REL_INT,
                 [15.0, 2.0, 3.0, NAN],
-                0,
-                0,
-                10.0
-            ))
-            .0,
-            [15.0, 0.0, 0.0, 0.0]
-        );
-        // NAV_LAND: param4 → ±1 (NaN → +1).
-        assert_eq!(
-            ap(it(
+                10.0,
+                [15.0, 0.0, 0.0, 0.0],
+            ),
+            // NAV_LAND: param4 → ±1 (NaN → +1).
+            (
                 MAV_CMD_NAV_LAND,
                 REL_INT,
                 [0.0, 0.0, 0.0, NAN],
-                0,
-                0,
-                0.0
-            ))
-            .0,
-            [0.0, 0.0, 0.0, 1.0]
-        );
-        assert_eq!(
-            ap(it(
+                0.0,
+                [0.0, 0.0, 0.0, 1.0],
+            ),
+            (
                 MAV_CMD_NAV_LAND,
                 REL_INT,
                 [0.0, 0.0, 0.0, -90.0],
-                0,
-                0,
-                0.0
-            ))
-            .0,
-            [0.0, 0.0, 0.0, -1.0]
-        );
+                0.0,
+                [0.0, 0.0, 0.0, -1.0],
+            ),
+            // IMAGE_START_CAPTURE: uint8 instance, float interval, uint16 count / start seq.
+            (
+                MAV_CMD_IMAGE_START_CAPTURE,
+                MIS,
+                [0.0, 0.5, 3.9, 0.0],
+                0.0,
+                [0.0, 0.5, 3.0, 0.0],
+            ),
+            // CONDITION_YAW: float angle / rate, int8 direction, uint8 relative.
+            (
+                MAV_CMD_CONDITION_YAW,
+                MIS,
+                [90.5, 10.0, -1.0, 1.0],
+                0.0,
+                [90.5, 10.0, -1.0, 1.0],
+            ),
+            // DO_CHANGE_SPEED: uint8 type, float speed / throttle, param4 dropped.
+            (
+                MAV_CMD_DO_CHANGE_SPEED,
+                MIS,
+                [1.0, 6.5, -1.0, 7.0],
+                0.0,
+                [1.0, 6.5, -1.0, 0.0],
+            ),
+            // uint16 from a negative float: truncation to int32 then wrap (x86 SITL).
+            (
+                MAV_CMD_NAV_WAYPOINT,
+                REL_INT,
+                [-1.0, 0.0, 0.0, 0.0],
+                5.0,
+                [65535.0, 0.0, 0.0, 0.0],
+            ),
+        ] {
+            assert_eq!(
+                ap(item(3, command, frame, p, 0, 0, z)).0,
+                stored,
+                "{command:?} {p:?}"
+            );
+        }
         // RTL: nothing kept, frame 0.
-        let (p, f, _, _, _) = ap(it(MAV_CMD_NAV_RETURN_TO_LAUNCH, MIS, [0.0; 4], 0, 0, 0.0));
+        let (p, f, _, _, _) = ap(item(
+            3,
+            MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            MIS,
+            [0.0; 4],
+            0,
+            0,
+            0.0,
+        ));
         assert_eq!((p, f), ([0.0; 4], MavFrame::MAV_FRAME_GLOBAL));
         // Gimbal: int8 pitch, int16 yaw, int8 rates, uint8 flags in x, uint8 gimbal id in z.
-        let (p, f, x, _, z) = ap(it(
+        let (p, f, x, _, z) = ap(item(
+            3,
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
             MIS,
             [-30.6, 95.9, 0.0, 0.0],
@@ -565,47 +592,9 @@ mod tests {
             (p, f, x, z),
             ([-30.0, 95.0, 0.0, 0.0], MavFrame::MAV_FRAME_GLOBAL, 16, 1.0)
         );
-        // IMAGE_START_CAPTURE: uint8 instance, float interval, uint16 count / start seq.
-        assert_eq!(
-            ap(it(
-                MAV_CMD_IMAGE_START_CAPTURE,
-                MIS,
-                [0.0, 0.5, 3.9, 0.0],
-                0,
-                0,
-                0.0
-            ))
-            .0,
-            [0.0, 0.5, 3.0, 0.0]
-        );
-        // CONDITION_YAW: float angle / rate, int8 direction, uint8 relative.
-        assert_eq!(
-            ap(it(
-                MAV_CMD_CONDITION_YAW,
-                MIS,
-                [90.5, 10.0, -1.0, 1.0],
-                0,
-                0,
-                0.0
-            ))
-            .0,
-            [90.5, 10.0, -1.0, 1.0]
-        );
-        // DO_CHANGE_SPEED: uint8 type, float speed / throttle, param4 dropped.
-        assert_eq!(
-            ap(it(
-                MAV_CMD_DO_CHANGE_SPEED,
-                MIS,
-                [1.0, 6.5, -1.0, 7.0],
-                0,
-                0,
-                0.0
-            ))
-            .0,
-            [1.0, 6.5, -1.0, 0.0]
-        );
         // DO_MOUNT_CONTROL: pitch / roll / yaw floats, z = MAV_MOUNT_MODE_MAVLINK_TARGETING.
-        let (p, _, _, _, z) = ap(it(
+        let (p, _, _, _, z) = ap(item(
+            3,
             MAV_CMD_DO_MOUNT_CONTROL,
             MIS,
             [-45.5, 0.0, 10.0, 0.0],
@@ -615,27 +604,22 @@ mod tests {
         ));
         assert_eq!((p, z), ([-45.5, 0.0, 10.0, 0.0], 2.0));
         // DIGICAM_CONTROL keeps shooting_cmd in x.
-        let (p, _, x, _, _) = ap(it(MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0));
+        let (p, _, x, _, _) = ap(item(
+            3,
+            MAV_CMD_DO_DIGICAM_CONTROL,
+            MIS,
+            [0.0; 4],
+            1,
+            0,
+            0.0,
+        ));
         assert_eq!((p, x), ([0.0; 4], 1));
-        // uint16 from a negative float: truncation to int32 then wrap (x86 SITL).
-        assert_eq!(
-            ap(it(
-                MAV_CMD_NAV_WAYPOINT,
-                REL_INT,
-                [-1.0, 0.0, 0.0, 0.0],
-                0,
-                0,
-                5.0
-            ))
-            .0[0],
-            65535.0
-        );
     }
 
     #[test]
     fn ardupilot_refusals() {
         let wp = |p: [f32; 4], x: i32, y: i32, z: f32| {
-            ardupilot_store(&it(MAV_CMD_NAV_WAYPOINT, REL_INT, p, x, y, z))
+            ardupilot_store(&item(3, MAV_CMD_NAV_WAYPOINT, REL_INT, p, x, y, z))
         };
         assert_eq!(
             wp([NAN, 0.0, 0.0, 0.0], 0, 0, 1.0),
@@ -667,7 +651,8 @@ mod tests {
             Err(MAV_MISSION_INVALID_PARAM7)
         );
         // NaN param4 of a DO item (the gimbal's yaw rate) is refused.
-        let g = it(
+        let g = item(
+            3,
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
             MIS,
             [-30.0, 0.0, NAN, NAN],
@@ -676,7 +661,8 @@ mod tests {
             0.0,
         );
         assert_eq!(ardupilot_store(&g), Err(MAV_MISSION_INVALID_PARAM3));
-        let c = it(
+        let c = item(
+            3,
             MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
             MIS,
             [-2.0, -2.0, -1.0, -1.0],
@@ -685,7 +671,8 @@ mod tests {
             0.0,
         );
         assert_eq!(ardupilot_store(&c), Err(MAV_MISSION_UNSUPPORTED));
-        let local = it(
+        let local = item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             MavFrame::MAV_FRAME_LOCAL_NED,
             [0.0; 4],
@@ -721,7 +708,11 @@ mod tests {
             (MAV_CMD_NAV_VTOL_TAKEOFF, REL_INT),
             (MAV_CMD_NAV_VTOL_LAND, REL_INT),
         ] {
-            assert_eq!(px4_accept(&it(c, f, [0.0; 4], 0, 0, 0.0)), Ok(()), "{c:?}");
+            assert_eq!(
+                px4_accept(&item(3, c, f, [0.0; 4], 0, 0, 0.0)),
+                Ok(()),
+                "{c:?}"
+            );
         }
         for (c, f, want) in [
             (MAV_CMD_CONDITION_YAW, MIS, MAV_MISSION_UNSUPPORTED),
@@ -744,13 +735,14 @@ mod tests {
             ),
         ] {
             assert_eq!(
-                px4_accept(&it(c, f, [0.0; 4], 0, 0, 0.0)),
+                px4_accept(&item(3, c, f, [0.0; 4], 0, 0, 0.0)),
                 Err(want),
                 "{c:?} {f:?}"
             );
         }
         // Frame 3 comes back as 6 (0 as 5); a MISSION-frame item exactly as uploaded, NaN included.
-        let w = it(
+        let w = item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
             [1.0, 2.0, 0.0, NAN],
@@ -768,7 +760,8 @@ mod tests {
             px4_download(&w, false).frame,
             MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
         );
-        let abs = it(
+        let abs = item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             MavFrame::MAV_FRAME_GLOBAL,
             [0.0; 4],
@@ -781,7 +774,8 @@ mod tests {
             MavFrame::MAV_FRAME_GLOBAL_INT
         );
         // Yaw goes through wrap_2pi: −90° comes back as 270°.
-        let yaw = it(
+        let yaw = item(
+            3,
             MAV_CMD_NAV_WAYPOINT,
             REL_INT,
             [0.0, 0.0, 0.0, -90.0],
@@ -790,7 +784,8 @@ mod tests {
             7.5,
         );
         assert!((px4_download(&yaw, true).param4 - 270.0).abs() < 1e-3);
-        let g = it(
+        let g = item(
+            3,
             MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
             MIS,
             [-30.0, 0.0, NAN, NAN],

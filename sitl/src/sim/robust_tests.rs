@@ -7,7 +7,7 @@ use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use proptest::prelude::*;
 
-use super::test_support::{command_long, mission_count, GCS};
+use super::test_support::{command_long, item, mission_count, GCS};
 use super::*;
 
 /// Message ids the vehicle acts on (plus a few it ignores).
@@ -227,18 +227,16 @@ fn item_for(sim: &Sim, seq: u16, t: MavMissionType, valid: bool) -> MISSION_ITEM
         (_, false) => MavCmd::MAV_CMD_DO_SET_SERVO,
     };
     MISSION_ITEM_INT_DATA {
-        param1: 50.0,
-        x: g.lat_deg_e7(),
-        y: g.lon_deg_e7(),
-        z: 10.0,
-        seq,
-        command,
-        target_system: 1,
-        target_component: 1,
-        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        autocontinue: 1,
         mission_type: t,
-        ..MISSION_ITEM_INT_DATA::DEFAULT
+        ..item(
+            seq,
+            command,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            [50.0, 0.0, 0.0, 0.0],
+            g.lat_deg_e7(),
+            g.lon_deg_e7(),
+            10.0,
+        )
     }
 }
 

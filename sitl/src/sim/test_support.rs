@@ -1,18 +1,20 @@
 //! Set-up shared by the vehicle's unit tests (`tests`, `robust_tests` and
-//! `mission_rules`'s): the ground station's header and the messages and
-//! mission items they all build the same way.
+//! `mission_rules`'s) and, through `#[path]`, by the integration tests
+//! (`tests/it/support.rs`): the ground station's header and the messages and
+//! mission items they all build the same way. It uses nothing but `mavlink`, so
+//! that both kinds of test crate can compile it.
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::MavHeader;
 
 /// The ground station's header: system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
-pub(super) const GCS: MavHeader = MavHeader {
+pub const GCS: MavHeader = MavHeader {
     system_id: 255,
     component_id: 190,
     sequence: 0,
 };
 
 /// A COMMAND_LONG to system 1, component 1 with `confirmation`.
-pub(super) fn command_long(command: MavCmd, p: [f32; 7], confirmation: u8) -> MavMessage {
+pub fn command_long(command: MavCmd, p: [f32; 7], confirmation: u8) -> MavMessage {
     MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
         param1: p[0],
         param2: p[1],
@@ -29,7 +31,7 @@ pub(super) fn command_long(command: MavCmd, p: [f32; 7], confirmation: u8) -> Ma
 }
 
 /// A MISSION_COUNT of `count` items of type `t` to system 1, component 1.
-pub(super) fn mission_count(count: u16, t: MavMissionType) -> MavMessage {
+pub fn mission_count(count: u16, t: MavMissionType) -> MavMessage {
     MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
         count,
         target_system: 1,
@@ -40,7 +42,7 @@ pub(super) fn mission_count(count: u16, t: MavMissionType) -> MavMessage {
 }
 
 /// A mission item to system 1, component 1, of the mission (not fence or rally).
-pub(crate) fn item(
+pub fn item(
     seq: u16,
     command: MavCmd,
     frame: MavFrame,

@@ -19,7 +19,9 @@ use scanplan_sitl::server::{ListenAddr, Server, ServerConfig};
 use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
-use crate::support::{command, gcs_heartbeat, port_of, serve, tcp_client, udp_client, Conn, GCS};
+use crate::support::{
+    command, gcs_heartbeat, item, mission_count, port_of, serve, tcp_client, udp_client, Conn, GCS,
+};
 
 #[derive(Default)]
 struct Mailboxes {
@@ -91,13 +93,7 @@ fn mission_sim(p: Personality, n: u16) -> Sim {
     let mut sim = Sim::new(SimConfig::new(p));
     let h = header(250, 0);
     sim.handle(
-        &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: n,
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        }),
+        &mission_count(n, MavMissionType::MAV_MISSION_TYPE_MISSION),
         &h,
     );
     for seq in 0..n {
@@ -110,19 +106,15 @@ fn mission_sim(p: Personality, n: u16) -> Sim {
             MavCmd::MAV_CMD_NAV_WAYPOINT
         };
         let out = sim.handle(
-            &MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                x: g.lat_deg_e7(),
-                y: g.lon_deg_e7(),
-                z: 10.0,
+            &MavMessage::MISSION_ITEM_INT(item(
                 seq,
                 command,
-                target_system: 1,
-                target_component: 1,
-                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                autocontinue: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                ..MISSION_ITEM_INT_DATA::DEFAULT
-            }),
+                MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                [0.0; 4],
+                g.lat_deg_e7(),
+                g.lon_deg_e7(),
+                10.0,
+            )),
             &h,
         );
         if seq + 1 == n {

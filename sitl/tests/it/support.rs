@@ -7,19 +7,17 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::*;
-use mavlink::{MavConnection, MavHeader};
+use mavlink::MavConnection;
 use scanplan_sitl::server::{RunSummary, Server};
 use scanplan_sitl::SitlError;
 
 /// A MAVLink connection shared between threads.
 pub type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
 
-/// The ground station's header: system 255, component 190 (MAV_COMP_ID_MISSIONPLANNER).
-pub const GCS: MavHeader = MavHeader {
-    system_id: 255,
-    component_id: 190,
-    sequence: 0,
-};
+// The messages the vehicle's unit tests build the same way.
+#[path = "../../src/sim/test_support.rs"]
+mod messages;
+pub use messages::{command_long, item, mission_count, GCS};
 
 /// The ground station's HEARTBEAT.
 pub fn gcs_heartbeat() -> MavMessage {
@@ -35,19 +33,7 @@ pub fn gcs_heartbeat() -> MavMessage {
 
 /// A COMMAND_LONG to system 1, component 1, first transmission.
 pub fn command(p: [f32; 7], command: MavCmd) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    })
+    command_long(command, p, 0)
 }
 
 /// The port of a bound address such as `udpin:127.0.0.1:14550`.
