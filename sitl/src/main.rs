@@ -199,24 +199,34 @@ fn run(args: Args) -> Result<()> {
     let mut cfg = ServerConfig::new(listen);
     cfg.log = args.log.clone();
     cfg.max_sim_s = args.duration;
-    cfg.fault_in = FaultConfig {
-        loss_pct: args.loss_in,
-        dup_pct: args.dup_in,
-        delay_s: args.delay_in_ms / 1000.0,
-        jitter_s: args.jitter_in_ms / 1000.0,
-        reorder_pct: args.reorder_in,
-        corrupt_pct: args.corrupt_in,
-        ..Default::default()
+    // One direction's fault flags, delays in ms on the command line.
+    let fault = |[loss_pct, dup_pct, delay_ms, jitter_ms, reorder_pct, corrupt_pct]: [f64; 6]| {
+        FaultConfig {
+            loss_pct,
+            dup_pct,
+            delay_s: delay_ms / 1000.0,
+            jitter_s: jitter_ms / 1000.0,
+            reorder_pct,
+            corrupt_pct,
+            ..Default::default()
+        }
     };
-    cfg.fault_out = FaultConfig {
-        loss_pct: args.loss_out,
-        dup_pct: args.dup_out,
-        delay_s: args.delay_out_ms / 1000.0,
-        jitter_s: args.jitter_out_ms / 1000.0,
-        reorder_pct: args.reorder_out,
-        corrupt_pct: args.corrupt_out,
-        ..Default::default()
-    };
+    cfg.fault_in = fault([
+        args.loss_in,
+        args.dup_in,
+        args.delay_in_ms,
+        args.jitter_in_ms,
+        args.reorder_in,
+        args.corrupt_in,
+    ]);
+    cfg.fault_out = fault([
+        args.loss_out,
+        args.dup_out,
+        args.delay_out_ms,
+        args.jitter_out_ms,
+        args.reorder_out,
+        args.corrupt_out,
+    ]);
     cfg.signing = scanplan_sitl::signing::SigningConfig {
         key: match &args.signing_key {
             Some(p) => Some(scanplan_sitl::signing::load_key(p)?),

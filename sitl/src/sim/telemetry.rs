@@ -6,6 +6,11 @@ use rand::Rng;
 use super::{Capture, Sim};
 use crate::personality::{FlightMode, Personality};
 
+/// A vector's x, y, z as MAVLink's `f32` fields.
+fn f32s(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
 /// MAVLink message id of a streamed or requestable message.
 pub type StreamId = u32;
 
@@ -326,44 +331,46 @@ impl Sim {
     fn attitude_msg(&self) -> MavMessage {
         let s = &self.quad.state;
         let (r, p, y) = s.euler_rad();
+        let [rollspeed, pitchspeed, yawspeed] = f32s(&s.rate_frd_rad_s);
         MavMessage::ATTITUDE(ATTITUDE_DATA {
             time_boot_ms: self.boot_ms(),
             roll: r as f32,
             pitch: p as f32,
             yaw: y as f32,
-            rollspeed: s.rate_frd_rad_s.x as f32,
-            pitchspeed: s.rate_frd_rad_s.y as f32,
-            yawspeed: s.rate_frd_rad_s.z as f32,
+            rollspeed,
+            pitchspeed,
+            yawspeed,
         })
     }
 
     fn attitude_quaternion_msg(&self) -> MavMessage {
         let s = &self.quad.state;
         let q = s.att.quaternion();
+        let [rollspeed, pitchspeed, yawspeed] = f32s(&s.rate_frd_rad_s);
         MavMessage::ATTITUDE_QUATERNION(ATTITUDE_QUATERNION_DATA {
             time_boot_ms: self.boot_ms(),
             q1: q.w as f32,
             q2: q.i as f32,
             q3: q.j as f32,
             q4: q.k as f32,
-            rollspeed: s.rate_frd_rad_s.x as f32,
-            pitchspeed: s.rate_frd_rad_s.y as f32,
-            yawspeed: s.rate_frd_rad_s.z as f32,
+            rollspeed,
+            pitchspeed,
+            yawspeed,
             repr_offset_q: [0.0; 4],
         })
     }
 
     fn local_position_msg(&self) -> MavMessage {
-        let s = &self.quad.state;
-        let est = self.pos();
+        let [x, y, z] = f32s(&self.pos());
+        let [vx, vy, vz] = f32s(&self.quad.state.vel_ned_m_s);
         MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             time_boot_ms: self.boot_ms(),
-            x: est.x as f32,
-            y: est.y as f32,
-            z: est.z as f32,
-            vx: s.vel_ned_m_s.x as f32,
-            vy: s.vel_ned_m_s.y as f32,
-            vz: s.vel_ned_m_s.z as f32,
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
         })
     }
 
