@@ -7,17 +7,19 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::*;
 use mavlink::{MavConnection, MavHeader};
 
+#[path = "it/pymavlink.rs"]
+mod pymavlink;
 #[path = "it/soak.rs"]
 mod soak;
 #[path = "it/support.rs"]
 mod support;
 
+use pymavlink::pymavlink_available;
 use support::{command, gcs_heartbeat, port_of, udp_client, Conn, GCS};
 
 /// A running emulator, killed on drop.
@@ -310,36 +312,6 @@ fn bad_arguments_fail_cleanly() {
 }
 
 // ----- pymavlink --------------------------------------------------------------------------
-
-/// Whether pymavlink is importable, installing it if needed. Skips (loudly) only when it is
-/// missing and cannot be installed.
-fn pymavlink_available() -> bool {
-    static OK: OnceLock<bool> = OnceLock::new();
-    *OK.get_or_init(|| {
-        let has = || {
-            Command::new("python3")
-                .args(["-c", "import pymavlink"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        if has() {
-            return true;
-        }
-        let _ = Command::new("python3")
-            .args(["-m", "pip", "install", "--quiet", "pymavlink>=2.4.41"])
-            .status();
-        if has() {
-            return true;
-        }
-        eprintln!(
-            "\n!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n\
-             !! SKIPPING pymavlink interop tests: python3 cannot import pymavlink and    !!\n\
-             !! `python3 -m pip install pymavlink` failed.                               !!\n\
-             !!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!!\n"
-        );
-        false
-    })
-}
 
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/py/gcs.py")
