@@ -29,25 +29,35 @@ fn ou(x: f64, h: f64, sigma: f64, tau: f64, rng: &mut impl Rng) -> f64 {
     a * x + sigma * (1.0 - a * a).sqrt() * normal(rng)
 }
 
+/// One [`ou`] step of each axis of `x`, axis `i` with std `sigma[i]`; nothing while the
+/// horizontal std (`sigma[0]`) is not positive (that noise is off).
+fn ou3(x: &mut Vector3<f64>, h: f64, sigma: [f64; 3], tau: f64, rng: &mut impl Rng) {
+    if sigma[0] > 0.0 {
+        for (i, s) in sigma.into_iter().enumerate() {
+            x[i] = ou(x[i], h, s, tau, rng);
+        }
+    }
+}
+
 impl Sim {
     /// Advances wind gusts and the estimate error by `h` s and hands them to the model.
     pub(super) fn step_environment(&mut self, h: f64) {
         let g = self.cfg.gust_m_s;
-        if g > 0.0 {
-            for i in 0..3 {
-                let s = if i == 2 { 0.5 * g } else { g };
-                self.gust_ned_m_s[i] =
-                    ou(self.gust_ned_m_s[i], h, s, GUST_TAU_S, &mut self.env_rng);
-            }
-        }
+        ou3(
+            &mut self.gust_ned_m_s,
+            h,
+            [g, g, 0.5 * g],
+            GUST_TAU_S,
+            &mut self.env_rng,
+        );
         let n = self.cfg.gps_noise_m;
-        if n > 0.0 {
-            for i in 0..3 {
-                let s = if i == 2 { 1.5 * n } else { n };
-                self.est_err_ned_m[i] =
-                    ou(self.est_err_ned_m[i], h, s, EST_TAU_S, &mut self.env_rng);
-            }
-        }
+        ou3(
+            &mut self.est_err_ned_m,
+            h,
+            [n, n, 1.5 * n],
+            EST_TAU_S,
+            &mut self.env_rng,
+        );
         self.quad.wind_ned_m_s = self.cfg.wind_ned_m_s + self.gust_ned_m_s;
         self.quad.pos_err_ned_m = self.est_err_ned_m;
     }

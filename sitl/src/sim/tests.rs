@@ -1741,32 +1741,6 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
 }
 
 #[test]
-fn ardupilot_wpnav_defaults_limit_climb_and_descent_in_auto() {
-    use MavCmd::*;
-    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    for (n, v) in [
-        ("WPNAV_SPEED", 1000.0),
-        ("WPNAV_SPEED_UP", 250.0),
-        ("WPNAV_SPEED_DN", 150.0),
-        ("WPNAV_ACCEL", 250.0),
-        ("WPNAV_RADIUS", 200.0),
-    ] {
-        assert_eq!(sim.params().get(n), Some(v), "{n}");
-    }
-    let (lat, lon) = ll(&sim, 5.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 3.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 30.0),
-        item(3, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 5.0),
-        item(4, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
-    let (up, down) = fly_max_climb_descent(&mut sim, &items, [2, 3]);
-    assert!(up > 1.5 && up < 2.5 * 1.1, "climb {up}");
-    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
-}
-
-#[test]
 fn px4_accepts_its_mission_commands_and_rejects_others() {
     use MavCmd::*;
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
@@ -2176,28 +2150,60 @@ fn px4_offboard_loss_holds_and_nothing_lands_it() {
     assert!((sim.quad().state.pos_ned_m.z + 6.0).abs() < 0.5);
 }
 
+/// The default auto speeds (ArduPilot's WPNAV_*, PX4's MPC_*) limit the climb and the
+/// descent between two waypoints over the same point: (personality, the defaults, the
+/// top waypoint's altitude, the climb's bounds).
 #[test]
-fn px4_mpc_defaults_limit_climb_and_descent_in_auto() {
+fn default_auto_speeds_limit_climb_and_descent() {
     use MavCmd::*;
-    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
-    for (n, v) in [
-        ("MPC_XY_CRUISE", 5.0),
-        ("MPC_Z_V_AUTO_UP", 3.0),
-        ("MPC_Z_V_AUTO_DN", 1.5),
-        ("MPC_ACC_HOR", 3.0),
-    ] {
-        assert_eq!(sim.params().get(n), Some(v), "{n}");
-    }
-    let (lat, lon) = ll(&sim, 5.0, 0.0);
-    let items = vec![
-        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 3.0),
-        item(1, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 35.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 5.0),
-        item(3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    type Case = (Personality, &'static [(&'static str, f64)], f32, (f64, f64));
+    let cases: [Case; 2] = [
+        (
+            Personality::ArduPilot,
+            &[
+                ("WPNAV_SPEED", 1000.0),
+                ("WPNAV_SPEED_UP", 250.0),
+                ("WPNAV_SPEED_DN", 150.0),
+                ("WPNAV_ACCEL", 250.0),
+                ("WPNAV_RADIUS", 200.0),
+            ],
+            30.0,
+            (1.5, 2.5),
+        ),
+        (
+            Personality::Px4,
+            &[
+                ("MPC_XY_CRUISE", 5.0),
+                ("MPC_Z_V_AUTO_UP", 3.0),
+                ("MPC_Z_V_AUTO_DN", 1.5),
+                ("MPC_ACC_HOR", 3.0),
+            ],
+            35.0,
+            (2.0, 3.0),
+        ),
     ];
-    let (up, down) = fly_max_climb_descent(&mut sim, &items, [1, 2]);
-    assert!(up > 2.0 && up < 3.0 * 1.1, "climb {up}");
-    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
+    for (p, defaults, top_m, (min_up, max_up)) in cases {
+        let mut sim = Sim::new(SimConfig::new(p));
+        for &(n, v) in defaults {
+            assert_eq!(sim.params().get(n), Some(v), "{p:?} {n}");
+        }
+        let (lat, lon) = ll(&sim, 5.0, 0.0);
+        // ArduPilot's mission starts with the home item, and its waypoints keep their yaw.
+        let (mut items, yaw) = match p {
+            Personality::ArduPilot => (vec![home_placeholder()], [0.0; 4]),
+            Personality::Px4 => (Vec::new(), NO_YAW),
+        };
+        let first = items.len() as u16;
+        items.extend([
+            item(first, MAV_CMD_NAV_TAKEOFF, REL, yaw, 0, 0, 3.0),
+            item(first + 1, MAV_CMD_NAV_WAYPOINT, REL, yaw, lat, lon, top_m),
+            item(first + 2, MAV_CMD_NAV_WAYPOINT, REL, yaw, lat, lon, 5.0),
+            item(first + 3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+        ]);
+        let (up, down) = fly_max_climb_descent(&mut sim, &items, [first + 1, first + 2]);
+        assert!(up > min_up && up < max_up * 1.1, "{p:?} climb {up}");
+        assert!(down > 1.2 && down < 1.5 * 1.1, "{p:?} descent {down}");
+    }
 }
 
 #[test]
