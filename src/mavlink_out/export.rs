@@ -261,20 +261,13 @@ pub fn read_plan(text: &str, path: &Path) -> Result<ReadMission, ExportError> {
                 ),
             ));
         }
-        let command = cmd_from(
-            it["command"]
+        let id = |name: &str| {
+            it[name]
                 .as_u64()
-                .ok_or_else(|| parse_err(path, 0, format!("{} missing", field("command"))))?,
-            path,
-            0,
-        )?;
-        let frame = frame_from(
-            it["frame"]
-                .as_u64()
-                .ok_or_else(|| parse_err(path, 0, format!("{} missing", field("frame"))))?,
-            path,
-            0,
-        )?;
+                .ok_or_else(|| parse_err(path, 0, format!("{} missing", field(name))))
+        };
+        let command = cmd_from(id("command")?, path, 0)?;
+        let frame = frame_from(id("frame")?, path, 0)?;
         let p = it["params"]
             .as_array()
             .filter(|a| a.len() == 7)
@@ -324,19 +317,7 @@ fn wpl_num(v: f32) -> String {
 pub fn wpl_text(plan: &MissionPlan) -> String {
     let mut items = plan.items.clone();
     if plan.flavour == Flavour::Px4 {
-        let h = plan.home;
-        items.insert(
-            0,
-            MissionItem {
-                frame: MavFrame::MAV_FRAME_GLOBAL,
-                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-                params: [0.0; 4],
-                x: frames::deg_to_e7(h.lat_deg),
-                y: frames::deg_to_e7(h.lon_deg),
-                z: h.alt_amsl_m as f32,
-                autocontinue: true,
-            },
-        );
+        items.insert(0, MissionItem::home(&plan.home));
     }
     let mut s = String::from("QGC WPL 110\n");
     for (i, it) in items.iter().enumerate() {
@@ -592,6 +573,19 @@ pub struct ExportFiles {
     pub kml: std::path::PathBuf,
 }
 
+impl ExportFiles {
+    /// The files of an export into `dir`.
+    pub fn in_dir(dir: &Path) -> Self {
+        Self {
+            plan: dir.join("mission.plan"),
+            waypoints: dir.join("mission.waypoints"),
+            setpoints_csv: dir.join("setpoints.csv"),
+            geojson: dir.join("flight.geojson"),
+            kml: dir.join("flight.kml"),
+        }
+    }
+}
+
 /// Writes every export into `dir` (`mission.plan`, `mission.waypoints`,
 /// `setpoints.csv`, `flight.geojson`, `flight.kml`).
 pub fn write_all(
@@ -602,13 +596,7 @@ pub fn write_all(
     stream: &SetpointStream,
     frame: &LocalFrame,
 ) -> Result<ExportFiles, ExportError> {
-    let f = ExportFiles {
-        plan: dir.join("mission.plan"),
-        waypoints: dir.join("mission.waypoints"),
-        setpoints_csv: dir.join("setpoints.csv"),
-        geojson: dir.join("flight.geojson"),
-        kml: dir.join("flight.kml"),
-    };
+    let f = ExportFiles::in_dir(dir);
     write_plan(&f.plan, plan, fence)?;
     write_wpl(&f.waypoints, plan)?;
     write_setpoints_csv(&f.setpoints_csv, stream, frame)?;

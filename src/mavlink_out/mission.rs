@@ -151,6 +151,20 @@ impl MissionItem {
         }
     }
 
+    /// The home item: a NAV_WAYPOINT at `home` in the GLOBAL frame (AMSL), as
+    /// ArduPilot's item 0 and the first line of a `QGC WPL 110` file.
+    pub fn home(home: &Geodetic) -> Self {
+        Self {
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            params: [0.0; 4],
+            x: frames::deg_to_e7(home.lat_deg),
+            y: frames::deg_to_e7(home.lon_deg),
+            z: home.alt_amsl_m as f32,
+            autocontinue: true,
+        }
+    }
+
     /// Whether x / y are latitude / longitude in degE7.
     pub fn is_global(&self) -> bool {
         is_global_frame(self.frame)
@@ -584,15 +598,7 @@ fn start_items(
     let home = frame.origin();
     let mut items = Vec::new();
     if cfg.flavour == Flavour::ArduPilot {
-        items.push(MissionItem {
-            frame: MavFrame::MAV_FRAME_GLOBAL,
-            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-            params: [0.0; 4],
-            x: frames::deg_to_e7(home.lat_deg),
-            y: frames::deg_to_e7(home.lon_deg),
-            z: home.alt_amsl_m as f32,
-            autocontinue: true,
-        });
+        items.push(MissionItem::home(&home));
     }
     let first_yaw_ned = frames::yaw_enu_to_ned(sample_at(traj, first_t_s).yaw_enu_rad);
     items.push(MissionItem {

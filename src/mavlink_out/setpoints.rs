@@ -274,6 +274,32 @@ pub fn resample(
     })
 }
 
+/// `position_target!(sp, fields, time_boot_ms, target => DATA { own fields })`: the
+/// SET_POSITION_TARGET_* struct `DATA` for setpoint `sp`, with the fields both messages
+/// share (time, velocity, acceleration, yaw, type mask, target) and the message's own
+/// position and frame fields.
+macro_rules! position_target {
+    ($sp:expr, $fields:expr, $time_boot_ms:expr, $target:expr => $data:ident { $($own:tt)* }) => {{
+        let (sp, target): (&Setpoint, (u8, u8)) = ($sp, $target);
+        let (v, a) = (sp.velocity_ned_m_s, sp.accel_ned_m_s2);
+        $data {
+            time_boot_ms: $time_boot_ms,
+            vx: v.x as f32,
+            vy: v.y as f32,
+            vz: v.z as f32,
+            afx: a.x as f32,
+            afy: a.y as f32,
+            afz: a.z as f32,
+            yaw: sp.yaw_ned_rad as f32,
+            yaw_rate: sp.yaw_rate_ned_rad_s as f32,
+            type_mask: $fields.type_mask(),
+            target_system: target.0,
+            target_component: target.1,
+            $($own)*
+        }
+    }};
+}
+
 /// SET_POSITION_TARGET_LOCAL_NED for `sp` (frame LOCAL_NED, the origin's NED).
 pub fn local_ned_message(
     sp: &Setpoint,
@@ -281,25 +307,15 @@ pub fn local_ned_message(
     time_boot_ms: u32,
     target: (u8, u8),
 ) -> MavMessage {
-    let (p, v, a) = (sp.position_ned_m, sp.velocity_ned_m_s, sp.accel_ned_m_s2);
-    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-        time_boot_ms,
-        x: p.x as f32,
-        y: p.y as f32,
-        z: p.z as f32,
-        vx: v.x as f32,
-        vy: v.y as f32,
-        vz: v.z as f32,
-        afx: a.x as f32,
-        afy: a.y as f32,
-        afz: a.z as f32,
-        yaw: sp.yaw_ned_rad as f32,
-        yaw_rate: sp.yaw_rate_ned_rad_s as f32,
-        type_mask: fields.type_mask(),
-        target_system: target.0,
-        target_component: target.1,
-        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-    })
+    let p = sp.position_ned_m;
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(position_target!(
+        sp, fields, time_boot_ms, target => SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        }
+    ))
 }
 
 /// SET_POSITION_TARGET_GLOBAL_INT for `sp`, altitude relative to home or AMSL.
@@ -312,30 +328,19 @@ pub fn global_int_message(
     time_boot_ms: u32,
     target: (u8, u8),
 ) -> MavMessage {
-    let (v, a) = (sp.velocity_ned_m_s, sp.accel_ned_m_s2);
-    MavMessage::SET_POSITION_TARGET_GLOBAL_INT(SET_POSITION_TARGET_GLOBAL_INT_DATA {
-        time_boot_ms,
-        lat_int: frames::deg_to_e7(sp.geo.lat_deg),
-        lon_int: frames::deg_to_e7(sp.geo.lon_deg),
-        alt: frame.altitude_m(&sp.geo, alt) as f32,
-        vx: v.x as f32,
-        vy: v.y as f32,
-        vz: v.z as f32,
-        afx: a.x as f32,
-        afy: a.y as f32,
-        afz: a.z as f32,
-        yaw: sp.yaw_ned_rad as f32,
-        yaw_rate: sp.yaw_rate_ned_rad_s as f32,
-        type_mask: fields.type_mask(),
-        target_system: target.0,
-        target_component: target.1,
-        // The _INT frames: PX4 drops SET_POSITION_TARGET_GLOBAL_INT in frames 0 / 3
-        // ("invalid coordinate frame"); ArduPilot takes both.
-        coordinate_frame: match alt {
-            AltitudeFrame::Relative => MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-            AltitudeFrame::Amsl => MavFrame::MAV_FRAME_GLOBAL_INT,
-        },
-    })
+    MavMessage::SET_POSITION_TARGET_GLOBAL_INT(position_target!(
+        sp, fields, time_boot_ms, target => SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            lat_int: frames::deg_to_e7(sp.geo.lat_deg),
+            lon_int: frames::deg_to_e7(sp.geo.lon_deg),
+            alt: frame.altitude_m(&sp.geo, alt) as f32,
+            // The _INT frames: PX4 drops SET_POSITION_TARGET_GLOBAL_INT in frames 0 / 3
+            // ("invalid coordinate frame"); ArduPilot takes both.
+            coordinate_frame: match alt {
+                AltitudeFrame::Relative => MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                AltitudeFrame::Amsl => MavFrame::MAV_FRAME_GLOBAL_INT,
+            },
+        }
+    ))
 }
 
 /// COMMAND_LONG MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: pitch / yaw in degrees
@@ -403,6 +408,15 @@ mod tests {
     use super::*;
     use crate::mavlink_out::synthetic::orbit;
 
+    /// The frame of the resampling tests: origin at 47° N, 8° E, 400 m AMSL.
+    fn frame() -> LocalFrame {
+        LocalFrame::new(Geodetic {
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_amsl_m: 400.0,
+        })
+    }
+
     #[test]
     fn type_masks_match_the_documented_constants() {
         assert_eq!(SetpointFields::default().type_mask().bits(), 0x0000);
@@ -425,11 +439,7 @@ mod tests {
     #[test]
     fn resampled_orbit_stays_on_the_circle_and_faces_the_centre() {
         let traj = orbit(20.0, 10.0, 60.0, 8);
-        let frame = LocalFrame::new(Geodetic {
-            lat_deg: 47.0,
-            lon_deg: 8.0,
-            alt_amsl_m: 400.0,
-        });
+        let frame = frame();
         let s = resample(&traj, &frame, &SetpointConfig::default()).unwrap();
         assert_eq!(s.setpoints.len(), 60 * 50 + 1);
         for sp in &s.setpoints {
@@ -451,11 +461,7 @@ mod tests {
     #[test]
     fn bad_rate_is_refused_with_the_field_name() {
         let traj = orbit(20.0, 10.0, 60.0, 8);
-        let frame = LocalFrame::new(Geodetic {
-            lat_deg: 47.0,
-            lon_deg: 8.0,
-            alt_amsl_m: 400.0,
-        });
+        let frame = frame();
         let cfg = SetpointConfig {
             rate_hz: 0.0,
             ..SetpointConfig::default()
