@@ -21,22 +21,17 @@ use std::time::Instant;
 
 use super::lagrangian::{self, SubgradientParams};
 use super::residual::{proves, Residual};
-use super::{CoverError, RawSolution, SetCoverInstance, Stage};
+use super::{CoverError, Job, RawSolution, Stage};
 
 /// Exact method entry point.
-pub(crate) fn solve(
-    inst: &SetCoverInstance,
-    req: &[u32],
-    seed: u64,
-    deadline: Instant,
-) -> Result<RawSolution, CoverError> {
+pub(crate) fn solve(job: &Job) -> Result<RawSolution, CoverError> {
     #[cfg(feature = "highs")]
     {
-        highs_ilp::solve(inst, req, seed, deadline)
+        highs_ilp::solve(job.inst, job.req, job.seed, job.deadline)
     }
     #[cfg(not(feature = "highs"))]
     {
-        Ok(branch_and_bound(inst, req, seed, deadline))
+        Ok(branch_and_bound(job))
     }
 }
 
@@ -49,14 +44,10 @@ struct Node {
 
 /// Pure-Rust branch and bound on the Lagrangian bound.
 #[cfg_attr(feature = "highs", allow(dead_code))]
-pub(crate) fn branch_and_bound(
-    inst: &SetCoverInstance,
-    req: &[u32],
-    seed: u64,
-    deadline: Instant,
-) -> RawSolution {
+pub(crate) fn branch_and_bound(job: &Job) -> RawSolution {
     let t0 = Instant::now();
-    let start = lagrangian::solve(inst, req, seed, deadline);
+    let start = lagrangian::solve(job);
+    let (inst, req, deadline) = (job.inst, job.req, job.deadline);
     let mut best = start.columns.clone();
     let mut best_cost = inst.cost_of(&best);
     let root_lb = start.lower_bound.unwrap_or(0.0);
@@ -210,7 +201,12 @@ mod highs_ilp {
         seed: u64,
         deadline: Instant,
     ) -> Result<RawSolution, CoverError> {
-        let start = lagrangian::solve(inst, req, seed, deadline);
+        let start = lagrangian::solve(&super::super::Job {
+            inst,
+            req,
+            seed,
+            deadline,
+        });
         let mut stages = start.stages.clone();
         let lag_lb = start.lower_bound.unwrap_or(f64::NEG_INFINITY);
         if start.optimal {

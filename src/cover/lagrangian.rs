@@ -55,7 +55,7 @@ use std::time::Instant;
 use super::greedy::{remove_redundant, PartialCover};
 use super::local_search::{rwls, Budget};
 use super::residual::{proves, Residual};
-use super::{RawSolution, SetCoverInstance, Stage};
+use super::{Job, RawSolution, SetCoverInstance, Stage};
 
 /// Result of the subgradient phase.
 #[derive(Debug, Clone)]
@@ -387,12 +387,8 @@ pub(crate) fn dives(
 }
 
 /// The Lagrangian method: greedy, CFT, local-search polish.
-pub(crate) fn solve(
-    inst: &SetCoverInstance,
-    req: &[u32],
-    seed: u64,
-    deadline: Instant,
-) -> RawSolution {
+pub(crate) fn solve(job: &Job) -> RawSolution {
+    let (inst, req, seed, deadline) = (job.inst, job.req, job.seed, job.deadline);
     let t0 = Instant::now();
     let init = super::greedy::greedy_cover(inst, req);
     let greedy_cost = inst.cost_of(&init);
@@ -506,7 +502,7 @@ fn local_search_stage(
         max_stall: if unicost { 400_000 } else { 40_000 },
         deadline,
     };
-    let (cols, ls_steps) = polish(inst, req, &out.columns, Some(&allowed), w0, seed, budget);
+    let (cols, ls_steps) = polish(inst, req, &out.columns, &allowed, w0, seed, budget);
     out.iterations += ls_steps;
     out.stages.push(Stage {
         name: format!("{prefix}local-search"),
@@ -521,14 +517,11 @@ pub(crate) fn polish(
     inst: &SetCoverInstance,
     req: &[u32],
     init: &[u32],
-    allowed: Option<&[bool]>,
+    allowed: &[bool],
     w0: Option<&[f64]>,
     seed: u64,
     budget: Budget,
 ) -> (Vec<u32>, u64) {
-    let Some(allowed) = allowed else {
-        return rwls(inst, req, init, None, w0, seed, budget);
-    };
     // Search on the core sub-instance: much shorter row lists, same answers.
     let map: Vec<u32> = (0..inst.n_cols() as u32)
         .filter(|&j| allowed[j as usize])

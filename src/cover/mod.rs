@@ -286,11 +286,17 @@ pub fn solve(instance: &SetCoverInstance, options: &CoverOptions) -> Result<Sele
     let start = Instant::now();
     let deadline = start + std::time::Duration::from_secs_f64(options.time_limit_s.min(1.0e7));
     let req = instance.requirements(options.k);
+    let job = Job {
+        inst: instance,
+        req: &req,
+        seed: options.seed,
+        deadline,
+    };
     let mut out = match options.method {
         Method::Greedy => greedy::solve(instance, &req),
-        Method::Sip => sip::solve(instance, &req, options.seed, deadline)?,
-        Method::Lagrangian => lagrangian::solve(instance, &req, options.seed, deadline),
-        Method::Exact => exact::solve(instance, &req, options.seed, deadline)?,
+        Method::Sip => sip::solve(&job)?,
+        Method::Lagrangian => lagrangian::solve(&job),
+        Method::Exact => exact::solve(&job)?,
     };
     out.columns.sort_unstable();
     out.columns.dedup();
@@ -325,6 +331,16 @@ pub fn solve(instance: &SetCoverInstance, options: &CoverOptions) -> Result<Sele
         elapsed_s: start.elapsed().as_secs_f64(),
         stages: out.stages,
     })
+}
+
+/// What every solver entry point is handed: the instance, the coverage required
+/// of each row, the random seed and the time limit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Job<'a> {
+    pub inst: &'a SetCoverInstance,
+    pub req: &'a [u32],
+    pub seed: u64,
+    pub deadline: Instant,
 }
 
 /// What a method hands back to [`solve`], which completes it into a [`Selection`].

@@ -71,7 +71,7 @@ use clarabel::solver::{
 use super::greedy::{remove_redundant, PartialCover};
 use super::lagrangian::{self, Dual};
 use super::residual::proves;
-use super::{CoverError, Method, RawSolution, SetCoverInstance, Stage};
+use super::{CoverError, Job, Method, RawSolution, SetCoverInstance, Stage};
 
 /// Integrality tolerance: `v_j` within this of 0 or 1 counts as integral.
 const TOL_INT: f64 = 1e-3;
@@ -627,12 +627,8 @@ fn greedy_fallback(greedy: Vec<u32>, cost: f64, err: &CoverError, t0: Instant) -
 }
 
 /// The SIP method: relaxation + QP sequence, rounding, then the shared polish.
-pub(crate) fn solve(
-    inst: &SetCoverInstance,
-    req: &[u32],
-    seed: u64,
-    deadline: Instant,
-) -> Result<RawSolution, CoverError> {
+pub(crate) fn solve(job: &Job) -> Result<RawSolution, CoverError> {
+    let (inst, req, seed, deadline) = (job.inst, job.req, job.seed, job.deadline);
     let t0 = Instant::now();
     let greedy = super::greedy::greedy_cover(inst, req);
     let greedy_cost = inst.cost_of(&greedy);
@@ -767,7 +763,13 @@ mod tests {
         )
         .unwrap();
         let req = inst.requirements(1);
-        let out = solve(&inst, &req, 0, far()).unwrap();
+        let out = solve(&Job {
+            inst: &inst,
+            req: &req,
+            seed: 0,
+            deadline: far(),
+        })
+        .unwrap();
         let mut cols = out.columns.clone();
         cols.sort_unstable();
         assert_eq!(cols, vec![1, 3]);
