@@ -528,12 +528,31 @@ pub fn run_on_views(
     // refused (or replaced by the fallback) below, with the whole report
     let tour = crate::traj::tour::of_problem(&problem);
     let solved = crate::traj::scvx::solve_unchecked(&problem, &tour, &settings);
-    let trajectory = match solved {
-        Ok(t) => t,
+    // A trajectory to fly, or the refusal (and the attempt, if any) to offer the fallback with.
+    let checked = match solved {
         Err(e @ TrajectoryError::Invalid { .. }) => return Err(PlanError::Trajectory(e)),
         Err(e) => {
             times.trajectory_s = t.elapsed().as_secs_f64();
-            let r = ctx.trajectory_error(&problem, &e);
+            Err((ctx.trajectory_error(&problem, &e), None))
+        }
+        Ok(trajectory) => {
+            times.verify_s = trajectory.timing.verify_s;
+            times.trajectory_s = t.elapsed().as_secs_f64() - times.verify_s;
+            match &trajectory.not_converged {
+                Some(nc) => Err((
+                    ctx.not_converged(&problem, &trajectory, nc),
+                    Some(trajectory),
+                )),
+                None if !refusal::exceeded(&trajectory).is_empty() => {
+                    Err((ctx.verification(&problem, &trajectory), Some(trajectory)))
+                }
+                None => Ok(trajectory),
+            }
+        }
+    };
+    let trajectory = match checked {
+        Ok(trajectory) => trajectory,
+        Err((r, attempt)) => {
             let parts = Parts {
                 views,
                 problem,
@@ -542,29 +561,9 @@ pub fn run_on_views(
                 settings,
                 t_all,
             };
-            return offer_fallback(scene, mission, opts, parts, r, None);
+            return offer_fallback(scene, mission, opts, parts, r, attempt);
         }
     };
-    times.verify_s = trajectory.timing.verify_s;
-    times.trajectory_s = t.elapsed().as_secs_f64() - times.verify_s;
-    let cause = match &trajectory.not_converged {
-        Some(nc) => Some(ctx.not_converged(&problem, &trajectory, nc)),
-        None if !refusal::exceeded(&trajectory).is_empty() => {
-            Some(ctx.verification(&problem, &trajectory))
-        }
-        None => None,
-    };
-    if let Some(r) = cause {
-        let parts = Parts {
-            views,
-            problem,
-            home_enu_m,
-            times,
-            settings,
-            t_all,
-        };
-        return offer_fallback(scene, mission, opts, parts, r, Some(trajectory));
-    }
     let t = Instant::now();
     let mut sampled = trajectory.sampled(mission.trajectory.sample_rate_hz);
     // detour waypoints (view ids past the selection) trigger no camera
@@ -883,15 +882,16 @@ fn gate_fallback(
 fn gate_settings(r: &mut refusal::Refusal, mission: &Mission, check: &str) {
     let g = &mission.geofence;
     let v = &mission.vehicle;
+    let num = |setting, x: f64, hint| (setting, refusal::num(x), hint);
     let (setting, current, hint) = match check {
-        "keep_out" => (
+        "keep_out" => num(
             "[geofence] min_keep_out_clearance_m",
-            refusal::num(g.min_keep_out_clearance_m),
+            g.min_keep_out_clearance_m,
             "the gate's least distance to a keep-out hull",
         ),
-        "max_agl" => (
+        "max_agl" => num(
             "[geofence] max_agl_m",
-            refusal::num(g.max_agl_m),
+            g.max_agl_m,
             "the gate's ceiling above the ground",
         ),
         "geofence" => (
@@ -899,24 +899,16 @@ fn gate_settings(r: &mut refusal::Refusal, mission: &Mission, check: &str) {
             "see the mission's [geofence]".to_string(),
             "the area the vehicle may fly in",
         ),
-        "speed" => (
+        "speed" => num(
             "[vehicle] max_speed_m_s",
-            refusal::num(v.max_speed_m_s),
+            v.max_speed_m_s,
             "the speed limit",
         ),
-        "tilt" => (
-            "[vehicle] max_tilt_deg",
-            refusal::num(v.max_tilt_deg),
-            "the tilt limit",
-        ),
-        "thrust" => (
-            "[vehicle] thrust_max_n",
-            refusal::num(v.thrust_max_n),
-            "the thrust limit",
-        ),
-        _ => (
+        "tilt" => num("[vehicle] max_tilt_deg", v.max_tilt_deg, "the tilt limit"),
+        "thrust" => num("[vehicle] thrust_max_n", v.thrust_max_n, "the thrust limit"),
+        _ => num(
             "[vehicle] max_rate_deg_s",
-            refusal::num(v.max_rate_deg_s),
+            v.max_rate_deg_s,
             "the yaw-rate limit (the body-rate limit)",
         ),
     };
