@@ -17,37 +17,41 @@ fn demo_plans_and_flies_the_builtin_scene_on_the_emulator() {
         text.contains("target: clusters [0]") && text.contains("keep-outs"),
         "{text}"
     );
-    for f in [
-        "ground.ply",
-        "clusters.ply",
-        "target.ply",
-        "scene.json",
-        "keep_outs.json",
+    // (stage folder, its files, the least size of each, bytes)
+    for (stage, files, min_len) in [
+        (
+            "scene",
+            [
+                "ground.ply",
+                "clusters.ply",
+                "target.ply",
+                "scene.json",
+                "keep_outs.json",
+            ],
+            1000,
+        ),
+        (
+            "views",
+            [
+                "candidates.json",
+                "viewability.mtx",
+                "coverage.json",
+                "coverage.ply",
+                "views.json",
+            ],
+            100,
+        ),
     ] {
-        let p = out.join("scene").join(f);
-        assert!(
-            std::fs::metadata(&p)
-                .map(|m| m.len() > 1000)
-                .unwrap_or(false),
-            "{} missing or tiny",
-            p.display()
-        );
-    }
-    for f in [
-        "candidates.json",
-        "viewability.mtx",
-        "coverage.json",
-        "coverage.ply",
-        "views.json",
-    ] {
-        let p = out.join("views").join(f);
-        assert!(
-            std::fs::metadata(&p)
-                .map(|m| m.len() > 100)
-                .unwrap_or(false),
-            "{} missing or tiny",
-            p.display()
-        );
+        for f in files {
+            let p = out.join(stage).join(f);
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > min_len)
+                    .unwrap_or(false),
+                "{} missing or tiny",
+                p.display()
+            );
+        }
     }
     // the demo's views report runs the mission's method only (the greedy /
     // SIP comparison belongs to `scanplan views`)

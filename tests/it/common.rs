@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -13,6 +13,8 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use nalgebra::Point3;
 use scanplan::frames::{Geodetic, LocalFrame};
+use scanplan::mavlink_out::synthetic::orbit;
+use scanplan::mavlink_out::{resample, SetpointConfig, SetpointStream};
 use scanplan::scene::keepout::KeepOutKind;
 use scanplan::scene::pipeline::Scene;
 use scanplan::traj::PlannedView;
@@ -179,29 +181,39 @@ pub fn frame_bytes(msg: &MavMessage) -> Vec<u8> {
     raw.raw_bytes().to_vec()
 }
 
+// The emulator's interop tests ask the same question of python3.
+#[path = "../../sitl/tests/it/pymavlink.rs"]
+mod pymavlink_check;
+
 /// Whether python3 can import pymavlink (the independent MAVLink side); pip
 /// installs it once if not. Says so on stderr when the interop tests skip.
 pub fn pymavlink() -> bool {
-    static OK: OnceLock<bool> = OnceLock::new();
-    *OK.get_or_init(|| {
-        let has = || {
-            Command::new("python3")
-                .args(["-c", "import pymavlink"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        if has() {
-            return true;
-        }
-        let _ = Command::new("python3")
-            .args(["-m", "pip", "install", "--quiet", "pymavlink>=2.4.41"])
-            .status();
-        if has() {
-            return true;
-        }
-        eprintln!("\n!! SKIPPING pymavlink interop tests: python3 cannot import pymavlink !!\n");
-        false
-    })
+    pymavlink_check::pymavlink_available()
+}
+
+/// Arms the vehicle on `link`, takes off to 10 m and returns the setpoints of a
+/// 30 s orbit of 10 m radius at 10 m to stream next (the offboard-loss tests).
+pub fn airborne_orbit_stream(link: &mut scanplan::link::Link) -> SetpointStream {
+    link.arm(Duration::from_secs(10)).unwrap();
+    link.takeoff(10.0, 30.0).unwrap();
+    resample(
+        &orbit(10.0, 10.0, 30.0, 0),
+        &frame(),
+        &SetpointConfig::default(),
+    )
+    .unwrap()
+}
+
+/// Asserts that a finished command exited 0; its status, stdout and stderr are the
+/// message otherwise.
+pub fn assert_success(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// A script of `tests/it/py/`.

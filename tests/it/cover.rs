@@ -3,6 +3,8 @@ use scanplan::cover::{
     check_cover, orlib, solve, CoverError, CoverOptions, CoverReport, Method, SetCoverInstance,
 };
 
+use crate::common::assert_success;
+
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/setcover/");
 
 fn load(name: &str, costs: orlib::Costs) -> SetCoverInstance {
@@ -106,12 +108,7 @@ fn cli_sip_with_half_a_second_prints_a_cover() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "exit {:?}: {stdout}{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     assert!(stdout.contains("cover verified"), "{stdout}");
 }
 

@@ -31,7 +31,8 @@ use scanplan_sitl::sim::{Sim, SimConfig};
 use scanplan_sitl::Personality;
 
 use crate::common::{
-    frame, frame_bytes, py_script, pymavlink, raw_vehicle, scanplan, udpout, Emulator,
+    airborne_orbit_stream, assert_success, frame, frame_bytes, py_script, pymavlink, raw_vehicle,
+    scanplan, udpout, Emulator,
 };
 
 fn sitl(personality: Personality, tweak: impl FnOnce(&mut SimConfig)) -> Emulator {
@@ -132,11 +133,7 @@ fn golden_frames_match_pymavlink_byte_for_byte() {
         .arg("golden")
         .output()
         .expect("python3");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout
         .lines()
@@ -754,11 +751,7 @@ fn cli_export_upload_and_bad_input() {
         .arg(dir.path())
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     for f in [
         "mission.plan",
         "mission.waypoints",
@@ -803,11 +796,7 @@ fn cli_export_upload_and_bad_input() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     assert!(
         stdout.contains("verified") && stdout.contains("ArduPilot"),
         "{stdout}"
@@ -968,14 +957,7 @@ fn upload_and_verify_survive_a_lossy_duplicating_link() {
 fn offboard_stream_stops_when_telemetry_stops() {
     let mut v = sitl(Personality::Px4, |c| c.prearm_settle_s = 0.5);
     let mut link = link_to(v.port);
-    link.arm(Duration::from_secs(10)).unwrap();
-    link.takeoff(10.0, 30.0).unwrap();
-    let stream = resample(
-        &orbit(10.0, 10.0, 30.0, 0),
-        &frame(),
-        &SetpointConfig::default(),
-    )
-    .unwrap();
+    let stream = airborne_orbit_stream(&mut link);
     // Kill the vehicle 1 s into the stream.
     let vstop = v.stop.clone();
     let th = v.thread.take();
@@ -1023,11 +1005,7 @@ fn cli_stream_stops_cleanly_on_ctrl_c() {
     }
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     assert!(stdout.contains("interrupted"), "{stdout}");
     assert!(stdout.contains("\"interrupted\": true"), "{stdout}");
 }

@@ -25,6 +25,12 @@ fn first_error_line(stderr: &str) -> &str {
         .unwrap_or_else(|| panic!("no error line in {stderr}"))
 }
 
+/// Asserts that `text` contains `needle`; the whole text is the message otherwise.
+#[track_caller]
+fn says(text: &str, needle: &str) {
+    assert!(text.contains(needle), "{needle:?} not in:\n{text}");
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -61,12 +67,12 @@ fn not_converged_refusal_says_nu_iterations_nodes_and_the_settings() {
             && first.contains("after 2 iterations at N = "),
         "{first}"
     );
-    assert!(err.contains("[trajectory] max_iterations = 2  ("), "{err}");
-    assert!(err.contains("[trajectory] nodes = 30  (N = "), "{err}");
-    assert!(err.contains("scanplan plan --nodes-per-view = 10"), "{err}");
-    assert!(
-        err.contains("no waypoint fallback: --strict: the waypoint fallback is not offered"),
-        "{err}"
+    says(&err, "[trajectory] max_iterations = 2  (");
+    says(&err, "[trajectory] nodes = 30  (N = ");
+    says(&err, "scanplan plan --nodes-per-view = 10");
+    says(
+        &err,
+        "no waypoint fallback: --strict: the waypoint fallback is not offered",
     );
     assert_user_terms(&err);
     let out = dir.path().join("out");
@@ -94,15 +100,10 @@ fn not_converged_without_strict_writes_the_gate_checked_fallback_with_exit_4() {
     let (r, stdout, err) = plan_cli(dir.path(), &builtin_toml_with(NOT_CONVERGED), &[]);
     assert_eq!(r.status.code(), Some(4), "{err}\n{stdout}");
     assert!(stdout.starts_with("plan: FALLBACK"), "{stdout}");
-    assert!(stdout.contains("SCvx did not converge"), "{stdout}");
-    assert!(
-        stdout.contains("safety gate:") && stdout.contains("passed"),
-        "{stdout}"
-    );
-    assert!(
-        err.contains("warning: using the waypoint FALLBACK"),
-        "{err}"
-    );
+    says(&stdout, "SCvx did not converge");
+    says(&stdout, "safety gate:");
+    says(&stdout, "passed");
+    says(&err, "warning: using the waypoint FALLBACK");
     let out = dir.path().join("out");
     let j = json(&out.join("plan.json"));
     assert_eq!(j["kind"], "fallback");
@@ -149,7 +150,7 @@ fn dry_run_flies_the_fallback_and_exits_4() {
         out.contains("safety gate: ") && out.contains(": passed"),
         "{out}"
     );
-    assert!(out.contains("→ PASS"), "{out}");
+    says(&out, "→ PASS");
     let j = json(&dir.path().join("out/dryrun/dryrun.json"));
     assert_eq!(j["captures"]["captured"], j["captures"]["triggers"], "{j}");
 }
@@ -165,11 +166,8 @@ fn unreachable_refusal_names_the_leg_and_the_segment_time_setting() {
         first.starts_with("the trajectory cannot be planned: ") && first.contains("the leg "),
         "{first}"
     );
-    assert!(
-        err.contains("[trajectory] segment_time_max_s = 0.06  ("),
-        "{err}"
-    );
-    assert!(err.contains("[trajectory] nodes = 30"), "{err}");
+    says(&err, "[trajectory] segment_time_max_s = 0.06  (");
+    says(&err, "[trajectory] nodes = 30");
     let j = json(&dir.path().join("out/plan_refused.json"));
     assert_eq!(j["refusal"]["kind"], "unreachable");
     assert!(j["plan"].is_null(), "no SCvx run");
@@ -196,7 +194,7 @@ fn a_fallback_that_fails_the_safety_gate_is_not_offered() {
         ),
         "{err}"
     );
-    assert!(err.contains("[geofence] max_agl_m = 1  ("), "{err}");
+    says(&err, "[geofence] max_agl_m = 1  (");
     let out = dir.path().join("out");
     assert!(!out.join("plan.json").exists());
     let j = json(&out.join("plan_refused.json"));
@@ -262,11 +260,8 @@ fn verification_refusal_names_the_view_its_angle_in_degrees_and_the_settings() {
     );
     assert!(r.cause.starts_with(&want), "{}\nwant {want}", r.cause);
     let s = settings_text(&r);
-    assert!(s.contains("[trajectory] view_look_deg = 10\n"), "{s}");
-    assert!(
-        s.contains("[trajectory.tolerances] view_look_deg = 0.2865\n"),
-        "{s}"
-    );
+    says(&s, "[trajectory] view_look_deg = 10\n");
+    says(&s, "[trajectory.tolerances] view_look_deg = 0.2865\n");
     assert_user_terms(&r.to_string());
 }
 
@@ -332,7 +327,7 @@ fn not_converged_on_a_buffer_names_the_view_and_the_view_look_setting() {
     );
     let s = settings_text(&r);
     assert!(s.starts_with("[trajectory] max_iterations = 40\n"), "{s}");
-    assert!(s.contains("[trajectory] view_look_deg = 10\n"), "{s}");
+    says(&s, "[trajectory] view_look_deg = 10\n");
     // a keep-out buffer: the cluster
     let nc = NotConverged {
         constraint: "keep_out[0] (node 5)".into(),
@@ -383,12 +378,9 @@ fn solver_failure_names_the_iteration_the_status_and_coincident_views() {
         r.constraints
     );
     let s = settings_text(&r);
-    assert!(s.contains("[trajectory] nodes = 30\n"), "{s}");
-    assert!(s.contains("scanplan plan --nodes-per-view = 10\n"), "{s}");
-    assert!(
-        s.contains("[trajectory] segment_time_min_s = 0.05\n"),
-        "{s}"
-    );
+    says(&s, "[trajectory] nodes = 30\n");
+    says(&s, "scanplan plan --nodes-per-view = 10\n");
+    says(&s, "[trajectory] segment_time_min_s = 0.05\n");
 }
 
 #[test]
@@ -405,11 +397,8 @@ fn no_start_refusal_names_the_keep_outs_and_start_m() {
     let k = &scene().keep_outs[0];
     assert!(r.constraints[0].starts_with(&format!("the keep-out of cluster {} (", k.cluster_id)));
     let s = settings_text(&r);
-    assert!(
-        s.contains("[trajectory] start_m = not set (chosen by plan)\n"),
-        "{s}"
-    );
-    assert!(s.contains("[scene.keep_out] margin_m = 2\n"), "{s}");
+    says(&s, "[trajectory] start_m = not set (chosen by plan)\n");
+    says(&s, "[scene.keep_out] margin_m = 2\n");
 }
 
 #[test]
@@ -418,22 +407,27 @@ fn verification_tolerances_are_mission_settings_with_the_same_defaults() {
         TolerancesSection::default().tolerances(),
         Tolerances::default(),
     );
-    let pairs = [
-        (d.check_dt_s, t.check_dt_s),
-        (d.keep_out_m, t.keep_out_m),
-        (d.line_of_sight, t.line_of_sight),
-        (d.speed_m_s, t.speed_m_s),
-        (d.rate_rad_s, t.rate_rad_s),
-        (d.tilt_rad, t.tilt_rad),
-        (d.altitude_m, t.altitude_m),
-        (d.defect_m, t.defect_m),
-        (d.defect_q, t.defect_q),
-        (d.view_m, t.view_m),
-        (d.view_rad, t.view_rad),
-        (d.control_rel, t.control_rel),
-    ];
-    for (a, b) in pairs {
-        assert!((a - b).abs() <= 1e-15 * b.abs(), "{a} vs {b}");
+    // (field, the mission's default, the code's default) of every tolerance.
+    macro_rules! both {
+        ($($f:ident),*) => {
+            [$((stringify!($f), d.$f, t.$f)),*]
+        };
+    }
+    for (field, a, b) in both!(
+        check_dt_s,
+        keep_out_m,
+        line_of_sight,
+        speed_m_s,
+        rate_rad_s,
+        tilt_rad,
+        altitude_m,
+        defect_m,
+        defect_q,
+        view_m,
+        view_rad,
+        control_rel
+    ) {
+        assert!((a - b).abs() <= 1e-15 * b.abs(), "{field}: {a} vs {b}");
     }
     let dir = tempfile::tempdir().unwrap();
     let m = dir.path().join("m.toml");

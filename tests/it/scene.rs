@@ -237,27 +237,18 @@ fn mission_typo_is_reported_with_line_and_key() {
         msg.contains("m.toml") && msg.contains("line 7") && msg.contains("cell_size"),
         "{msg}"
     );
-    let err = Mission::from_toml_str(
-        "[scene]\nvoxel_m = \"big\"\n",
-        "m.toml".as_ref(),
-        ".".as_ref(),
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("line 2"), "{err}");
-    let err = Mission::from_toml_str(
-        "[scene.ground]\ncell_m = -1.0\n",
-        "m.toml".as_ref(),
-        ".".as_ref(),
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("scene.ground.cell_m"), "{err}");
-    let err = Mission::from_toml_str(
-        "[scene.target]\nselect = \"nearest\"\n",
-        "m.toml".as_ref(),
-        ".".as_ref(),
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("scene.target.point"), "{err}");
+    // (mission text, what its error names)
+    for (text, names) in [
+        ("[scene]\nvoxel_m = \"big\"\n", "line 2"),
+        ("[scene.ground]\ncell_m = -1.0\n", "scene.ground.cell_m"),
+        (
+            "[scene.target]\nselect = \"nearest\"\n",
+            "scene.target.point",
+        ),
+    ] {
+        let err = Mission::from_toml_str(text, "m.toml".as_ref(), ".".as_ref()).unwrap_err();
+        assert!(err.to_string().contains(names), "{text:?}: {err}");
+    }
 }
 
 fn mission(name: &str) -> Mission {

@@ -517,36 +517,31 @@ fn err_text_has_line(path: &Path, what: &str) -> bool {
         .contains(what)
 }
 
+/// A NaN or inf coordinate in binary PLY, ASCII PLY and ASCII PCD: the point's index, and
+/// the line where the format has lines.
 #[test]
-fn nan_coordinate_in_ply_binary_and_ascii() {
+fn non_finite_coordinate_in_ply_and_pcd() {
     let dir = tempfile::tempdir().unwrap();
     let pts = [
         ([1.0, 2.0, 3.0], [1, 2, 3]),
         ([4.0, f64::NAN, 6.0], [4, 5, 6]),
     ];
-    let path = write(dir.path(), "nan.ply", &binary_ply(false, &pts, 2));
-    let err = read_err(&path);
-    assert_eq!(non_finite_at(&err), Some((1, None)), "{err}");
-
-    let path = write(
-        dir.path(),
-        "nan_ascii.ply",
-        b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 2\n",
-    );
-    let err = read_err(&path);
-    assert_eq!(non_finite_at(&err), Some((1, Some(9))), "{err}");
-}
-
-#[test]
-fn inf_coordinate_in_pcd_ascii() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = write(
-        dir.path(),
-        "inf.pcd",
-        b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n1 inf 3\n",
-    );
-    let err = read_err(&path);
-    assert_eq!(non_finite_at(&err), Some((1, Some(11))), "{err}");
+    for (name, bytes, at) in [
+        ("nan.ply", binary_ply(false, &pts, 2), (1, None)),
+        (
+            "nan_ascii.ply",
+            b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 2\n".to_vec(),
+            (1, Some(9)),
+        ),
+        (
+            "inf.pcd",
+            b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n1 inf 3\n".to_vec(),
+            (1, Some(11)),
+        ),
+    ] {
+        let err = read_err(&write(dir.path(), name, &bytes));
+        assert_eq!(non_finite_at(&err), Some(at), "{name}: {err}");
+    }
 }
 
 #[test]

@@ -23,13 +23,16 @@ use scanplan::link::signing::{LinkSigning, SigningKey};
 use scanplan::link::{Link, LinkConfig, LinkError};
 use scanplan::mavlink_out::mission::MissionItem;
 use scanplan::mavlink_out::synthetic::orbit;
-use scanplan::mavlink_out::{build_mission, resample, Flavour, MissionConfig, SetpointConfig};
+use scanplan::mavlink_out::{build_mission, Flavour, MissionConfig};
 use scanplan_sitl::server::{RunSummary, ServerConfig};
 use scanplan_sitl::signing::{sign_frame, timestamp_now, SigningConfig, STALE_LIMIT};
 use scanplan_sitl::sim::SimConfig;
 use scanplan_sitl::{FlightMode as SimMode, Personality};
 
-use crate::common::{frame, py_script, pymavlink, raw_vehicle, scanplan, Emulator};
+use crate::common::{
+    airborne_orbit_stream, assert_success, frame, py_script, pymavlink, raw_vehicle, scanplan,
+    Emulator,
+};
 
 #[path = "../../examples/fault_matrix/matrix.rs"]
 mod matrix;
@@ -291,11 +294,7 @@ fn cli_upload_with_a_signing_key_to_a_vehicle_that_requires_it() {
         .arg(&key)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("uploaded and verified"));
     let (sum, mission, _) = emu.finish();
     assert!(!mission.is_empty());
@@ -424,14 +423,7 @@ fn px4_offboard_loss_falls_back_to_hold_and_the_streamer_reports_it() {
         },
     );
     link.discover(None, Duration::from_secs(5)).unwrap();
-    link.arm(Duration::from_secs(10)).unwrap();
-    link.takeoff(10.0, 30.0).unwrap();
-    let stream = resample(
-        &orbit(10.0, 10.0, 30.0, 0),
-        &frame(),
-        &SetpointConfig::default(),
-    )
-    .unwrap();
+    let stream = airborne_orbit_stream(&mut link);
     // Cut the GCS → vehicle direction 1.5 s into the stream (telemetry keeps flowing).
     let cut = emu.cut.clone();
     let cutter = std::thread::spawn(move || {
@@ -497,22 +489,35 @@ fn other_gcs_sets_mode(port: u16, flavour: Flavour, mode: FlightMode) {
     sock.send_to(f.raw_bytes(), ("127.0.0.1", port)).unwrap();
 }
 
-#[test]
-fn leaving_auto_during_a_mission_is_reported_by_the_monitor() {
+/// An emulator of `p` (pre-arm settle 0.5 s, time sped up by `speedup`) and a link to it
+/// that has uploaded `plan(flavour, radius_m, views)` and started it (`fly_mission`).
+fn flying_mission(
+    p: Personality,
+    flavour: Flavour,
+    speedup: f64,
+    radius_m: f64,
+    views: usize,
+) -> (Emu, Link, Vec<MissionItem>) {
     let emu = Emu::start(
-        Personality::Px4,
+        p,
         |c| {
             c.prearm_settle_s = 0.5;
-            c.speedup = 4.0;
+            c.speedup = speedup;
         },
         |_| {},
     );
     let mut link = connect(emu.port, LinkConfig::default());
     link.discover(None, Duration::from_secs(5)).unwrap();
-    let items = plan(Flavour::Px4, 20.0, 4);
+    let items = plan(flavour, radius_m, views);
     link.upload(&items, MavMissionType::MAV_MISSION_TYPE_MISSION)
         .unwrap();
     link.fly_mission(Duration::from_secs(10)).unwrap();
+    (emu, link, items)
+}
+
+#[test]
+fn leaving_auto_during_a_mission_is_reported_by_the_monitor() {
+    let (emu, mut link, items) = flying_mission(Personality::Px4, Flavour::Px4, 4.0, 20.0, 4);
     assert!(link
         .wait_mode(FlightMode::Mission, Duration::from_secs(5))
         .unwrap());
@@ -542,20 +547,8 @@ fn leaving_auto_during_a_mission_is_reported_by_the_monitor() {
 
 #[test]
 fn monitor_follows_a_mission_to_its_end() {
-    let emu = Emu::start(
-        Personality::ArduPilot,
-        |c| {
-            c.prearm_settle_s = 0.5;
-            c.speedup = 10.0;
-        },
-        |_| {},
-    );
-    let mut link = connect(emu.port, LinkConfig::default());
-    link.discover(None, Duration::from_secs(5)).unwrap();
-    let items = plan(Flavour::ArduPilot, 15.0, 2);
-    link.upload(&items, MavMissionType::MAV_MISSION_TYPE_MISSION)
-        .unwrap();
-    link.fly_mission(Duration::from_secs(10)).unwrap();
+    let (_emu, mut link, items) =
+        flying_mission(Personality::ArduPilot, Flavour::ArduPilot, 10.0, 15.0, 2);
     let r = link
         .monitor_mission(&items, Duration::from_secs(120), Duration::from_secs(3))
         .expect("mission flown to its end");

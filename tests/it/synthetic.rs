@@ -117,23 +117,19 @@ fn courtyards_arches_and_bridges_are_open_underneath() {
                 ]
             }
             _ => {
-                let x0 = wings
-                    .iter()
-                    .map(|b| b.min_m[0])
-                    .fold(f64::INFINITY, f64::min);
-                let x1 = wings
-                    .iter()
-                    .map(|b| b.max_m[0])
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let y0 = wings
-                    .iter()
-                    .map(|b| b.min_m[1])
-                    .fold(f64::INFINITY, f64::min);
-                let y1 = wings
-                    .iter()
-                    .map(|b| b.max_m[1])
-                    .fold(f64::NEG_INFINITY, f64::max);
-                [0.5 * (x0 + x1), 0.5 * (y0 + y1)]
+                // The middle of the wings' extent along axis `k`.
+                let mid = |k: usize| {
+                    let lo = wings
+                        .iter()
+                        .map(|b| b.min_m[k])
+                        .fold(f64::INFINITY, f64::min);
+                    let hi = wings
+                        .iter()
+                        .map(|b| b.max_m[k])
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    0.5 * (lo + hi)
+                };
+                [mid(0), mid(1)]
             }
         };
         let (sn, cs) = t.yaw_rad.sin_cos();
