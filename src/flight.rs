@@ -192,35 +192,13 @@ pub struct UploadSummary {
     pub safety: SafetyReport,
 }
 
-/// Connects to `address`, discovers the vehicle (within `discover`), builds
-/// the mission for the vehicle's own flavour, uploads it and verifies it by
-/// download. The safety gate runs first: a refused plan never opens the
-/// link. With `guard.fence`, the fence items follow (mission_type FENCE,
-/// verified too).
-pub fn upload(
-    address: &str,
-    sysid: Option<u8>,
-    discover: Duration,
-    traj: &SampledTrajectory,
-    frame: LocalFrame,
-    mission: &MissionConfig,
-    guard: &Guard,
-) -> Result<(Link, MissionPlan, UploadSummary), FlightError> {
-    upload_with(
-        address,
-        LinkConfig::default(),
-        sysid,
-        discover,
-        traj,
-        frame,
-        mission,
-        guard,
-    )
-}
-
-/// [`upload`] over a link opened with `link_cfg` (e.g. with signing).
+/// Connects to `address` over a link opened with `link_cfg` (e.g. with signing),
+/// discovers the vehicle (within `discover`), builds the mission for the
+/// vehicle's own flavour, uploads it and verifies it by download. The safety
+/// gate runs first: a refused plan never opens the link. With `guard.fence`,
+/// the fence items follow (mission_type FENCE, verified too).
 #[allow(clippy::too_many_arguments)]
-pub fn upload_with(
+pub fn upload(
     address: &str,
     link_cfg: LinkConfig,
     sysid: Option<u8>,

@@ -10,7 +10,7 @@ use mavlink::dialects::ardupilotmega::{MavCmd, MavFrame, MavMessage, MavMissionT
 use nalgebra::{Point3, Vector3};
 use scanplan::flight::{self, FlightError, Guard};
 use scanplan::frames::{e7_to_deg, Geodetic};
-use scanplan::link::Link;
+use scanplan::link::{Link, LinkConfig};
 use scanplan::mavlink_out::fence::build_fence;
 use scanplan::mavlink_out::synthetic::orbit;
 use scanplan::mavlink_out::{Flavour, MissionConfig};
@@ -20,7 +20,7 @@ use scanplan::scene::keepout::{keep_out_zone, KeepOut, KeepOutKind};
 use scanplan::traj::{SampledTrajectory, TrajectorySample};
 use scanplan_sitl::Personality;
 
-use crate::common::{frame, frame_bytes, pymavlink, udpout, Emulator};
+use crate::common::{assert_success, frame, frame_bytes, pymavlink, udpout, Emulator};
 
 /// A box of points [lo, hi] (5 per side) as a keep-out with `margin_m`.
 fn box_zone(id: usize, lo: [f64; 3], hi: [f64; 3], margin_m: f64) -> KeepOut {
@@ -420,11 +420,7 @@ print(json.dumps(out))
         .write_all(hex.join("\n").as_bytes())
         .unwrap();
     let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let got: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(got.len(), items.len());
     for (g, m) in got.iter().zip(&items) {
@@ -459,6 +455,7 @@ fn flight_upload_gates_then_uploads_mission_and_fence() {
         let addr = udpout(v.port);
         let (mut link, plan, s) = flight::upload(
             &addr,
+            LinkConfig::default(),
             None,
             Duration::from_secs(5),
             &traj,
@@ -504,6 +501,7 @@ fn a_refused_plan_never_reaches_the_vehicle() {
     let addr = udpout(v.port);
     let e = flight::upload(
         &addr,
+        LinkConfig::default(),
         None,
         Duration::from_secs(5),
         &orbit(20.0, 10.0, 60.0, 4),

@@ -130,7 +130,7 @@ fn run_upload(
     let link_cfg = link.link_config()?;
     let (traj, out, mc, mut guard) = source.build()?;
     guard.home_tolerance_m = link.home_tolerance_m();
-    let (l, p, summary) = flight::upload_with(
+    let (l, p, summary) = flight::upload(
         &link.connect,
         link_cfg,
         link.sysid,
