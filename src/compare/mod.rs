@@ -747,40 +747,26 @@ pub fn samples_of_scvx(traj: &Trajectory, rate_hz: f64) -> Vec<PathSample> {
     let mut out: Vec<PathSample> = Vec::new();
     let mut next_t = 0.0;
     let n_seg = traj.segment_dt_s.len();
-    for k in 0..n_seg {
-        let dt = traj.segment_dt_s[k];
-        let t0 = traj.node_times_s[k];
-        let steps = (dt / 0.005).ceil().max(1.0) as usize;
-        let last = k + 1 == n_seg;
-        crate::traj::discretize::propagate(
-            &traj.model,
-            &traj.states[k],
-            &traj.controls[k],
-            &traj.controls[k + 1],
-            dt,
-            steps,
-            |t, x, u| {
-                let ts = t0 + t;
-                let end = last && (dt - t).abs() < 1e-9;
-                if ts + 1e-9 < next_t && !end {
-                    return;
-                }
-                next_t = ts + 1.0 / rate;
-                let qv = Vector4::new(x[6], x[7], x[8], x[9]);
-                let r = rotation(&(qv / qv.norm()));
-                let zb = r * Vector3::z();
-                out.push(PathSample {
-                    t_s: ts,
-                    position_m: Point3::new(x[0], x[1], x[2]),
-                    velocity_m_s: Vector3::new(x[3], x[4], x[5]),
-                    camera_dir: r * Vector3::x(),
-                    thrust_n: u[0],
-                    tilt_rad: zb.z.clamp(-1.0, 1.0).acos(),
-                    rate_rad_s: Vector3::new(x[10], x[11], x[12]).norm(),
-                });
-            },
-        );
-    }
+    traj.propagate_segments(0.005, |k, t, x, u| {
+        let ts = traj.node_times_s[k] + t;
+        let end = k + 1 == n_seg && (traj.segment_dt_s[k] - t).abs() < 1e-9;
+        if ts + 1e-9 < next_t && !end {
+            return;
+        }
+        next_t = ts + 1.0 / rate;
+        let qv = Vector4::new(x[6], x[7], x[8], x[9]);
+        let r = rotation(&(qv / qv.norm()));
+        let zb = r * Vector3::z();
+        out.push(PathSample {
+            t_s: ts,
+            position_m: Point3::new(x[0], x[1], x[2]),
+            velocity_m_s: Vector3::new(x[3], x[4], x[5]),
+            camera_dir: r * Vector3::x(),
+            thrust_n: u[0],
+            tilt_rad: zb.z.clamp(-1.0, 1.0).acos(),
+            rate_rad_s: Vector3::new(x[10], x[11], x[12]).norm(),
+        });
+    });
     out
 }
 

@@ -118,10 +118,25 @@ impl Trajectory {
     /// with their times.
     pub fn dense(&self) -> Vec<(f64, State, Control)> {
         let mut fine = Vec::new();
+        self.propagate_segments(DENSE_STEP_S, |k, t, x, u| {
+            if t > 0.0 || k == 0 {
+                fine.push((self.node_times_s[k] + t, *x, *u));
+            }
+        });
+        fine
+    }
+
+    /// Each segment's node state propagated by the nonlinear dynamics under the
+    /// FOH controls, in equal steps of at most `max_step_s`: `visit(k, t, x, u)`
+    /// at `t` s into segment `k`, from 0 (the node) to the segment's end.
+    pub fn propagate_segments(
+        &self,
+        max_step_s: f64,
+        mut visit: impl FnMut(usize, f64, &State, &Control),
+    ) {
         for k in 0..self.segment_dt_s.len() {
             let dt = self.segment_dt_s[k];
-            let t0 = self.node_times_s[k];
-            let steps = (dt / DENSE_STEP_S).ceil().max(1.0) as usize;
+            let steps = (dt / max_step_s).ceil().max(1.0) as usize;
             propagate(
                 &self.model,
                 &self.states[k],
@@ -129,14 +144,9 @@ impl Trajectory {
                 &self.controls[k + 1],
                 dt,
                 steps,
-                |t, x, u| {
-                    if t > 0.0 || k == 0 {
-                        fine.push((t0 + t, *x, *u));
-                    }
-                },
+                |t, x, u| visit(k, t, x, u),
             );
         }
-        fine
     }
 
     /// The trajectory resampled at `rate_hz` (linear interpolation of
