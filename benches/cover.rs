@@ -24,7 +24,10 @@ fn load(name: &str, unicost: bool) -> SetCoverInstance {
     orlib::read(format!("{DATA}{name}.txt"), costs).expect("OR-Library instance")
 }
 
+/// Benchmarks `method` on instance `name`, with unit costs when `unicost` and always on
+/// the cyclic and clique sets (unicost by nature).
 fn run(bencher: Bencher, name: &str, unicost: bool, method: Method) {
+    let unicost = unicost || name.starts_with("scpcyc") || name.starts_with("scpclr");
     let inst = load(name, unicost);
     let opts = CoverOptions {
         method,
@@ -36,32 +39,17 @@ fn run(bencher: Bencher, name: &str, unicost: bool, method: Method) {
 
 #[divan::bench(args = INSTANCES, sample_count = 3, sample_size = 1)]
 fn greedy(bencher: Bencher, name: &str) {
-    run(
-        bencher,
-        name,
-        name.starts_with("scpcyc") || name.starts_with("scpclr"),
-        Method::Greedy,
-    );
+    run(bencher, name, false, Method::Greedy);
 }
 
 #[divan::bench(args = INSTANCES, sample_count = 3, sample_size = 1)]
 fn lagrangian(bencher: Bencher, name: &str) {
-    run(
-        bencher,
-        name,
-        name.starts_with("scpcyc") || name.starts_with("scpclr"),
-        Method::Lagrangian,
-    );
+    run(bencher, name, false, Method::Lagrangian);
 }
 
 #[divan::bench(args = INSTANCES, sample_count = 2, sample_size = 1)]
 fn sip(bencher: Bencher, name: &str) {
-    run(
-        bencher,
-        name,
-        name.starts_with("scpcyc") || name.starts_with("scpclr"),
-        Method::Sip,
-    );
+    run(bencher, name, false, Method::Sip);
 }
 
 #[divan::bench(args = INSTANCES, sample_count = 3, sample_size = 1)]

@@ -154,6 +154,11 @@ mod tests {
         ]
     }
 
+    /// The floor cell as seen by every one of `cams`.
+    fn floor_seen_by(cams: &[[f64; 3]], c: &Criteria) -> Vec<CellGeometry> {
+        per_cell(&[floor_cell()], cams, &vec![vec![0]; cams.len()], c)
+    }
+
     #[test]
     fn three_cameras_twenty_degrees_apart_reconstruct_a_cell() {
         let cams = [camera(0.0, 60.0), camera(20.0, 60.0), camera(40.0, 60.0)];
@@ -172,28 +177,19 @@ mod tests {
     fn grazing_coincident_or_too_few_images_do_not() {
         let c = Criteria::default();
         // Two good images are not three.
-        let two = per_cell(
-            &[floor_cell()],
-            &[camera(0.0, 60.0), camera(30.0, 60.0)],
-            &[vec![0], vec![0]],
-            &c,
-        );
+        let two = floor_seen_by(&[camera(0.0, 60.0), camera(30.0, 60.0)], &c);
         assert!(!two[0].reconstructable(&c));
         // Three from (almost) the same place: no parallax.
-        let same = per_cell(
-            &[floor_cell()],
+        let same = floor_seen_by(
             &[camera(0.0, 60.0), camera(1.0, 60.0), camera(2.0, 60.0)],
-            &[vec![0], vec![0], vec![0]],
             &c,
         );
         assert_eq!(same[0].images, 3);
         assert!(same[0].best_angle_deg.unwrap() < 5.0);
         assert!(!same[0].reconstructable(&c));
         // Grazing rays (10° above the floor: 80° incidence) do not count.
-        let grazing = per_cell(
-            &[floor_cell()],
+        let grazing = floor_seen_by(
             &[camera(0.0, 10.0), camera(20.0, 10.0), camera(40.0, 10.0)],
-            &[vec![0], vec![0], vec![0]],
             &c,
         );
         assert_eq!(grazing[0].images, 0);

@@ -196,7 +196,6 @@ fn rows_table(id: &str, title: &str, rows: &[(&str, String)]) -> String {
 fn plan_table(r: &PlanReport, plan: &PlanOutcome) -> String {
     let f = &r.flight;
     let ip = &r.in_passing;
-    let t = &plan.times;
     rows_table(
         "plan",
         "Plan",
@@ -230,7 +229,10 @@ fn plan_table(r: &PlanReport, plan: &PlanOutcome) -> String {
                     r.converged
                 ),
             ),
-            ("planning wall time, s", format!("{:.1}", t.total_s)),
+            (
+                "planning wall time, s",
+                format!("{:.1}", plan.times.total_s),
+            ),
         ],
     )
 }

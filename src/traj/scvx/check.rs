@@ -46,12 +46,16 @@ fn check_limits(p: &TrajectoryProblem) -> Result<(), TrajectoryError> {
     for (i, j) in v.inertia_diag_kg_m2.iter().enumerate() {
         positive(&format!("vehicle.inertia_diag_kg_m2[{i}]"), *j)?;
     }
-    positive("vehicle.thrust_max_n", v.thrust_max_n)?;
-    positive("vehicle.max_tilt_rad", v.max_tilt_rad)?;
-    positive("vehicle.max_speed_m_s", v.max_speed_m_s)?;
-    positive("vehicle.max_rate_rad_s", v.max_rate_rad_s)?;
-    positive("vehicle.max_torque_nm", v.max_torque_nm)?;
-    positive("vehicle.max_thrust_rate_n_s", v.max_thrust_rate_n_s)?;
+    for (name, x) in [
+        ("vehicle.thrust_max_n", v.thrust_max_n),
+        ("vehicle.max_tilt_rad", v.max_tilt_rad),
+        ("vehicle.max_speed_m_s", v.max_speed_m_s),
+        ("vehicle.max_rate_rad_s", v.max_rate_rad_s),
+        ("vehicle.max_torque_nm", v.max_torque_nm),
+        ("vehicle.max_thrust_rate_n_s", v.max_thrust_rate_n_s),
+    ] {
+        positive(name, x)?;
+    }
     for (name, x) in [
         ("vehicle.max_climb_m_s", v.max_climb_m_s),
         ("vehicle.max_descent_m_s", v.max_descent_m_s),
