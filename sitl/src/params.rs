@@ -579,6 +579,15 @@ mod tests {
         }
     }
 
+    /// PARAM_SET of `name` to `value` as a REAL32 (what a ground station sends for a float).
+    fn set_real(
+        t: &mut Params,
+        name: &str,
+        value: f32,
+    ) -> Result<(usize, f64, f64), (Option<usize>, ParamSetError)> {
+        t.on_set(&set_msg(name, value, MavParamType::MAV_PARAM_TYPE_REAL32))
+    }
+
     #[test]
     fn names_fit_and_defaults_are_in_range() {
         for p in [Personality::Px4, Personality::ArduPilot] {
@@ -608,11 +617,7 @@ mod tests {
         ));
         assert_eq!(ok, Ok((i, 2.0, 3.0)));
         // Wrong type: refused, old value echoed.
-        let r = t.on_set(&set_msg(
-            "GF_ACTION",
-            5.0,
-            MavParamType::MAV_PARAM_TYPE_REAL32,
-        ));
+        let r = set_real(&mut t, "GF_ACTION", 5.0);
         let Err((Some(j), ParamSetError::TypeMismatch(_))) = r else {
             panic!("{r:?}")
         };
@@ -621,44 +626,28 @@ mod tests {
         };
         assert_eq!(v.param_value.to_bits(), 3);
         // Out of range.
-        let r = t.on_set(&set_msg(
-            "MPC_XY_CRUISE",
-            50.0,
-            MavParamType::MAV_PARAM_TYPE_REAL32,
-        ));
+        let r = set_real(&mut t, "MPC_XY_CRUISE", 50.0);
         assert!(matches!(
             r,
             Err((Some(_), ParamSetError::OutOfRange { .. }))
         ));
         assert_eq!(t.get("MPC_XY_CRUISE"), Some(5.0));
         // Unknown: no PARAM_VALUE.
-        let r = t.on_set(&set_msg("NOPE", 1.0, MavParamType::MAV_PARAM_TYPE_REAL32));
+        let r = set_real(&mut t, "NOPE", 1.0);
         assert!(matches!(r, Err((None, ParamSetError::Unknown(_)))));
     }
 
     #[test]
     fn ardupilot_casts_ignores_type_and_drops_nan() {
         let mut t = Params::new(Personality::ArduPilot, 5.0, 15.0);
-        let r = t.on_set(&set_msg(
-            "FENCE_ENABLE",
-            1.0,
-            MavParamType::MAV_PARAM_TYPE_REAL32,
-        ));
+        let r = set_real(&mut t, "FENCE_ENABLE", 1.0);
         assert!(r.is_ok());
         assert_eq!(t.get("FENCE_ENABLE"), Some(1.0));
         let i = t.defs().iter().position(|d| d.name == "RTL_ALT").unwrap();
         assert_eq!(t.encode(i), 1500.0);
-        let r = t.on_set(&set_msg(
-            "WPNAV_SPEED",
-            f32::NAN,
-            MavParamType::MAV_PARAM_TYPE_REAL32,
-        ));
+        let r = set_real(&mut t, "WPNAV_SPEED", f32::NAN);
         assert!(matches!(r, Err((None, ParamSetError::NotFinite(_)))));
-        let r = t.on_set(&set_msg(
-            "FENCE_RADIUS",
-            5.0,
-            MavParamType::MAV_PARAM_TYPE_REAL32,
-        ));
+        let r = set_real(&mut t, "FENCE_RADIUS", 5.0);
         assert!(matches!(
             r,
             Err((Some(_), ParamSetError::OutOfRange { .. }))

@@ -42,22 +42,10 @@ fn ou3(x: &mut Vector3<f64>, h: f64, sigma: [f64; 3], tau: f64, rng: &mut impl R
 impl Sim {
     /// Advances wind gusts and the estimate error by `h` s and hands them to the model.
     pub(super) fn step_environment(&mut self, h: f64) {
-        let g = self.cfg.gust_m_s;
-        ou3(
-            &mut self.gust_ned_m_s,
-            h,
-            [g, g, 0.5 * g],
-            GUST_TAU_S,
-            &mut self.env_rng,
-        );
-        let n = self.cfg.gps_noise_m;
-        ou3(
-            &mut self.est_err_ned_m,
-            h,
-            [n, n, 1.5 * n],
-            EST_TAU_S,
-            &mut self.env_rng,
-        );
+        let (g, n) = (self.cfg.gust_m_s, self.cfg.gps_noise_m);
+        let rng = &mut self.env_rng;
+        ou3(&mut self.gust_ned_m_s, h, [g, g, 0.5 * g], GUST_TAU_S, rng);
+        ou3(&mut self.est_err_ned_m, h, [n, n, 1.5 * n], EST_TAU_S, rng);
         self.quad.wind_ned_m_s = self.cfg.wind_ned_m_s + self.gust_ned_m_s;
         self.quad.pos_err_ned_m = self.est_err_ned_m;
     }

@@ -1578,16 +1578,32 @@ fn ardupilot_guided_on_the_ground_ignores_targets_and_a_target_cancels_the_takeo
     );
 }
 
+/// The start of an ArduPilot mission to A, `north_m` north of home: home, the take-off
+/// to 6 m and the waypoint A at 6 m (seqs 0 to 2).
+fn ardupilot_start_to(sim: &Sim, north_m: f64) -> Vec<MISSION_ITEM_INT_DATA> {
+    let (lat, lon) = ll(sim, north_m, 0.0);
+    vec![
+        home_placeholder(),
+        item(1, MavCmd::MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
+        item(
+            2,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0; 4],
+            lat,
+            lon,
+            6.0,
+        ),
+    ]
+}
+
 #[test]
 fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_next_waypoint() {
     use MavCmd::*;
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
     let (b_lat, b_lon) = ll(&sim, 12.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+    let mut items = ardupilot_start_to(&sim, 8.0);
+    items.extend([
         // Leg A → B (4 m): speed, a slow 180° turn, then a picture behind it.
         do_item(3, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
         do_item(4, MAV_CMD_CONDITION_YAW, [180.0, 10.0, 1.0, 0.0]),
@@ -1614,7 +1630,7 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
             6.0,
         ),
         item(10, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
+    ]);
     upload(&mut sim, &items);
     arm_and_start(&mut sim);
     let out = run_until(&mut sim, 150.0, |s| !s.armed());
@@ -1651,19 +1667,16 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
 fn ardupilot_waypoints_closer_than_the_radius_still_run_the_items_between() {
     use MavCmd::*;
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
     let (b_lat, b_lon) = ll(&sim, 9.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+    let mut items = ardupilot_start_to(&sim, 8.0);
+    items.extend([
         item(3, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         do_item(4, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
         do_item(5, MAV_CMD_CONDITION_YAW, [0.0, 0.0, 1.0, 0.0]),
         item(6, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], b_lat, b_lon, 6.0),
         item(7, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         item(8, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
+    ]);
     upload(&mut sim, &items);
     arm_and_start(&mut sim);
     run_until(&mut sim, 150.0, |s| !s.armed());
