@@ -4,60 +4,26 @@
 //! gate course (N = 33, continuous line of sight); time against N on a helix
 //! of views (N = 33, 100, 300 nodes with 6, 20, 60 views).
 
-use nalgebra::Point3;
-use scanplan::scene::keepout::Ellipsoid;
-use scanplan::traj::{
-    solve, LosParams, PlannedView, ScvxSettings, TrajectoryProblem, VehicleParams,
-};
-
-fn problem(nodes: usize) -> TrajectoryProblem {
-    let target = Point3::new(0.0, 0.0, 5.0);
-    let views = (0..4)
-        .map(|i| {
-            let a = std::f64::consts::PI * (0.75 + 1.5 * i as f64 / 3.0);
-            PlannedView {
-                position_m: Point3::new(8.0 * a.cos(), 8.0 * a.sin(), 5.0),
-                look_at_m: target,
-            }
-        })
-        .collect();
-    TrajectoryProblem {
-        start_m: Point3::new(-12.0, 0.0, 2.0),
-        end_m: Point3::new(-12.0, 3.0, 2.0),
-        views,
-        target_centre_m: target,
-        keep_outs: vec![Ellipsoid {
-            centre_m: [0.0, 0.0, 5.0],
-            semi_axes_m: [3.0; 3],
-            axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-        }],
-        vehicle: VehicleParams::default(),
-        los: LosParams::default(),
-        min_altitude_m: 0.5,
-        view_tolerance_m: 0.3,
-        nodes,
-        segment_time_bounds_s: (0.05, 3.0),
-        ..TrajectoryProblem::default()
-    }
-}
+use scanplan::traj::bench_problems::{arc_views, openscvx_gates, ring_views};
+use scanplan::traj::{solve, ScvxSettings};
 
 #[divan::bench(args = [20, 40, 100])]
 fn scvx_solve(bencher: divan::Bencher, nodes: usize) {
-    let p = problem(nodes);
+    let p = arc_views(4, nodes);
     let set = ScvxSettings::default();
     bencher.bench(|| solve(divan::black_box(&p), &set).map(|t| t.iterations()));
 }
 
 #[divan::bench]
 fn openscvx_gates_n33(bencher: divan::Bencher) {
-    let p = scanplan::traj::bench_problems::openscvx_gates(33);
+    let p = openscvx_gates(33);
     let set = ScvxSettings::default();
     bencher.bench(|| solve(divan::black_box(&p), &set).map(|t| t.iterations()));
 }
 
 #[divan::bench(args = [33, 100, 300], sample_count = 3)]
 fn helix_time_vs_nodes(bencher: divan::Bencher, nodes: usize) {
-    let p = scanplan::traj::bench_problems::ring_views(nodes / 5, nodes);
+    let p = ring_views(nodes / 5, nodes);
     let set = ScvxSettings::default();
     bencher.bench(|| solve(divan::black_box(&p), &set).map(|t| t.iterations()));
 }
@@ -65,7 +31,7 @@ fn helix_time_vs_nodes(bencher: divan::Bencher, nodes: usize) {
 fn main() {
     let set = ScvxSettings::default();
     for n in [20, 40, 100] {
-        match solve(&problem(n), &set) {
+        match solve(&arc_views(4, n), &set) {
             Ok(t) => {
                 let disc: f64 = t.history.iter().map(|h| h.discretise_s).sum();
                 let conv: f64 = t.history.iter().map(|h| h.solve_s).sum();
@@ -82,7 +48,7 @@ fn main() {
         }
     }
     for n in [33, 100, 300] {
-        let p = scanplan::traj::bench_problems::ring_views(n / 5, n);
+        let p = ring_views(n / 5, n);
         match solve(&p, &set) {
             Ok(t) => {
                 let tm = t.timing;

@@ -13,6 +13,9 @@
 //! leaves the final velocity and attitude free); g = 9.80665 (their 9.18);
 //! tilt ≤ 45° and speed ≤ 15 m/s.
 //!
+//! [`arc_views`] puts `n` views on an arc around a target inside a keep-out sphere,
+//! the small problem of the SCvx benchmark and tests.
+//!
 //! [`ring_views`] puts `n` views on a helix around a target inside a keep-out
 //! sphere, for the time-against-N benchmark and the ≥ 60-view test.
 
@@ -116,6 +119,36 @@ pub fn ring_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
         view_tolerance_m: 0.3,
         nodes,
         segment_time_bounds_s: (0.02, 3.0),
+        ..TrajectoryProblem::default()
+    }
+}
+
+/// `n_views` views on three quarters of a ring of radius 8 m at 5 m around a target
+/// at (0, 0, 5) inside a 3 m keep-out sphere, looking at it; start and end 12 m out
+/// at 2 m; `nodes` nodes.
+pub fn arc_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
+    let target = Point3::new(0.0, 0.0, 5.0);
+    let views = (0..n_views)
+        .map(|i| {
+            let a = std::f64::consts::PI * (0.75 + 1.5 * i as f64 / (n_views - 1).max(1) as f64);
+            PlannedView {
+                position_m: Point3::new(8.0 * a.cos(), 8.0 * a.sin(), 5.0),
+                look_at_m: target,
+            }
+        })
+        .collect();
+    TrajectoryProblem {
+        start_m: Point3::new(-12.0, 0.0, 2.0),
+        end_m: Point3::new(-12.0, 3.0, 2.0),
+        views,
+        target_centre_m: target,
+        keep_outs: vec![sphere([0.0, 0.0, 5.0], 3.0)],
+        vehicle: VehicleParams::default(),
+        los: LosParams::default(),
+        min_altitude_m: 0.5,
+        view_tolerance_m: 0.3,
+        nodes,
+        segment_time_bounds_s: (0.05, 3.0),
         ..TrajectoryProblem::default()
     }
 }

@@ -2,26 +2,24 @@
 //! differences, discretisation against direct integration, SCvx on a small
 //! view problem around a keep-out, and infeasible inputs.
 
+use std::path::Path;
+
 use nalgebra::{Point3, Vector3, Vector4};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use scanplan::scene::keepout::Ellipsoid;
-use scanplan::traj::bench_problems::{openscvx_gates, ring_views};
+use scanplan::mission::{Mission, MissionError};
+use scanplan::traj::bench_problems::{arc_views, openscvx_gates, ring_views, sphere};
 use scanplan::traj::discretize::{propagate, segment};
 use scanplan::traj::model::model_of;
 use scanplan::traj::model::{Control, Model, State, NU, NX};
 use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, of_problem, plan};
 use scanplan::traj::{
-    solve, LosMode, LosParams, PlannedView, ScvxSettings, TrajectoryError, TrajectoryProblem,
-    VehicleParams,
+    solve, LosMode, LosParams, ScvxSettings, TrajectoryError, TrajectoryProblem, VehicleParams,
 };
 
-fn sphere(c: [f64; 3], r: f64) -> Ellipsoid {
-    Ellipsoid {
-        centre_m: c,
-        semi_axes_m: [r, r, r],
-        axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-    }
+/// The mission of TOML `text` (file `m.toml`, base folder `.`).
+fn mission_of(text: &str) -> Result<Mission, MissionError> {
+    Mission::from_toml_str(text, Path::new("m.toml"), Path::new("."))
 }
 
 #[test]
@@ -85,7 +83,7 @@ fn tour_goes_around_keep_outs() {
 }
 
 fn test_model() -> Model {
-    let p = problem(4, 16);
+    let p = arc_views(4, 16);
     model_of(&p)
 }
 
@@ -189,37 +187,9 @@ fn discretisation_matches_nonlinear_integration() {
     );
 }
 
-/// Four views on a ring of radius 8 m at 5 m around a target inside a 3 m keep-out sphere.
-fn problem(n_views: usize, nodes: usize) -> TrajectoryProblem {
-    let target = Point3::new(0.0, 0.0, 5.0);
-    let views = (0..n_views)
-        .map(|i| {
-            let a = std::f64::consts::PI * (0.75 + 1.5 * i as f64 / (n_views - 1).max(1) as f64);
-            PlannedView {
-                position_m: Point3::new(8.0 * a.cos(), 8.0 * a.sin(), 5.0),
-                look_at_m: target,
-            }
-        })
-        .collect();
-    TrajectoryProblem {
-        start_m: Point3::new(-12.0, 0.0, 2.0),
-        end_m: Point3::new(-12.0, 3.0, 2.0),
-        views,
-        target_centre_m: target,
-        keep_outs: vec![sphere([0.0, 0.0, 5.0], 3.0)],
-        vehicle: VehicleParams::default(),
-        los: LosParams::default(),
-        min_altitude_m: 0.5,
-        view_tolerance_m: 0.3,
-        nodes,
-        segment_time_bounds_s: (0.05, 3.0),
-        ..TrajectoryProblem::default()
-    }
-}
-
 #[test]
 fn four_views_around_a_keep_out_converge_and_verify() {
-    let p = problem(4, 20);
+    let p = arc_views(4, 20);
     let set = ScvxSettings::default();
     let t = match solve(&p, &set) {
         Ok(t) => t,
@@ -296,7 +266,7 @@ fn four_views_around_a_keep_out_converge_and_verify() {
 
 #[test]
 fn thrust_below_hover_is_infeasible() {
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.vehicle.thrust_max_n = 10.0; // 1.5 kg needs 14.7 N
     match solve(&p, &ScvxSettings::default()) {
         Err(TrajectoryError::Infeasible {
@@ -316,7 +286,7 @@ fn thrust_below_hover_is_infeasible() {
 #[test]
 fn unreachable_in_time_is_refused_with_the_constraint() {
     // 0.05 s per segment at most: 19 segments cannot cover the ring
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.segment_time_bounds_s = (0.01, 0.05);
     let set = ScvxSettings {
         max_iterations: 8,
@@ -337,7 +307,7 @@ fn unreachable_in_time_is_refused_with_the_constraint() {
 
 #[test]
 fn view_inside_a_keep_out_or_underground_is_refused() {
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.views[1].position_m = Point3::new(1.0, 0.0, 5.0);
     match solve(&p, &ScvxSettings::default()) {
         Err(TrajectoryError::Infeasible { constraint, .. }) => {
@@ -345,7 +315,7 @@ fn view_inside_a_keep_out_or_underground_is_refused() {
         }
         other => panic!("{:?}", other.map(|t| t.report)),
     }
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.views[2].position_m.z = -1.0;
     match solve(&p, &ScvxSettings::default()) {
         Err(TrajectoryError::Infeasible { constraint, .. }) => {
@@ -357,10 +327,8 @@ fn view_inside_a_keep_out_or_underground_is_refused() {
 
 #[test]
 fn mission_vehicle_and_trajectory_sections() {
-    use scanplan::mission::{Mission, MissionError};
-    use std::path::Path;
     let text = "[vehicle]\nmass_kg = 2.0\nmax_tilt_deg = 30.0\n\n[trajectory]\nnodes = 12\nlos_max_deg = 40.0\n";
-    let m = Mission::from_toml_str(text, Path::new("m.toml"), std::path::Path::new(".")).unwrap();
+    let m = mission_of(text).unwrap();
     let v = m.vehicle.params();
     assert_eq!(v.mass_kg, 2.0);
     assert!((v.max_tilt_rad - 30f64.to_radians()).abs() < 1e-12);
@@ -369,7 +337,7 @@ fn mission_vehicle_and_trajectory_sections() {
         &m.vehicle,
         Point3::new(-12.0, 0.0, 2.0),
         Point3::new(-12.0, 3.0, 2.0),
-        problem(3, 12).views,
+        arc_views(3, 12).views,
         Point3::new(0.0, 0.0, 5.0),
         vec![sphere([0.0, 0.0, 5.0], 3.0)],
     );
@@ -377,7 +345,7 @@ fn mission_vehicle_and_trajectory_sections() {
     assert!((p.los.psi_max_rad - 40f64.to_radians()).abs() < 1e-12);
     // unknown key, with its line
     let bad = "[vehicle]\nmass_kg = 2.0\nmass_lb = 4.0\n";
-    match Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")) {
+    match mission_of(bad) {
         Err(MissionError::Parse { line, message, .. }) => {
             assert_eq!(line, 3);
             assert!(message.contains("mass_lb"), "{message}");
@@ -386,7 +354,7 @@ fn mission_vehicle_and_trajectory_sections() {
     }
     // too weak to hover
     let weak = "[vehicle]\nmass_kg = 4.0\nthrust_max_n = 30.0\n";
-    match Mission::from_toml_str(weak, Path::new("m.toml"), std::path::Path::new(".")) {
+    match mission_of(weak) {
         Err(MissionError::Invalid { field, problem, .. }) => {
             assert_eq!(field, "vehicle.thrust_max_n");
             assert!(problem.contains("hover"), "{problem}");
@@ -395,7 +363,7 @@ fn mission_vehicle_and_trajectory_sections() {
     }
     let few = "[trajectory]\nnodes = 2\n";
     assert!(matches!(
-        Mission::from_toml_str(few, Path::new("m.toml"), std::path::Path::new(".")),
+        mission_of(few),
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.nodes"
     ));
 }
@@ -404,7 +372,7 @@ fn mission_vehicle_and_trajectory_sections() {
 fn active_keep_out_holds_between_nodes() {
     // a 6 m sphere: the straight chords between neighbouring views (5.7 m from
     // the centre) would cut it, so the path must bend around it
-    let mut p = problem(4, 24);
+    let mut p = arc_views(4, 24);
     p.keep_outs = vec![sphere([0.0, 0.0, 5.0], 6.0)];
     let t = match solve(&p, &ScvxSettings::default()) {
         Ok(t) => t,
@@ -430,7 +398,6 @@ fn active_keep_out_holds_between_nodes() {
 #[test]
 fn builtin_scene_ring_of_views_converges() {
     use crate::common::{ring_of_four_views, target_zone};
-    use scanplan::mission::Mission;
     use scanplan::scene::pipeline::process_section;
     use scanplan::traj::keep_out_ellipsoids;
     let scene = process_section(&Mission::builtin().scene, std::path::Path::new("."))
@@ -473,7 +440,7 @@ fn builtin_scene_ring_of_views_converges() {
 
 #[test]
 fn hop_without_views_and_non_finite_input() {
-    let mut p = problem(1, 10);
+    let mut p = arc_views(1, 10);
     p.views.clear();
     p.end_m = Point3::new(-12.0, 10.0, 4.0);
     let t = match solve(&p, &ScvxSettings::default()) {
@@ -519,9 +486,9 @@ fn print_figures(label: &str, t: &scanplan::traj::Trajectory) {
 
 #[test]
 fn triggered_line_of_sight_honours_the_slow_zone() {
-    let always = solve(&problem(4, 40), &ScvxSettings::default()).expect("always mode");
+    let always = solve(&arc_views(4, 40), &ScvxSettings::default()).expect("always mode");
     print_figures("ring, always", &always);
-    let mut p = problem(4, 40);
+    let mut p = arc_views(4, 40);
     p.los.mode = LosMode::Triggered;
     p.los.trigger_radius_m = 2.0;
     p.los.slow_speed_m_s = 1.5;
@@ -586,7 +553,7 @@ fn sixty_views_three_hundred_nodes_solve() {
 
 #[test]
 fn unreachable_views_are_refused_by_name() {
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.max_altitude_m = 4.0;
     match solve(&p, &ScvxSettings::default()) {
         Err(TrajectoryError::Unreachable {
@@ -598,7 +565,7 @@ fn unreachable_views_are_refused_by_name() {
         }
         other => panic!("{:?}", other.map(|t| t.report)),
     }
-    let mut p = problem(3, 12);
+    let mut p = arc_views(3, 12);
     p.keep_outs.push(sphere([-12.0, 3.0, 2.0], 1.0));
     p.keep_out_names = vec!["target".into(), "bush 3".into()];
     match solve(&p, &ScvxSettings::default()) {
@@ -612,10 +579,8 @@ fn unreachable_views_are_refused_by_name() {
 
 #[test]
 fn mission_los_mode_and_slow_zone() {
-    use scanplan::mission::{Mission, MissionError};
-    use std::path::Path;
     let text = "[trajectory]\nlos_mode = \"triggered\"\nslow_zone_radius_m = 2.5\nslow_zone_speed_m_s = 0.8\n";
-    let m = Mission::from_toml_str(text, Path::new("m.toml"), std::path::Path::new(".")).unwrap();
+    let m = mission_of(text).unwrap();
     let los = m.trajectory.los();
     assert_eq!(los.mode, LosMode::Triggered);
     assert_eq!(los.trigger_radius_m, 2.5);
@@ -630,13 +595,10 @@ fn mission_los_mode_and_slow_zone() {
     );
     assert_eq!(p.max_altitude_m, m.vehicle.max_alt_m);
     let bad = "[trajectory]\nlos_mode = \"sometimes\"\n";
-    assert!(matches!(
-        Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")),
-        Err(MissionError::Parse { .. })
-    ));
+    assert!(matches!(mission_of(bad), Err(MissionError::Parse { .. })));
     let bad = "[trajectory]\nslow_zone_speed_m_s = 0.0\n";
     assert!(matches!(
-        Mission::from_toml_str(bad, Path::new("m.toml"), std::path::Path::new(".")),
+        mission_of(bad),
         Err(MissionError::Invalid { field, .. }) if field == "trajectory.slow_zone_speed_m_s"
     ));
 }
@@ -648,7 +610,7 @@ fn mission_los_mode_and_slow_zone() {
 fn stopped_early_is_not_converged_and_names_the_slack() {
     use scanplan::traj::scvx::solve_unchecked;
     use scanplan::traj::Tolerances;
-    let p = problem(4, 20);
+    let p = arc_views(4, 20);
     let inf = f64::INFINITY;
     let set = ScvxSettings {
         max_iterations: 3,
@@ -696,7 +658,7 @@ fn stopped_early_is_not_converged_and_names_the_slack() {
 /// verifies the limits between nodes and flies longer than without them.
 #[test]
 fn vertical_speed_limits_hold_between_nodes() {
-    let free = problem(4, 24);
+    let free = arc_views(4, 24);
     let mut limited = free.clone();
     limited.vehicle.max_climb_m_s = 1.0;
     limited.vehicle.max_descent_m_s = 0.6;
@@ -739,7 +701,7 @@ fn vertical_speed_limits_hold_between_nodes() {
 #[test]
 fn the_flatness_guess_alone_converges_and_verifies() {
     use scanplan::traj::scvx::{solve_unchecked, GuessKind};
-    let p = problem(4, 30);
+    let p = arc_views(4, 30);
     let set = ScvxSettings {
         guess: GuessKind::Flat,
         ..ScvxSettings::default()
@@ -799,7 +761,7 @@ fn every_scvx_iteration_reports_progress() {
             .with_ansi(false)
             .with_writer(move || sink.clone()),
     );
-    let p = problem(4, 20);
+    let p = arc_views(4, 20);
     let t = tracing::subscriber::with_default(sub, || {
         // another test's thread may have cached the call sites as disabled
         tracing::callsite::rebuild_interest_cache();
