@@ -160,42 +160,8 @@ fn parse_columns(text: &str, origin: &str, costs: Costs) -> Result<SetCoverInsta
     let mut seen = vec![u32::MAX; m];
     for j in 0..n {
         cost.push(t.cost(j + 1, n)?);
-        let k = t.integer_with(|| format!("the row count of column {} of {n}", j + 1))?;
-        if k > m as u64 {
-            return Err(t.error_at_last(
-                format!("a row count for column {} of at most m = {m}", j + 1),
-                k.to_string(),
-            ));
-        }
-        let mut col = Vec::with_capacity(k as usize);
-        for p in 0..k {
-            let what = || {
-                format!(
-                    "row index {} of {k} in column {} of {n} (an integer in 1..={m})",
-                    p + 1,
-                    j + 1
-                )
-            };
-            let i = t.integer_with(what)?;
-            if i == 0 || i > m as u64 {
-                return Err(t.error_at_last(what(), i.to_string()));
-            }
-            let i = (i - 1) as usize;
-            if seen[i] == j as u32 {
-                return Err(t.error_at_last(
-                    format!(
-                        "{} (column {} lists row {} twice: does its count {k} match?)",
-                        what(),
-                        j + 1,
-                        i + 1
-                    ),
-                    (i + 1).to_string(),
-                ));
-            }
-            seen[i] = j as u32;
-            col.push(i as u32);
-        }
-        cols.push(col);
+        let rows = index_list(&mut t, &COLUMNS_LIST_ROWS, j, n, m, &mut seen)?;
+        cols.push(rows.into_iter().map(|i| i as u32).collect());
     }
     if let Some(tok) = t.next_token() {
         return Err(t.error_here(
@@ -221,38 +187,7 @@ fn parse_rows(text: &str, origin: &str, costs: Costs) -> Result<SetCoverInstance
     let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n];
     let mut seen = vec![u32::MAX; n];
     for i in 0..m {
-        let k = t.integer_with(|| format!("the column count of row {} of {m}", i + 1))?;
-        if k > n as u64 {
-            return Err(t.error_at_last(
-                format!("a column count for row {} of at most n = {n}", i + 1),
-                k.to_string(),
-            ));
-        }
-        for p in 0..k {
-            let what = || {
-                format!(
-                    "column index {} of {k} in row {} of {m} (an integer in 1..={n})",
-                    p + 1,
-                    i + 1
-                )
-            };
-            let j = t.integer_with(what)?;
-            if j == 0 || j > n as u64 {
-                return Err(t.error_at_last(what(), j.to_string()));
-            }
-            let j = (j - 1) as usize;
-            if seen[j] == i as u32 {
-                return Err(t.error_at_last(
-                    format!(
-                        "{} (row {} lists column {} twice: does its count {k} match?)",
-                        what(),
-                        i + 1,
-                        j + 1
-                    ),
-                    (j + 1).to_string(),
-                ));
-            }
-            seen[j] = i as u32;
+        for j in index_list(&mut t, &ROWS_LIST_COLUMNS, i, m, n, &mut seen)? {
             cols[j].push(i as u32);
         }
     }
@@ -263,6 +198,82 @@ fn parse_rows(text: &str, origin: &str, costs: Costs) -> Result<SetCoverInstance
         cost.iter_mut().for_each(|c| *c = 1.0);
     }
     SetCoverInstance::new(m, cost, cols)
+}
+
+/// How a layout's lists and their entries are named in messages, and the bound of an
+/// entry (`m` rows or `n` columns).
+struct Layout {
+    list: &'static str,
+    entry: &'static str,
+    bound: &'static str,
+}
+
+/// The column-major layout: each column lists its rows.
+const COLUMNS_LIST_ROWS: Layout = Layout {
+    list: "column",
+    entry: "row",
+    bound: "m",
+};
+
+/// The row-major layout: each row lists its columns.
+const ROWS_LIST_COLUMNS: Layout = Layout {
+    list: "row",
+    entry: "column",
+    bound: "n",
+};
+
+/// Reads list `o` (0-based) of the `of` lists of layout `l`: its entry count (at most
+/// `limit`), then that many distinct entries in 1..=`limit`; returns them 0-based.
+/// `seen[e] == o` marks an entry this list already has.
+fn index_list(
+    t: &mut Tokens,
+    l: &Layout,
+    o: usize,
+    of: usize,
+    limit: usize,
+    seen: &mut [u32],
+) -> Result<Vec<usize>, CoverError> {
+    let (list, entry) = (l.list, l.entry);
+    let k = t.integer_with(|| format!("the {entry} count of {list} {} of {of}", o + 1))?;
+    if k > limit as u64 {
+        return Err(t.error_at_last(
+            format!(
+                "a {entry} count for {list} {} of at most {} = {limit}",
+                o + 1,
+                l.bound
+            ),
+            k.to_string(),
+        ));
+    }
+    let mut entries = Vec::with_capacity(k as usize);
+    for p in 0..k {
+        let what = || {
+            format!(
+                "{entry} index {} of {k} in {list} {} of {of} (an integer in 1..={limit})",
+                p + 1,
+                o + 1
+            )
+        };
+        let e = t.integer_with(what)?;
+        if e == 0 || e > limit as u64 {
+            return Err(t.error_at_last(what(), e.to_string()));
+        }
+        let e = (e - 1) as usize;
+        if seen[e] == o as u32 {
+            return Err(t.error_at_last(
+                format!(
+                    "{} ({list} {} lists {entry} {} twice: does its count {k} match?)",
+                    what(),
+                    o + 1,
+                    e + 1
+                ),
+                (e + 1).to_string(),
+            ));
+        }
+        seen[e] = o as u32;
+        entries.push(e);
+    }
+    Ok(entries)
 }
 
 /// Whitespace tokenizer that remembers line and token number for errors.
