@@ -231,20 +231,18 @@ fn pmf_pcl(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
             .collect();
         let z: Vec<f64> = ground.iter().map(|&i| points_m[i].z).collect();
         let tree = RangeTree::new(xy);
-        let zmin_agg = tree.aggregate(&z, true);
-        let eroded: Vec<f64> = (0..ground.len())
-            .into_par_iter()
-            .map_init(Vec::new, |stack, k| {
-                tree.query(tree.xy[k], h, &z, &zmin_agg, true, stack)
-            })
-            .collect();
-        let emax_agg = tree.aggregate(&eroded, false);
-        let opened: Vec<f64> = (0..ground.len())
-            .into_par_iter()
-            .map_init(Vec::new, |stack, k| {
-                tree.query(tree.xy[k], h, &eroded, &emax_agg, false, stack)
-            })
-            .collect();
+        // The minimum (erosion) or maximum (dilation) of `v` within the window round
+        // each point.
+        let window_extreme = |v: &[f64], take_min: bool| -> Vec<f64> {
+            let agg = tree.aggregate(v, take_min);
+            (0..ground.len())
+                .into_par_iter()
+                .map_init(Vec::new, |stack, k| {
+                    tree.query(tree.xy[k], h, v, &agg, take_min, stack)
+                })
+                .collect()
+        };
+        let opened = window_extreme(&window_extreme(&z, true), false);
         ground = ground
             .iter()
             .enumerate()

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use nalgebra::Point3;
 use scanplan::mission::{GroundSection, Mission, SceneSection};
-use scanplan::scene::ground::{classification_errors, ground_indices};
+use scanplan::scene::ground::{classification_errors, ground_indices, GroundErrors};
 use scanplan::scene::io::{read_cloud, OffsetMode, ReadOptions};
 use scanplan::scene::keepout::KeepOutKind;
 use scanplan::scene::normals::{estimate_normals, Orientation};
@@ -180,15 +180,21 @@ fn isprs(sample: &str) -> (Vec<Point3<f64>>, Vec<Point3<f64>>) {
     (all.positions_m, gr.positions_m)
 }
 
+/// The ground filter with settings `p` on ISPRS sample `sample`: its errors against the
+/// reference ground (within 1 cm) and the reference's point count.
+fn isprs_errors(sample: &str, p: &GroundSection) -> (GroundErrors, usize) {
+    let (all, gr) = isprs(sample);
+    let g = ground_indices(&all, p);
+    (classification_errors(&all, &g, &gr, 0.01), gr.len())
+}
+
 #[test]
 fn pmf_pcl_variant_reproduces_pcl_on_isprs() {
     // PCL 1.13 with the tutorial settings: samp11 14.9 %, samp12 4.3 % total error.
     for (sample, pcl_total) in [("samp11", 14.9), ("samp12", 4.3)] {
-        let (all, gr) = isprs(sample);
-        let g = ground_indices(&all, &GroundSection::pcl_tutorial());
-        let e = classification_errors(&all, &g, &gr, 0.01);
+        let (e, reference_ground) = isprs_errors(sample, &GroundSection::pcl_tutorial());
         assert!(
-            e.reference_ground as f64 > 0.99 * gr.len() as f64,
+            e.reference_ground as f64 > 0.99 * reference_ground as f64,
             "reference matching failed"
         );
         assert!((e.total_pct - pcl_total).abs() < 0.1, "{sample}: {e:?}");
@@ -198,9 +204,7 @@ fn pmf_pcl_variant_reproduces_pcl_on_isprs() {
 #[test]
 fn pmf_grid_variant_beats_pcl_on_isprs() {
     for (sample, limit) in [("samp11", 10.0), ("samp12", 4.0)] {
-        let (all, gr) = isprs(sample);
-        let g = ground_indices(&all, &GroundSection::grid());
-        let e = classification_errors(&all, &g, &gr, 0.01);
+        let (e, _) = isprs_errors(sample, &GroundSection::grid());
         assert!(e.total_pct <= limit, "{sample}: {e:?}");
         assert!(
             e.type_i_pct < 15.0 && e.type_ii_pct < 15.0,
@@ -216,11 +220,9 @@ fn smrf_on_isprs() {
     for (sample, max_i, max_ii, max_total) in
         [("samp11", 5.5, 16.0, 9.8), ("samp12", 1.5, 6.0, 3.6)]
     {
-        let (all, gr) = isprs(sample);
         let p = GroundSection::smrf();
         assert_eq!(p.variant, "smrf");
-        let g = ground_indices(&all, &p);
-        let e = classification_errors(&all, &g, &gr, 0.01);
+        let (e, _) = isprs_errors(sample, &p);
         assert!(
             e.type_i_pct <= max_i && e.type_ii_pct <= max_ii && e.total_pct <= max_total,
             "{sample}: {e:?}"
