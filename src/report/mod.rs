@@ -56,6 +56,28 @@ pub enum ReportError {
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
+/// Draws `chart`'s legend in the plot font at `size`, on translucent white with a black
+/// border, at `pos` (plotters' default place when `None`).
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    size: u32,
+    pos: Option<SeriesLabelPosition>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let mut labels = chart.configure_series_labels();
+    labels
+        .label_font((FONT_FAMILY, size))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK);
+    if let Some(p) = pos {
+        labels.position(p);
+    }
+    labels.draw()?;
+    Ok(())
+}
+
 /// Registers the shipped DejaVu Sans as plotters' `sans-serif` (once).
 pub(crate) fn register_font() -> Result<(), ReportError> {
     crate::font::register().map_err(|_| ReportError::Font)
@@ -471,20 +493,17 @@ where
             .label_style((FONT_FAMILY, 14))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        let grey = RGBColor(205, 205, 205);
-        chart.draw_series(
-            pts.ground
-                .iter()
-                .filter(|p| in_box(p, xr, yr))
-                .map(|p| Circle::new((p[a], p[b]), 1, grey.filled())),
-        )?;
-        let brown = RGBColor(150, 110, 70);
-        chart.draw_series(
-            pts.obstacles
-                .iter()
-                .filter(|p| in_box(p, xr, yr))
-                .map(|p| Circle::new((p[a], p[b]), 1, brown.filled())),
-        )?;
+        // The ground (grey) and the obstacles (brown) inside the panel's box.
+        for (set, colour) in [
+            (&pts.ground, RGBColor(205, 205, 205)),
+            (&pts.obstacles, RGBColor(150, 110, 70)),
+        ] {
+            chart.draw_series(
+                set.iter()
+                    .filter(|p| in_box(p, xr, yr))
+                    .map(|p| Circle::new((p[a], p[b]), 1, colour.filled())),
+            )?;
+        }
         let dark = RGBColor(60, 60, 60);
         chart.draw_series(
             pts.target
@@ -638,13 +657,7 @@ where
                     PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        legend(&mut chart, 15, Some(SeriesLabelPosition::UpperRight))?;
     }
     Ok(())
 }
@@ -813,13 +826,7 @@ where
                     .label(format!("{label} images"))
                     .legend(move |(x, y)| Circle::new((x + 8, y), 5, col.filled()));
             }
-            chart
-                .configure_series_labels()
-                .label_font((FONT_FAMILY, 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::LowerRight)
-                .draw()?;
+            legend(&mut chart, 14, Some(SeriesLabelPosition::LowerRight))?;
         }
     }
     Ok(())
@@ -922,12 +929,7 @@ where
                 }
             }))?;
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT_FAMILY, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, 14, None)?;
     }
     Ok(())
 }
