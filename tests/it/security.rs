@@ -17,7 +17,7 @@ use mavlink::dialects::ardupilotmega::{
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use num_traits::FromPrimitive;
-use scanplan::link::command::FlightMode;
+use scanplan::link::command::{command_long, FlightMode};
 use scanplan::link::offboard::StreamConfig;
 use scanplan::link::signing::{LinkSigning, SigningKey};
 use scanplan::link::{Link, LinkConfig, LinkError};
@@ -178,13 +178,12 @@ fn request_version(seq: u8) -> (MavHeader, MavMessage) {
             component_id: 190,
             sequence: seq,
         },
-        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
-            param1: 148.0,
-            target_system: 1,
-            target_component: 1,
-            ..Default::default()
-        }),
+        command_long(
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            (1, 1),
+            0,
+        ),
     )
 }
 
