@@ -113,10 +113,7 @@ pub fn ring_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
         views,
         target_centre_m: target,
         keep_outs: vec![sphere([0.0, 0.0, 6.0], 4.0)],
-        vehicle: VehicleParams::default(),
-        los: LosParams::default(),
         min_altitude_m: 1.0,
-        view_tolerance_m: 0.3,
         nodes,
         segment_time_bounds_s: (0.02, 3.0),
         ..TrajectoryProblem::default()
@@ -125,7 +122,7 @@ pub fn ring_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
 
 /// `n_views` views on three quarters of a ring of radius 8 m at 5 m around a target
 /// at (0, 0, 5) inside a 3 m keep-out sphere, looking at it; start and end 12 m out
-/// at 2 m; `nodes` nodes.
+/// at 2 m; `nodes` nodes; the default vehicle, line of sight and bounds.
 pub fn arc_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
     let target = Point3::new(0.0, 0.0, 5.0);
     let views = (0..n_views)
@@ -143,12 +140,7 @@ pub fn arc_views(n_views: usize, nodes: usize) -> TrajectoryProblem {
         views,
         target_centre_m: target,
         keep_outs: vec![sphere([0.0, 0.0, 5.0], 3.0)],
-        vehicle: VehicleParams::default(),
-        los: LosParams::default(),
-        min_altitude_m: 0.5,
-        view_tolerance_m: 0.3,
         nodes,
-        segment_time_bounds_s: (0.05, 3.0),
         ..TrajectoryProblem::default()
     }
 }
