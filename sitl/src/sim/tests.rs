@@ -34,13 +34,36 @@ fn cmd_seq(
     (r, out)
 }
 
+/// Numbers the items 0, 1, … in their order.
+fn renumber(items: &mut [MISSION_ITEM_INT_DATA]) {
+    for (i, it) in items.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+}
+
+/// A LOITER_UNLIM at (`lat`, `lon`), `z` m above home (seq 0: number it).
+fn loiter_unlim(lat: i32, lon: i32, z: f32) -> MISSION_ITEM_INT_DATA {
+    item(
+        0,
+        MavCmd::MAV_CMD_NAV_LOITER_UNLIM,
+        REL,
+        [0.0; 4],
+        lat,
+        lon,
+        z,
+    )
+}
+
+/// Command params 1 to 7: `first`, then zeros.
+fn params(first: &[f32]) -> [f32; 7] {
+    let mut p = [0.0; 7];
+    p[..first.len()].copy_from_slice(first);
+    p
+}
+
 /// COMMAND_LONG arm (param1 = 1).
 fn arm(sim: &mut Sim) -> (MavResult, Vec<MavMessage>) {
-    cmd(
-        sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )
+    cmd(sim, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, params(&[1.0]))
 }
 
 /// COMMAND_LONG NAV_TAKEOFF to `alt` (param7; the frame is the personality's).
@@ -189,9 +212,7 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
             ),
         );
     }
-    for (i, it) in v.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    renumber(&mut v);
     v
 }
 
@@ -331,11 +352,7 @@ fn duplicate_and_unsupported_commands() {
 #[test]
 fn request_message_and_capabilities() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (r, out) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_REQUEST_MESSAGE,
-        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, out) = cmd(&mut sim, MavCmd::MAV_CMD_REQUEST_MESSAGE, params(&[148.0]));
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let caps = out.iter().find_map(|m| match m {
         MavMessage::AUTOPILOT_VERSION(v) => Some(v.capabilities),
@@ -347,7 +364,7 @@ fn request_message_and_capabilities() {
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert!(out
@@ -357,7 +374,7 @@ fn request_message_and_capabilities() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-        [30.0, 500_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[30.0, 500_000.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let out = run(&mut sim, 1.9);
@@ -514,7 +531,7 @@ fn mission_set_current_and_clear() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
-        [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[40.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_DENIED);
     let out = sim.handle(
@@ -613,11 +630,7 @@ fn fence_and_rally_are_separate_stores_and_legacy_float_items_are_accepted() {
 fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
     run(&mut sim, 5.5);
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 4.0]));
     arm(&mut sim);
     takeoff(&mut sim, 6.0);
     run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -5.8);
@@ -653,14 +666,14 @@ fn gimbal_commands_show_in_status_and_captures() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[255.0, 190.0, -1.0, -1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     // Pitch −45°, yaw 30° right of the nose.
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-        [-45.0, 30.0, f32::NAN, f32::NAN, 0.0, 0.0, 0.0],
+        params(&[-45.0, 30.0, f32::NAN, f32::NAN]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let Some(MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(g)) = sim.build_message(285) else {
@@ -684,7 +697,7 @@ fn gimbal_commands_show_in_status_and_captures() {
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let Some(MavMessage::CAMERA_IMAGE_CAPTURED(c)) = out
@@ -764,18 +777,8 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
     }
     v.push(item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0));
     v.push(item(0, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 10.0));
-    v.push(item(
-        0,
-        MAV_CMD_NAV_LOITER_UNLIM,
-        REL,
-        [0.0; 4],
-        lat,
-        lon,
-        10.0,
-    ));
-    for (i, it) in v.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    v.push(loiter_unlim(lat, lon, 10.0));
+    renumber(&mut v);
     v
 }
 
@@ -805,11 +808,7 @@ fn arm_and_start(sim: &mut Sim) {
     run(sim, 5.1);
     if sim.config().personality == Personality::ArduPilot {
         // ArduPilot arms in a non-AUTO mode, then switches.
-        let (r, _) = cmd(
-            sim,
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
+        let (r, _) = cmd(sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 5.0]));
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     }
     let (r, _) = arm(sim);
@@ -1023,11 +1022,7 @@ fn px4_com_of_loss_t_sets_the_offboard_fallback() {
         sim.handle(&sp, &GCS);
         run(&mut sim, 0.1);
     }
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 6.0]));
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), FlightMode::Guided);
     // Stream stops: still OFFBOARD after 2.5 s (would have failed over after 1 s by default),
@@ -1266,18 +1261,8 @@ fn px4_pass_through_waypoints_keep_speed_and_slow_for_corners() {
     m.push(wp(&sim, 80.0, 40.0, 2.0)); // 3: held 2 s
     m.push(wp(&sim, 80.0, 80.0, 0.0)); // 4
     let (lat, lon) = ll(&sim, 80.0, 80.0);
-    m.push(item(
-        0,
-        MAV_CMD_NAV_LOITER_UNLIM,
-        REL,
-        [0.0; 4],
-        lat,
-        lon,
-        10.0,
-    ));
-    for (i, it) in m.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    m.push(loiter_unlim(lat, lon, 10.0));
+    renumber(&mut m);
     upload(&mut sim, &m);
     arm_and_start(&mut sim);
     let mut speed_at = [None::<f64>; 6];
@@ -1511,11 +1496,7 @@ fn ardupilot_arming_failures_are_failed_with_arm_text() {
     let m = straight_mission(&sim, 20.0, true);
     upload(&mut sim, &m);
     for mode in [3.0, 6.0, 9.0] {
-        let (r, _) = cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, mode, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
+        let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, mode]));
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "mode {mode}");
         let (r, out) = arm(&mut sim);
         assert_eq!(r, MavResult::MAV_RESULT_FAILED, "mode {mode}");
@@ -1698,7 +1679,7 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.captures().len(), 1);
@@ -1740,14 +1721,14 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_FAILED);
     assert_eq!(sim.captures().len(), 1);
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-        [-60.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[-60.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_FAILED);
     assert!((sim.gimbal().pitch_rad + 30f64.to_radians()).abs() < 1e-9);
@@ -1931,7 +1912,7 @@ fn px4_camera_goes_through_camera_trigger_and_trig_mode() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(
         r,
@@ -2016,7 +1997,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [-2.0, -2.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[-2.0, -2.0, -1.0, -1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(
@@ -2032,7 +2013,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[255.0, 190.0, -1.0, -1.0]),
     );
     assert_eq!(
         cmd(
@@ -2068,9 +2049,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     let mut m = scan_mission(&sim, false);
     m.retain(|x| x.command != MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE);
-    for (i, it) in m.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    renumber(&mut m);
     upload(&mut sim, &m);
     arm_and_start(&mut sim);
     run_until(&mut sim, 120.0, |s| !s.armed());
@@ -2145,11 +2124,7 @@ fn px4_offboard_loss_holds_and_nothing_lands_it() {
     for _ in 0..5 {
         sp(&mut sim);
     }
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 6.0]));
     arm(&mut sim);
     for _ in 0..100 {
         sp(&mut sim);
