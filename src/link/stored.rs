@@ -306,29 +306,15 @@ fn compare_stored(
             v.to_string()
         }
     };
-    if want.x != got.x {
-        return Err(differs(
-            if want.is_global() {
-                "latitude".into()
-            } else {
-                "x".into()
-            },
-            degrees(sent.x),
-            degrees(want.x),
-            degrees(got.x),
-        ));
-    }
-    if want.y != got.y {
-        return Err(differs(
-            if want.is_global() {
-                "longitude".into()
-            } else {
-                "y".into()
-            },
-            degrees(sent.y),
-            degrees(want.y),
-            degrees(got.y),
-        ));
+    // (field, its name in a global frame, sent, stored, held)
+    for (field, global, s, w, g) in [
+        ("x", "latitude", sent.x, want.x, got.x),
+        ("y", "longitude", sent.y, want.y, got.y),
+    ] {
+        if w != g {
+            let name = if want.is_global() { global } else { field };
+            return Err(differs(name.into(), degrees(s), degrees(w), degrees(g)));
+        }
     }
     if !feq(want.z, got.z, ztol) {
         return Err(differs(
@@ -361,6 +347,11 @@ mod tests {
 
     const MISSION: MavMissionType = MavMissionType::MAV_MISSION_TYPE_MISSION;
 
+    /// How a vehicle of `flavour` stores mission item `item`.
+    fn mission_form(item: &MissionItem, flavour: Flavour) -> MissionItem {
+        stored_form(item, flavour, MISSION)
+    }
+
     fn wp(frame: MavFrame, z: f32) -> MissionItem {
         MissionItem {
             frame,
@@ -376,10 +367,9 @@ mod tests {
     #[test]
     fn ardupilot_keeps_only_what_ap_mission_packs() {
         // A waypoint: the hold only, altitude in centimetres, frame 3.
-        let s = stored_form(
+        let s = mission_form(
             &wp(MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 12.3456),
             Flavour::ArduPilot,
-            MISSION,
         );
         assert_eq!(s.frame, MAV_FRAME_GLOBAL_RELATIVE_ALT);
         assert_eq!(s.params, [1.0, 0.0, 0.0, 0.0]);
@@ -393,7 +383,7 @@ mod tests {
                 0.0,
             )
         };
-        let s = stored_form(&g, Flavour::ArduPilot, MISSION);
+        let s = mission_form(&g, Flavour::ArduPilot);
         assert_eq!(s.frame, MAV_FRAME_GLOBAL);
         assert_eq!(s.params, [-12.0, 271.0, 0.0, 0.0]);
         assert_eq!(s.x, 12, "flags are a uint8");
@@ -403,16 +393,12 @@ mod tests {
             params: [0.0, 0.0, 0.0, f32::NAN],
             ..wp(MAV_FRAME_GLOBAL_RELATIVE_ALT, 0.0)
         };
-        assert_eq!(stored_form(&l, Flavour::ArduPilot, MISSION).params[3], 1.0);
+        assert_eq!(mission_form(&l, Flavour::ArduPilot).params[3], 1.0);
     }
 
     #[test]
     fn px4_returns_int_frames_and_everything_else_as_sent() {
-        let s = stored_form(
-            &wp(MAV_FRAME_GLOBAL_RELATIVE_ALT, 12.3456),
-            Flavour::Px4,
-            MISSION,
-        );
+        let s = mission_form(&wp(MAV_FRAME_GLOBAL_RELATIVE_ALT, 12.3456), Flavour::Px4);
         assert_eq!(s.frame, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
         assert_eq!(s.params, [1.0, 1.0, 0.0, 270.0]);
         let g = MissionItem::command(
@@ -420,7 +406,7 @@ mod tests {
             [-12.7, 1.0, f32::NAN, f32::NAN],
             0.0,
         );
-        let s = stored_form(&g, Flavour::Px4, MISSION);
+        let s = mission_form(&g, Flavour::Px4);
         assert_eq!(s.frame, MAV_FRAME_MISSION);
         assert!(
             compare(&g, &s, Flavour::Px4, MISSION).is_ok(),
@@ -456,7 +442,7 @@ mod tests {
     #[test]
     fn a_real_difference_names_the_field_and_the_three_values() {
         let sent = wp(MAV_FRAME_GLOBAL_RELATIVE_ALT, 12.3456);
-        let mut got = stored_form(&sent, Flavour::ArduPilot, MISSION);
+        let mut got = mission_form(&sent, Flavour::ArduPilot);
         assert!(compare(&sent, &got, Flavour::ArduPilot, MISSION).is_ok());
         got.z = 15.0;
         let e = compare(&sent, &got, Flavour::ArduPilot, MISSION).unwrap_err();
@@ -465,7 +451,7 @@ mod tests {
             "{e}"
         );
         assert!(e.ends_with("vehicle holds 15"), "{e}");
-        let mut got = stored_form(&sent, Flavour::Px4, MISSION);
+        let mut got = mission_form(&sent, Flavour::Px4);
         got.params[0] = 0.0;
         let e = compare(&sent, &got, Flavour::Px4, MISSION).unwrap_err();
         assert_eq!(

@@ -94,6 +94,17 @@ struct Rendered {
     shot: image::RgbImage,
 }
 
+/// The demo report rendered by headless chromium with the `extra` flags, timed on
+/// stderr; `None` when there is no chromium (test `test` then skips).
+fn rendered_demo(test: &str, extra: &[&str]) -> Option<Rendered> {
+    let browser = chromium(test)?;
+    let report = demo_report();
+    let t0 = Instant::now();
+    let r = render(&browser, report, extra);
+    eprintln!("chromium: {:.1} s", t0.elapsed().as_secs_f64());
+    Some(r)
+}
+
 /// Opens `page` in `browser` (the [`FLAGS`] plus `extra`), taking a
 /// screenshot and the DOM in one run.
 fn render(browser: &Path, page: &Path, extra: &[&str]) -> Rendered {
@@ -241,13 +252,9 @@ fn demo_report_embeds_the_plan_and_the_flight_for_the_view() {
 
 #[test]
 fn demo_report_draws_its_3d_view_in_headless_chromium() {
-    let Some(browser) = chromium("demo_report_draws_its_3d_view_in_headless_chromium") else {
+    let Some(r) = rendered_demo("demo_report_draws_its_3d_view_in_headless_chromium", &[]) else {
         return;
     };
-    let report = demo_report();
-    let t0 = Instant::now();
-    let r = render(&browser, report, &[]);
-    eprintln!("chromium: {:.1} s", t0.elapsed().as_secs_f64());
     let status = view_attr(&r.dom, "data-status");
     assert_eq!(
         status.as_deref(),
@@ -308,11 +315,10 @@ fn demo_report_draws_its_3d_view_in_headless_chromium() {
 
 #[test]
 fn without_webgl_the_report_says_so_over_the_canvas() {
-    let Some(browser) = chromium("without_webgl_the_report_says_so_over_the_canvas") else {
+    let flags = ["--disable-3d-apis", "--disable-webgl"];
+    let Some(r) = rendered_demo("without_webgl_the_report_says_so_over_the_canvas", &flags) else {
         return;
     };
-    let report = demo_report();
-    let r = render(&browser, report, &["--disable-3d-apis", "--disable-webgl"]);
     assert_eq!(view_attr(&r.dom, "data-status").as_deref(), Some("error"));
     let error = view_attr(&r.dom, "data-error").expect("data-error");
     assert!(error.contains("WebGL"), "{error}");

@@ -324,13 +324,22 @@ fn py_gcs(port: u16, mode: &str, key: &[u8; 32]) -> serde_json::Value {
     serde_json::from_str(line).unwrap()
 }
 
-#[test]
-fn pymavlink_signing_gcs_is_accepted_and_verifies_the_vehicle() {
+/// A vehicle that requires signing and what pymavlink, as GCS `mode` with `key`, made of
+/// it; `None` without pymavlink (the test then skips).
+fn py_gcs_on_a_signed_vehicle(mode: &str, key: &[u8; 32]) -> Option<(Emu, serde_json::Value)> {
     if !pymavlink() {
-        return;
+        return None;
     }
     let emu = Emu::signed(true);
-    let r = py_gcs(emu.port, "good", &KEY);
+    let r = py_gcs(emu.port, mode, key);
+    Some((emu, r))
+}
+
+#[test]
+fn pymavlink_signing_gcs_is_accepted_and_verifies_the_vehicle() {
+    let Some((emu, r)) = py_gcs_on_a_signed_vehicle("good", &KEY) else {
+        return;
+    };
     // pymavlink accepted the vehicle's signatures (it refuses unsigned and bad ones) ...
     assert_eq!(r["heartbeat"], true, "{r}");
     assert!(r["goodsig_count"].as_u64().unwrap() > 0, "{r}");
@@ -346,11 +355,9 @@ fn pymavlink_signing_gcs_is_accepted_and_verifies_the_vehicle() {
 
 #[test]
 fn pymavlink_unsigned_or_wrong_key_gcs_is_refused() {
-    if !pymavlink() {
+    let Some((emu, r)) = py_gcs_on_a_signed_vehicle("unsigned", &KEY) else {
         return;
-    }
-    let emu = Emu::signed(true);
-    let r = py_gcs(emu.port, "unsigned", &KEY);
+    };
     assert_eq!(r["autopilot_version"], false, "{r}");
     assert!(r["mission_ack"].is_null(), "{r}");
     let mut wrong = KEY;
