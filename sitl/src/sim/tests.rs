@@ -34,13 +34,36 @@ fn cmd_seq(
     (r, out)
 }
 
+/// Numbers the items 0, 1, … in their order.
+fn renumber(items: &mut [MISSION_ITEM_INT_DATA]) {
+    for (i, it) in items.iter_mut().enumerate() {
+        it.seq = i as u16;
+    }
+}
+
+/// A LOITER_UNLIM at (`lat`, `lon`), `z` m above home (seq 0: number it).
+fn loiter_unlim(lat: i32, lon: i32, z: f32) -> MISSION_ITEM_INT_DATA {
+    item(
+        0,
+        MavCmd::MAV_CMD_NAV_LOITER_UNLIM,
+        REL,
+        [0.0; 4],
+        lat,
+        lon,
+        z,
+    )
+}
+
+/// Command params 1 to 7: `first`, then zeros.
+fn params(first: &[f32]) -> [f32; 7] {
+    let mut p = [0.0; 7];
+    p[..first.len()].copy_from_slice(first);
+    p
+}
+
 /// COMMAND_LONG arm (param1 = 1).
 fn arm(sim: &mut Sim) -> (MavResult, Vec<MavMessage>) {
-    cmd(
-        sim,
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )
+    cmd(sim, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, params(&[1.0]))
 }
 
 /// COMMAND_LONG NAV_TAKEOFF to `alt` (param7; the frame is the personality's).
@@ -189,9 +212,7 @@ fn scan_mission(sim: &Sim, home_item: bool) -> Vec<MISSION_ITEM_INT_DATA> {
             ),
         );
     }
-    for (i, it) in v.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    renumber(&mut v);
     v
 }
 
@@ -331,11 +352,7 @@ fn duplicate_and_unsupported_commands() {
 #[test]
 fn request_message_and_capabilities() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (r, out) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_REQUEST_MESSAGE,
-        [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, out) = cmd(&mut sim, MavCmd::MAV_CMD_REQUEST_MESSAGE, params(&[148.0]));
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let caps = out.iter().find_map(|m| match m {
         MavMessage::AUTOPILOT_VERSION(v) => Some(v.capabilities),
@@ -347,7 +364,7 @@ fn request_message_and_capabilities() {
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert!(out
@@ -357,7 +374,7 @@ fn request_message_and_capabilities() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-        [30.0, 500_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[30.0, 500_000.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let out = run(&mut sim, 1.9);
@@ -514,7 +531,7 @@ fn mission_set_current_and_clear() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
-        [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[40.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_DENIED);
     let out = sim.handle(
@@ -613,11 +630,7 @@ fn fence_and_rally_are_separate_stores_and_legacy_float_items_are_accepted() {
 fn ardupilot_guided_follows_velocity_setpoints_then_stops_after_timeout() {
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
     run(&mut sim, 5.5);
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 4.0]));
     arm(&mut sim);
     takeoff(&mut sim, 6.0);
     run_until(&mut sim, 15.0, |s| s.quad().state.pos_ned_m.z < -5.8);
@@ -653,14 +666,14 @@ fn gimbal_commands_show_in_status_and_captures() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[255.0, 190.0, -1.0, -1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     // Pitch −45°, yaw 30° right of the nose.
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-        [-45.0, 30.0, f32::NAN, f32::NAN, 0.0, 0.0, 0.0],
+        params(&[-45.0, 30.0, f32::NAN, f32::NAN]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let Some(MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(g)) = sim.build_message(285) else {
@@ -684,7 +697,7 @@ fn gimbal_commands_show_in_status_and_captures() {
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
-        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     let Some(MavMessage::CAMERA_IMAGE_CAPTURED(c)) = out
@@ -764,18 +777,8 @@ fn straight_mission(sim: &Sim, north_m: f64, home_item: bool) -> Vec<MISSION_ITE
     }
     v.push(item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 10.0));
     v.push(item(0, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 10.0));
-    v.push(item(
-        0,
-        MAV_CMD_NAV_LOITER_UNLIM,
-        REL,
-        [0.0; 4],
-        lat,
-        lon,
-        10.0,
-    ));
-    for (i, it) in v.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    v.push(loiter_unlim(lat, lon, 10.0));
+    renumber(&mut v);
     v
 }
 
@@ -805,11 +808,7 @@ fn arm_and_start(sim: &mut Sim) {
     run(sim, 5.1);
     if sim.config().personality == Personality::ArduPilot {
         // ArduPilot arms in a non-AUTO mode, then switches.
-        let (r, _) = cmd(
-            sim,
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
+        let (r, _) = cmd(sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 5.0]));
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     }
     let (r, _) = arm(sim);
@@ -1023,11 +1022,7 @@ fn px4_com_of_loss_t_sets_the_offboard_fallback() {
         sim.handle(&sp, &GCS);
         run(&mut sim, 0.1);
     }
-    let (r, _) = cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 6.0]));
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), FlightMode::Guided);
     // Stream stops: still OFFBOARD after 2.5 s (would have failed over after 1 s by default),
@@ -1266,18 +1261,8 @@ fn px4_pass_through_waypoints_keep_speed_and_slow_for_corners() {
     m.push(wp(&sim, 80.0, 40.0, 2.0)); // 3: held 2 s
     m.push(wp(&sim, 80.0, 80.0, 0.0)); // 4
     let (lat, lon) = ll(&sim, 80.0, 80.0);
-    m.push(item(
-        0,
-        MAV_CMD_NAV_LOITER_UNLIM,
-        REL,
-        [0.0; 4],
-        lat,
-        lon,
-        10.0,
-    ));
-    for (i, it) in m.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    m.push(loiter_unlim(lat, lon, 10.0));
+    renumber(&mut m);
     upload(&mut sim, &m);
     arm_and_start(&mut sim);
     let mut speed_at = [None::<f64>; 6];
@@ -1511,11 +1496,7 @@ fn ardupilot_arming_failures_are_failed_with_arm_text() {
     let m = straight_mission(&sim, 20.0, true);
     upload(&mut sim, &m);
     for mode in [3.0, 6.0, 9.0] {
-        let (r, _) = cmd(
-            &mut sim,
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, mode, 0.0, 0.0, 0.0, 0.0, 0.0],
-        );
+        let (r, _) = cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, mode]));
         assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED, "mode {mode}");
         let (r, out) = arm(&mut sim);
         assert_eq!(r, MavResult::MAV_RESULT_FAILED, "mode {mode}");
@@ -1578,16 +1559,32 @@ fn ardupilot_guided_on_the_ground_ignores_targets_and_a_target_cancels_the_takeo
     );
 }
 
+/// The start of an ArduPilot mission to A, `north_m` north of home: home, the take-off
+/// to 6 m and the waypoint A at 6 m (seqs 0 to 2).
+fn ardupilot_start_to(sim: &Sim, north_m: f64) -> Vec<MISSION_ITEM_INT_DATA> {
+    let (lat, lon) = ll(sim, north_m, 0.0);
+    vec![
+        home_placeholder(),
+        item(1, MavCmd::MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
+        item(
+            2,
+            MavCmd::MAV_CMD_NAV_WAYPOINT,
+            REL,
+            [0.0; 4],
+            lat,
+            lon,
+            6.0,
+        ),
+    ]
+}
+
 #[test]
 fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_next_waypoint() {
     use MavCmd::*;
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
     let (b_lat, b_lon) = ll(&sim, 12.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+    let mut items = ardupilot_start_to(&sim, 8.0);
+    items.extend([
         // Leg A → B (4 m): speed, a slow 180° turn, then a picture behind it.
         do_item(3, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
         do_item(4, MAV_CMD_CONDITION_YAW, [180.0, 10.0, 1.0, 0.0]),
@@ -1614,7 +1611,7 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
             6.0,
         ),
         item(10, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
+    ]);
     upload(&mut sim, &items);
     arm_and_start(&mut sim);
     let out = run_until(&mut sim, 150.0, |s| !s.armed());
@@ -1651,19 +1648,16 @@ fn ardupilot_condition_yaw_blocks_the_do_queue_and_the_rest_is_dropped_at_the_ne
 fn ardupilot_waypoints_closer_than_the_radius_still_run_the_items_between() {
     use MavCmd::*;
     let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    let (a_lat, a_lon) = ll(&sim, 8.0, 0.0);
     let (b_lat, b_lon) = ll(&sim, 9.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 6.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], a_lat, a_lon, 6.0),
+    let mut items = ardupilot_start_to(&sim, 8.0);
+    items.extend([
         item(3, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         do_item(4, MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.0, -1.0, 0.0]),
         do_item(5, MAV_CMD_CONDITION_YAW, [0.0, 0.0, 1.0, 0.0]),
         item(6, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], b_lat, b_lon, 6.0),
         item(7, MAV_CMD_DO_DIGICAM_CONTROL, MIS, [0.0; 4], 1, 0, 0.0),
         item(8, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
+    ]);
     upload(&mut sim, &items);
     arm_and_start(&mut sim);
     run_until(&mut sim, 150.0, |s| !s.armed());
@@ -1685,7 +1679,7 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
     let (r, out) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.captures().len(), 1);
@@ -1727,43 +1721,17 @@ fn ardupilot_camera_feedback_not_image_captured_and_cam_and_mount_types_gate_the
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_FAILED);
     assert_eq!(sim.captures().len(), 1);
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-        [-60.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[-60.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_FAILED);
     assert!((sim.gimbal().pitch_rad + 30f64.to_radians()).abs() < 1e-9);
-}
-
-#[test]
-fn ardupilot_wpnav_defaults_limit_climb_and_descent_in_auto() {
-    use MavCmd::*;
-    let mut sim = Sim::new(SimConfig::new(Personality::ArduPilot));
-    for (n, v) in [
-        ("WPNAV_SPEED", 1000.0),
-        ("WPNAV_SPEED_UP", 250.0),
-        ("WPNAV_SPEED_DN", 150.0),
-        ("WPNAV_ACCEL", 250.0),
-        ("WPNAV_RADIUS", 200.0),
-    ] {
-        assert_eq!(sim.params().get(n), Some(v), "{n}");
-    }
-    let (lat, lon) = ll(&sim, 5.0, 0.0);
-    let items = vec![
-        home_placeholder(),
-        item(1, MAV_CMD_NAV_TAKEOFF, REL, [0.0; 4], 0, 0, 3.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 30.0),
-        item(3, MAV_CMD_NAV_WAYPOINT, REL, [0.0; 4], lat, lon, 5.0),
-        item(4, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
-    ];
-    let (up, down) = fly_max_climb_descent(&mut sim, &items, [2, 3]);
-    assert!(up > 1.5 && up < 2.5 * 1.1, "climb {up}");
-    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
 }
 
 #[test]
@@ -1944,7 +1912,7 @@ fn px4_camera_goes_through_camera_trigger_and_trig_mode() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
-        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        params(&[0.0, 0.0, 1.0]),
     );
     assert_eq!(
         r,
@@ -2029,7 +1997,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     let (r, _) = cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [-2.0, -2.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[-2.0, -2.0, -1.0, -1.0]),
     );
     assert_eq!(r, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(
@@ -2045,7 +2013,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     cmd(
         &mut sim,
         MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-        [255.0, 190.0, -1.0, -1.0, 0.0, 0.0, 0.0],
+        params(&[255.0, 190.0, -1.0, -1.0]),
     );
     assert_eq!(
         cmd(
@@ -2081,9 +2049,7 @@ fn px4_gimbal_is_denied_until_configure_takes_control() {
     let mut sim = Sim::new(SimConfig::new(Personality::Px4));
     let mut m = scan_mission(&sim, false);
     m.retain(|x| x.command != MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE);
-    for (i, it) in m.iter_mut().enumerate() {
-        it.seq = i as u16;
-    }
+    renumber(&mut m);
     upload(&mut sim, &m);
     arm_and_start(&mut sim);
     run_until(&mut sim, 120.0, |s| !s.armed());
@@ -2158,11 +2124,7 @@ fn px4_offboard_loss_holds_and_nothing_lands_it() {
     for _ in 0..5 {
         sp(&mut sim);
     }
-    cmd(
-        &mut sim,
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    );
+    cmd(&mut sim, MavCmd::MAV_CMD_DO_SET_MODE, params(&[1.0, 6.0]));
     arm(&mut sim);
     for _ in 0..100 {
         sp(&mut sim);
@@ -2176,28 +2138,60 @@ fn px4_offboard_loss_holds_and_nothing_lands_it() {
     assert!((sim.quad().state.pos_ned_m.z + 6.0).abs() < 0.5);
 }
 
+/// The default auto speeds (ArduPilot's WPNAV_*, PX4's MPC_*) limit the climb and the
+/// descent between two waypoints over the same point: (personality, the defaults, the
+/// top waypoint's altitude, the climb's bounds).
 #[test]
-fn px4_mpc_defaults_limit_climb_and_descent_in_auto() {
+fn default_auto_speeds_limit_climb_and_descent() {
     use MavCmd::*;
-    let mut sim = Sim::new(SimConfig::new(Personality::Px4));
-    for (n, v) in [
-        ("MPC_XY_CRUISE", 5.0),
-        ("MPC_Z_V_AUTO_UP", 3.0),
-        ("MPC_Z_V_AUTO_DN", 1.5),
-        ("MPC_ACC_HOR", 3.0),
-    ] {
-        assert_eq!(sim.params().get(n), Some(v), "{n}");
-    }
-    let (lat, lon) = ll(&sim, 5.0, 0.0);
-    let items = vec![
-        item(0, MAV_CMD_NAV_TAKEOFF, REL, NO_YAW, 0, 0, 3.0),
-        item(1, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 35.0),
-        item(2, MAV_CMD_NAV_WAYPOINT, REL, NO_YAW, lat, lon, 5.0),
-        item(3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+    type Case = (Personality, &'static [(&'static str, f64)], f32, (f64, f64));
+    let cases: [Case; 2] = [
+        (
+            Personality::ArduPilot,
+            &[
+                ("WPNAV_SPEED", 1000.0),
+                ("WPNAV_SPEED_UP", 250.0),
+                ("WPNAV_SPEED_DN", 150.0),
+                ("WPNAV_ACCEL", 250.0),
+                ("WPNAV_RADIUS", 200.0),
+            ],
+            30.0,
+            (1.5, 2.5),
+        ),
+        (
+            Personality::Px4,
+            &[
+                ("MPC_XY_CRUISE", 5.0),
+                ("MPC_Z_V_AUTO_UP", 3.0),
+                ("MPC_Z_V_AUTO_DN", 1.5),
+                ("MPC_ACC_HOR", 3.0),
+            ],
+            35.0,
+            (2.0, 3.0),
+        ),
     ];
-    let (up, down) = fly_max_climb_descent(&mut sim, &items, [1, 2]);
-    assert!(up > 2.0 && up < 3.0 * 1.1, "climb {up}");
-    assert!(down > 1.2 && down < 1.5 * 1.1, "descent {down}");
+    for (p, defaults, top_m, (min_up, max_up)) in cases {
+        let mut sim = Sim::new(SimConfig::new(p));
+        for &(n, v) in defaults {
+            assert_eq!(sim.params().get(n), Some(v), "{p:?} {n}");
+        }
+        let (lat, lon) = ll(&sim, 5.0, 0.0);
+        // ArduPilot's mission starts with the home item, and its waypoints keep their yaw.
+        let (mut items, yaw) = match p {
+            Personality::ArduPilot => (vec![home_placeholder()], [0.0; 4]),
+            Personality::Px4 => (Vec::new(), NO_YAW),
+        };
+        let first = items.len() as u16;
+        items.extend([
+            item(first, MAV_CMD_NAV_TAKEOFF, REL, yaw, 0, 0, 3.0),
+            item(first + 1, MAV_CMD_NAV_WAYPOINT, REL, yaw, lat, lon, top_m),
+            item(first + 2, MAV_CMD_NAV_WAYPOINT, REL, yaw, lat, lon, 5.0),
+            item(first + 3, MAV_CMD_NAV_LAND, REL, [0.0; 4], 0, 0, 0.0),
+        ]);
+        let (up, down) = fly_max_climb_descent(&mut sim, &items, [first + 1, first + 2]);
+        assert!(up > min_up && up < max_up * 1.1, "{p:?} climb {up}");
+        assert!(down > 1.2 && down < 1.5 * 1.1, "{p:?} descent {down}");
+    }
 }
 
 #[test]
