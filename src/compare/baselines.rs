@@ -21,6 +21,16 @@
 //!
 //! Each pattern is a list of [`Waypoint`]s from home to home; the images are
 //! the waypoints marked `image`.
+//!
+//! **Height above the ground.** A layer or orbit is flown at one altitude, so
+//! its lowest one keeps `min_clearance_m` above the highest ground under any
+//! of its waypoints ([`Footprint::scan_ground_z_m`], [`Footprint::orbit_ground_z_m`]
+//! from the scene's ground, [`Footprint::with_ground_under_paths`]), as QGC's
+//! structure scan keeps its bottom layer above the ground, not only above the
+//! ground under the target: `ground_z_m` is the *lowest* ground near the
+//! target, which may lie well below the ground the vehicle flies over (the
+//! lion: 0.55 m below the ground it takes off from; a first layer at
+//! `ground_z_m` + 0.5 m was 5 cm under its home, into the ground).
 
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use serde::Serialize;
@@ -112,6 +122,11 @@ pub struct Footprint {
     pub radius_m: f64,
     /// Axis of that cylinder, xy m.
     pub axis_xy_m: [f64; 2],
+    /// Highest ground under the structure scan's path (the footprint offset
+    /// by the standoff), m; `ground_z_m` when unknown.
+    pub scan_ground_z_m: f64,
+    /// Highest ground under the orbits' circle, m; `ground_z_m` when unknown.
+    pub orbit_ground_z_m: f64,
 }
 
 impl Footprint {
@@ -139,6 +154,36 @@ impl Footprint {
             centre_m: frame.centre_m,
             radius_m: frame.radius_m,
             axis_xy_m: frame.axis_xy_m,
+            scan_ground_z_m: frame.ground_z_m,
+            orbit_ground_z_m: frame.ground_z_m,
+        }
+    }
+
+    /// The same footprint with the highest `ground` (height under x, y, m)
+    /// along the structure scan's polygon and the orbits' circle of `p`,
+    /// sampled every 0.25 m: what their lowest layer / orbit keeps
+    /// `min_clearance_m` above.
+    pub fn with_ground_under_paths(
+        self,
+        p: &BaselineParams,
+        ground: impl Fn(f64, f64) -> f64,
+    ) -> Self {
+        let scan = offset_polygon(&self.polygon_xy_m, p.standoff_m);
+        let r = orbit_radius_m(&self, p);
+        let n = ((std::f64::consts::TAU * r / 0.25).ceil() as usize).clamp(64, 100_000);
+        let circle: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                [
+                    self.axis_xy_m[0] + r * a.cos(),
+                    self.axis_xy_m[1] + r * a.sin(),
+                ]
+            })
+            .collect();
+        Self {
+            scan_ground_z_m: highest_along(&scan, &ground).unwrap_or(self.scan_ground_z_m),
+            orbit_ground_z_m: highest_along(&circle, &ground).unwrap_or(self.orbit_ground_z_m),
+            ..self
         }
     }
 
@@ -146,6 +191,26 @@ impl Footprint {
     pub fn height_m(&self) -> f64 {
         (self.top_z_m - self.ground_z_m).max(0.0)
     }
+}
+
+/// The highest `ground` along the closed polygon `poly`, sampled every
+/// 0.25 m (its vertices included); `None` without a finite value.
+fn highest_along(poly: &[[f64; 2]], ground: &impl Fn(f64, f64) -> f64) -> Option<f64> {
+    let n = poly.len();
+    let mut best: Option<f64> = None;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let steps = ((len / 0.25).ceil() as usize).clamp(1, 100_000);
+        for s in 0..steps {
+            let f = s as f64 / steps as f64;
+            let z = ground(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]));
+            if z.is_finite() {
+                best = Some(best.map_or(z, |m: f64| m.max(z)));
+            }
+        }
+    }
+    best
 }
 
 /// Andrew's monotone chain; counter-clockwise, no collinear points.
@@ -290,11 +355,14 @@ pub fn orbit_radius_m(fp: &Footprint, p: &BaselineParams) -> f64 {
     fp.radius_m + p.standoff_m
 }
 
-/// The orbit altitudes (ENU z, m), lowest first.
+/// The orbit altitudes (ENU z, m), lowest first: each at least
+/// `min_clearance_m` above the target's ground and above the highest ground
+/// under the circle.
 pub fn orbit_altitudes_m(fp: &Footprint, p: &BaselineParams) -> Vec<f64> {
+    let floor = fp.ground_z_m.max(fp.orbit_ground_z_m) + p.min_clearance_m;
     p.orbit_fractions
         .iter()
-        .map(|f| (fp.ground_z_m + f * fp.height_m()).max(fp.ground_z_m + p.min_clearance_m))
+        .map(|f| (fp.ground_z_m + f * fp.height_m()).max(floor))
         .collect()
 }
 
@@ -325,7 +393,10 @@ pub fn orbits(fp: &Footprint, p: &BaselineParams, home_m: Point3<f64>) -> Vec<Wa
 }
 
 /// Structure-scan layer altitudes (ENU z, m) and the trigger distance along
-/// a layer, m.
+/// a layer, m. The lowest layer is half a layer step above the target's
+/// ground (the images' lower edge at its foot), and at least
+/// `min_clearance_m` above that ground and above the highest ground under
+/// the path.
 pub fn structure_layers(
     fp: &Footprint,
     p: &BaselineParams,
@@ -337,7 +408,8 @@ pub fn structure_layers(
     let hgt = 2.0 * d * (vfov_rad / 2.0).tan();
     let layer_step = hgt * (1.0 - p.structure_side_overlap);
     let trigger = w * (1.0 - p.structure_front_overlap);
-    let z0 = fp.ground_z_m + p.min_clearance_m.max(0.5 * layer_step);
+    let z0 = (fp.ground_z_m + p.min_clearance_m.max(0.5 * layer_step))
+        .max(fp.scan_ground_z_m + p.min_clearance_m);
     let z1 = fp.top_z_m;
     let count = (((z1 - z0) / layer_step).ceil().max(0.0) as usize) + 1;
     let step = if count > 1 {

@@ -327,8 +327,8 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                     Ok(p) => (p.start_m, p.end_m, p.views),
                     Err(_) => {
                         let zone = target_zone(&scene)?;
-                        let fp = Footprint::of(&views.plan.frame, &zone.hull_vertices_m);
                         let bp = baseline_params(mission);
+                        let fp = footprint_of(&scene, &views.plan.frame, zone, &bp);
                         let home = home_point(&scene, &fp, &bp, mission);
                         (home, home, views.planned.clone())
                     }
@@ -349,6 +349,23 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
         Err(e) => return Err(CompareError::Plan(e)),
     };
     compare_on(mission, scene, view_plan, ours, home_m, progress)
+}
+
+/// The baselines' footprint of the target `zone` with the ground under their
+/// paths: the highest ground point per 1 m cell of the scene (an empty cell
+/// takes its nearest filled cell's), so that the lowest layer and orbit keep
+/// their clearance above the ground the vehicle flies over.
+fn footprint_of(
+    scene: &Scene,
+    frame: &crate::views::candidates::TargetFrame,
+    zone: &crate::scene::keepout::KeepOut,
+    bp: &BaselineParams,
+) -> Footprint {
+    let fp = Footprint::of(frame, &zone.hull_vertices_m);
+    match crate::safety::GroundGrid::highest_from_scene(scene, 1.0) {
+        Some(g) => fp.with_ground_under_paths(bp, |x, y| g.height_m(x, y)),
+        None => fp,
+    }
 }
 
 fn target_zone(scene: &Scene) -> Result<&crate::scene::keepout::KeepOut, CompareError> {
@@ -378,10 +395,10 @@ pub fn compare_on(
     progress: &dyn Progress,
 ) -> Result<Comparison, CompareError> {
     let zone = target_zone(&scene)?;
-    let footprint = Footprint::of(&view_plan.frame, &zone.hull_vertices_m);
+    let bp = baseline_params(mission);
+    let footprint = footprint_of(&scene, &view_plan.frame, zone, &bp);
     // The optimiser's line-of-sight aim point (plan::trajectory_problem).
     let target_centre_m = Point3::from(zone.ellipsoid.centre_m);
-    let bp = baseline_params(mission);
     let vp = mission.vehicle.params();
     // g sin θ keeps the tilt of a + g ẑ within θ for an acceleration in any
     // direction (a climb that decelerates too).
@@ -609,8 +626,10 @@ fn baseline_records(
         (
             "structure_scan",
             format!(
-                "{} layers at {:.1} m standoff, {:.0}/{:.0} % overlap, trigger {:.2} m, camera horizontal",
+                "{} layers at z = {:.1}..{:.1}, {:.1} m standoff, {:.0}/{:.0} % overlap, trigger {:.2} m, camera horizontal",
                 layers.len(),
+                layers.first().copied().unwrap_or(f64::NAN),
+                layers.last().copied().unwrap_or(f64::NAN),
                 bp.standoff_m,
                 100.0 * bp.structure_front_overlap,
                 100.0 * bp.structure_side_overlap,

@@ -797,11 +797,15 @@ fn wait_disarmed(link: &mut Link, within: Duration, t0: Instant) -> Result<(), D
 fn mission_progress(state: &crate::link::VehicleState) -> String {
     let current = state
         .mission_current
-        .map_or("no MISSION_CURRENT".to_string(), |c| format!("at mission item {c}"));
+        .map_or("no MISSION_CURRENT".to_string(), |c| {
+            format!("at mission item {c}")
+        });
     let reached = state
         .reached
         .last()
-        .map_or("no item reached".to_string(), |r| format!("last reached item {r}"));
+        .map_or("no item reached".to_string(), |r| {
+            format!("last reached item {r}")
+        });
     let height = state
         .relative_alt_m
         .map_or(String::new(), |h| format!(", {h:.1} m above home"));

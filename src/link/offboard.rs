@@ -325,7 +325,7 @@ impl Link {
             s.report.captures_sent += 1;
             s.next_trigger += 1;
         }
-        if stream.gimbal_every > 0 && i % stream.gimbal_every == 0 {
+        if stream.gimbal_every > 0 && i.is_multiple_of(stream.gimbal_every) {
             let sp = &stream.setpoints[i];
             self.send(&gimbal_command(
                 sp.gimbal_pitch_rad,
@@ -345,7 +345,7 @@ impl Link {
         s: &mut StreamState,
     ) -> Result<(), LinkError> {
         let (timeout, retries) = (self.config().timeout, self.config().retries);
-        if !s.mode_sent_at.is_none_or(|t| t.elapsed() >= timeout) {
+        if s.mode_sent_at.is_some_and(|t| t.elapsed() < timeout) {
             return Ok(());
         }
         if s.mode_attempts > retries {

@@ -94,6 +94,32 @@ impl GroundGrid {
     /// The grid of the lowest point per `cell_m` cell; `None` without finite
     /// points. The cell grows when the extent would need more than 4·10⁶ cells.
     pub fn from_points(points_m: &[Point3<f64>], cell_m: f64) -> Option<Self> {
+        Self::of_points(points_m, cell_m, f64::min)
+    }
+
+    /// The grid of the highest point per `cell_m` cell (empty cells as in
+    /// [`Self::from_points`]); `None` without finite points. What a height
+    /// *above* the ground is kept from (the lowest point would let a vehicle
+    /// fly into a slope or a step within the cell).
+    pub fn highest_from_points(points_m: &[Point3<f64>], cell_m: f64) -> Option<Self> {
+        Self::of_points(points_m, cell_m, f64::max)
+    }
+
+    /// [`Self::highest_from_points`] of a scene's ground points; `None` when
+    /// the scene has none.
+    pub fn highest_from_scene(scene: &Scene, cell_m: f64) -> Option<Self> {
+        Self::highest_from_points(&Self::scene_ground(scene), cell_m)
+    }
+
+    fn scene_ground(scene: &Scene) -> Vec<Point3<f64>> {
+        scene
+            .ground
+            .iter()
+            .filter_map(|&i| scene.cloud.positions_m.get(i).copied())
+            .collect()
+    }
+
+    fn of_points(points_m: &[Point3<f64>], cell_m: f64, keep: fn(f64, f64) -> f64) -> Option<Self> {
         let pts: Vec<&Point3<f64>> = points_m
             .iter()
             .filter(|p| p.iter().all(|v| v.is_finite()))
@@ -123,7 +149,11 @@ impl GroundGrid {
             let i = (((p.x - lo[0]) / cell) as usize).min(nx - 1);
             let j = (((p.y - lo[1]) / cell) as usize).min(ny - 1);
             let k = j * nx + i;
-            h[k] = h[k].min(p.z);
+            h[k] = if h[k].is_finite() {
+                keep(h[k], p.z)
+            } else {
+                p.z
+            };
         }
         // Fill empty cells breadth-first from the filled ones.
         let mut q: VecDeque<usize> = (0..h.len()).filter(|&k| h[k].is_finite()).collect();
@@ -161,12 +191,7 @@ impl GroundGrid {
     /// The grid of a scene's ground points (`scene.ground` indices into its
     /// cloud), `cell_m` cells; flat z = 0 when the scene has no ground.
     pub fn from_scene(scene: &Scene, cell_m: f64) -> Self {
-        let pts: Vec<Point3<f64>> = scene
-            .ground
-            .iter()
-            .filter_map(|&i| scene.cloud.positions_m.get(i).copied())
-            .collect();
-        Self::from_points(&pts, cell_m).unwrap_or_else(|| Self::flat(0.0))
+        Self::from_points(&Self::scene_ground(scene), cell_m).unwrap_or_else(|| Self::flat(0.0))
     }
 
     /// Ground height under (x, y), metres (the nearest cell outside the grid).

@@ -23,6 +23,8 @@ fn square_footprint() -> Footprint {
         centre_m: [5.0, 3.0, 6.0],
         radius_m: (25.0f64 + 9.0).sqrt(),
         axis_xy_m: [5.0, 3.0],
+        scan_ground_z_m: 0.0,
+        orbit_ground_z_m: 0.0,
     }
 }
 
@@ -98,6 +100,60 @@ fn orbits_sit_on_their_radius_and_altitudes_aiming_at_the_centre() {
         assert!(alts.iter().any(|z| (z - w.position_m.z).abs() < 1e-9));
         assert!((w.camera_dir - (c - w.position_m).normalize()).norm() < 1e-12);
     }
+}
+
+/// The lion (`compare missions/lion.toml --fly`): the ground under the target
+/// is its lowest ground point, 0.55 m below the ground the vehicle takes off
+/// from, and the structure scan's first layer (half a 0.96 m layer step
+/// above it) was at z = −0.05 m, under home: the emulated vehicle sat on the
+/// ground at a waypoint it could not reach, armed in AUTO.MISSION, and the
+/// flight never ended. The lowest layer and orbit keep the clearance above
+/// the highest ground under their path.
+#[test]
+fn lowest_layer_and_orbit_keep_the_clearance_above_the_ground_under_their_path() {
+    let fp = Footprint {
+        polygon_xy_m: vec![[0.0, -1.0], [2.0, -1.0], [2.0, 1.0], [0.0, 1.0]],
+        ground_z_m: -0.55,
+        top_z_m: 4.0,
+        centre_m: [1.0, 0.0, 1.7],
+        radius_m: 2f64.sqrt(),
+        axis_xy_m: [1.0, 0.0],
+        scan_ground_z_m: -0.55,
+        orbit_ground_z_m: -0.55,
+    };
+    let p = BaselineParams::defaults(2.0, 0.5);
+    let (hfov, vfov) = (84f64.to_radians(), 62f64.to_radians());
+    // Without the ground under the path: the layer the lion flew into.
+    let (layers, _) = baselines::structure_layers(&fp, &p, hfov, vfov);
+    assert!(layers[0] < 0.0, "{layers:?}");
+    // The ground rises to 0.3 m on the east side (x > 3 m), 0 elsewhere.
+    let ground = |x: f64, _y: f64| if x > 3.0 { 0.3 } else { 0.0 };
+    let fp = fp.with_ground_under_paths(&p, ground);
+    assert!(
+        (fp.scan_ground_z_m - 0.3).abs() < 1e-12,
+        "{}",
+        fp.scan_ground_z_m
+    );
+    assert!(
+        (fp.orbit_ground_z_m - 0.3).abs() < 1e-12,
+        "{}",
+        fp.orbit_ground_z_m
+    );
+    let (layers, _) = baselines::structure_layers(&fp, &p, hfov, vfov);
+    assert!((layers[0] - 0.8).abs() < 1e-9, "{layers:?}");
+    assert!((layers.last().copied().unwrap_or(0.0) - 4.0).abs() < 1e-9);
+    let home = Point3::new(-6.0, 0.0, 1.0);
+    let scan = baselines::structure_scan(&fp, &p, hfov, vfov, home);
+    let orbits = baselines::orbits(&fp, &p, home);
+    for w in scan.iter().chain(&orbits).filter(|w| w.image) {
+        let q = w.position_m;
+        assert!(
+            q.z >= ground(q.x, q.y) + p.min_clearance_m - 1e-9,
+            "waypoint {q:?} within {} m of the ground",
+            p.min_clearance_m
+        );
+    }
+    assert!(baselines::orbit_altitudes_m(&fp, &p)[0] >= 0.8 - 1e-9);
 }
 
 #[test]
