@@ -588,5 +588,11 @@ mod tests {
         // A hole takes a neighbour's height, not infinity.
         assert!(g.height_m(5.0, 5.0).is_finite());
         assert!(GroundGrid::from_points(&[], 1.0).is_none());
+        // The highest point per cell (what a height above the ground keeps from).
+        let g = GroundGrid::highest_from_points(&pts, 1.0).unwrap();
+        assert_eq!(g.height_m(0.2, 0.2), 1.0);
+        assert_eq!(g.height_m(9.5, 9.5), 3.0);
+        assert!(g.height_m(5.0, 5.0).is_finite());
+        assert!(GroundGrid::highest_from_points(&[], 1.0).is_none());
     }
 }
