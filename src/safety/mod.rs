@@ -10,6 +10,7 @@
 //! |---|---|---|
 //! | `geofence` | signed horizontal distance to the inclusion boundary (+ inside) | ≥ 0 m |
 //! | `max_agl` | z − ground height under the vehicle | ≤ `max_agl_m` |
+//! | `min_agl` | z − the highest ground point in the cell under the vehicle (only with a scene's ground) | ≥ 0 m |
 //! | `keep_out` | least distance bound to any keep-out hull: max over its faces of nᵢ·p − dᵢ (a lower bound on the distance to a convex polytope, negative inside) | ≥ `min_keep_out_clearance_m` |
 //! | `speed` | max(‖v‖, ‖Δp‖/Δt) | ≤ `max_speed_m_s` (1 + tol) |
 //! | `tilt` | angle between a + g ẑ and ẑ (the thrust direction a multirotor needs) | ≤ `max_tilt_rad` (1 + tol) |
@@ -23,8 +24,12 @@
 //!
 //! Ground height: a [`GroundGrid`] of the lowest ground point per cell
 //! (empty cells take their nearest filled cell's height, breadth-first);
-//! the lowest point makes the AGL check conservative. Outside the grid the
-//! nearest edge cell is used. Without ground points the ground is z = 0.
+//! the lowest point makes the `max_agl` check conservative. `min_agl` uses a
+//! second grid of the highest ground point per 1 m cell (the grid the
+//! baselines of `compare` keep their lowest layer above), so that it is
+//! conservative too: a trajectory into a slope, a step or the ground beside
+//! the target is refused. Outside the grid the nearest edge cell is used.
+//! Without ground points the ground is z = 0, and `min_agl` is not checked.
 //!
 //! Every check reports its worst value, where (t, position) and the limit;
 //! any failure refuses the plan with [`SafetyError::Refused`].
@@ -249,8 +254,12 @@ pub struct SafetyContext {
     pub inclusion: Inclusion,
     /// Highest height above the ground, metres.
     pub max_agl_m: f64,
-    /// Ground heights.
+    /// Ground heights (the lowest point per cell): what `max_agl` is measured from.
     pub ground: GroundGrid,
+    /// The highest ground point per 1 m cell, when the ground is known (a scene):
+    /// the vehicle never goes below it (`min_agl`, limit 0 m). `None`
+    /// without a scene: the frame's z = 0 need not be the ground there.
+    pub ground_top: Option<GroundGrid>,
     /// Keep-out zones.
     pub keep_outs: Vec<KeepOut>,
     /// Least distance to any keep-out hull, metres.
@@ -274,7 +283,8 @@ pub fn scene_extent_m(scene: &Scene) -> f64 {
 
 impl SafetyContext {
     /// The context of a mission's `[geofence]` and `[vehicle]`, with the
-    /// scene's ground and keep-outs when a scene is given (2 m ground cells);
+    /// scene's ground and keep-outs when a scene is given (2 m cells of the
+    /// lowest ground point, 1 m cells of the highest);
     /// without one: flat ground at z = 0 and no keep-outs.
     pub fn new(
         geofence: &GeofenceSection,
@@ -285,6 +295,7 @@ impl SafetyContext {
             inclusion: geofence.inclusion(scene.map(scene_extent_m)),
             max_agl_m: geofence.max_agl_m,
             ground: scene.map_or_else(|| GroundGrid::flat(0.0), |s| GroundGrid::from_scene(s, 2.0)),
+            ground_top: scene.and_then(|s| GroundGrid::highest_from_scene(s, 1.0)),
             keep_outs: scene.map(|s| s.keep_outs.clone()).unwrap_or_default(),
             min_keep_out_clearance_m: geofence.min_keep_out_clearance_m,
             limits: VehicleLimits::from_vehicle(vehicle),
@@ -296,7 +307,7 @@ impl SafetyContext {
 /// One check's outcome.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Check {
-    /// `geofence`, `max_agl`, `keep_out`, `speed`, `tilt`, `thrust` or `yaw_rate`.
+    /// `geofence`, `max_agl`, `min_agl`, `keep_out`, `speed`, `tilt`, `thrust` or `yaw_rate`.
     pub name: &'static str,
     /// Whether the worst value is within the limit.
     pub passed: bool,
@@ -512,6 +523,7 @@ pub fn check(traj: &SampledTrajectory, ctx: &SafetyContext) -> Result<SafetyRepo
     let tol = 1.0 + l.tolerance_frac;
     let mut fence = Worst::new("geofence", false, 0.0, "m");
     let mut agl = Worst::new("max_agl", true, ctx.max_agl_m, "m");
+    let mut above = Worst::new("min_agl", false, 0.0, "m");
     let mut keep = Worst::new("keep_out", false, ctx.min_keep_out_clearance_m, "m");
     let mut speed = Worst::new("speed", true, l.max_speed_m_s * tol, "m/s");
     let mut tilt = Worst::new("tilt", true, l.max_tilt_rad.to_degrees() * tol, "deg");
@@ -529,6 +541,12 @@ pub fn check(traj: &SampledTrajectory, ctx: &SafetyContext) -> Result<SafetyRepo
         let p = s.position_enu_m;
         fence.see(ctx.inclusion.signed_distance_m(p.x, p.y), t, &p);
         agl.see(p.z - ctx.ground.height_m(p.x, p.y), t, &p);
+        if let Some(top) = &ctx.ground_top {
+            let g = top.height_m(p.x, p.y);
+            if above.see(p.z - g, t, &p) {
+                above.detail = format!("ground at {g:.2} m");
+            }
+        }
         for k in &ctx.keep_outs {
             let d = k.half_space_margin_m(&p) + k.margin_m;
             if keep.see(d, t, &p) {
@@ -557,6 +575,9 @@ pub fn check(traj: &SampledTrajectory, ctx: &SafetyContext) -> Result<SafetyRepo
         prev = Some(s);
     }
     let mut checks = vec![fence.done(), agl.done()];
+    if ctx.ground_top.is_some() {
+        checks.push(above.done());
+    }
     if !ctx.keep_outs.is_empty() {
         checks.push(keep.done());
     }

@@ -207,6 +207,29 @@ fn too_fast_is_refused_at_the_fastest_instant() {
 }
 
 #[test]
+fn a_flight_below_the_highest_ground_breaks_min_agl() {
+    // Without a scene's ground there is no min_agl check.
+    let r = check(&line(20.0, 1.0, 0.0, 5.0, 0.5), &ctx()).expect("passes");
+    assert!(r.checks.iter().all(|c| c.name != "min_agl"), "{r}");
+    // The line flies at z = 10 m; ground whose highest point is 9.5 m passes,
+    // 10.5 m (the vehicle 0.5 m into it) is refused, named and placed.
+    let mut c = ctx();
+    c.ground_top = Some(GroundGrid::flat(9.5));
+    let r = check(&line(20.0, 1.0, 0.0, 5.0, 0.5), &c).expect("passes");
+    let above = r
+        .checks
+        .iter()
+        .find(|c| c.name == "min_agl")
+        .expect("checked");
+    assert!((above.worst - 0.5).abs() < 1e-9, "{above}");
+    c.ground_top = Some(GroundGrid::flat(10.5));
+    let r = refused(&line(20.0, 1.0, 0.0, 5.0, 0.5), &c);
+    let below = failed(&r, "min_agl");
+    assert!((below.worst + 0.5).abs() < 1e-9, "{below}");
+    assert!(below.to_string().contains("ground at 10.50 m"), "{below}");
+}
+
+#[test]
 fn a_tight_fast_turn_breaks_tilt_and_a_yaw_flip_breaks_yaw_rate() {
     let c = ctx();
     // r = 10 m in 6 s: v = 10.5 m/s, a = 11 m/s² → 48° tilt, thrust 22 N.
