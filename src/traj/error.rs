@@ -4,7 +4,7 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrajectoryError {
     /// A constraint cannot be met (or is not met by the converged plan).
-    #[error("infeasible: {constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}")]
+    #[error("infeasible: {}", infeasible_text(.constraint, *.t_s, *.value, *.limit))]
     Infeasible {
         /// Which constraint.
         constraint: String,
@@ -57,4 +57,23 @@ pub enum TrajectoryError {
         /// The solver status.
         status: String,
     },
+}
+
+/// The `Infeasible` message in the user's units: the angle constraints
+/// (`tilt`, `view_look` in radians, `rate` in rad/s) in degrees, the others
+/// as they are (metres, m/s, newtons, or the unitless line-of-sight margin).
+fn infeasible_text(constraint: &str, t_s: f64, value: f64, limit: f64) -> String {
+    let unit = match constraint {
+        "tilt" | "view_look" => Some("°"),
+        "rate" => Some("°/s"),
+        _ => None,
+    };
+    match unit {
+        Some(u) => format!(
+            "{constraint} at t = {t_s:.3} s is {:.2}{u}, limit {:.2}{u}",
+            value.to_degrees(),
+            limit.to_degrees()
+        ),
+        None => format!("{constraint} at t = {t_s:.3} s is {value:.6}, limit {limit:.6}"),
+    }
 }

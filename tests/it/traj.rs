@@ -777,3 +777,24 @@ fn every_scvx_iteration_reports_progress() {
         "colour codes in a non-terminal log"
     );
 }
+
+#[test]
+fn infeasible_angles_are_reported_in_degrees() {
+    let e = TrajectoryError::Infeasible {
+        constraint: "view_look".into(),
+        t_s: 9.203,
+        value: 0.381072,
+        limit: 10f64.to_radians(),
+    };
+    assert_eq!(
+        e.to_string(),
+        "infeasible: view_look at t = 9.203 s is 21.83°, limit 10.00°"
+    );
+    let e = TrajectoryError::Infeasible {
+        constraint: "speed".into(),
+        t_s: 1.0,
+        value: 5.5,
+        limit: 5.0,
+    };
+    assert!(e.to_string().contains("is 5.500000, limit 5.000000"), "{e}");
+}
