@@ -328,7 +328,8 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
                     Err(_) => {
                         let zone = target_zone(&scene)?;
                         let bp = baseline_params(mission);
-                        let fp = footprint_of(&scene, &views.plan.frame, zone, &bp);
+                        let top = crate::safety::GroundGrid::top_of_scene(&scene);
+                        let fp = footprint_of(&views.plan.frame, zone, &bp, top.as_ref());
                         let home = home_point(&scene, &fp, &bp, mission);
                         (home, home, views.planned.clone())
                     }
@@ -352,17 +353,18 @@ pub fn run(mission: &Mission, progress: &dyn Progress) -> Result<Comparison, Com
 }
 
 /// The baselines' footprint of the target `zone` with the ground under their
-/// paths: the highest ground point per 1 m cell of the scene (an empty cell
-/// takes its nearest filled cell's), so that the lowest layer and orbit keep
-/// their clearance above the ground the vehicle flies over.
+/// paths: `ground_top`, the top of the scene's ground the safety gate's
+/// `min_agl` checks against ([`crate::safety::GroundGrid::top_of_scene`]), so
+/// that the lowest layer and orbit keep their clearance above the ground the
+/// vehicle flies over.
 fn footprint_of(
-    scene: &Scene,
     frame: &crate::views::candidates::TargetFrame,
     zone: &crate::scene::keepout::KeepOut,
     bp: &BaselineParams,
+    ground_top: Option<&crate::safety::GroundGrid>,
 ) -> Footprint {
     let fp = Footprint::of(frame, &zone.hull_vertices_m);
-    match crate::safety::GroundGrid::highest_from_scene(scene, 1.0) {
+    match ground_top {
         Some(g) => fp.with_ground_under_paths(bp, |x, y| g.height_m(x, y)),
         None => fp,
     }
@@ -396,7 +398,8 @@ pub fn compare_on(
 ) -> Result<Comparison, CompareError> {
     let zone = target_zone(&scene)?;
     let bp = baseline_params(mission);
-    let footprint = footprint_of(&scene, &view_plan.frame, zone, &bp);
+    let ctx = crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(&scene));
+    let footprint = footprint_of(&view_plan.frame, zone, &bp, ctx.ground_top.as_ref());
     // The optimiser's line-of-sight aim point (plan::trajectory_problem).
     let target_centre_m = Point3::from(zone.ellipsoid.centre_m);
     let vp = mission.vehicle.params();
@@ -460,7 +463,6 @@ pub fn compare_on(
             )
         })
         .collect();
-    let ctx = crate::safety::SafetyContext::new(&mission.geofence, &mission.vehicle, Some(&scene));
     let ours_gate = match plans.first().and_then(|p| p.mission.as_ref()) {
         Some(m) => fly::gate(&m.trajectory, &ctx),
         None => fly::GateVerdict {

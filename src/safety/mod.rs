@@ -71,6 +71,10 @@ pub enum SafetyError {
     },
 }
 
+/// Cell side of the grid of the highest ground point per cell
+/// ([`GroundGrid::top_of_scene`]), metres.
+pub const GROUND_TOP_CELL_M: f64 = 1.0;
+
 /// Ground heights on a regular (x, y) grid, local ENU metres.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundGrid {
@@ -114,6 +118,14 @@ impl GroundGrid {
     /// the scene has none.
     pub fn highest_from_scene(scene: &Scene, cell_m: f64) -> Option<Self> {
         Self::highest_from_points(&Self::scene_ground(scene), cell_m)
+    }
+
+    /// The top of a scene's ground: its highest point per
+    /// [`GROUND_TOP_CELL_M`] cell, what `min_agl` keeps the vehicle above
+    /// (and the baselines of `compare` their lowest layer); `None` when the
+    /// scene has no ground.
+    pub fn top_of_scene(scene: &Scene) -> Option<Self> {
+        Self::highest_from_scene(scene, GROUND_TOP_CELL_M)
     }
 
     fn scene_ground(scene: &Scene) -> Vec<Point3<f64>> {
@@ -295,7 +307,7 @@ impl SafetyContext {
             inclusion: geofence.inclusion(scene.map(scene_extent_m)),
             max_agl_m: geofence.max_agl_m,
             ground: scene.map_or_else(|| GroundGrid::flat(0.0), |s| GroundGrid::from_scene(s, 2.0)),
-            ground_top: scene.and_then(|s| GroundGrid::highest_from_scene(s, 1.0)),
+            ground_top: scene.and_then(GroundGrid::top_of_scene),
             keep_outs: scene.map(|s| s.keep_outs.clone()).unwrap_or_default(),
             min_keep_out_clearance_m: geofence.min_keep_out_clearance_m,
             limits: VehicleLimits::from_vehicle(vehicle),
