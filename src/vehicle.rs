@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::traj::VehicleParams;
+use crate::traj::{CameraMount, VehicleParams};
 
 /// `[vehicle]`: mass, inertia and limits (defaults: a ~1.5 kg quadrotor).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,6 +39,11 @@ pub struct VehicleSection {
     pub gimbal_pitch_min_deg: f64,
     /// Highest gimbal pitch, degrees (0 = horizontal, positive = up).
     pub gimbal_pitch_max_deg: f64,
+    /// How the camera is carried: `"gimbal"` (a stabilised pitch axis, the
+    /// default) or `"body"` (fixed along body x: the vehicle pitches to aim).
+    pub camera_mount: CameraMountKind,
+    /// Largest gimbal pitch rate, degrees/s.
+    pub gimbal_rate_deg_s: f64,
     /// Highest allowed altitude, metres above the local frame's z = 0.
     pub max_alt_m: f64,
     /// Lowest allowed height above the ground under the target, metres.
@@ -62,8 +67,31 @@ impl Default for VehicleSection {
             max_descent_m_s: None,
             gimbal_pitch_min_deg: -90.0,
             gimbal_pitch_max_deg: 30.0,
+            camera_mount: CameraMountKind::Gimbal,
+            gimbal_rate_deg_s: v.camera.max_rate_rad_s().to_degrees(),
             max_alt_m: 120.0,
             min_clearance_m: 2.0,
+        }
+    }
+}
+
+/// `[vehicle] camera_mount`: how the camera is carried.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraMountKind {
+    /// A stabilised pitch gimbal.
+    #[default]
+    Gimbal,
+    /// Fixed along body x.
+    Body,
+}
+
+impl CameraMountKind {
+    /// The name the mission file uses.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            CameraMountKind::Gimbal => "gimbal",
+            CameraMountKind::Body => "body",
         }
     }
 }
@@ -92,6 +120,14 @@ impl VehicleSection {
             max_thrust_rate_n_s: self.max_thrust_rate_n_s,
             max_climb_m_s: self.max_climb_m_s.unwrap_or(f64::INFINITY),
             max_descent_m_s: self.max_descent_m_s.unwrap_or(f64::INFINITY),
+            camera: match self.camera_mount {
+                CameraMountKind::Body => CameraMount::Body,
+                CameraMountKind::Gimbal => CameraMount::Gimbal {
+                    pitch_min_rad: self.gimbal_pitch_min_deg.to_radians(),
+                    pitch_max_rad: self.gimbal_pitch_max_deg.to_radians(),
+                    max_rate_rad_s: self.gimbal_rate_deg_s.to_radians(),
+                },
+            },
         }
     }
 
@@ -153,6 +189,7 @@ impl VehicleSection {
                 format!("is {hi}, expected gimbal_pitch_min_deg ({lo})..=90"),
             ));
         }
+        positive("vehicle.gimbal_rate_deg_s", self.gimbal_rate_deg_s)?;
         if !self.max_alt_m.is_finite() {
             return Err((
                 "vehicle.max_alt_m".into(),

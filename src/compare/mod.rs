@@ -19,7 +19,7 @@
 //!
 //! Our plan is [`crate::plan::run_on_scene`]'s (the scene is processed once
 //! and shared). Its images are the poses the optimised trajectory actually
-//! reaches at its view nodes (position and body-x boresight of the state),
+//! reaches at its view nodes (position and camera axis of the state),
 //! not the planned look-at poses; its samples are the SCvx states and
 //! controls propagated between the nodes (thrust from the optimised control,
 //! body rate ω and attitude from the state). When the pipeline gives no
@@ -503,7 +503,7 @@ fn our_record(
     let (our_samples, our_images, our_description, our_mission) = match &ours.flight {
         Ok((traj, _)) => {
             // The poses the optimised trajectory reaches at its view nodes
-            // (position and body-x boresight of the state), detours excluded,
+            // (position and camera axis of the state), detours excluded,
             // then the images in passing.
             let images: Vec<Pose> = crate::plan::captures::reached_view_poses(traj, n_views)
                 .into_iter()
@@ -715,8 +715,8 @@ pub fn point_mass_samples(flown: &profile::FlownMission) -> Vec<PathSample> {
         .collect()
 }
 
-/// The sampled trajectory as [`PathSample`]s (boresight = body x; body rate
-/// from consecutive attitudes).
+/// The sampled trajectory as [`PathSample`]s (boresight = the sample's camera
+/// axis; body rate from consecutive attitudes).
 pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
     let q_of = |a: &[f64; 4]| {
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(a[0], a[1], a[2], a[3]))
@@ -726,7 +726,7 @@ pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
         .map(|i| {
             let x = &s.samples[i];
             let q = q_of(&x.attitude_wxyz);
-            let c = q * Vector3::x();
+            let c = x.camera_dir_enu();
             let zb = q * Vector3::z();
             let rate = if n < 2 {
                 0.0
@@ -758,7 +758,7 @@ pub fn samples_of_trajectory(s: &SampledTrajectory) -> Vec<PathSample> {
 /// node state propagated (RK4, ≤ 5 ms steps) under the first-order-hold
 /// control, as [`Trajectory::sampled`] does, keeping the whole state — thrust
 /// T = u₀ of the optimised control, tilt of body z from the attitude, body
-/// rate ‖ω‖ of the state, boresight body x.
+/// rate ‖ω‖ of the state, boresight the camera axis of the state.
 pub fn samples_of_scvx(traj: &Trajectory, rate_hz: f64) -> Vec<PathSample> {
     let rate = if rate_hz.is_finite() && rate_hz > 0.0 {
         rate_hz
@@ -782,7 +782,7 @@ pub fn samples_of_scvx(traj: &Trajectory, rate_hz: f64) -> Vec<PathSample> {
             t_s: ts,
             position_m: Point3::new(x[0], x[1], x[2]),
             velocity_m_s: Vector3::new(x[3], x[4], x[5]),
-            camera_dir: r * Vector3::x(),
+            camera_dir: crate::traj::model::camera_axis_of(&traj.model.camera, x),
             thrust_n: u[0],
             tilt_rad: zb.z.clamp(-1.0, 1.0).acos(),
             rate_rad_s: Vector3::new(x[10], x[11], x[12]).norm(),

@@ -1092,7 +1092,9 @@ fn flight_window(states: &[FlownState], traj: &SampledTrajectory) -> (usize, usi
 
 fn tracking(states: &[FlownState], traj: &SampledTrajectory) -> (TrackingError, f64) {
     let (b, e) = flight_window(states, traj);
-    // Best constant offset around the departure, coarse then fine.
+    // Best constant offset, coarse over the whole log (the departure found
+    // by distance can be off by more than the take-off: a plan that lingers
+    // near its start, a vehicle that turns before it leaves), then fine.
     let t_begin = states[b].t_s;
     let mut best = (f64::INFINITY, t_begin);
     let search = |lo: f64, hi: f64, step: f64, best: &mut (f64, f64)| {
@@ -1105,9 +1107,11 @@ fn tracking(states: &[FlownState], traj: &SampledTrajectory) -> (TrackingError, 
             }
         }
     };
-    search(t_begin - 10.0, t_begin + 10.0, 0.1, &mut best);
+    let t_first = states[0].t_s;
+    let t_last = states[states.len() - 1].t_s;
+    search(t_first - 10.0, t_last.max(t_begin + 10.0), 0.25, &mut best);
     let o = best.1;
-    search(o - 0.1, o + 0.1, 0.005, &mut best);
+    search(o - 0.25, o + 0.25, 0.005, &mut best);
     let (ta_max, ta_rms) = aligned_errors(states, traj, best.1);
     let planned: Vec<Point3<f64>> = traj.samples.iter().map(|s| s.position_enu_m).collect();
     let flown: Vec<Point3<f64>> = states[b..=e].iter().map(|s| s.position_enu_m).collect();

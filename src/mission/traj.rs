@@ -91,14 +91,16 @@ pub struct TrajectorySection {
     pub slow_zone_radius_m: f64,
     /// Speed limit inside a slow zone, m/s.
     pub slow_zone_speed_m_s: f64,
-    /// Triggered mode: the largest body tilt, degrees, that a view inside a
-    /// slow zone may require. The camera is fixed to the body (boresight =
-    /// body x), so a view whose camera points |e| below (or above) the horizon
+    /// Triggered mode with a body-fixed camera (`vehicle.camera_mount =
+    /// "body"`): the largest body tilt, degrees, that a view inside a slow
+    /// zone may require. The camera's boresight is body x, so a view whose
+    /// camera points |e| below (or above) the horizon
     /// needs the body pitched by at least |e| − `view_look_deg`; near hover a
     /// tilt θ accelerates the vehicle horizontally at g·tan θ (5° ≈ 0.86 m/s²),
     /// which the slow-zone speed limit absorbs only briefly. `plan` leaves out
     /// the candidates that would need more (reason
-    /// `pitched_beyond_slow_zone_tilt` in plan.json). Unused in `always` mode.
+    /// `pitched_beyond_slow_zone_tilt` in plan.json). Unused in `always` mode
+    /// and on a gimbal.
     pub slow_zone_max_tilt_deg: f64,
     /// Take-off (hover) point, ENU m; None: `scanplan plan` picks a clear one.
     pub start_m: Option<[f64; 3]>,

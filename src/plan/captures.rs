@@ -34,11 +34,12 @@
 //! with a camera trigger in the mission (no hold) and a trigger in the
 //! offboard stream.
 
-use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Point3;
 use serde::Serialize;
 
+use crate::traj::model::camera_axis_of;
 use crate::traj::{CaptureKind, SampledTrajectory, Trajectory, TrajectorySample, ViewEvent};
-use crate::views::camera::{Frustum, Pose};
+use crate::views::camera::Pose;
 use crate::views::visibility::VisibilityModel;
 
 /// How images in passing are chosen.
@@ -89,12 +90,11 @@ pub struct InPassingSummary {
     pub min_front_overlap_pct: Option<f64>,
 }
 
-/// The camera pose of a trajectory state: at the position, looking along the
-/// body x axis (the body-fixed camera the optimiser keeps on the target).
-pub fn body_camera_pose(position_m: &Point3<f64>, attitude_wxyz: &[f64; 4]) -> Option<Pose> {
-    let [w, x, y, z] = *attitude_wxyz;
-    let q = UnitQuaternion::try_new(Quaternion::new(w, x, y, z), 1e-12)?;
-    Pose::look_at(*position_m, position_m + q * Vector3::x())
+/// The camera pose of a trajectory sample: at its position, looking along
+/// its camera axis (heading pitched by the camera pitch: the gimbal's, or the
+/// body's for a body-fixed camera).
+pub fn sample_camera_pose(s: &TrajectorySample) -> Option<Pose> {
+    Pose::look_at(s.position_enu_m, s.position_enu_m + s.camera_dir_enu())
 }
 
 /// The camera poses `traj` reaches at the nodes of views `0..n_views`
@@ -105,13 +105,14 @@ pub fn reached_view_poses(traj: &Trajectory, n_views: usize) -> Vec<Pose> {
         .filter(|&&(_, v)| v < n_views)
         .filter_map(|&(node, _)| {
             let x = &traj.states[node];
-            body_camera_pose(&Point3::new(x[0], x[1], x[2]), &[x[6], x[7], x[8], x[9]])
+            let r = Point3::new(x[0], x[1], x[2]);
+            Pose::look_at(r, r + camera_axis_of(&traj.model.camera, x))
         })
         .collect()
 }
 
 fn pose_of(s: &TrajectorySample) -> Option<Pose> {
-    body_camera_pose(&s.position_enu_m, &s.attitude_wxyz)
+    sample_camera_pose(s)
 }
 
 /// Adds images in passing to `sampled.views` (kind
@@ -281,20 +282,25 @@ fn push_in_passing(sampled: &mut SampledTrajectory, first_id: usize, chosen: &[(
     }
 }
 
-/// The target surface an image at `pose` shows: the centroids of the cells
-/// it sees.
-fn footprint(model: &VisibilityModel, pose: &Pose) -> Vec<Vector3<f64>> {
-    model
-        .cells_seen(pose)
-        .iter()
-        .map(|&c| Vector3::from(model.surface.cells[c as usize].centroid_m))
-        .collect()
+/// The target surface an image at `pose` shows: the cells it sees, sorted.
+fn footprint(model: &VisibilityModel, pose: &Pose) -> Vec<u32> {
+    let mut cells = model.cells_seen(pose);
+    cells.sort_unstable();
+    cells
 }
 
-/// Share of `footprint` inside the frame of a camera at `pose`.
-fn overlap(model: &VisibilityModel, footprint: &[Vector3<f64>], pose: &Pose) -> f64 {
-    let fr = Frustum::new(&model.params.camera, pose);
-    footprint.iter().filter(|p| fr.contains(p)).count() as f64 / footprint.len().max(1) as f64
+/// Share of `footprint` (sorted cells) that a camera at `pose` still sees:
+/// in its frame, unoccluded, within its range and incidence limits — the
+/// surface two images share, which a photogrammetric tie needs. (Frustum
+/// containment alone would count a cell that has turned away or gone behind
+/// the structure as shared.)
+fn overlap(model: &VisibilityModel, footprint: &[u32], pose: &Pose) -> f64 {
+    let seen = model.cells_seen(pose);
+    let shared = seen
+        .iter()
+        .filter(|c| footprint.binary_search(c).is_ok())
+        .count();
+    shared as f64 / footprint.len().max(1) as f64
 }
 
 /// The pose at the sample nearest in time to `t_s`.
@@ -327,14 +333,13 @@ pub fn add_overlap_images(
     settings: &InPassingSettings,
 ) -> (Vec<Pose>, Option<f64>) {
     let f = settings.front_overlap;
-    // Finer than the gap filler's scan: the chain only projects footprints.
     let step_s = 1.0 / settings.scan_rate_hz.max(20.0);
     let mut view_times: Vec<f64> = sampled.views.iter().map(|v| v.t_s).collect();
     view_times.sort_by(f64::total_cmp);
     let mut next_view = 0;
     // (time, footprint) of the last image; (sample, pose) of the last sample
     // that still overlaps it enough.
-    let mut last: Option<(f64, Vec<Vector3<f64>>)> = None;
+    let mut last: Option<(f64, Vec<u32>)> = None;
     let mut ok_since_last: Option<(usize, Pose)> = None;
     let mut chosen: Vec<(usize, Pose)> = Vec::new();
     let mut next_t = 0.0;

@@ -216,15 +216,17 @@ pub enum Unflyable {
     InsideKeepOut,
     /// Below `trajectory.min_altitude_m`.
     BelowMinAltitude,
-    /// The camera is fixed to the body: its pitch is the body's, so it must be
-    /// within max_tilt + view_look (minus 2° of slack) of the horizon.
+    /// The camera is fixed to the body (`vehicle.camera_mount = "body"`): its
+    /// pitch is the body's, so it must be within max_tilt + view_look (minus
+    /// 2° of slack) of the horizon. (On a gimbal the views stage keeps the
+    /// candidates within the gimbal's pitch range.)
     PitchedBeyondTilt,
     /// Its camera axis is more than los_max + view_look (minus 2°) away from
     /// the direction to the line-of-sight target.
     OutsideLosCone,
-    /// Triggered mode: the view lies in a slow zone, where the vehicle flies
-    /// near hover and cannot hold a large tilt (a tilt θ accelerates it at
-    /// g·tan θ); its camera pitch must be within
+    /// Triggered mode with a body-fixed camera: the view lies in a slow zone,
+    /// where the vehicle flies near hover and cannot hold a large tilt (a
+    /// tilt θ accelerates it at g·tan θ); its camera pitch must be within
     /// `trajectory.slow_zone_max_tilt_deg` + view_look of the horizon.
     PitchedBeyondSlowZoneTilt,
 }
@@ -275,8 +277,9 @@ impl UnflyableCounts {
 pub struct FlyableLimits {
     /// Lowest altitude, ENU z m.
     pub min_altitude_m: f64,
-    /// Largest |camera pitch|, rad.
-    pub pitch_max_rad: f64,
+    /// Largest |camera pitch|, rad (None: on a gimbal, the body does not pitch
+    /// to aim).
+    pub pitch_max_rad: Option<f64>,
     /// Largest angle between the camera axis and the direction to the target, rad.
     pub cone_rad: f64,
     /// Triggered mode: largest |camera pitch| in a slow zone, rad (None: always mode).
@@ -287,11 +290,14 @@ impl FlyableLimits {
     /// The limits of a mission.
     pub fn of(mission: &Mission) -> Self {
         let tr = &mission.trajectory;
+        let body_fixed = mission.vehicle.camera_mount == crate::vehicle::CameraMountKind::Body;
         Self {
             min_altitude_m: tr.min_altitude_m,
-            pitch_max_rad: (mission.vehicle.max_tilt_deg + tr.view_look_deg - 2.0).to_radians(),
+            pitch_max_rad: body_fixed
+                .then(|| (mission.vehicle.max_tilt_deg + tr.view_look_deg - 2.0).to_radians()),
             cone_rad: (tr.los_max_deg + tr.view_look_deg - 2.0).to_radians(),
             slow_zone_pitch_max_rad: match tr.los_mode {
+                _ if !body_fixed => None,
                 crate::mission::traj::LosModeSetting::Always => None,
                 crate::mission::traj::LosModeSetting::Triggered => Some(
                     (tr.slow_zone_max_tilt_deg.min(mission.vehicle.max_tilt_deg)
@@ -322,7 +328,7 @@ impl FlyableLimits {
             Some(Unflyable::InsideKeepOut)
         } else if q.z < self.min_altitude_m {
             Some(Unflyable::BelowMinAltitude)
-        } else if pitch > self.pitch_max_rad {
+        } else if self.pitch_max_rad.is_some_and(|m| pitch > m) {
             Some(Unflyable::PitchedBeyondTilt)
         } else if !in_cone {
             Some(Unflyable::OutsideLosCone)
@@ -538,15 +544,19 @@ pub fn run_on_views(
         Ok(trajectory) => {
             times.verify_s = trajectory.timing.verify_s;
             times.trajectory_s = t.elapsed().as_secs_f64() - times.verify_s;
+            // SCvx stopped at max_iterations but its last iterate passes the
+            // nonlinear verification: feasible and flyable, taken (flagged
+            // `converged: false`); not verified either: refused
+            let verified = refusal::exceeded(&trajectory).is_empty();
             match &trajectory.not_converged {
-                Some(nc) => Err((
+                Some(nc) if !verified => Err((
                     ctx.not_converged(&problem, &trajectory, nc),
                     Some(trajectory),
                 )),
-                None if !refusal::exceeded(&trajectory).is_empty() => {
+                None if !verified => {
                     Err((ctx.verification(&problem, &trajectory), Some(trajectory)))
                 }
-                None => Ok(trajectory),
+                _ => Ok(trajectory),
             }
         }
     };

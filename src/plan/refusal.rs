@@ -197,6 +197,7 @@ impl Context<'_> {
             "rate" | "tilt" | "altitude" | "altitude_max" => {
                 self.attitude_and_altitude_settings(base)
             }
+            "gimbal_pitch_max" | "gimbal_pitch_min" | "gimbal_rate" => self.gimbal_settings(base),
             "thrust_max" | "thrust_min" | "torque" | "thrust_rate" => self.control_settings(base),
             "defect_position" | "defect_attitude" | "ctcs" => self.convergence_settings(p, base),
             _ => Vec::new(),
@@ -325,6 +326,35 @@ impl Context<'_> {
             ],
             _ => Vec::new(),
         }
+    }
+
+    /// Settings for the gimbal's constraints: `gimbal_pitch_max`,
+    /// `gimbal_pitch_min`, `gimbal_rate`.
+    fn gimbal_settings(&self, base: &str) -> Vec<SettingHint> {
+        let v = &self.mission.vehicle;
+        let mount = self.hint(
+            "[vehicle] camera_mount",
+            format!("\"{}\"", v.camera_mount.as_str()),
+            "how the camera is carried (\"gimbal\" or \"body\")",
+        );
+        let limit = match base {
+            "gimbal_pitch_max" => self.hint(
+                "[vehicle] gimbal_pitch_max_deg",
+                num(v.gimbal_pitch_max_deg),
+                "the gimbal's highest pitch",
+            ),
+            "gimbal_pitch_min" => self.hint(
+                "[vehicle] gimbal_pitch_min_deg",
+                num(v.gimbal_pitch_min_deg),
+                "the gimbal's lowest pitch",
+            ),
+            _ => self.hint(
+                "[vehicle] gimbal_rate_deg_s",
+                num(v.gimbal_rate_deg_s),
+                "the gimbal's pitch-rate limit",
+            ),
+        };
+        vec![limit, mount]
     }
 
     /// Settings for the body-rate, tilt and altitude constraints: `rate`,

@@ -11,7 +11,7 @@
 //! targets (they sit in a 20 m square around it) rather than to each of them;
 //! one torque bound for all axes; the flight ends at rest and level (OpenSCvx
 //! leaves the final velocity and attitude free); g = 9.80665 (their 9.18);
-//! tilt ≤ 45° and speed ≤ 15 m/s.
+//! tilt ≤ 45° and speed ≤ 15 m/s. The sensor is body-fixed, as OpenSCvx's.
 //!
 //! [`arc_views`] puts `n` views on an arc around a target inside a keep-out sphere,
 //! the small problem of the SCvx benchmark and tests.
@@ -21,7 +21,7 @@
 
 use nalgebra::Point3;
 
-use super::problem::{LosParams, PlannedView, TrajectoryProblem, VehicleParams};
+use super::problem::{CameraMount, LosParams, PlannedView, TrajectoryProblem, VehicleParams};
 use crate::scene::keepout::Ellipsoid;
 
 /// A sphere as a keep-out ellipsoid.
@@ -75,6 +75,8 @@ pub fn openscvx_gates(nodes: usize) -> TrajectoryProblem {
             max_rate_rad_s: 10.0,
             max_torque_nm: 18.665,
             max_thrust_rate_n_s: 400.0,
+            // OpenSCvx's sensor is fixed to the body
+            camera: CameraMount::Body,
             ..VehicleParams::default()
         },
         los: LosParams {

@@ -25,14 +25,15 @@
 //!
 //! Columns: q is the attitude body FLU → ENU (w, x, y, z); ω body rate (FLU),
 //! rad/s; thrust body (0, 0, T) N; torque body N·m; `cam_*` the camera axis
-//! (body x) in ENU; yaw ENU rad (from east, counter-clockwise); camera pitch
-//! rad (negative down). Rows of each kind in increasing time.
+//! in ENU (the heading pitched by the camera pitch: a gimbal's, or body x);
+//! yaw ENU rad (heading of body x, from east, counter-clockwise); camera
+//! pitch rad from the horizon (negative down). Rows of each kind in increasing time.
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Point3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Point3, UnitQuaternion, Vector3};
 
-use super::model::{boresight, rotation, Control, State};
+use super::model::{boresight, camera_axis_of, rotation, Control, State};
 use super::sampled::{interpolate, CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 use super::scvx::Trajectory;
 use crate::frames::Geodetic;
@@ -159,11 +160,6 @@ impl Dense {
     }
 }
 
-fn camera_axis(q_wxyz: &[f64; 4]) -> Vector3<f64> {
-    let q = Vector4::from(*q_wxyz);
-    boresight(&(q / q.norm())).0
-}
-
 /// Writes `traj` (and, given the optimiser's `nodes`, its body rates, torques
 /// and node rows) to `path`, atomically.
 pub fn write(
@@ -214,7 +210,7 @@ fn sample_row(i: usize, s: &TrajectorySample, dense: Option<&Dense>) -> String {
         Some((x, u)) => ([x[10], x[11], x[12]].map(num), [u[1], u[2], u[3]].map(num)),
         None => (empty3(), empty3()),
     };
-    let c = camera_axis(&s.attitude_wxyz);
+    let c = s.camera_dir_enu();
     let mut f: Vec<String> = vec!["sample".into(), i.to_string(), num(s.t_s)];
     f.extend(s.position_enu_m.iter().map(|x| num(*x)));
     f.extend(s.velocity_enu_m_s.iter().map(|x| num(*x)));
@@ -247,11 +243,12 @@ fn node_row(tr: &Trajectory, k: usize) -> String {
     f.extend(om.iter().map(|x| num(*x)));
     f.extend([num(0.0), num(0.0), num(u[0])]);
     f.extend((1..4).map(|i| num(u[i])));
-    f.extend(c.iter().map(|x| num(*x)));
+    let cam = camera_axis_of(&tr.model.camera, x);
+    f.extend(cam.iter().map(|x| num(*x)));
     f.extend([
         num(c.y.atan2(c.x)),
         num((c.x * cdot.y - c.y * cdot.x) / h2),
-        num(c.z.atan2(c.xy().norm())),
+        num(cam.z.atan2(cam.xy().norm())),
     ]);
     f.extend(empty3());
     f.join(",")

@@ -60,12 +60,13 @@ pub enum TrajectoryError {
 }
 
 /// The `Infeasible` message in the user's units: the angle constraints
-/// (`tilt`, `view_look` in radians, `rate` in rad/s) in degrees, the others
+/// (`tilt`, `view_look`, `gimbal_pitch_*` in radians, `rate`, `gimbal_rate`
+/// in rad/s) in degrees, the others
 /// as they are (metres, m/s, newtons, or the unitless line-of-sight margin).
 fn infeasible_text(constraint: &str, t_s: f64, value: f64, limit: f64) -> String {
     let unit = match constraint {
-        "tilt" | "view_look" => Some("°"),
-        "rate" => Some("°/s"),
+        "tilt" | "view_look" | "gimbal_pitch_max" | "gimbal_pitch_min" => Some("°"),
+        "rate" | "gimbal_rate" => Some("°/s"),
         _ => None,
     };
     match unit {

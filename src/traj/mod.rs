@@ -9,9 +9,12 @@
 //! [`Trajectory`]; [`Trajectory::sampled`] turns it into the
 //! [`SampledTrajectory`] the MAVLink stage consumes.
 //!
-//! The camera is fixed to the body along +x (FLU); its pitch relative to the
-//! horizon is the pitch of the body x axis. (A gimbal is not modelled: line of
-//! sight is met by the attitude of the whole body, within the tilt limit.)
+//! The camera ([`CameraMount`]) is on a stabilised pitch gimbal by default: it
+//! looks along the body's heading, pitched by the gimbal angle (a state of the
+//! model, its rate a control, both within the gimbal's limits), so line of
+//! sight and the views' look-at are met by yaw and gimbal, not by tilting the
+//! vehicle. A body-fixed camera (along +x, FLU) stays available: then the
+//! camera's pitch is the body's, within the tilt limit.
 //!
 //! Line of sight has two modes ([`LosMode`]): Problem 1 / 3 keeps the camera
 //! on the target over the whole flight (eq. 4.12); Problem 2 / 4 (eqs.
@@ -31,7 +34,7 @@ pub mod tour;
 pub mod verify;
 
 pub use error::TrajectoryError;
-pub use problem::{LosMode, LosParams, PlannedView, TrajectoryProblem, VehicleParams};
+pub use problem::{CameraMount, LosMode, LosParams, PlannedView, TrajectoryProblem, VehicleParams};
 pub use sampled::{CaptureKind, SampledTrajectory, TrajectorySample, ViewEvent};
 pub use scvx::{IterationLog, ScvxSettings, SolveTiming, Trajectory, TrustUpdate};
 pub use verify::{Tolerances, VerificationReport, Violation};

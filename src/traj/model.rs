@@ -4,9 +4,12 @@
 //! State x ∈ ℝ¹⁴ (indices in brackets):
 //! r [0..3] position ENU m, v [3..6] velocity ENU m/s, q [6..10] attitude
 //! body FLU → ENU (scalar first, Hamilton), ω [10..13] body rate rad/s,
-//! y \[13\] the CTCS integral of path-constraint violation.
-//! Control u ∈ ℝ⁴: T \[0\] collective thrust along body +z (T_B = (0, 0, T)), N;
-//! τ [1..4] body torque N·m. The control is a first-order hold between nodes.
+//! y \[13\] the CTCS integral of path-constraint violation, φ \[14\] the
+//! gimbal's pitch from the horizon, rad (positive up; unused, 0, with a
+//! body-fixed camera).
+//! Control u ∈ ℝ⁵: T \[0\] collective thrust along body +z (T_B = (0, 0, T)), N;
+//! τ [1..4] body torque N·m; φ̇ \[4\] the gimbal's pitch rate, rad/s. The
+//! control is a first-order hold between nodes.
 //!
 //! ```text
 //! ṙ = v                                   (4.1)
@@ -14,12 +17,18 @@
 //! q̇ = ½ q ⊗ (0, ω)                        (4.3, with q/‖q‖ on the right)
 //! ω̇ = J⁻¹ (τ − ω × J ω)                   (4.4)
 //! ẏ = Σᵢ max(0, gᵢ(x))²                   (4.31, CTCS)
+//! φ̇ = u₄                                  (gimbal pitch)
 //! ```
+//!
+//! The camera axis c ([`camera_axis`]): body-fixed, c = R(q) e₁; on a
+//! gimbal, c = (cos φ h, sin φ) with h the unit heading of R(q) e₁ in the
+//! horizontal plane — a stabilised pitch axis, so the camera looks down
+//! without the vehicle pitching. The gimbal's pitch range and rate are
+//! bounds on φ and u₄ in the subproblem.
 //!
 //! The path constraints gᵢ(x) ≤ 0 in the CTCS sum, each made dimensionless:
 //! keep-out 1 − (r − c)ᵀ Q⁻¹ (r − c) (4.9); line of sight
-//! cos ψ_max − cᵀ (r_t − r)/‖r_t − r‖ with c = R(q) e₁ the camera boresight
-//! (body x, eq. 4.12); speed ‖v‖²/v_max² − 1 (4.6); rate ‖ω‖²/ω_max² − 1 (4.8);
+//! cos ψ_max − cᵀ (r_t − r)/‖r_t − r‖ with c the camera axis (eq. 4.12); speed ‖v‖²/v_max² − 1 (4.6); rate ‖ω‖²/ω_max² − 1 (4.8);
 //! tilt (q_x² + q_y²)/sin²(θ_max/2) − 1, i.e. 1 − 2(q_x² + q_y²) ≥ cos θ_max
 //! (4.7); altitude (z_min − z)/L; slow zone (triggered mode only); climb
 //! v_z/v_up − 1 and descent −v_z/v_down − 1 (an autopilot's vertical speed
@@ -37,12 +46,18 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 
-use super::problem::{LosMode, TrajectoryProblem};
+use super::problem::{CameraMount, LosMode, TrajectoryProblem};
 
 /// Number of states.
-pub const NX: usize = 14;
+pub const NX: usize = 15;
 /// Number of controls.
-pub const NU: usize = 4;
+pub const NU: usize = 5;
+/// Index of the CTCS integral y in the state.
+pub const Y: usize = 13;
+/// Index of the gimbal pitch φ in the state.
+pub const PHI: usize = 14;
+/// Index of the gimbal pitch rate φ̇ in the control.
+pub const PHI_RATE: usize = 4;
 /// Standard gravity, m/s².
 pub const G0: f64 = 9.80665;
 
@@ -106,6 +121,7 @@ pub fn model_of(p: &TrajectoryProblem) -> Model {
         slow_speed_m_s: p.los.slow_speed_m_s,
         max_climb_m_s: v.max_climb_m_s,
         max_descent_m_s: v.max_descent_m_s,
+        camera: v.camera,
     }
 }
 
@@ -143,6 +159,8 @@ pub struct Model {
     pub max_climb_m_s: f64,
     /// Descent-rate limit (−v_z), m/s (infinite: none).
     pub max_descent_m_s: f64,
+    /// How the camera is carried.
+    pub camera: CameraMount,
 }
 
 /// Rotation matrix body → ENU of a unit quaternion [w, x, y, z].
@@ -207,14 +225,52 @@ pub fn look_quaternion(dir: &Vector3<f64>) -> Vector4<f64> {
     Vector4::new(cy * cp, -sy * sp, cy * sp, sy * cp)
 }
 
+/// The camera axis (unit, ENU) of a unit attitude `q` and gimbal pitch `phi`
+/// (rad) on `mount`, with its Jacobians in q (3 × 4) and in φ.
+pub fn camera_axis(
+    mount: &CameraMount,
+    q: &Vector4<f64>,
+    phi: f64,
+) -> (Vector3<f64>, SMatrix<f64, 3, 4>, Vector3<f64>) {
+    let (b, db) = boresight(q);
+    match mount {
+        CameraMount::Body => (b, db, Vector3::zeros()),
+        CameraMount::Gimbal { .. } => {
+            // h = b_xy/‖b_xy‖ (‖b_xy‖ ≥ cos θ_max within the tilt limit)
+            let nxy = b.xy().norm().max(1e-6);
+            let h = b.xy() / nxy;
+            let (sp, cp) = phi.sin_cos();
+            let c = Vector3::new(cp * h.x, cp * h.y, sp);
+            // ∂h/∂b_xy = (I − h hᵀ)/‖b_xy‖
+            let ph = (nalgebra::Matrix2::identity() - h * h.transpose()) / nxy;
+            let dh = ph * db.fixed_rows::<2>(0);
+            let mut dc = SMatrix::<f64, 3, 4>::zeros();
+            dc.fixed_rows_mut::<2>(0).copy_from(&(dh * cp));
+            (c, dc, Vector3::new(-sp * h.x, -sp * h.y, cp))
+        }
+    }
+}
+
+/// The camera axis (unit, ENU) of state `x` on `mount` (q normalised).
+pub fn camera_axis_of(mount: &CameraMount, x: &State) -> Vector3<f64> {
+    let q = x.fixed_rows::<4>(6).into_owned();
+    camera_axis(mount, &(q / q.norm().max(1e-9)), x[PHI]).0
+}
+
+/// The gradients of a line-of-sight value in r, q and φ.
+pub type LosGradient = (Vector3<f64>, Vector4<f64>, f64);
+
 /// Line-of-sight value cos ψ_max − cᵀ d/‖d‖ (d = target − r, c the camera
-/// axis of q/‖q‖) and its gradients in r and q.
+/// axis of q/‖q‖ and gimbal pitch φ on `mount`) and its gradients in r, q
+/// and φ.
 pub fn los_value(
+    mount: &CameraMount,
     cos_max: f64,
     target: &Vector3<f64>,
     r: &Vector3<f64>,
     q: &Vector4<f64>,
-) -> (f64, Vector3<f64>, Vector4<f64>) {
+    phi: f64,
+) -> (f64, LosGradient) {
     let d = target - r;
     let n = d.norm().max(1e-6);
     let u = d / n;
@@ -223,14 +279,14 @@ pub fn los_value(
     // quadratic form would then be off by ~0.5°
     let qn = q.norm().max(1e-9);
     let qh = q / qn;
-    let (c, dc) = boresight(&qh);
+    let (c, dc, dphi) = camera_axis(mount, &qh, phi);
     let g = cos_max - c.dot(&u);
     // ∂(cᵀu)/∂d = (I − u uᵀ) c / n and ∂d/∂r = −I;
     // ∂q̂/∂q = (I − q̂ q̂ᵀ) / ‖q‖.
     let gr = (c - u * u.dot(&c)) / n;
     let gqh = -(dc.transpose() * u);
     let gq = (gqh - qh * qh.dot(&gqh)) / qn;
-    (g, gr, gq)
+    (g, (gr, gq, -dphi.dot(&u)))
 }
 
 impl Model {
@@ -273,11 +329,13 @@ impl Model {
         } else {
             (1.0, Vector3::zeros())
         };
-        let (g, gr, gq) = los_value(self.cos_los, &self.target_m, &r, &q);
+        let (g, (gr, gq, gphi)) =
+            los_value(&self.camera, self.cos_los, &self.target_m, &r, &q, x[PHI]);
         let mut gx = State::zeros();
         if sig > 0.0 {
             gx.fixed_rows_mut::<3>(0).copy_from(&(gr * sig + dsig * g));
             gx.fixed_rows_mut::<4>(6).copy_from(&(gq * sig));
+            gx[PHI] = gphi * sig;
         }
         visit(sig * g, &gx);
         let vm2 = self.max_speed_m_s.powi(2);
@@ -372,7 +430,8 @@ impl Model {
                 }
             }
         });
-        f[13] = ysum;
+        f[Y] = ysum;
+        f[PHI] = u[PHI_RATE];
         let mut a = MatA::zeros();
         let mut b = MatB::zeros();
         if jac {
@@ -404,9 +463,10 @@ impl Model {
             let jinv = Matrix3::from_diagonal(&jd.map(|j| 1.0 / j));
             a.fixed_view_mut::<3, 3>(10, 10)
                 .copy_from(&(-(jinv * dcross)));
-            a.fixed_view_mut::<1, NX>(13, 0).copy_from(&gy.transpose());
+            a.fixed_view_mut::<1, NX>(Y, 0).copy_from(&gy.transpose());
             b.fixed_view_mut::<3, 1>(3, 0).copy_from(&(a3 / m));
             b.fixed_view_mut::<3, 3>(10, 1).copy_from(&jinv);
+            b[(PHI, PHI_RATE)] = 1.0;
         }
         (f, a, b)
     }

@@ -30,6 +30,68 @@ pub struct VehicleParams {
     pub max_climb_m_s: f64,
     /// Largest descent rate (−v_z), m/s; infinite: no limit beyond the speed.
     pub max_descent_m_s: f64,
+    /// How the camera is carried: on a pitch gimbal (the default) or fixed to
+    /// the body.
+    pub camera: CameraMount,
+}
+
+/// How the camera is carried.
+///
+/// A gimbal is a stabilised pitch axis: the camera looks along the body's
+/// heading (the horizontal projection of body x), pitched by the gimbal angle
+/// φ from the horizon, whatever the body's roll and pitch. Body-fixed: the
+/// camera is body x, so pitching the camera pitches the whole vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CameraMount {
+    /// Camera along body +x (FLU).
+    Body,
+    /// A stabilised pitch gimbal with its limits.
+    Gimbal {
+        /// Lowest pitch from the horizon, rad (−π/2 straight down).
+        pitch_min_rad: f64,
+        /// Highest pitch from the horizon, rad (positive up).
+        pitch_max_rad: f64,
+        /// Largest pitch rate, rad/s.
+        max_rate_rad_s: f64,
+    },
+}
+
+impl Default for CameraMount {
+    /// A gimbal from straight down to 30° up, 90°/s.
+    fn default() -> Self {
+        CameraMount::Gimbal {
+            pitch_min_rad: -std::f64::consts::FRAC_PI_2,
+            pitch_max_rad: 30f64.to_radians(),
+            max_rate_rad_s: 90f64.to_radians(),
+        }
+    }
+}
+
+impl CameraMount {
+    /// The gimbal's pitch range, rad (`[0, 0]` for a body-fixed camera).
+    pub fn pitch_range_rad(&self) -> (f64, f64) {
+        match *self {
+            CameraMount::Body => (0.0, 0.0),
+            CameraMount::Gimbal {
+                pitch_min_rad,
+                pitch_max_rad,
+                ..
+            } => (pitch_min_rad, pitch_max_rad),
+        }
+    }
+
+    /// The gimbal's rate limit, rad/s (0 for a body-fixed camera).
+    pub fn max_rate_rad_s(&self) -> f64 {
+        match *self {
+            CameraMount::Body => 0.0,
+            CameraMount::Gimbal { max_rate_rad_s, .. } => max_rate_rad_s,
+        }
+    }
+
+    /// Whether the camera is on a gimbal.
+    pub fn is_gimbal(&self) -> bool {
+        matches!(self, CameraMount::Gimbal { .. })
+    }
 }
 
 impl Default for VehicleParams {
@@ -47,6 +109,7 @@ impl Default for VehicleParams {
             max_thrust_rate_n_s: 60.0,
             max_climb_m_s: f64::INFINITY,
             max_descent_m_s: f64::INFINITY,
+            camera: CameraMount::default(),
         }
     }
 }

@@ -17,7 +17,7 @@ use nalgebra::{Point3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::discretize::propagate;
-use super::model::{boresight, rotation, Control, State};
+use super::model::{boresight, camera_axis_of, rotation, Control, State};
 use super::scvx::Trajectory;
 
 /// The step of [`Trajectory::dense`], s (200 Hz).
@@ -44,6 +44,16 @@ pub struct TrajectorySample {
     pub thrust_n: f64,
     /// Camera (gimbal) pitch relative to the horizon, radians, negative looking down.
     pub camera_pitch_rad: f64,
+}
+
+impl TrajectorySample {
+    /// The camera axis, unit ENU: the heading [`Self::yaw_enu_rad`] pitched
+    /// by [`Self::camera_pitch_rad`] (a gimbal's or, body-fixed, the body's).
+    pub fn camera_dir_enu(&self) -> Vector3<f64> {
+        let (sp, cp) = self.camera_pitch_rad.sin_cos();
+        let (sy, cy) = self.yaw_enu_rad.sin_cos();
+        Vector3::new(cp * cy, cp * sy, sp)
+    }
 }
 
 /// Why an image is taken.
@@ -192,7 +202,9 @@ impl Trajectory {
         let qn = q / q.norm();
         let f = self.model.f(x, u);
         let (c, _) = boresight(&qn);
-        // heading ψ = atan2(c_y, c_x) of the boresight c = R e₁, ċ = R (ω × e₁)
+        let cam = camera_axis_of(&self.model.camera, x);
+        // heading ψ = atan2(c_y, c_x) of body x c = R e₁ (the camera's
+        // heading on a gimbal too), ċ = R (ω × e₁)
         let om = x.fixed_rows::<3>(10).into_owned();
         let cdot = rotation(&qn) * Vector3::new(0.0, om.z, -om.y);
         let h2 = (c.x * c.x + c.y * c.y).max(1e-12);
@@ -208,7 +220,7 @@ impl Trajectory {
             yaw_enu_rad: c.y.atan2(c.x),
             yaw_rate_rad_s: yaw_rate,
             thrust_n: u[0],
-            camera_pitch_rad: c.z.atan2(c.xy().norm()),
+            camera_pitch_rad: cam.z.atan2(cam.xy().norm()),
         }
     }
 }

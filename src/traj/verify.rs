@@ -21,7 +21,7 @@ use nalgebra::{Vector3, Vector4};
 
 use super::discretize::propagate;
 use super::error::TrajectoryError;
-use super::model::{boresight, los_value, Control, Model, State};
+use super::model::{camera_axis_of, los_value, Control, Model, State, PHI, PHI_RATE};
 use super::problem::{LosMode, TrajectoryProblem, VehicleParams};
 
 /// Allowed excess of each constraint and the check step.
@@ -280,7 +280,36 @@ impl Checker<'_> {
             );
         }
         let qn = q / q.norm();
-        let (g, _, _) = los_value(model.cos_los, &model.target_m, &r, &qn);
+        let (g, _) = los_value(
+            &model.camera,
+            model.cos_los,
+            &model.target_m,
+            &r,
+            &qn,
+            xs[PHI],
+        );
+        if let crate::traj::CameraMount::Gimbal {
+            pitch_min_rad,
+            pitch_max_rad,
+            max_rate_rad_s,
+        } = model.camera
+        {
+            w.see("gimbal_pitch_max", xs[PHI], pitch_max_rad, ts, tol.tilt_rad);
+            w.see(
+                "gimbal_pitch_min",
+                -xs[PHI],
+                -pitch_min_rad,
+                ts,
+                tol.tilt_rad,
+            );
+            w.see(
+                "gimbal_rate",
+                us[PHI_RATE].abs(),
+                max_rate_rad_s,
+                ts,
+                tol.rate_rad_s,
+            );
+        }
         if p.los.mode == LosMode::Triggered {
             let inside = p
                 .views
@@ -326,12 +355,11 @@ impl Checker<'_> {
     fn view(&mut self, x: &State, v: usize, t_s: f64) {
         let (p, tol) = (self.p, self.tol);
         let r = x.fixed_rows::<3>(0).into_owned();
-        let q = x.fixed_rows::<4>(6).into_owned();
         let view = &p.views[v];
         let d = (r - view.position_m.coords).norm();
         self.w
             .see("view_position", d, p.view_tolerance_m, t_s, tol.view_m);
-        let (c, _) = boresight(&(q / q.norm()));
+        let c = camera_axis_of(&p.vehicle.camera, x);
         let dir = (view.look_at_m.coords - r).normalize();
         let ang = c.dot(&dir).clamp(-1.0, 1.0).acos();
         self.w

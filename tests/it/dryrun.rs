@@ -19,8 +19,10 @@ use crate::common::{ring_of_four_views, target_zone};
 /// trajectory, 1 m acceptance radius, corners cut), m.
 const MISSION_NEAREST_MAX_M: f64 = 2.0;
 /// Time-aligned tracking bound of the offboard flights (position + velocity +
-/// acceleration setpoints), m.
-const OFFBOARD_ALIGNED_MAX_M: f64 = 1.0;
+/// acceleration setpoints), m. Measured with the gimbal in the optimiser
+/// (the body no longer pitches to aim, so the plan uses the tilt to
+/// accelerate): PX4 1.01 m, ArduPilot 1.12 m, RMS 0.15 / 0.19 m.
+const OFFBOARD_ALIGNED_MAX_M: f64 = 1.3;
 /// Camera position error bound at a capture, m.
 const CAPTURE_POSITION_MAX_M: f64 = 1.5;
 

@@ -254,7 +254,7 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
         .collect();
     assert_eq!(covered(&all), ip.covered_with_in_passing);
 
-    // the trigger interval, and the body camera axis at the sample
+    // the trigger interval, and the camera axis at the sample
     let interval = mission.views.in_passing_interval_s;
     for ev in o
         .sampled
@@ -269,7 +269,7 @@ fn images_in_passing_fill_coverage_gaps_without_holds() {
             );
         }
         let s = o.sampled.samples.iter().find(|s| s.t_s == ev.t_s).unwrap();
-        let want = captures::body_camera_pose(&s.position_enu_m, &s.attitude_wxyz).unwrap();
+        let want = captures::sample_camera_pose(s).unwrap();
         let got = &o.in_passing_poses[ev.view_id - n];
         assert_eq!(got, &want);
         let f = (ev.look_at_enu_m - ev.position_enu_m).normalize();

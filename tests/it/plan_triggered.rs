@@ -1,14 +1,16 @@
 //! Problem 2 (state-triggered line of sight + slow zone, thesis eqs. 4.22–4.26)
 //! on the built-in scene: `missions/builtin_triggered.toml` plans, converges and
 //! verifies, with the slow zone honoured at the 100 Hz verification and in the
-//! sampled trajectory; candidates that need a tilt the vehicle cannot hold
-//! while slow are left out of the cover with their own reason.
+//! sampled trajectory; with a body-fixed camera, candidates that need a tilt
+//! the vehicle cannot hold while slow are left out of the cover with their
+//! own reason (on the default gimbal nothing is).
 
 use nalgebra::Point3;
 use scanplan::mission::traj::LosModeSetting;
 use scanplan::mission::Mission;
 use scanplan::plan::{self, FlyableLimits, Unflyable};
 use scanplan::traj::CaptureKind;
+use scanplan::vehicle::CameraMountKind;
 use scanplan::views::camera::Pose;
 use scanplan::views::candidates::{Candidate, CandidateKind};
 
@@ -95,16 +97,11 @@ fn builtin_triggered_plans_and_honours_the_slow_zone() {
             ev.t_s
         );
     }
-    // the slow-zone tilt filter left candidates out, and no chosen view needs
-    // more camera pitch than slow_zone_max_tilt + view_look
-    assert!(o.views.unflyable.pitched_beyond_slow_zone_tilt > 0);
+    // on the gimbal the vehicle need not tilt to aim, so the slow-zone tilt
+    // filter (body-fixed cameras only) leaves nothing out
+    assert!(mission.vehicle.camera_mount == CameraMountKind::Gimbal);
+    assert_eq!(o.views.unflyable.pitched_beyond_slow_zone_tilt, 0);
     assert_eq!(o.views.unflyable.total(), o.views.unreachable_candidates);
-    let max_pitch =
-        (mission.trajectory.slow_zone_max_tilt_deg + mission.trajectory.view_look_deg).to_radians();
-    for &j in &o.views.selected {
-        let p = o.views.plan.candidates[j].pose.pitch_rad;
-        assert!(p.abs() <= max_pitch + 1e-12, "candidate {j} pitch {p}");
-    }
     // and plan.json counts the reason
     let rep = plan::PlanReport::of(&o, &mission);
     let j = serde_json::to_value(&rep).unwrap();
@@ -125,6 +122,7 @@ fn candidate(pos: [f64; 3], look_at: [f64; 3]) -> Candidate {
 #[test]
 fn pitched_views_are_unflyable_only_in_the_triggered_mode() {
     let mut mission = Mission::builtin();
+    mission.vehicle.camera_mount = CameraMountKind::Body;
     let target = Point3::new(0.0, 0.0, 5.0);
     // 30° below the horizon: within max_tilt 35 + view_look 10 − 2, beyond
     // slow_zone_max_tilt 5 + view_look 10
@@ -154,6 +152,12 @@ fn pitched_views_are_unflyable_only_in_the_triggered_mode() {
         FlyableLimits::of(&mission).check(&steep, &target, &[]),
         None
     );
+    // on a gimbal the body does not pitch to aim: both are flyable
+    mission.trajectory.slow_zone_max_tilt_deg = 5.0;
+    mission.vehicle.camera_mount = CameraMountKind::Gimbal;
+    let gimbal = FlyableLimits::of(&mission);
+    assert_eq!(gimbal.check(&steep, &target, &[]), None);
+    assert_eq!(gimbal.check(&shallow, &target, &[]), None);
     // and the mission validation names a bad value
     mission.trajectory.slow_zone_max_tilt_deg = 95.0;
     let e = mission.trajectory.validate().unwrap_err();

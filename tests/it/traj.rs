@@ -14,7 +14,8 @@ use scanplan::traj::model::model_of;
 use scanplan::traj::model::{Control, Model, State, NU, NX};
 use scanplan::traj::tour::{brute_force, chord_inside_m, leg_cost_m, of_problem, plan};
 use scanplan::traj::{
-    solve, LosMode, LosParams, ScvxSettings, TrajectoryError, TrajectoryProblem, VehicleParams,
+    solve, CameraMount, LosMode, LosParams, ScvxSettings, TrajectoryError, TrajectoryProblem,
+    VehicleParams,
 };
 
 /// The mission of TOML `text` (file `m.toml`, base folder `.`).
@@ -93,13 +94,21 @@ fn random_state(rng: &mut ChaCha8Rng) -> (State, Control) {
     x[2] += 5.0;
     let q = Vector4::new(1.0, 0.2, -0.3, 0.4).normalize();
     x.fixed_rows_mut::<4>(6).copy_from(&q);
-    let u = Control::new(15.0, 0.1, -0.2, 0.05);
+    let u = Control::new(15.0, 0.1, -0.2, 0.05, 0.3);
     (x, u)
 }
 
 #[test]
 fn model_jacobians_match_finite_differences() {
-    let mut model = test_model();
+    // on a gimbal (the default) and with a body-fixed camera
+    for camera in [CameraMount::default(), CameraMount::Body] {
+        let mut model = test_model();
+        model.camera = camera;
+        jacobians_match_finite_differences(model);
+    }
+}
+
+fn jacobians_match_finite_differences(mut model: Model) {
     // tight limits so the CTCS penalty terms are active
     model.max_speed_m_s = 0.5;
     model.max_rate_rad_s = 0.5;
@@ -147,7 +156,7 @@ fn discretisation_matches_nonlinear_integration() {
     let model = test_model();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let (x0, u0) = random_state(&mut rng);
-    let u1 = Control::new(14.0, -0.05, 0.1, 0.0);
+    let u1 = Control::new(14.0, -0.05, 0.1, 0.0, -0.2);
     let (s, dtau) = (12.0, 1.0 / 30.0);
     let seg = segment(&model, &x0, &u0, &u1, s, dtau, 50);
     // the affine model reproduces the nonlinear propagation at the reference
@@ -161,13 +170,13 @@ fn discretisation_matches_nonlinear_integration() {
     assert!((lin - direct).amax() < 1e-7);
     // and predicts small perturbations to first order
     let dx = State::from_fn(|i, _| {
-        if i < 13 {
+        if i != 13 {
             1e-4 * ((i % 3) as f64 - 1.0)
         } else {
             0.0
         }
     });
-    let du = Control::new(0.05, 0.001, -0.001, 0.002);
+    let du = Control::new(0.05, 0.001, -0.001, 0.002, 0.001);
     let ds = 0.03;
     let pert = propagate(
         &model,
@@ -797,4 +806,60 @@ fn infeasible_angles_are_reported_in_degrees() {
         limit: 5.0,
     };
     assert!(e.to_string().contains("is 5.500000, limit 5.000000"), "{e}");
+}
+
+/// Views around a target from above, each looking 60° down at it: on the
+/// default gimbal SCvx meets the look-at with the gimbal (body x is pitched
+/// far less than the camera, the sampled camera pitch is the gimbal's); with a body-fixed camera and a 35° tilt limit no
+/// trajectory can look so steeply down, and SCvx does not return one.
+#[test]
+fn a_view_looking_steeply_down_is_met_by_the_gimbal_not_by_tilting() {
+    let mut p = arc_views(3, 30);
+    let down = 60f64.to_radians();
+    for v in &mut p.views {
+        let h = (v.position_m - p.target_centre_m).xy().norm();
+        v.position_m.z = p.target_centre_m.z + h * down.tan();
+    }
+    let set = ScvxSettings::default();
+    let t = solve(&p, &set).unwrap_or_else(|e| panic!("gimbal: {e}"));
+    assert!(t.converged, "{} iterations", t.iterations());
+    let s = t.sampled(20.0);
+    for ev in &s.views {
+        let x = &t.states[t.view_nodes.iter().find(|n| n.1 == ev.view_id).unwrap().0];
+        let q = Vector4::new(x[6], x[7], x[8], x[9]).normalize();
+        let body_pitch = scanplan::traj::model::boresight(&q).0.z.asin().to_degrees();
+        assert!(
+            body_pitch > -40.0,
+            "view {}: body x {body_pitch:.1}°",
+            ev.view_id
+        );
+        let pitch = x[scanplan::traj::model::PHI].to_degrees();
+        assert!(
+            (pitch + 60.0).abs() <= 10.5,
+            "view {}: gimbal {pitch:.1}°",
+            ev.view_id
+        );
+        let smp = s
+            .samples
+            .iter()
+            .min_by(|a, b| (a.t_s - ev.t_s).abs().total_cmp(&(b.t_s - ev.t_s).abs()));
+        let smp = smp.unwrap();
+        assert!(
+            (smp.camera_pitch_rad.to_degrees() - pitch).abs() < 1.0,
+            "{smp:?}"
+        );
+    }
+    // every gimbal sample within its range and rate
+    let gp = t
+        .report
+        .get("gimbal_pitch_min")
+        .expect("checked on a gimbal");
+    assert!(gp.excess() <= gp.tolerance, "{gp:?}");
+    assert!(t.report.get("gimbal_rate").is_some());
+
+    p.vehicle.camera = CameraMount::Body;
+    assert!(
+        solve(&p, &set).is_err(),
+        "a body-fixed camera cannot look 60° down at 35° tilt"
+    );
 }

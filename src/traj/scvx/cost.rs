@@ -18,7 +18,7 @@ use super::settings::ScvxSettings;
 use super::subproblem::Subproblem;
 use super::variables::Iterate;
 use crate::traj::discretize::Segment;
-use crate::traj::model::{NU, NX, SLOW_ZONE};
+use crate::traj::model::{NU, NX, SLOW_ZONE, Y};
 
 /// The adaptive weights of the cost.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,7 +112,7 @@ impl Subproblem<'_> {
         let mut excess = [0.0; 5];
         let eps = self.set.ctcs_epsilon;
         for k in 0..self.lay.n - 1 {
-            excess[0] += ((it.x[k + 1][13] - it.x[k][13] - eps) / eps).max(0.0);
+            excess[0] += ((it.x[k + 1][Y] - it.x[k][Y] - eps) / eps).max(0.0);
         }
         for k in 0..self.lay.n {
             let pcs = self.model.path_constraints(&it.x[k]);

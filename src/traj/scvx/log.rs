@@ -9,7 +9,7 @@ use super::settings::ScvxSettings;
 use super::solution::{GuessAttempt, IterationLog};
 use super::subproblem::Subproblem;
 use super::variables::Iterate;
-use crate::traj::model::{boresight, NU, NX};
+use crate::traj::model::{camera_axis_of, NU, NX};
 
 /// Whether `SCANPLAN_SCVX_TRACE` asks for the diagnostics.
 pub(super) fn trace_enabled() -> bool {
@@ -165,9 +165,9 @@ pub(super) fn trace_iteration(
 /// Trace: the look-at constraint and angle at each view's node of `re`.
 pub(super) fn trace_final_views(sp: &Subproblem<'_>, re: &Iterate) {
     for &(k, v) in &sp.view_nodes {
-        let (g, _, _) = sp.view_look(v, &re.x[k]);
+        let (g, _) = sp.view_look(v, &re.x[k]);
         let q = re.x[k].fixed_rows::<4>(6).into_owned();
-        let (c, _) = boresight(&(q / q.norm()));
+        let c = camera_axis_of(&sp.p.vehicle.camera, &re.x[k]);
         let r = re.x[k].fixed_rows::<3>(0).into_owned();
         let dir = (sp.p.views[v].look_at_m.coords - r).normalize();
         eprintln!(

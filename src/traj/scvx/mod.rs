@@ -153,8 +153,11 @@ pub fn solve(
 /// of guess at [`FALLBACK_GUESS_SPEED_FRACTION`] (the lion converges there),
 /// then from the other kind ([`GuessKind`]: the flatness guess starts with
 /// near-zero defects where the linear one's corners are far from dynamically
-/// feasible). The first run that converges and verifies is taken, else the
-/// last one that ran.
+/// feasible). The first run that verifies is taken — converged, or stopped
+/// at `max_iterations` with every constraint of the nonlinear, between-node
+/// verification within tolerance (a feasible, flyable trajectory that SCvx
+/// had not yet proved optimal; [`Trajectory::not_converged`] says so) —
+/// else the last one that ran.
 /// [`Trajectory::guess_attempts`] lists the runs.
 pub fn solve_unchecked(
     p: &TrajectoryProblem,
@@ -171,7 +174,7 @@ pub fn solve_unchecked(
         match solve_once(p, tour, s) {
             Ok(t) => {
                 let a = GuessAttempt::of(s, &t);
-                let good = a.failure.is_none();
+                let good = a.verified;
                 attempts.push(a);
                 last = Some(Ok(t));
                 if good {

@@ -5,7 +5,8 @@
 //! zero cone         x̂_{k+1} − (A_k x_k + B⁻_k u_k + B⁺_k u_{k+1} + S_k s_k + z_k)/D_x − ν⁺ + ν⁻ = 0
 //!                   x_0 = x_start; r, v, ω, (q_x, q_y) at N−1 fixed
 //! nonnegative cone  T_min ≤ T_k ≤ T_max, |τ_k| ≤ τ_max, z_k ≥ z_min (≤ z_max), v_z within
-//!                   the climb / descent limits, |T_{k+1} − T_k| ≤ Ṫ_max Δτ s_k,
+//!                   the climb / descent limits, φ_min ≤ φ_k ≤ φ_max, |φ̇_k| ≤ φ̇_max
+//!                   (gimbal; φ̇_k = 0 body-fixed), |T_{k+1} − T_k| ≤ Ṫ_max Δτ s_k,
 //!                   s_min ≤ s_k Δτ ≤ s_max, (y_{k+1} − y_k)/ε ≤ 1 + b_k        (CTCS)
 //!                   g(x̄_k) + ∇g(x̄_k)ᵀ (x_k − x̄_k) ≤ b   keep-out, line of sight, slow zone
 //!                   and the look-at at each view's node
@@ -23,7 +24,7 @@ use clarabel::solver::SupportedConeT;
 use super::subproblem::Subproblem;
 use super::variables::Iterate;
 use crate::traj::discretize::Segment;
-use crate::traj::model::{NU, NX, SLOW_ZONE};
+use crate::traj::model::{NX, PHI, PHI_RATE, SLOW_ZONE, Y};
 
 /// Allowed |q̄̂ᵀq − 1| at a node in the subproblem.
 const QUAT_NORM_TOL: f64 = 1e-4;
@@ -95,7 +96,7 @@ impl Subproblem<'_> {
                 for j in 0..NX {
                     out.put(row, lay.x(k, j), -seg.a[(i, j)] * self.dx[j] * inv);
                 }
-                for j in 0..NU {
+                for j in 0..crate::traj::model::NU {
                     out.put(row, lay.u(k, j), -seg.bm[(i, j)] * self.du[j] * inv);
                     out.put(row, lay.u(k + 1, j), -seg.bp[(i, j)] * self.du[j] * inv);
                 }
@@ -131,12 +132,13 @@ impl Subproblem<'_> {
             out.put(row, lay.u(k, 0), 1.0);
             let row = out.row(-veh.thrust_min_n / t_sc);
             out.put(row, lay.u(k, 0), -1.0);
-            for j in 1..NU {
+            for j in 1..4 {
                 for sign in [1.0, -1.0] {
                     let row = out.row(veh.max_torque_nm / self.du[j]);
                     out.put(row, lay.u(k, j), sign);
                 }
             }
+            self.gimbal_rows(k, out);
             let row = out.row(-self.p.min_altitude_m / self.dx[2]);
             out.put(row, lay.x(k, 2), -1.0);
             // vertical speed: v_z ≤ v_up, −v_z ≤ v_down
@@ -152,6 +154,25 @@ impl Subproblem<'_> {
                 let row = out.row(self.p.max_altitude_m / self.dx[2]);
                 out.put(row, lay.x(k, 2), 1.0);
             }
+        }
+    }
+
+    /// The gimbal's pitch range and rate at node `k` (a body-fixed camera:
+    /// no pitch rate, so φ stays at its start, 0).
+    fn gimbal_rows(&self, k: usize, out: &mut Assembly) {
+        let lay = &self.lay;
+        let mount = &self.p.vehicle.camera;
+        let (lo, hi) = mount.pitch_range_rad();
+        let rate = mount.max_rate_rad_s();
+        for sign in [1.0, -1.0] {
+            let row = out.row(rate / self.du[PHI_RATE]);
+            out.put(row, lay.u(k, PHI_RATE), sign);
+        }
+        if mount.is_gimbal() {
+            let row = out.row(hi / self.dx[PHI]);
+            out.put(row, lay.x(k, PHI), 1.0);
+            let row = out.row(-lo / self.dx[PHI]);
+            out.put(row, lay.x(k, PHI), -1.0);
         }
     }
 
@@ -179,8 +200,8 @@ impl Subproblem<'_> {
             // CTCS: (y_{k+1} − y_k) ≤ ε + b ε
             let eps = self.set.ctcs_epsilon;
             let row = out.row(1.0);
-            out.put(row, lay.x(k + 1, 13), self.dx[13] / eps);
-            out.put(row, lay.x(k, 13), -self.dx[13] / eps);
+            out.put(row, lay.x(k + 1, Y), self.dx[Y] / eps);
+            out.put(row, lay.x(k, Y), -self.dx[Y] / eps);
             out.put(row, lay.b_ctcs(k), -1.0);
         }
     }
@@ -201,7 +222,7 @@ impl Subproblem<'_> {
             }
             let (g, gx) = &pcs[lay.n_ko];
             let row = out.row(gx.dot(xk) - g);
-            for i in (0..3).chain(6..10) {
+            for i in (0..3).chain(6..10).chain([PHI]) {
                 out.put(row, lay.x(k, i), gx[i] * self.dx[i]);
             }
             out.put(row, lay.b_los(k), -1.0);
@@ -221,16 +242,17 @@ impl Subproblem<'_> {
         let lay = &self.lay;
         for (vi, &(k, v)) in self.view_nodes.iter().enumerate() {
             let xk = &re.x[k];
-            let (g, gr, gq) = self.view_look(v, xk);
+            let (g, (gr, gq, gphi)) = self.view_look(v, xk);
             let r = xk.fixed_rows::<3>(0);
             let q = xk.fixed_rows::<4>(6);
-            let row = out.row(gr.dot(&r) + gq.dot(&q) - g);
+            let row = out.row(gr.dot(&r) + gq.dot(&q) + gphi * xk[PHI] - g);
             for i in 0..3 {
                 out.put(row, lay.x(k, i), gr[i] * self.dx[i]);
             }
             for i in 0..4 {
                 out.put(row, lay.x(k, 6 + i), gq[i] * self.dx[6 + i]);
             }
+            out.put(row, lay.x(k, PHI), gphi * self.dx[PHI]);
             out.put(row, lay.b_view(vi), -1.0);
         }
     }

@@ -2,20 +2,18 @@
 //! variable layout, the scaling and the view nodes.
 //!
 //! Scaling: x = D_x x̂, u = D_u û, s = D_s ŝ with D_x = (L, v_max, 1, ω_max,
-//! y_s) (L the extent of the scene from the start, y_s the CTCS scale, raised
-//! to the first guess's y at the end when that is larger, so that the
+//! y_s, 1) (L the extent of the scene from the start, y_s the CTCS scale,
+//! raised to the first guess's y at the end when that is larger, so that the
 //! subproblem stays conditioned for a guess that violates its path
-//! constraints badly), D_u = (T_max, τ_max) and D_s the first guess's final
-//! time.
-
-use nalgebra::{Vector3, Vector4};
+//! constraints badly; the gimbal pitch in radians), D_u = (T_max, τ_max,
+//! φ̇_max) and D_s the first guess's final time.
 
 use super::guess::FirstGuess;
 use super::layout::Layout;
 use super::settings::ScvxSettings;
 use super::variables::Iterate;
 use crate::traj::discretize::Segment;
-use crate::traj::model::{los_value, Control, Model, State};
+use crate::traj::model::{los_value, Control, LosGradient, Model, State, PHI, PHI_RATE, Y};
 use crate::traj::problem::TrajectoryProblem;
 
 /// The fixed data of the convex subproblem.
@@ -58,23 +56,22 @@ impl<'a> Subproblem<'a> {
         for i in 6..10 {
             dx[i] = 1.0;
         }
-        dx[13] = set.ctcs_scale;
-        let y_end = g.iterate.x[p.nodes - 1][13];
-        if y_end > dx[13] {
-            dx[13] = y_end;
+        dx[Y] = set.ctcs_scale;
+        let y_end = g.iterate.x[p.nodes - 1][Y];
+        if y_end > dx[Y] {
+            dx[Y] = y_end;
         }
+        dx[PHI] = 1.0;
+        let mut du = Control::from_element(veh.max_torque_nm);
+        du[0] = veh.thrust_max_n;
+        du[PHI_RATE] = veh.camera.max_rate_rad_s().max(0.1);
         Self {
             p,
             model,
             set,
             lay: Layout::new(p, &g.iterate.x),
             dx,
-            du: Control::new(
-                veh.thrust_max_n,
-                veh.max_torque_nm,
-                veh.max_torque_nm,
-                veh.max_torque_nm,
-            ),
+            du,
             ds: g.final_time_s,
             dtau: 1.0 / (p.nodes - 1) as f64,
             x_start: g.iterate.x[0],
@@ -91,12 +88,12 @@ impl<'a> Subproblem<'a> {
     }
 
     /// The look-at constraint of view `v` at state `x`: its value and its
-    /// gradients in r and q.
-    pub fn view_look(&self, v: usize, x: &State) -> (f64, Vector3<f64>, Vector4<f64>) {
+    /// gradients in r, q and φ.
+    pub fn view_look(&self, v: usize, x: &State) -> (f64, LosGradient) {
         let look = self.p.views[v].look_at_m.coords;
         let r = x.fixed_rows::<3>(0).into_owned();
         let q = x.fixed_rows::<4>(6).into_owned();
-        los_value(self.look_cos, &look, &r, &q)
+        los_value(&self.p.vehicle.camera, self.look_cos, &look, &r, &q, x[PHI])
     }
 
     pub fn discretise(&self, it: &Iterate) -> Vec<Segment> {

@@ -120,6 +120,15 @@ fn print_plan_summary(o: &PlanOutcome, report: &PlanReport, mission: &Mission, o
         "  verification: every constraint within tolerance ({} samples)",
         report.verification_samples
     );
+    if let Some(nc) = o.trajectory.as_ref().and_then(|t| t.not_converged.as_ref()) {
+        println!(
+            "  note: SCvx stopped at its {} iterations before its convergence test ({} is {:.2e}, tolerance {:.1e}); the trajectory verified and is used as is (raise [trajectory] max_iterations for a closer optimum)",
+            report.iterations.len(),
+            nc.constraint,
+            nc.value,
+            nc.tolerance
+        );
+    }
     let ip = &report.in_passing;
     println!(
         "  images in passing: {} (cells covered at the poses the trajectory reaches: views {} → {} of {}; by ≥ {} images {} → {}), {:.2} s",

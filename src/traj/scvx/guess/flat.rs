@@ -12,13 +12,12 @@
 //! [ω]× = Rᵀ Ṙ,  τ = J ω̇ + ω × J ω     (Ṙ, ω̇ by central differences)
 //! ```
 //!
-//! The camera's pitch is the body's, so a view that looks down by e needs the
-//! body pitched nose-down, i.e. a forward acceleration g·tan θ: the polynomial
-//! fixes that acceleration at each view's waypoint (θ = the look-at's
-//! elevation less half the view tolerance, within 0.8 θ_max), so the guess
-//! meets the look-at at the views without a defect. ψ(t) points at the target
-//! centre, plus an offset that is the look-at's heading at each view, blended
-//! between views by a smoothstep.
+//! ψ(t) points at the target centre, plus an offset that is the look-at's
+//! heading at each view, blended between views by a smoothstep. On a gimbal
+//! the camera's pitch is then the gimbal's ([`super::gimbal`]); with a
+//! body-fixed camera it is the body's, and SCvx pitches the body at the views
+//! itself (fixing the accelerations g·tan θ a pitched view needs made the
+//! polynomial swing at 30 m/s between views).
 //!
 //! Leg times: rest-to-rest times of each leg at `speed_fraction` of the speed
 //! limit (vertical legs within 0.8 of the climb / descent limits) with a_c,
@@ -28,9 +27,7 @@
 //! peak speed is `speed_fraction` of the limit, or less where the vertical
 //! rates (0.95 of their limits) or the acceleration of 0.8 θ_max need it;
 //! each leg's nodes are spread uniformly in time within the segment-time
-//! bounds. (The view's look-at pitch is not put into the polynomial: fixing
-//! accelerations of g·tan θ at the views made it swing at 30 m/s between
-//! them; SCvx pitches the body at the views itself.)
+//! bounds.
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3, Vector4};
 
@@ -360,12 +357,12 @@ impl Flight {
             x.fixed_rows_mut::<3>(10).copy_from(&w);
             xs.push(x);
             let lim = veh.max_torque_nm;
-            us.push(Control::new(
-                thrust,
-                tau.x.clamp(-lim, lim),
-                tau.y.clamp(-lim, lim),
-                tau.z.clamp(-lim, lim),
-            ));
+            let mut u = Control::zeros();
+            u[0] = thrust;
+            for i in 0..3 {
+                u[1 + i] = tau[i].clamp(-lim, lim);
+            }
+            us.push(u);
         }
         (xs, us)
     }

@@ -1,7 +1,8 @@
 //! The piecewise-linear first guess: positions linear between the waypoints'
-//! nodes, velocities by central differences, the camera (body x) aimed at the
-//! target (elevation clipped to 0.8 θ_max, level at the ends, sign-continuous
-//! quaternions), hover thrust, zero torque and rate.
+//! nodes, velocities by central differences, the camera aimed at the target
+//! (a body-fixed camera: body x, elevation clipped to 0.8 θ_max, level at the
+//! ends; on a gimbal the body level and headed at the target, the gimbal
+//! pitching; sign-continuous quaternions), hover thrust, zero torque and rate.
 //!
 //! With line of sight everywhere it flies at `guess_speed_fraction` of the
 //! speed limit (the trust region moves the final time only slowly: a guess at
@@ -37,13 +38,20 @@ pub(super) fn linear(
     let hover = p.vehicle.mass_kg * G0;
     let init = Iterate {
         x: xs,
-        u: vec![Control::new(hover, 0.0, 0.0, 0.0); n],
+        u: vec![hover_control(hover); n],
         s: match p.los.mode {
             LosMode::Always => vec![t0; n - 1],
             LosMode::Triggered => seg_dt.iter().map(|dt| dt / dtau).collect(),
         },
     };
     (init, t0)
+}
+
+/// Hover thrust, nothing else.
+fn hover_control(hover_n: f64) -> Control {
+    let mut u = Control::zeros();
+    u[0] = hover_n;
+    u
 }
 
 /// The guess's final time, s: the tour at the guess speed (line of sight
@@ -126,6 +134,13 @@ fn set_attitudes(
         let d = model.target_m - r;
         let q = if k == 0 || k == n - 1 {
             yaw_only(d)
+        } else if p.vehicle.camera.is_gimbal() {
+            // the body level, headed where the camera looks; the gimbal pitches
+            let aim = view_nodes
+                .iter()
+                .find(|(kv, _)| *kv == k)
+                .map_or(d, |&(_, v)| p.views[v].look_at_m.coords - r);
+            yaw_only(aim)
         } else if p.los.mode == LosMode::Triggered {
             triggered::attitude(model, p, view_nodes, k, &r)
         } else {

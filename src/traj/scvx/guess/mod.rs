@@ -6,10 +6,12 @@
 //! The nodes are then filled by [`linear`] (positions piecewise linear, the
 //! camera aimed at the target, hover thrust), or, with line of sight
 //! everywhere and [`GuessKind::Flat`], by [`flat`] (minimum snap through the
-//! waypoints, mapped by differential flatness). The CTCS state y is integrated
-//! along the guess (its rate does not depend on y).
+//! waypoints, mapped by differential flatness). On a gimbal the camera's
+//! pitch is then set by [`gimbal`]. The CTCS state y is integrated along the
+//! guess (its rate does not depend on y).
 
 mod flat;
+mod gimbal;
 mod linear;
 mod triggered;
 mod waypoints;
@@ -18,7 +20,7 @@ use super::settings::{GuessKind, ScvxSettings};
 use super::variables::Iterate;
 use crate::traj::discretize::Segment;
 use crate::traj::error::TrajectoryError;
-use crate::traj::model::Model;
+use crate::traj::model::{Model, Y};
 use crate::traj::problem::{LosMode, TrajectoryProblem};
 use crate::traj::tour::Tour;
 use waypoints::Waypoints;
@@ -56,10 +58,11 @@ pub(super) fn first_guess(
     } else {
         linear::linear(p, model, set, &wp, &view_nodes)
     };
+    gimbal::aim(&mut init, p, model, &view_nodes, dtau);
     // y of the guess: integrate the CTCS rate along it (f does not depend on y)
     let disc = init.discretise(model, dtau, set.substeps);
     for (k, seg) in disc.iter().enumerate() {
-        init.x[k + 1][13] = init.x[k][13] + (seg.x_end[13] - init.x[k][13]);
+        init.x[k + 1][Y] = init.x[k][Y] + (seg.x_end[Y] - init.x[k][Y]);
     }
     let disc = init.discretise(model, dtau, set.substeps);
     Ok(FirstGuess {
