@@ -748,6 +748,7 @@ fn fly(
                 pre_stream_s: 1.0,
                 telemetry_timeout: Duration::from_secs(3),
                 end: crate::link::offboard::StreamEnd::Hold,
+                ..StreamConfig::default()
             };
             let never = AtomicBool::new(false);
             let rep = flight::stream_gated(link, &out, arm_within, &scfg, &never)?;

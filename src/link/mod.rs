@@ -382,6 +382,9 @@ pub struct VehicleState {
     pub statustext_id: Option<u16>,
     /// Height above home, metres (GLOBAL_POSITION_INT.relative_alt).
     pub relative_alt_m: Option<f64>,
+    /// Heading, degrees clockwise from north (GLOBAL_POSITION_INT.hdg; None
+    /// while unknown).
+    pub heading_deg: Option<f64>,
     /// EXTENDED_SYS_STATE.landed_state.
     pub landed: Option<MavLandedState>,
     /// The vehicle's home (HOME_POSITION), WGS84.
@@ -650,7 +653,8 @@ impl Link {
             MavMessage::MISSION_CURRENT(c) => self.state.mission_current = Some(c.seq),
             MavMessage::COMMAND_ACK(a) => self.state.acks.push((a.command, a.result)),
             MavMessage::GLOBAL_POSITION_INT(g) => {
-                self.state.relative_alt_m = Some(f64::from(g.relative_alt) * 1e-3)
+                self.state.relative_alt_m = Some(f64::from(g.relative_alt) * 1e-3);
+                self.state.heading_deg = (g.hdg != u16::MAX).then(|| f64::from(g.hdg) / 100.0);
             }
             MavMessage::EXTENDED_SYS_STATE(e) => self.state.landed = Some(e.landed_state),
             MavMessage::HOME_POSITION(hp) => {

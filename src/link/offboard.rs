@@ -1,7 +1,11 @@
 //! Offboard streaming: a [`SetpointStream`] sent on a steady real-time clock.
 //!
 //! 1. The first setpoint is streamed for `pre_stream_s` (PX4 refuses OFFBOARD
-//!    without a live stream: ≥ 2 Hz in the last second).
+//!    without a live stream: ≥ 2 Hz in the last second), and after the mode
+//!    switch until the vehicle's heading (GLOBAL_POSITION_INT.hdg) is within
+//!    `settle_heading_deg` of the first setpoint's yaw, at most
+//!    `settle_timeout`: a vehicle that took off facing elsewhere turns on the
+//!    spot before the trajectory (and its first images) start.
 //! 2. MAV_CMD_DO_SET_MODE OFFBOARD (PX4) / GUIDED (ArduPilot) is sent from
 //!    inside the loop, so the stream never pauses while the ACK is awaited
 //!    (resent after each timeout, at most `retries` times; a refusal stops).
@@ -47,6 +51,11 @@ pub struct StreamConfig {
     pub telemetry_timeout: Duration,
     /// What the vehicle does when the stream ends.
     pub end: StreamEnd,
+    /// Hold the first setpoint until the heading is within this of its yaw,
+    /// degrees (None: no wait).
+    pub settle_heading_deg: Option<f64>,
+    /// The longest such wait.
+    pub settle_timeout: Duration,
 }
 
 /// What the vehicle is told when a stream ends (or is stopped).
@@ -82,6 +91,8 @@ impl Default for StreamConfig {
             pre_stream_s: 1.0,
             telemetry_timeout: Duration::from_secs(3),
             end: StreamEnd::Hold,
+            settle_heading_deg: Some(10.0),
+            settle_timeout: Duration::from_secs(10),
         }
     }
 }
@@ -153,6 +164,8 @@ struct StreamState {
     mode_acked: bool,
     /// The vehicle has reported the offboard mode since.
     mode_seen: bool,
+    /// When the heading wait began (the first check after the mode switch).
+    settle_since: Option<Instant>,
     /// Index of the next trigger in `SetpointStream::triggers`.
     next_trigger: usize,
     capture_seq: u32,
@@ -169,6 +182,7 @@ impl StreamState {
             mode_sent_at: None,
             mode_acked: false,
             mode_seen: false,
+            settle_since: None,
             next_trigger: 0,
             capture_seq: 0,
             report: StreamReport {
@@ -264,17 +278,27 @@ impl Link {
         let stream = plan.stream;
         let target = plan.target();
         let period = Duration::from_secs_f64(1.0 / stream.rate_hz);
-        for k in 0..plan.pre + stream.setpoints.len() {
+        // the first trajectory setpoint's index k (None: still holding the first)
+        let mut traj_start: Option<usize> = None;
+        let mut k = 0usize;
+        loop {
             if stop.load(Ordering::Relaxed) {
                 s.report.interrupted = true;
                 break;
             }
+            if traj_start.is_none() && k >= plan.pre && s.mode_acked && self.settled(plan, s) {
+                traj_start = Some(k);
+            }
+            let traj_k = traj_start.map(|k0| k - k0);
+            if traj_k.is_some_and(|i| i >= stream.setpoints.len()) {
+                break;
+            }
             let deadline = s.start + period * k as u32;
+            k += 1;
             sleep_until(deadline);
             s.max_late_ms = s
                 .max_late_ms
                 .max((Instant::now() - deadline).as_secs_f64() * 1e3);
-            let traj_k = k.checked_sub(plan.pre);
             let sp = &stream.setpoints[traj_k.unwrap_or(0)];
             let t_ms = (deadline - s.start).as_millis() as u32;
             let msg = match plan.cfg.global {
@@ -289,7 +313,7 @@ impl Link {
                 self.send_payload_commands(plan, s, i)?;
             }
             // Mode switch, from inside the loop.
-            if k + 1 >= plan.pre && !s.mode_acked {
+            if k >= plan.pre && !s.mode_acked {
                 self.send_mode_switch(plan, s)?;
             }
             self.watch_during_stream(plan, s)?;
@@ -299,6 +323,22 @@ impl Link {
             }
         }
         Ok(())
+    }
+
+    /// Whether the trajectory may start: the vehicle's heading within
+    /// `settle_heading_deg` of the first setpoint's yaw, or unknown, or the
+    /// wait since the mode was acknowledged past `settle_timeout`.
+    fn settled(&self, plan: &StreamPlan, s: &mut StreamState) -> bool {
+        let Some(tol_deg) = plan.cfg.settle_heading_deg else {
+            return true;
+        };
+        let Some(heading_deg) = self.state.heading_deg else {
+            return true;
+        };
+        let since = *s.settle_since.get_or_insert_with(Instant::now);
+        let want_deg = plan.stream.setpoints[0].yaw_ned_rad.to_degrees();
+        let off_deg = (heading_deg - want_deg + 180.0).rem_euclid(360.0) - 180.0;
+        off_deg.abs() <= tol_deg || since.elapsed() >= plan.cfg.settle_timeout
     }
 
     /// After trajectory setpoint `i`: a gimbal command and a camera trigger
