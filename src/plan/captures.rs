@@ -34,12 +34,12 @@
 //! with a camera trigger in the mission (no hold) and a trigger in the
 //! offboard stream.
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
 use crate::traj::model::camera_axis_of;
 use crate::traj::{CaptureKind, SampledTrajectory, Trajectory, TrajectorySample, ViewEvent};
-use crate::views::camera::Pose;
+use crate::views::camera::{Frustum, Pose};
 use crate::views::visibility::VisibilityModel;
 
 /// How images in passing are chosen.
@@ -303,6 +303,18 @@ fn overlap(model: &VisibilityModel, footprint: &[u32], pose: &Pose) -> f64 {
     shared as f64 / footprint.len().max(1) as f64
 }
 
+/// Whether [`overlap`] is at least `f`. What is seen is in the frame, so a
+/// frame holding less than `f` of the footprint answers no at the cost of a
+/// projection per cell instead of the visibility test.
+fn overlaps_at_least(model: &VisibilityModel, footprint: &[u32], pose: &Pose, f: f64) -> bool {
+    let fr = Frustum::new(&model.params.camera, pose);
+    let in_frame = footprint
+        .iter()
+        .filter(|&&c| fr.contains(&Vector3::from(model.surface.cells[c as usize].centroid_m)))
+        .count();
+    in_frame as f64 >= f * footprint.len() as f64 && overlap(model, footprint, pose) >= f
+}
+
 /// The pose at the sample nearest in time to `t_s`.
 fn pose_at(sampled: &SampledTrajectory, t_s: f64) -> Option<Pose> {
     let i = sampled.samples.partition_point(|s| s.t_s < t_s);
@@ -333,7 +345,7 @@ pub fn add_overlap_images(
     settings: &InPassingSettings,
 ) -> (Vec<Pose>, Option<f64>) {
     let f = settings.front_overlap;
-    let step_s = 1.0 / settings.scan_rate_hz.max(20.0);
+    let step_s = 1.0 / settings.scan_rate_hz.max(1e-3);
     let mut view_times: Vec<f64> = sampled.views.iter().map(|v| v.t_s).collect();
     view_times.sort_by(f64::total_cmp);
     let mut next_view = 0;
@@ -377,7 +389,7 @@ pub fn add_overlap_images(
         let take = match &last {
             None => true,
             Some((t_last, fp)) => {
-                if overlap(model, fp, &pose) >= f {
+                if overlaps_at_least(model, fp, &pose, f) {
                     ok_since_last = Some((i, pose));
                     false
                 } else {
@@ -408,7 +420,7 @@ pub fn add_overlap_images(
         last = Some((sampled.samples[j].t_s, fp));
         if j != i {
             if let Some((_, fp)) = &last {
-                if overlap(model, fp, &pose) >= f {
+                if overlaps_at_least(model, fp, &pose, f) {
                     ok_since_last = Some((i, pose));
                 }
             }
