@@ -635,11 +635,13 @@ fn in_passing_settings(mission: &Mission, max_images: usize) -> captures::InPass
 
 /// The ground point under the start (the MAVLink home).
 fn home_of(scene: &Scene, p: &TrajectoryProblem) -> Point3<f64> {
-    Point3::new(
-        p.start_m.x,
-        p.start_m.y,
-        scene.target_ground_z_m.min(p.start_m.z),
-    )
+    // on the ground under the take-off point (the top of the scene's ground
+    // there; the target's ground when the scene has none)
+    let ground_z_m = crate::safety::GroundGrid::top_of_scene(scene)
+        .map_or(scene.target_ground_z_m, |g| {
+            g.height_m(p.start_m.x, p.start_m.y)
+        });
+    Point3::new(p.start_m.x, p.start_m.y, ground_z_m.min(p.start_m.z))
 }
 
 /// What the trajectory stage had when the SCvx plan could not be used.
@@ -1188,7 +1190,9 @@ fn ring_radius_m(views: &[PlannedView], target_m: &Point3<f64>, rings: usize) ->
 
 /// A start on `rings` rings about the target (every 2 m from the farthest
 /// view's radius + 2 m), clear of every keep-out ellipsoid scaled by
-/// `inflation`, nearest to a view.
+/// `inflation`, nearest to a view; its height `min_clearance_m` above the
+/// target's ground and above the highest ground within 1 m of it, and at
+/// least `min_altitude_m`.
 fn start_on_rings(
     scene: &Scene,
     views: &[PlannedView],
@@ -1197,10 +1201,26 @@ fn start_on_rings(
     inflation: f64,
     rings: usize,
 ) -> Option<Point3<f64>> {
-    let z = mission
+    // at least the clearance above the target's ground, and above the highest
+    // ground within a metre of the point itself (a take-off point on a slope
+    // or a terrace above the target's ground; what the gate's min_agl checks)
+    let z_floor = mission
         .trajectory
         .min_altitude_m
         .max(scene.target_ground_z_m + mission.vehicle.min_clearance_m);
+    let top = crate::safety::GroundGrid::top_of_scene(scene);
+    let z_at = |x: f64, y: f64| match &top {
+        None => z_floor,
+        Some(g) => {
+            let mut ground = f64::NEG_INFINITY;
+            for dx in [-1.0, 0.0, 1.0] {
+                for dy in [-1.0, 0.0, 1.0] {
+                    ground = ground.max(g.height_m(x + dx, y + dy));
+                }
+            }
+            z_floor.max(ground + mission.vehicle.min_clearance_m)
+        }
+    };
     let reach = views
         .iter()
         .map(|v| (v.position_m.xy() - target_m.xy()).norm())
@@ -1226,11 +1246,8 @@ fn start_on_rings(
         let best = (0..72)
             .map(|i| {
                 let a = std::f64::consts::TAU * i as f64 / 72.0;
-                Point3::new(
-                    target_m.x + radius * a.cos(),
-                    target_m.y + radius * a.sin(),
-                    z,
-                )
+                let (x, y) = (target_m.x + radius * a.cos(), target_m.y + radius * a.sin());
+                Point3::new(x, y, z_at(x, y))
             })
             .filter(clear)
             .map(|q| {
