@@ -3,7 +3,7 @@
 //! instance: cost, best known value, gap %, lower bound, time; then a summary.
 //!
 //! ```text
-//! cargo run --release --example orlib_corpus -- DIR [--method M] [--time-limit S] [NAME…]
+//! cargo run --release --example orlib_corpus -- DIR [--method M] [--time-limit S] [--seed N] [NAME…]
 //! ```
 //! `DIR` defaults to `$SCANPLAN_ORLIB_DIR`; without either the example prints
 //! `skipped: …` and exits 0. `NAME…` restricts the run to those file stems. The held-out
@@ -93,6 +93,7 @@ struct Args {
     method: Method,
     time_limit_s: f64,
     only: Vec<String>,
+    seed: u64,
 }
 
 fn parse_args() -> Result<Option<Args>, Box<dyn std::error::Error>> {
@@ -100,9 +101,11 @@ fn parse_args() -> Result<Option<Args>, Box<dyn std::error::Error>> {
     let mut method = Method::default();
     let mut time_limit_s = 10.0;
     let mut only = Vec::new();
+    let mut seed = 0;
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
+            "--seed" => seed = it.next().ok_or("--seed needs a value")?.parse()?,
             "--method" => method = it.next().ok_or("--method needs a value")?.parse()?,
             "--time-limit" => {
                 time_limit_s = it.next().ok_or("--time-limit needs seconds")?.parse()?
@@ -116,6 +119,7 @@ fn parse_args() -> Result<Option<Args>, Box<dyn std::error::Error>> {
         method,
         time_limit_s,
         only,
+        seed,
     }))
 }
 
@@ -135,9 +139,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let order = |s: &str| BEST_KNOWN.iter().position(|(n, _)| *n == s);
     files.sort_by_key(|(s, _, _)| order(s));
     println!(
-        "method {}, time limit {} s, {} instances from {}\n",
+        "method {}, time limit {} s, seed {}, {} instances from {}\n",
         args.method,
         args.time_limit_s,
+        args.seed,
         files.len(),
         args.dir.display()
     );
@@ -149,6 +154,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let opts = CoverOptions {
             method: args.method,
             time_limit_s: args.time_limit_s,
+            seed: args.seed,
             ..CoverOptions::default()
         };
         let t0 = Instant::now();
