@@ -24,7 +24,9 @@
 //! (or `r̄_i`) free columns of smallest `c̃_j`. `L_core(u) ≥ L(u)`, so only the full
 //! `L(u)` (computed at pricing) is a bound. Pricing happens every `T` steps, `T` starting
 //! at 10 and adapted by `Δ = (L_core − L)/UB`: `Δ ≤ 10⁻⁶ → T·10`, `≤ 0.02 → T·5`,
-//! `≤ 0.2 → T·2`, else `T = 10`, with `T ≤ min(1000, m̄/3)`.
+//! `≤ 0.2 → T·2`, else `T = 10`, with `T ≤ min(1000, m̄/3)`. A row's smallest `c̃_j` are
+//! kept in a short sorted list while its columns are scanned (one pass, no per-row sort:
+//! pricing is a full pass over the matrix and must stay cheap on the rail instances).
 //!
 //! # Subgradient phase
 //! `s_i = r̄_i − Σ_{j∈core, c̃_j<0} a_ij` (0 where `u_i = 0` and `s_i < 0`),
@@ -38,15 +40,21 @@
 //! nothing below `UB` is left.
 //!
 //! # Heuristic phase
-//! From the best multipliers `u*`, 250 more subgradient steps (`λ` from 0.25, same rule),
-//! each followed by the greedy on the core with the CFT scores of [`super::greedy`]
+//! From the best multipliers `u*`, 250 more subgradient steps with a constant `λ = 0.02`
+//! (no halving, so the multipliers keep moving near `u*`; AC-CFT, the C++ implementation
+//! at github.com/c4v4/cft, also keeps the step size fixed in this phase), each followed by
+//! the greedy on the core with the CFT scores of [`super::greedy`]
 //! (`γ_j = c_j − Σ_{i∈I_j short} u_i`; `γ_j/μ_j` if `γ_j > 0`, else `γ_j μ_j`), plus the
-//! fixed columns, redundant columns removed. The cheapest cover is kept.
+//! fixed columns. Redundant columns are then removed as CFT does (§4 of the paper): the
+//! most expensive first while more than 12 are redundant, then the best subset of the rest
+//! by enumeration ([`super::greedy::remove_redundant_best`]). The cheapest cover is kept.
 //!
 //! # Column fixing and the three-phase loop
 //! Fix to 1 every core column with `c̃_j(u*) < 0` that no other such column overlaps on a
 //! short row (it is in every Lagrangian solution near `u*`), then the first
-//! `max(1, ⌊m̄/200⌋)` columns the greedy with `u*` picks. Repeat subgradient (from `u*`
+//! `max(1, ⌊m/200⌋)` columns the greedy with `u*` picks (`m` = rows of the whole problem,
+//! as in CFT and AC-CFT; with `m̄`, the rows still short, a refinement round on a small
+//! residual fixed one column per iteration and took several times longer). Repeat subgradient (from `u*`
 //! perturbed by a factor uniform in `[0.9, 1.1]`, seeded), heuristic, fixing, until the
 //! fixed columns cover everything or the bound shows the residual cannot beat the best.
 //!
@@ -69,7 +77,7 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::greedy::{remove_redundant, PartialCover};
+use super::greedy::{remove_redundant_best, PartialCover};
 use super::residual::{proves, Residual};
 use super::SetCoverInstance;
 
@@ -81,9 +89,11 @@ const CORE_CAP_PER_ROW: usize = 5;
 const CORE_THRESHOLD: f64 = 0.1;
 /// Initial step factor of a cold subgradient phase (from the `c_j/|I_j|` multipliers).
 const LAMBDA_COLD: f64 = 2.0;
-/// Initial step factor of a warm phase (from near-optimal multipliers) and of the
-/// heuristic phase.
+/// Initial step factor of a warm phase (from near-optimal multipliers).
 const LAMBDA_WARM: f64 = 0.25;
+/// Constant step factor of the heuristic phase (no halving: the greedy should see
+/// multipliers that keep moving around `u*`, as in AC-CFT's heuristic phase).
+const LAMBDA_HEURISTIC: f64 = 0.02;
 /// Steps without a better `L` before `λ` is halved.
 const HALVE_AFTER: u32 = 30;
 /// A phase ends when `λ` falls below this.
@@ -143,7 +153,7 @@ impl Search<'_> {
 
     /// Prunes `cols` and keeps it if it is the cheapest cover so far.
     fn offer(&mut self, mut cols: Vec<u32>) {
-        remove_redundant(self.inst, self.req, &mut cols);
+        remove_redundant_best(self.inst, self.req, &mut cols);
         let c = self.inst.cost_of(&cols);
         if c < self.best_cost - 1e-9 {
             self.best_cost = c;
@@ -202,19 +212,31 @@ fn price(s: &Search, res: &Residual, u: &[f64]) -> (Core, f64) {
     for &j in &cand {
         chosen[j as usize] = true;
     }
-    let mut buf: Vec<u32> = Vec::new();
+    // The `keep` smallest (c̃_j, j) of each short row, by insertion into a short sorted list.
+    let mut top: Vec<(f64, u32)> = Vec::new();
     for (i, row) in inst.rows().iter().enumerate() {
         let r = res.req[i] as usize;
         if r == 0 {
             continue;
         }
-        buf.clear();
-        buf.extend(row.iter().copied().filter(|&j| res.free[j as usize]));
-        let keep = CORE_PER_ROW.max(r).min(buf.len());
-        if keep < buf.len() {
-            buf.select_nth_unstable_by(keep, by_red);
+        let keep = CORE_PER_ROW.max(r);
+        top.clear();
+        for &j in row {
+            if !res.free[j as usize] {
+                continue;
+            }
+            let e = (red[j as usize], j);
+            let less = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+            if top.len() == keep {
+                if less(&e, &top[keep - 1]).is_ge() {
+                    continue;
+                }
+                top.pop();
+            }
+            let pos = top.partition_point(|x| less(x, &e).is_lt());
+            top.insert(pos, e);
         }
-        for &j in &buf[..keep] {
+        for &(_, j) in &top {
             chosen[j as usize] = true;
         }
     }
@@ -390,7 +412,6 @@ fn core_greedy(s: &mut Search, res: &Residual, core: &Core, u: &[f64]) {
 /// Heuristic phase: subgradient steps from `u_star`, a greedy at each.
 fn heuristic_phase(s: &mut Search, res: &Residual, core: &Core, u_star: &[f64]) {
     let mut u = u_star.to_vec();
-    let mut ctl = StepControl::new(LAMBDA_WARM);
     let mut red = Vec::new();
     for _ in 0..HEURISTIC_STEPS {
         if s.timed_out() {
@@ -398,10 +419,9 @@ fn heuristic_phase(s: &mut Search, res: &Residual, core: &Core, u_star: &[f64]) 
         }
         s.steps += 1;
         let l = core_value(core, &res.req, &u, &mut red);
-        ctl.record(l);
         core_greedy(s, res, core, &u);
         let ub = s.ub(res);
-        if !step(core, &res.req, &mut u, &red, l, ub, ctl.lambda) {
+        if !step(core, &res.req, &mut u, &red, l, ub, LAMBDA_HEURISTIC) {
             return;
         }
     }
@@ -436,9 +456,9 @@ fn fix_columns(s: &Search, res: &mut Residual, core: &Core, u_star: &[f64]) {
     if res.done() {
         return;
     }
-    let m_short = res.req.iter().filter(|&&r| r > 0).count();
+    let m_all = s.req.iter().filter(|&&r| r > 0).count();
     let mut pc = PartialCover::new(&core.inst, &res.req);
-    let picks = pc.first_picks(&core.inst, &res.req, u_star, (m_short / 200).max(1));
+    let picks = pc.first_picks(&core.inst, &res.req, u_star, (m_all / 200).max(1));
     for k in picks {
         res.fix(s.inst, core.map[k as usize]);
     }

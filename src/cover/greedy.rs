@@ -12,12 +12,21 @@
 //! given multipliers `u ≥ 0`, `γ_j = c_j − Σ_{i∈j short} u_i` and
 //! `σ_j = γ_j / μ_j` if `γ_j > 0`, else `γ_j · μ_j`. Covering rows makes `γ_j` grow and
 //! `μ_j` shrink, so this `σ_j` is non-decreasing too and lazy evaluation stays exact.
-//! With `u = 0` it is the plain greedy.
+//! With `u = 0` it is the plain greedy. `μ_j` and `Σ_{i∈j short} u_i` are kept per column
+//! and updated once per row when the row gets covered (over that row's columns), so
+//! re-evaluating a popped column costs O(1).
 //!
 //! # Redundancy removal
 //! A chosen column is redundant if every one of its rows is covered more than `r_i` times.
 //! Columns are tried in decreasing cost (ties: higher index first) and dropped while
 //! redundant, which leaves a cover in which no single column can be removed.
+//!
+//! [`remove_redundant_best`] is Caprara–Fischetti–Toth's version (1999, §4: "the
+//! redundant columns are removed by solving a small set-covering problem"): while more
+//! than [`ENUM_MAX`] columns are redundant, the most expensive one is dropped; then the
+//! subset of the remaining redundant columns of largest total cost whose removal keeps the
+//! cover is found by enumeration (depth first, most expensive first, pruned by the cost
+//! still removable).
 
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
@@ -139,45 +148,59 @@ impl PartialCover {
         allowed: Option<&[bool]>,
         limit: usize,
     ) -> Vec<u32> {
-        let score = |cover: &Self, j: usize| -> Option<f64> {
-            let mut mu = 0u32;
-            let mut su = 0.0;
-            for &i in &inst.cols()[j] {
-                let i = i as usize;
-                if cover.cov[i] < req[i] {
-                    mu += 1;
-                    if let Some(u) = u {
-                        su += u[i];
-                    }
+        // `mu[j]` rows of `j` still short, `su[j]` their multipliers: kept up to date as
+        // rows get covered (each row once), so a column's score costs O(1).
+        let n = inst.n_cols();
+        let mut mu = vec![0u32; n];
+        let mut su = vec![0.0f64; n];
+        for (i, cols) in inst.rows().iter().enumerate() {
+            if self.cov[i] < req[i] {
+                let ui = u.map_or(0.0, |u| u[i]);
+                for &j in cols {
+                    mu[j as usize] += 1;
+                    su[j as usize] += ui;
                 }
             }
-            if mu == 0 {
+        }
+        let score = |mu: &[u32], su: &[f64], j: usize| -> Option<f64> {
+            if mu[j] == 0 {
                 return None;
             }
-            let gamma = inst.costs()[j] - su;
+            let gamma = inst.costs()[j] - su[j];
             Some(if gamma > 0.0 {
-                gamma / mu as f64
+                gamma / mu[j] as f64
             } else {
-                gamma * mu as f64
+                gamma * mu[j] as f64
             })
         };
-        let mut heap: BinaryHeap<Reverse<Key>> = (0..inst.n_cols())
+        let mut heap: BinaryHeap<Reverse<Key>> = (0..n)
             .filter(|&j| !self.chosen[j] && allowed.is_none_or(|a| a[j]))
-            .filter_map(|j| score(self, j).map(|s| Reverse(Key(s, j as u32))))
+            .filter_map(|j| score(&mu, &su, j).map(|s| Reverse(Key(s, j as u32))))
             .collect();
         let mut picks = Vec::new();
         while picks.len() < limit {
             let Some(Reverse(Key(_, j))) = heap.pop() else {
                 break;
             };
-            let Some(s) = score(self, j as usize) else {
+            let Some(s) = score(&mu, &su, j as usize) else {
                 continue;
             };
             let still_best = heap
                 .peek()
                 .is_none_or(|Reverse(top)| Key(s, j).cmp(top) != Ordering::Greater);
             if still_best {
-                self.add(inst, j);
+                self.chosen[j as usize] = true;
+                for &i in &inst.cols()[j as usize] {
+                    let i = i as usize;
+                    self.cov[i] += 1;
+                    if self.cov[i] == req[i] {
+                        let ui = u.map_or(0.0, |u| u[i]);
+                        for &l in &inst.rows()[i] {
+                            mu[l as usize] -= 1;
+                            su[l as usize] -= ui;
+                        }
+                    }
+                }
                 picks.push(j);
             } else {
                 heap.push(Reverse(Key(s, j)));
@@ -185,6 +208,140 @@ impl PartialCover {
         }
         picks
     }
+}
+
+/// Redundant columns left to the exact enumeration of [`remove_redundant_best`].
+pub(crate) const ENUM_MAX: usize = 12;
+
+/// Drops the most costly removable set of redundant columns from `cols` (see the module
+/// docs): greedily while more than [`ENUM_MAX`] are redundant, then by enumeration.
+pub(crate) fn remove_redundant_best(inst: &SetCoverInstance, req: &[u32], cols: &mut Vec<u32>) {
+    let mut cov = vec![0u32; inst.n_rows()];
+    for &j in cols.iter() {
+        for &i in &inst.cols()[j as usize] {
+            cov[i as usize] += 1;
+        }
+    }
+    let redundant = |cov: &[u32], j: u32| {
+        inst.cols()[j as usize]
+            .iter()
+            .all(|&i| cov[i as usize] > req[i as usize])
+    };
+    let by_cost_desc = |a: &u32, b: &u32| {
+        inst.costs()[*b as usize]
+            .total_cmp(&inst.costs()[*a as usize])
+            .then(b.cmp(a))
+    };
+    let mut removed: Vec<u32> = Vec::new();
+    let mut red: Vec<u32> = cols
+        .iter()
+        .copied()
+        .filter(|&j| redundant(&cov, j))
+        .collect();
+    red.sort_by(by_cost_desc);
+    while red.len() > ENUM_MAX {
+        let j = red.remove(0);
+        if !redundant(&cov, j) {
+            continue;
+        }
+        for &i in &inst.cols()[j as usize] {
+            cov[i as usize] -= 1;
+        }
+        removed.push(j);
+        red.retain(|&k| redundant(&cov, k));
+    }
+    if !red.is_empty() {
+        // Suffix sums of the costs: the most that can still be removed from position k on.
+        let mut rest = vec![0.0; red.len() + 1];
+        for k in (0..red.len()).rev() {
+            rest[k] = rest[k + 1] + inst.costs()[red[k] as usize];
+        }
+        let mut best_set: Vec<u32> = Vec::new();
+        let mut best_val = 0.0;
+        let mut cur: Vec<u32> = Vec::new();
+        enumerate_removals(
+            inst,
+            req,
+            &red,
+            &rest,
+            0,
+            0.0,
+            &mut cov,
+            &mut cur,
+            &mut best_set,
+            &mut best_val,
+        );
+        removed.extend(best_set);
+    }
+    if !removed.is_empty() {
+        let mut drop = vec![false; inst.n_cols()];
+        for &j in &removed {
+            drop[j as usize] = true;
+        }
+        cols.retain(|&j| !drop[j as usize]);
+    }
+}
+
+/// Depth-first search of [`remove_redundant_best`]: decide column `red[k]` (remove it if it
+/// is still redundant, or keep it), pruned when even removing everything left cannot beat
+/// `best_val`.
+#[allow(clippy::too_many_arguments)]
+fn enumerate_removals(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    red: &[u32],
+    rest: &[f64],
+    k: usize,
+    val: f64,
+    cov: &mut [u32],
+    cur: &mut Vec<u32>,
+    best_set: &mut Vec<u32>,
+    best_val: &mut f64,
+) {
+    if val > *best_val + 1e-12 {
+        *best_val = val;
+        best_set.clone_from(cur);
+    }
+    if k == red.len() || val + rest[k] <= *best_val + 1e-12 {
+        return;
+    }
+    let j = red[k];
+    let rows = &inst.cols()[j as usize];
+    if rows.iter().all(|&i| cov[i as usize] > req[i as usize]) {
+        for &i in rows {
+            cov[i as usize] -= 1;
+        }
+        cur.push(j);
+        let c = inst.costs()[j as usize];
+        enumerate_removals(
+            inst,
+            req,
+            red,
+            rest,
+            k + 1,
+            val + c,
+            cov,
+            cur,
+            best_set,
+            best_val,
+        );
+        cur.pop();
+        for &i in rows {
+            cov[i as usize] += 1;
+        }
+    }
+    enumerate_removals(
+        inst,
+        req,
+        red,
+        rest,
+        k + 1,
+        val,
+        cov,
+        cur,
+        best_set,
+        best_val,
+    );
 }
 
 /// Drops redundant columns from `cols` (decreasing cost, ties higher index first).
