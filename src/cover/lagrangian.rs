@@ -4,8 +4,9 @@
 //! heuristic of [`super::cft`] (core problems, subgradient with pricing, greedy on many
 //! multiplier vectors, column fixing, refinement) → with the time left, the column-fixing
 //! dives and the row-weighting local search of [`super::local_search`] from the CFT root
-//! multipliers (see *Column-fixing dives* and *Polish* below). The
-//! bound it reports is the CFT root bound `L(u*)`.
+//! multipliers (see *Column-fixing dives* and *Polish* below) → while time still remains,
+//! the cover is not proven optimal and one of the last 3 runs improved it, CFT again from
+//! the best cover with a new seed (multi-start). The bound it reports is the best CFT root bound `L(u*)` of these runs.
 //!
 //! The rest of this module — a full-matrix subgradient, reduced-cost fixing and
 //! column-fixing dives — is the polish of `sip` (warm-started from its LP duals) and the
@@ -434,7 +435,52 @@ pub(crate) fn solve(job: &Job) -> RawSolution {
     // With time left: the column-fixing dives from the CFT multipliers, then the local
     // search (they find what the refinement missed, e.g. scp61 with seed 7: 140 → 138).
     polish_pipeline(inst, req, dual, seed, deadline, "", &mut out);
+    restarts(inst, req, seed, deadline, &mut out);
     out
+}
+
+/// Restarts of [`restarts`] in a row without a better cover after which it stops.
+const RESTARTS_WITHOUT_GAIN: u32 = 3;
+
+/// Multi-start: while time remains, the cover is not proven optimal and one of the last
+/// [`RESTARTS_WITHOUT_GAIN`] runs improved it, CFT again from the best cover with a new
+/// seed (a fresh random stream for the multiplier perturbations of its three-phase loop
+/// and refinement cycles). The bound reported is the best of the runs' root bounds.
+/// Appends one stage for all restarts.
+fn restarts(
+    inst: &SetCoverInstance,
+    req: &[u32],
+    seed: u64,
+    deadline: Instant,
+    out: &mut RawSolution,
+) {
+    let t0 = Instant::now();
+    let mut runs = 0u64;
+    let mut lb = out.lower_bound.unwrap_or(f64::NEG_INFINITY);
+    let mut best_cost = inst.cost_of(&out.columns);
+    let mut since_gain = 0;
+    while !out.optimal && Instant::now() < deadline && since_gain < RESTARTS_WITHOUT_GAIN {
+        runs += 1;
+        let run_seed = seed.wrapping_add(runs.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let found = super::cft::solve(inst, req, out.columns.clone(), run_seed, deadline);
+        out.iterations += found.steps;
+        lb = lb.max(found.lower_bound);
+        since_gain += 1;
+        if found.best_cost < best_cost - 1e-9 {
+            best_cost = found.best_cost;
+            out.columns = found.best;
+            since_gain = 0;
+        }
+        out.optimal = proves(inst, lb, best_cost);
+    }
+    if runs > 0 {
+        out.lower_bound = Some(lb);
+        out.stages.push(Stage {
+            name: format!("cft restarts ({runs})"),
+            value: best_cost,
+            elapsed_s: t0.elapsed().as_secs_f64(),
+        });
+    }
 }
 
 /// The polish shared by `lagrangian` and `sip`: reduced-cost fixing against the best
