@@ -373,3 +373,35 @@ pub(crate) fn remove_redundant(inst: &SetCoverInstance, req: &[u32], cols: &mut 
     }
     cols.retain(|&j| keep[j as usize]);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn enumeration_removes_the_costliest_redundant_set() {
+        // Rows 0, 1; X = {0, 1} costs 5, Y = {0} and Z = {1} cost 3 each. All three are
+        // redundant in {X, Y, Z}: dropping the most expensive first (X) keeps Y + Z = 6,
+        // the best removal (Y and Z) keeps X = 5.
+        let inst =
+            SetCoverInstance::new(2, vec![5.0, 3.0, 3.0], vec![vec![0, 1], vec![0], vec![1]])
+                .unwrap();
+        let req = [1, 1];
+        let mut by_cost = vec![0, 1, 2];
+        remove_redundant(&inst, &req, &mut by_cost);
+        assert_eq!(by_cost, vec![1, 2]);
+        let mut best = vec![0, 1, 2];
+        remove_redundant_best(&inst, &req, &mut best);
+        assert_eq!(best, vec![0]);
+    }
+
+    #[test]
+    fn enumeration_respects_multicover_requirements() {
+        // Row 0 needs 2 of the 3 columns: only the most expensive one can go.
+        let inst =
+            SetCoverInstance::new(1, vec![1.0, 4.0, 2.0], vec![vec![0], vec![0], vec![0]]).unwrap();
+        let mut cols = vec![0, 1, 2];
+        remove_redundant_best(&inst, &[2], &mut cols);
+        assert_eq!(cols, vec![0, 2]);
+    }
+}
