@@ -45,7 +45,7 @@
 //! at github.com/c4v4/cft, also keeps the step size fixed in this phase), each followed by
 //! the greedy on the core with the CFT scores of [`super::greedy`]
 //! (`γ_j = c_j − Σ_{i∈I_j short} u_i`; `γ_j/μ_j` if `γ_j > 0`, else `γ_j μ_j`), plus the
-//! fixed columns. Redundant columns are then removed as CFT does (§4 of the paper): the
+//! fixed columns. Redundant columns are then removed as in CFT: the
 //! most expensive first while more than 12 are redundant, then the best subset of the rest
 //! by enumeration ([`super::greedy::remove_redundant_best`]). The cheapest cover is kept.
 //!
@@ -53,10 +53,11 @@
 //! Fix to 1 every core column with `c̃_j(u*) < 0` that no other such column overlaps on a
 //! short row (it is in every Lagrangian solution near `u*`), then the first
 //! `max(1, ⌊m/200⌋)` columns the greedy with `u*` picks (`m` = rows of the whole problem,
-//! as in CFT and AC-CFT; with `m̄`, the rows still short, a refinement round on a small
-//! residual fixed one column per iteration and took several times longer). Repeat subgradient (from `u*`
-//! perturbed by a factor uniform in `[0.9, 1.1]`, seeded), heuristic, fixing, until the
-//! fixed columns cover everything or the bound shows the residual cannot beat the best.
+//! as in AC-CFT; with `m̄`, the rows still short, a refinement round on a residual of
+//! fewer than 200 short rows fixed one greedy column per iteration). Repeat subgradient
+//! (from `u*` perturbed by a factor uniform in `[0.9, 1.1]`, seeded), heuristic, fixing,
+//! until the fixed columns cover everything or the bound shows the residual cannot beat
+//! the best.
 //!
 //! # Refinement
 //! With the best cover `S*` and the root multipliers `u*`, score each `j ∈ S*` by

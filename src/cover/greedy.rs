@@ -21,8 +21,8 @@
 //! Columns are tried in decreasing cost (ties: higher index first) and dropped while
 //! redundant, which leaves a cover in which no single column can be removed.
 //!
-//! [`remove_redundant_best`] is Caprara–Fischetti–Toth's version (1999, §4: "the
-//! redundant columns are removed by solving a small set-covering problem"): while more
+//! [`remove_redundant_best`] is Caprara–Fischetti–Toth's version (1999; also AC-CFT's
+//! `heuristic_removal` + `enumeration_removal`, github.com/c4v4/cft): while more
 //! than [`ENUM_MAX`] columns are redundant, the most expensive one is dropped; then the
 //! subset of the remaining redundant columns of largest total cost whose removal keeps the
 //! cover is found by enumeration (depth first, most expensive first, pruned by the cost
