@@ -13,7 +13,8 @@
 //!   for integer costs, reaches the incumbent, or when some row has fewer free columns than
 //!   it still needs. Branching picks the short row with the fewest free columns and, on it,
 //!   the free column of smallest reduced cost: first `v_j = 1`, then `v_j = 0`. The
-//!   incumbent starts from the Lagrangian method. Meant for small instances (views of one
+//!   incumbent starts from the Lagrangian method (one CFT run and its polish, without the
+//!   restarts, so the rest of the time goes to the search). Meant for small instances (views of one
 //!   structure); on the OR-Library sets it often proves optimality in seconds when the root
 //!   gap is small, otherwise it returns the incumbent and the root bound at the time limit.
 
@@ -46,7 +47,7 @@ struct Node {
 #[cfg_attr(feature = "highs", allow(dead_code))]
 pub(crate) fn branch_and_bound(job: &Job) -> RawSolution {
     let t0 = Instant::now();
-    let start = lagrangian::solve(job);
+    let start = lagrangian::solve_once(job);
     let (inst, req, deadline) = (job.inst, job.req, job.deadline);
     let mut best = start.columns.clone();
     let mut best_cost = inst.cost_of(&best);
@@ -201,7 +202,7 @@ mod highs_ilp {
         seed: u64,
         deadline: Instant,
     ) -> Result<RawSolution, CoverError> {
-        let start = lagrangian::solve(&super::super::Job {
+        let start = lagrangian::solve_once(&super::super::Job {
             inst,
             req,
             seed,

@@ -387,8 +387,16 @@ pub(crate) fn dives(
     (best, best_cost, steps)
 }
 
-/// The Lagrangian method: greedy, CFT, local-search polish.
+/// The Lagrangian method: greedy, CFT, local-search polish, then the CFT restarts.
 pub(crate) fn solve(job: &Job) -> RawSolution {
+    let mut out = solve_once(job);
+    restarts(job.inst, job.req, job.seed, job.deadline, &mut out);
+    out
+}
+
+/// Greedy, CFT and the local-search polish, without the restarts (the incumbent of
+/// `exact`, which keeps the rest of the time for its branch and bound).
+pub(crate) fn solve_once(job: &Job) -> RawSolution {
     let (inst, req, seed, deadline) = (job.inst, job.req, job.seed, job.deadline);
     let t0 = Instant::now();
     let init = super::greedy::greedy_cover(inst, req);
@@ -435,7 +443,6 @@ pub(crate) fn solve(job: &Job) -> RawSolution {
     // With time left: the column-fixing dives from the CFT multipliers, then the local
     // search (they find what the refinement missed, e.g. scp61 with seed 7: 140 → 138).
     polish_pipeline(inst, req, dual, seed, deadline, "", &mut out);
-    restarts(inst, req, seed, deadline, &mut out);
     out
 }
 
