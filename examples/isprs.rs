@@ -1,7 +1,8 @@
 //! The ground filter on the ISPRS 2003 filter-test samples: type I / II /
 //! total error per sample (the measures of Sithole & Vosselman 2004) for SMRF
-//! (`GroundSection::smrf`) beside the `grid` PMF (the default) and PCL's
-//! tutorial PMF, with the filter's time.
+//! (`GroundSection::smrf`, the default) beside the `grid` PMF and PCL's
+//! tutorial PMF, with the filter's time. To score a subset (e.g. the tuning
+//! samples), point DIR at a folder of links to those pairs.
 //!
 //! `cargo run --release --example isprs -- DIR [KEY=VALUE ...]`
 //!

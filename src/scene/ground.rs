@@ -327,6 +327,7 @@ fn pmf_grid(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
         et_m: p.initial_distance_m,
         es_m: p.slope * c,
         below: 1.0,
+        slope_half_span_m: c,
     };
     let ground = classify_against_model(points_m, &cells, dem, &raster, test);
     refine(points_m, &cells, ground, &raster, test, REFINE_PASSES)

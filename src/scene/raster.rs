@@ -250,6 +250,11 @@ pub(crate) fn refine(
 
 /// The test of a point against the bare-earth model z̄ with slope |∇z̄|:
 /// with t = `et_m + es_m · |∇z̄|`, ground when −`below` · t ≤ z − z̄ ≤ t.
+///
+/// The slope |∇z̄| at a cell is the central difference of z̄ over
+/// ±h cells, h = max(1, round(`slope_half_span_m` / cell)), i.e. over a
+/// baseline of about 2 · `slope_half_span_m` whatever the cell size (clamped
+/// at the raster's edges, as the one-cell difference always was).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PointTest {
     /// Elevation threshold, metres.
@@ -258,6 +263,9 @@ pub(crate) struct PointTest {
     pub es_m: f64,
     /// How many thresholds a ground point may lie below the model.
     pub below: f64,
+    /// Half the baseline the model's slope is measured over, metres (the
+    /// cell size or less: ±1 cell).
+    pub slope_half_span_m: f64,
 }
 
 /// Fills the holes (NaN) of a bare-earth raster, then keeps the points that
@@ -279,11 +287,13 @@ pub(crate) fn classify_against_model(
         let j = j.clamp(0, ny as isize - 1) as usize;
         dem[j * nx + i]
     };
+    let h = ((test.slope_half_span_m / c).round() as isize).max(1);
+    let span_m = 2.0 * h as f64 * c;
     let slope: Vec<f64> = (0..nx * ny)
         .map(|k| {
             let (i, j) = ((k % nx) as isize, (k / nx) as isize);
-            let gx = (at(i + 1, j) - at(i - 1, j)) / (2.0 * c);
-            let gy = (at(i, j + 1) - at(i, j - 1)) / (2.0 * c);
+            let gx = (at(i + h, j) - at(i - h, j)) / span_m;
+            let gy = (at(i, j + h) - at(i, j - h)) / span_m;
             (gx * gx + gy * gy).sqrt()
         })
         .collect();

@@ -140,8 +140,8 @@ impl Default for NormalsSection {
 pub struct GroundSection {
     /// Enable ground removal.
     pub enabled: bool,
-    /// `"grid"` (Zhang's raster PMF with a final surface test, the default),
-    /// `"smrf"` (Pingel et al. 2013) or `"pcl"` (PCL's point-wise PMF).
+    /// `"smrf"` (Pingel et al. 2013, the default), `"grid"` (Zhang's raster
+    /// PMF with a final surface test) or `"pcl"` (PCL's point-wise PMF).
     pub variant: String,
     /// Cell size c, metres.
     pub cell_m: f64,
@@ -166,29 +166,30 @@ pub struct GroundSection {
 }
 
 impl Default for GroundSection {
-    /// The `grid` PMF with the settings chosen for it on ISPRS samp11 / samp12
-    /// (9.7 % / 3.4 % total error): linear window growth by one cell a side
-    /// per step. SMRF ([`GroundSection::smrf`]) has the lower error over the
-    /// 15 ISPRS samples (4.15 % against 5.27 %, docs/ground.md) but takes a
-    /// third of the lion statue as ground at the lion's 0.25 m cells, so it
-    /// is not the default.
+    /// SMRF ([`GroundSection::smrf`]): 3.92 % mean total error over the 15
+    /// ISPRS samples with this one setting (the `grid` PMF
+    /// [`GroundSection::grid`] 5.27 %; docs/ground.md), and on the project's
+    /// real scenes the same targets as `grid` (the lion at its 0.25 m cells
+    /// too).
     fn default() -> Self {
-        Self::grid()
+        Self::smrf()
     }
 }
 
 impl GroundSection {
-    /// SMRF (Pingel et al. 2013) with cell 1 m and slope 0.15 as in the
-    /// paper, and window 48 m (radius 24 m; paper 18 m), elevation threshold
-    /// 0.4 m (0.5 m) and scalar 2 m (1.25 m), chosen on the ISPRS samples
-    /// 11, 12, 22 and 53 (mean total error 6.81 % with the paper's settings,
-    /// 5.56 % with these; all 15: docs/ground.md).
+    /// SMRF (Pingel et al. 2013), the default: cell 1 m and slope 0.15 as in
+    /// the paper, and window 60 m (radius 30 m; paper 18 m), elevation
+    /// threshold 0.4 m (0.5 m) and scalar 2 m (1.25 m), chosen on the ISPRS
+    /// samples 11, 12, 22, 41 and 53 (docs/ground.md: 6.81 % mean total
+    /// error on 11, 12, 22, 53 with the paper's settings, 5.56 % with window
+    /// 48 m; 3.92 % over all 15 with window 60 m and the ±3 m slope of
+    /// `smrf.rs`).
     pub fn smrf() -> Self {
         Self {
             enabled: true,
             variant: "smrf".into(),
             cell_m: 1.0,
-            max_window_m: 48.0,
+            max_window_m: 60.0,
             slope: 0.15,
             initial_distance_m: 0.4,
             max_distance_m: 10.0,
@@ -199,7 +200,11 @@ impl GroundSection {
         }
     }
 
-    /// The `grid` PMF (the default).
+    /// The `grid` PMF with the settings chosen for it on ISPRS samp11 /
+    /// samp12 (9.7 % / 3.4 % total error): linear window growth by one cell
+    /// a side per step. The default before SMRF; a mission that asks for
+    /// `variant = "grid"` should set these keys too (the defaults of the
+    /// other keys are SMRF's).
     pub fn grid() -> Self {
         Self {
             enabled: true,

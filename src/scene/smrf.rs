@@ -18,9 +18,19 @@
 //!    some r, Sᵣ₋₁ − Sᵣ > s · r · c (the slope-scaled threshold).
 //! 5. **Provisional DEM** ZIpro: the minimum surface with empty, low-outlier
 //!    and object cells removed, inpainted.
-//! 6. **Point test**: a point is ground when
-//!    |z − ZIpro(x, y)| ≤ eₜ + eₛ · |∇ZIpro| at its cell (ZIpro interpolated
-//!    bilinearly between cell centres, the gradient by central differences).
+//! 6. **Point test**: with t = eₜ + eₛ · |∇ZIpro| at its cell, a point is
+//!    ground when −2t ≤ z − ZIpro(x, y) ≤ t (ZIpro interpolated bilinearly
+//!    between cell centres; the gradient by central differences over ±3 m,
+//!    [`SLOPE_HALF_SPAN_M`], not over ±1 cell).
+//! 7. **Refinement**: ZIpro is rebuilt from the mean height of each cell's
+//!    ground points and the points are tested again ([`REFINE_PASSES`]).
+//!
+//! Where this differs from the paper (each chosen on the tuning samples of
+//! docs/ground.md, figures at the constants): the point test's slope is
+//! measured over a fixed baseline in metres (the paper differentiates the DEM
+//! cell to cell), ground may lie up to 2 thresholds below ZIpro (the paper:
+//! |z − ZIpro| ≤ t), and step 7 is ours. The default window is 60 m (the
+//! paper's best single setting: 18 m).
 //!
 //! Disks: radius ≤ 2 cells exactly, by one running extremum per row offset
 //! (the disk's half-width on that row); larger radii by the regular octagon of
@@ -46,6 +56,17 @@ const LOW_OUTLIER_M: f64 = 5.0;
 /// convex breaks). Chosen on samp11, 12, 22, 53: 1 → 5.61 %, 2 → 5.56 %,
 /// 4 → 5.56 % mean total error.
 const BELOW_THRESHOLDS: f64 = 2.0;
+
+/// Half the baseline over which the slope |∇ZIpro| of the point test is
+/// measured, metres (the gradient is the central difference over ±3 m, a 6 m
+/// baseline, at any cell size). Over ±1 cell (1 m on ISPRS) the slope of a
+/// DEM of cell minima is noisy: every small step of the surface widens the
+/// threshold there, and at the lion's 0.25 m cells the one-cell slope of a
+/// rough DEM (mean ≈ 0.4) let the test take 0.5 to 2 m of the statue's base as
+/// ground. Chosen on samp11, 12, 22, 41, 53 (window 48 m): ±1 cell 5.43 %,
+/// ±2 m 5.16 %, ±3 m 5.10 % mean total error; with window 60 m ±2 m 4.89 %,
+/// ±3 m 4.86 %.
+const SLOPE_HALF_SPAN_M: f64 = 3.0;
 
 /// Passes rebuilding the DEM from the mean height of the ground points per
 /// cell (the cell minimum lies low on slopes). Chosen on samp11, 12, 22, 53
@@ -241,6 +262,7 @@ pub fn smrf(points_m: &[Point3<f64>], p: &GroundSection) -> Vec<usize> {
         et_m: p.initial_distance_m,
         es_m: p.scalar_m,
         below: BELOW_THRESHOLDS,
+        slope_half_span_m: SLOPE_HALF_SPAN_M,
     };
     let ground = classify_against_model(points_m, &cells, dem, &raster, test);
     refine(points_m, &cells, ground, &raster, test, REFINE_PASSES)
