@@ -215,10 +215,11 @@ fn pmf_grid_variant_beats_pcl_on_isprs() {
 
 #[test]
 fn smrf_on_isprs() {
-    // Measured: samp11 type I 5.08, type II 15.54, total 9.54 %; samp12 1.21,
-    // 5.64, 3.37 % (all 15 samples: docs/ground.md).
+    // Measured: samp11 type I 6.68, type II 12.04, total 8.97 %; samp12 1.84,
+    // 4.01, 2.90 % (all 15 samples: docs/ground.md). SMRF is the default.
+    assert_eq!(GroundSection::default(), GroundSection::smrf());
     for (sample, max_i, max_ii, max_total) in
-        [("samp11", 5.5, 16.0, 9.8), ("samp12", 1.5, 6.0, 3.6)]
+        [("samp11", 7.0, 12.5, 9.2), ("samp12", 2.1, 4.3, 3.1)]
     {
         let p = GroundSection::smrf();
         assert_eq!(p.variant, "smrf");
@@ -278,7 +279,22 @@ fn lion_statue_with_pedestal_is_the_target() {
         "target height {}",
         hi.z - lo.z
     );
-    assert!(scene.target.indices.len() > 150_000);
+    // Measured 212 253 target points with the default SMRF (227 839 with
+    // `grid`); SMRF with the one-cell slope took the statue's base as ground
+    // (161 767 left, ground points up to 2 m above z = 0).
+    assert!(
+        scene.target.indices.len() > 200_000,
+        "{} target points",
+        scene.target.indices.len()
+    );
+    // No ground point on the statue: all lie within 1 m of the ground surface
+    // (measured: at most 0.57 m above z = 0).
+    let top = scene
+        .ground
+        .iter()
+        .map(|&i| scene.cloud.positions_m[i].z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(top < 1.0, "a ground point {top:.2} m above z = 0");
     let others = scene.clusters.len() - scene.target.cluster_ids.len();
     assert!(
         others >= 10,
