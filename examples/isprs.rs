@@ -1,6 +1,6 @@
 //! The ground filter on the ISPRS 2003 filter-test samples: type I / II /
 //! total error per sample (the measures of Sithole & Vosselman 2004) for SMRF
-//! (`GroundSection::smrf`, the default) beside the `grid` PMF and PCL's
+//! (`GroundSection::smrf`) beside the `grid` PMF (the default) and PCL's
 //! tutorial PMF, with the filter's time. To score a subset (e.g. the tuning
 //! samples), point DIR at a folder of links to those pairs.
 //!

@@ -1,4 +1,4 @@
-//! Ground removal: SMRF (the default, [`super::smrf`]) or the Progressive
+//! Ground removal: SMRF ([`super::smrf`]) or the Progressive
 //! Morphological Filter (Zhang, Chen, Whitman, Shyu, Yan, Zhang 2003, IEEE
 //! TGRS 41(4)) in two variants.
 //!

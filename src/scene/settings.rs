@@ -140,8 +140,8 @@ impl Default for NormalsSection {
 pub struct GroundSection {
     /// Enable ground removal.
     pub enabled: bool,
-    /// `"smrf"` (Pingel et al. 2013, the default), `"grid"` (Zhang's raster
-    /// PMF with a final surface test) or `"pcl"` (PCL's point-wise PMF).
+    /// `"grid"` (Zhang's raster PMF with a final surface test, the default),
+    /// `"smrf"` (Pingel et al. 2013) or `"pcl"` (PCL's point-wise PMF).
     pub variant: String,
     /// Cell size c, metres.
     pub cell_m: f64,
@@ -166,18 +166,19 @@ pub struct GroundSection {
 }
 
 impl Default for GroundSection {
-    /// SMRF ([`GroundSection::smrf`]): 3.92 % mean total error over the 15
-    /// ISPRS samples with this one setting (the `grid` PMF
-    /// [`GroundSection::grid`] 5.27 %; docs/ground.md), and on the project's
-    /// real scenes the same targets as `grid` (the lion at its 0.25 m cells
-    /// too).
+    /// The `grid` PMF ([`GroundSection::grid`]). SMRF
+    /// ([`GroundSection::smrf`]) has the lower error over the 15 ISPRS samples
+    /// (3.92 % against 5.27 %, docs/ground.md) and keeps the same targets on
+    /// the five mission scenes, but with it as the default the built-in
+    /// scene's plan fails three dry-run tests (`tests/it/dryrun.rs`), so it
+    /// is not the default yet (docs/ground.md, "The default").
     fn default() -> Self {
-        Self::smrf()
+        Self::grid()
     }
 }
 
 impl GroundSection {
-    /// SMRF (Pingel et al. 2013), the default: cell 1 m and slope 0.15 as in
+    /// SMRF (Pingel et al. 2013): cell 1 m and slope 0.15 as in
     /// the paper, and window 60 m (radius 30 m; paper 18 m), elevation
     /// threshold 0.4 m (0.5 m) and scalar 2 m (1.25 m), chosen on the ISPRS
     /// samples 11, 12, 22, 41 and 53 (docs/ground.md: 6.81 % mean total
@@ -202,9 +203,7 @@ impl GroundSection {
 
     /// The `grid` PMF with the settings chosen for it on ISPRS samp11 /
     /// samp12 (9.7 % / 3.4 % total error): linear window growth by one cell
-    /// a side per step. The default before SMRF; a mission that asks for
-    /// `variant = "grid"` should set these keys too (the defaults of the
-    /// other keys are SMRF's).
+    /// a side per step (the default).
     pub fn grid() -> Self {
         Self {
             enabled: true,

@@ -29,7 +29,7 @@
 //! docs/ground.md, figures at the constants): the point test's slope is
 //! measured over a fixed baseline in metres (the paper differentiates the DEM
 //! cell to cell), ground may lie up to 2 thresholds below ZIpro (the paper:
-//! |z − ZIpro| ≤ t), and step 7 is ours. The default window is 60 m (the
+//! |z − ZIpro| ≤ t), and step 7 is ours. The window of `GroundSection::smrf()` is 60 m (the
 //! paper's best single setting: 18 m).
 //!
 //! Disks: radius ≤ 2 cells exactly, by one running extremum per row offset

@@ -125,7 +125,7 @@ fn ground_command_splits_a_cloud_file_into_ground_and_the_rest() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8_lossy(&r.stdout);
-    assert!(text.contains("points are ground (smrf variant)"), "{text}");
+    assert!(text.contains("points are ground (grid variant)"), "{text}");
     for f in ["ground.ply", "non_ground.ply"] {
         let len = std::fs::metadata(dir.path().join(f)).map(|m| m.len()).ok();
         assert!(len.unwrap_or(0) > 10_000, "{f}: {len:?}");

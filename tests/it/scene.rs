@@ -216,8 +216,7 @@ fn pmf_grid_variant_beats_pcl_on_isprs() {
 #[test]
 fn smrf_on_isprs() {
     // Measured: samp11 type I 6.68, type II 12.04, total 8.97 %; samp12 1.84,
-    // 4.01, 2.90 % (all 15 samples: docs/ground.md). SMRF is the default.
-    assert_eq!(GroundSection::default(), GroundSection::smrf());
+    // 4.01, 2.90 % (all 15 samples: docs/ground.md).
     for (sample, max_i, max_ii, max_total) in
         [("samp11", 7.0, 12.5, 9.2), ("samp12", 2.1, 4.3, 3.1)]
     {
@@ -279,16 +278,15 @@ fn lion_statue_with_pedestal_is_the_target() {
         "target height {}",
         hi.z - lo.z
     );
-    // Measured 212 253 target points with the default SMRF (227 839 with
-    // `grid`); SMRF with the one-cell slope took the statue's base as ground
-    // (161 767 left, ground points up to 2 m above z = 0).
+    // Measured 227 839 target points with the default `grid` (SMRF:
+    // `lion_with_smrf_keeps_the_statue`).
     assert!(
         scene.target.indices.len() > 200_000,
         "{} target points",
         scene.target.indices.len()
     );
     // No ground point on the statue: all lie within 1 m of the ground surface
-    // (measured: at most 0.57 m above z = 0).
+    // (measured: at most 0.66 m above z = 0).
     let top = scene
         .ground
         .iter()
@@ -303,6 +301,37 @@ fn lion_statue_with_pedestal_is_the_target() {
     assert!(scene.keep_outs.len() > others / 2);
     // Ground is below the pedestal top.
     assert!(scene.target_ground_z_m < lo.z + 0.5);
+}
+
+#[test]
+fn lion_with_smrf_keeps_the_statue() {
+    // SMRF at the lion's 0.25 m cells. Measured: 212 253 target points (the
+    // statue and pedestal), every ground point at most 0.57 m above z = 0.
+    // With the slope of the point test over ±1 cell SMRF took the statue's
+    // base as ground (161 767 target points, ground up to 2 m above z = 0).
+    let mut m = mission("lion.toml");
+    m.scene.ground = GroundSection {
+        cell_m: m.scene.ground.cell_m,
+        ..GroundSection::smrf()
+    };
+    let scene =
+        scanplan::scene::pipeline::process_section(&m.scene, &m.base_dir).expect("lion scene");
+    let (lo, hi) = scene.target.cloud.bounds_m().unwrap();
+    assert!(
+        lo.x > -1.0 && hi.x < 1.8 && lo.y > -1.7 && hi.y < 2.4 && hi.z - lo.z > 3.5,
+        "target box {lo:?} .. {hi:?}"
+    );
+    assert!(
+        scene.target.indices.len() > 200_000,
+        "{} target points",
+        scene.target.indices.len()
+    );
+    let top = scene
+        .ground
+        .iter()
+        .map(|&i| scene.cloud.positions_m[i].z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(top < 1.0, "a ground point {top:.2} m above z = 0");
 }
 
 #[test]
