@@ -19,10 +19,12 @@ use crate::common::{ring_of_four_views, target_zone};
 /// trajectory, 1 m acceptance radius, corners cut), m.
 const MISSION_NEAREST_MAX_M: f64 = 2.0;
 /// Time-aligned tracking bound of the offboard flights (position + velocity +
-/// acceleration setpoints), m. Measured with the gimbal in the optimiser
-/// (the body no longer pitches to aim, so the plan uses the tilt to
-/// accelerate): PX4 1.01 m, ArduPilot 1.12 m, RMS 0.15 / 0.19 m.
-const OFFBOARD_ALIGNED_MAX_M: f64 = 1.3;
+/// acceleration setpoints), RMS over the flight, m. (The largest time-aligned
+/// error measures one moment of lag; with the emulator in real time on a
+/// loaded machine it was 1.0–1.35 m at RMS 0.15–0.19 m, PX4 and ArduPilot.)
+const OFFBOARD_ALIGNED_RMS_M: f64 = 0.4;
+/// Nearest-path bound of the offboard flights, m.
+const OFFBOARD_NEAREST_MAX_M: f64 = 1.0;
 /// Camera position error bound at a capture, m.
 const CAPTURE_POSITION_MAX_M: f64 = 1.5;
 
@@ -155,15 +157,27 @@ fn plan() -> &'static DryRunInput {
 
 /// Dry-runs the shared plan with `cfg` and checks the flight
 /// ([`check_flight`]) and its tracking: the nearest distance to the path
-/// for a mission, the time-aligned one offboard.
+/// for a mission, the time-aligned RMS and the nearest distance offboard.
 fn fly_and_check(cfg: &DryRunConfig) -> dryrun::DryRunReport {
     let r = dryrun::run(plan(), cfg).expect("dry run");
     check_flight(&r);
-    let (error_m, max_m) = match cfg.mode {
-        DryRunMode::Mission => (r.tracking.nearest_max_m, MISSION_NEAREST_MAX_M),
-        DryRunMode::Offboard => (r.tracking.time_aligned_max_m, OFFBOARD_ALIGNED_MAX_M),
-    };
-    assert!(error_m <= max_m, "{:?}", r.tracking);
+    match cfg.mode {
+        DryRunMode::Mission => {
+            assert!(
+                r.tracking.nearest_max_m <= MISSION_NEAREST_MAX_M,
+                "{:?}",
+                r.tracking
+            )
+        }
+        DryRunMode::Offboard => {
+            assert!(
+                r.tracking.time_aligned_rms_m <= OFFBOARD_ALIGNED_RMS_M
+                    && r.tracking.nearest_max_m <= OFFBOARD_NEAREST_MAX_M,
+                "{:?}",
+                r.tracking
+            )
+        }
+    }
     r
 }
 
