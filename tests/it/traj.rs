@@ -763,20 +763,32 @@ fn every_scvx_iteration_reports_progress() {
             Ok(())
         }
     }
-    let lines = Lines::default();
-    let sink = lines.clone();
-    let sub = tracing_subscriber::registry().with(
-        tracing_subscriber::fmt::layer()
-            .with_ansi(false)
-            .with_writer(move || sink.clone()),
-    );
     let p = arc_views(4, 20);
-    let t = tracing::subscriber::with_default(sub, || {
-        // another test's thread may have cached the call sites as disabled
-        tracing::callsite::rebuild_interest_cache();
-        solve(&p, &ScvxSettings::default()).expect("solves")
-    });
-    let text = lines.0.lock().unwrap().concat();
+    // Another test's thread, running with no subscriber, may cache a call
+    // site as disabled between the rebuild and the event (tracing's interest
+    // cache is global): then nothing is captured at all. Up to three tries
+    // for a run that captured the header; the assertions below hold on it.
+    let mut captured = None;
+    for _ in 0..3 {
+        let lines = Lines::default();
+        let sink = lines.clone();
+        let sub = tracing_subscriber::registry().with(
+            tracing_subscriber::fmt::layer()
+                .with_ansi(false)
+                .with_writer(move || sink.clone()),
+        );
+        let t = tracing::subscriber::with_default(sub, || {
+            tracing::callsite::rebuild_interest_cache();
+            solve(&p, &ScvxSettings::default()).expect("solves")
+        });
+        let text = lines.0.lock().unwrap().concat();
+        let header = text.contains("SCvx: 4 views, 20 nodes");
+        captured = Some((t, text));
+        if header {
+            break;
+        }
+    }
+    let (t, text) = captured.expect("ran");
     assert!(text.contains("SCvx: 4 views, 20 nodes"), "{text}");
     let its = text.matches("SCvx iteration ").count();
     assert_eq!(its, t.iterations(), "{text}");
