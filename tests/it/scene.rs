@@ -279,20 +279,9 @@ fn lion_statue_with_pedestal_is_the_target() {
         hi.z - lo.z
     );
     // Measured 227 839 target points with the default `grid` (SMRF:
-    // `lion_with_smrf_keeps_the_statue`).
-    assert!(
-        scene.target.indices.len() > 200_000,
-        "{} target points",
-        scene.target.indices.len()
-    );
-    // No ground point on the statue: all lie within 1 m of the ground surface
-    // (measured: at most 0.66 m above z = 0).
-    let top = scene
-        .ground
-        .iter()
-        .map(|&i| scene.cloud.positions_m[i].z)
-        .fold(f64::NEG_INFINITY, f64::max);
-    assert!(top < 1.0, "a ground point {top:.2} m above z = 0");
+    // `lion_with_smrf_keeps_the_statue`), every ground point at most 0.66 m
+    // above z = 0.
+    assert_lion_statue_kept(&scene);
     let others = scene.clusters.len() - scene.target.cluster_ids.len();
     assert!(
         others >= 10,
@@ -321,6 +310,12 @@ fn lion_with_smrf_keeps_the_statue() {
         lo.x > -1.0 && hi.x < 1.8 && lo.y > -1.7 && hi.y < 2.4 && hi.z - lo.z > 3.5,
         "target box {lo:?} .. {hi:?}"
     );
+    assert_lion_statue_kept(&scene);
+}
+
+/// The lion's statue is the target and not ground: more than 200 000 target
+/// points, and every ground point within 1 m of the ground surface (z = 0).
+fn assert_lion_statue_kept(scene: &scanplan::scene::pipeline::Scene) {
     assert!(
         scene.target.indices.len() > 200_000,
         "{} target points",
